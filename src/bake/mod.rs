@@ -1,0 +1,3 @@
+//! Stage 7, bake: offline volumes for static lights and the `.svol` file that stores them.
+
+pub mod svol;

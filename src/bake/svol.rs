@@ -1,0 +1,1 @@
+//! The `.svol` file: baked shadow volumes, zero-copy loadable, never trusted on load.

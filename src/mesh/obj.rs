@@ -1,0 +1,1 @@
+//! Wavefront OBJ intake (tobj): all objects and groups, polygons fan-triangulated.

@@ -1,0 +1,1 @@
+//! Position welding: exact (bit-identical, -0.0 == 0.0) or grid-hashed with a tolerance.

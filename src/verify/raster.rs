@@ -1,0 +1,1 @@
+//! A CPU depth and stencil rasterizer with OpenGL semantics.

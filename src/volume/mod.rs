@@ -1,0 +1,155 @@
+//! Stage 5, volume: extrusion of silhouettes to homogeneous infinity, caps for z-fail, and the
+//! two output layouts (CPU-extruded vertices, or light-independent vertices plus per-light
+//! indices for GPU extrusion).
+//!
+//! Index layout, shared by every output: sides first, then the far cap, then the near cap. A
+//! z-pass draw takes [`VolumeRanges::zpass`], a z-fail draw takes [`VolumeRanges::zfail`].
+
+use std::ops::Range;
+
+/// A homogeneous vertex as uploaded to the GPU: (x, y, z, w), w = 0 at infinity.
+pub type HVertex = [f32; 4];
+
+/// The index counts of each part of a volume's index buffer, in layout order.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct VolumeRanges {
+    pub side_indices: u32,
+    pub far_cap_indices: u32,
+    pub near_cap_indices: u32,
+}
+
+impl VolumeRanges {
+    pub fn sides(&self) -> Range<usize> {
+        0..self.side_indices as usize
+    }
+    pub fn far_cap(&self) -> Range<usize> {
+        let start = self.side_indices as usize;
+        start..start + self.far_cap_indices as usize
+    }
+    pub fn near_cap(&self) -> Range<usize> {
+        let start = self.far_cap().end;
+        start..start + self.near_cap_indices as usize
+    }
+    /// What a z-pass draw needs: the sides alone.
+    pub fn zpass(&self) -> Range<usize> {
+        self.sides()
+    }
+    /// What a z-fail draw needs: everything.
+    pub fn zfail(&self) -> Range<usize> {
+        0..self.total_indices()
+    }
+    pub fn total_indices(&self) -> usize {
+        self.near_cap().end
+    }
+}
+
+/// A volume's parts are inconsistent with each other.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum VolumeError {
+    #[error("index {index} at position {at} is out of range for {vertex_count} vertices")]
+    IndexOutOfRange {
+        at: usize,
+        index: u32,
+        vertex_count: usize,
+    },
+    #[error("the ranges cover {ranges} indices but the buffer holds {indices}")]
+    RangeMismatch { ranges: usize, indices: usize },
+    #[error("a part of {count} indices is not made of whole triangles")]
+    PartialTriangle { count: u32 },
+    #[error("vertex {vertex} is not finite")]
+    NonFiniteVertex { vertex: usize },
+}
+
+/// A CPU-extruded shadow volume: homogeneous vertices and `u32` triangle indices, ready to upload
+/// as is. Owned by the caller and reused across frames: rebuilding into it does not reallocate
+/// once it has grown to the largest volume seen.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VolumeBuffers {
+    pub(crate) vertices: Vec<HVertex>,
+    pub(crate) indices: Vec<u32>,
+    pub(crate) ranges: VolumeRanges,
+}
+
+impl VolumeBuffers {
+    pub fn new() -> VolumeBuffers {
+        VolumeBuffers::default()
+    }
+
+    /// Checks and assembles a volume from its parts (as a loader does).
+    pub fn from_parts(
+        vertices: Vec<HVertex>,
+        indices: Vec<u32>,
+        ranges: VolumeRanges,
+    ) -> Result<VolumeBuffers, VolumeError> {
+        validate(vertices.len(), &indices, ranges)?;
+        if let Some(vertex) = vertices
+            .iter()
+            .position(|v| !v.iter().all(|c| c.is_finite()))
+        {
+            return Err(VolumeError::NonFiniteVertex { vertex });
+        }
+        Ok(VolumeBuffers {
+            vertices,
+            indices,
+            ranges,
+        })
+    }
+
+    pub fn vertices(&self) -> &[HVertex] {
+        &self.vertices
+    }
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+    pub fn ranges(&self) -> VolumeRanges {
+        self.ranges
+    }
+    /// Empties the buffers, keeping their capacity.
+    pub fn clear(&mut self) {
+        self.vertices.clear();
+        self.indices.clear();
+        self.ranges = VolumeRanges::default();
+    }
+    /// The triangles of one index range, as vertex triples.
+    pub fn triangles(&self, range: Range<usize>) -> impl Iterator<Item = [HVertex; 3]> + '_ {
+        self.indices[range]
+            .chunks_exact(3)
+            .map(|t| [0, 1, 2].map(|k| self.vertices[t[k] as usize]))
+    }
+}
+
+/// Checks that `indices` are in range and that `ranges` tile the buffer in whole triangles.
+pub(crate) fn validate(
+    vertex_count: usize,
+    indices: &[u32],
+    ranges: VolumeRanges,
+) -> Result<(), VolumeError> {
+    for count in [
+        ranges.side_indices,
+        ranges.far_cap_indices,
+        ranges.near_cap_indices,
+    ] {
+        if count % 3 != 0 {
+            return Err(VolumeError::PartialTriangle { count });
+        }
+    }
+    if ranges.total_indices() != indices.len() {
+        return Err(VolumeError::RangeMismatch {
+            ranges: ranges.total_indices(),
+            indices: indices.len(),
+        });
+    }
+    if let Some((at, &index)) = indices
+        .iter()
+        .enumerate()
+        .find(|&(_, &i)| i as usize >= vertex_count)
+    {
+        return Err(VolumeError::IndexOutOfRange {
+            at,
+            index,
+            vertex_count,
+        });
+    }
+    Ok(())
+}
