@@ -59,10 +59,7 @@ impl Light {
             0.0 => {}
             w => return Err(LightError::BadW(w)),
         }
-        Ok(Light {
-            position,
-            range: None,
-        })
+        Ok(Light { position, range: None })
     }
 
     /// The same light with a finite range: nothing beyond `range` of the light is lit by it.
@@ -73,10 +70,7 @@ impl Light {
         if !(range.is_finite() && range > 0.0) {
             return Err(LightError::BadRange(range));
         }
-        Ok(Light {
-            range: Some(range),
-            ..self
-        })
+        Ok(Light { range: Some(range), ..self })
     }
 
     /// (x, y, z, 1) for a point light, (-d, 0) for a directional one.
@@ -95,11 +89,7 @@ impl Light {
     /// The direction light travels, for a directional light; for a point light the direction
     /// from the light to `point`. Not normalized.
     pub fn travel_direction(&self, point: Vec3) -> Vec3 {
-        if self.is_directional() {
-            -self.position.truncate()
-        } else {
-            point - self.position.truncate()
-        }
+        if self.is_directional() { -self.position.truncate() } else { point - self.position.truncate() }
     }
 
     /// Where `point` goes when extruded to infinity: (v - L, 0) for a point light, the single

@@ -30,14 +30,8 @@ pub enum MeshError {
     #[error("vertex {vertex} has a non-finite coordinate {position:?}")]
     NonFinite { vertex: usize, position: [f32; 3] },
     /// A triangle names a vertex that does not exist.
-    #[error(
-        "triangle {triangle} uses vertex index {index}, but there are only {vertex_count} vertices"
-    )]
-    IndexOutOfRange {
-        triangle: usize,
-        index: u64,
-        vertex_count: usize,
-    },
+    #[error("triangle {triangle} uses vertex index {index}, but there are only {vertex_count} vertices")]
+    IndexOutOfRange { triangle: usize, index: u64, vertex_count: usize },
     /// A flat index list whose length is not a multiple of three.
     #[error("{len} indices do not make whole triangles (the count must be a multiple of 3)")]
     PartialTriangle { len: usize },
@@ -58,16 +52,9 @@ pub enum MeshError {
     #[error(
         "{path}: mesh {mesh:?} primitive {primitive} has mode {mode}, which is not a triangle list; re-export it as triangles"
     )]
-    UnsupportedPrimitive {
-        path: PathBuf,
-        mesh: String,
-        primitive: usize,
-        mode: String,
-    },
+    UnsupportedPrimitive { path: PathBuf, mesh: String, primitive: usize, mode: String },
     /// The file extension names no format this build can read.
-    #[error(
-        "{path}: unknown mesh format (expected .obj, .gltf or .glb, with the matching crate feature enabled)"
-    )]
+    #[error("{path}: unknown mesh format (expected .obj, .gltf or .glb, with the matching crate feature enabled)")]
     UnsupportedFormat { path: PathBuf },
     /// A problem found while validating one element of a file: the file and element are named.
     #[error("{path}: {element}: {source}")]
@@ -90,11 +77,7 @@ impl MeshError {
 
     /// Wraps the error with the file and element it was found in.
     pub fn in_file(self, path: impl Into<PathBuf>, element: impl Into<String>) -> MeshError {
-        MeshError::InFile {
-            path: path.into(),
-            element: element.into(),
-            source: Box::new(self),
-        }
+        MeshError::InFile { path: path.into(), element: element.into(), source: Box::new(self) }
     }
 }
 
@@ -109,9 +92,7 @@ impl Bounds {
     /// The smallest box holding every point; `None` for no points.
     pub fn of_points(points: &[Vec3]) -> Option<Bounds> {
         let first = *points.first()?;
-        let (min, max) = points
-            .iter()
-            .fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        let (min, max) = points.iter().fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p)));
         Some(Bounds { min, max })
     }
 
@@ -147,36 +128,21 @@ impl Mesh {
     /// ```
     pub fn new(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshError> {
         if positions.len() > u32::MAX as usize {
-            return Err(MeshError::TooManyVertices {
-                count: positions.len(),
-            });
+            return Err(MeshError::TooManyVertices { count: positions.len() });
         }
         if positions.is_empty() || triangles.is_empty() {
-            return Err(MeshError::Empty {
-                vertices: positions.len(),
-                triangles: triangles.len(),
-            });
+            return Err(MeshError::Empty { vertices: positions.len(), triangles: triangles.len() });
         }
         if let Some(vertex) = positions.iter().position(|p| !p.is_finite()) {
-            return Err(MeshError::NonFinite {
-                vertex,
-                position: positions[vertex].to_array(),
-            });
+            return Err(MeshError::NonFinite { vertex, position: positions[vertex].to_array() });
         }
         let vertex_count = positions.len();
         for (triangle, tri) in triangles.iter().enumerate() {
             if let Some(&index) = tri.iter().find(|&&i| i as usize >= vertex_count) {
-                return Err(MeshError::IndexOutOfRange {
-                    triangle,
-                    index: index.into(),
-                    vertex_count,
-                });
+                return Err(MeshError::IndexOutOfRange { triangle, index: index.into(), vertex_count });
             }
         }
-        Ok(Mesh {
-            positions,
-            triangles,
-        })
+        Ok(Mesh { positions, triangles })
     }
 
     /// Validates a mesh from borrowed slices: positions as `[f32; 3]` (or anything `Pod` of that
@@ -185,14 +151,8 @@ impl Mesh {
         if indices.len() % 3 != 0 {
             return Err(MeshError::PartialTriangle { len: indices.len() });
         }
-        let triangles = indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect();
-        Mesh::new(
-            positions.iter().map(|&p| Vec3::from_array(p)).collect(),
-            triangles,
-        )
+        let triangles = indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        Mesh::new(positions.iter().map(|&p| Vec3::from_array(p)).collect(), triangles)
     }
 
     pub fn positions(&self) -> &[Vec3] {
@@ -216,11 +176,7 @@ impl Mesh {
     /// with a negative determinant mirrors the mesh, so the winding is flipped to stay outward.
     /// Fails if the transform makes a coordinate non-finite.
     pub fn transformed(&self, matrix: Mat4) -> Result<Mesh, MeshError> {
-        let positions = self
-            .positions
-            .iter()
-            .map(|&p| matrix.transform_point3(p))
-            .collect();
+        let positions = self.positions.iter().map(|&p| matrix.transform_point3(p)).collect();
         let mut triangles = self.triangles.clone();
         if matrix.determinant() < 0.0 {
             triangles.iter_mut().for_each(|t| t.swap(1, 2));
@@ -235,9 +191,7 @@ impl Mesh {
         for mesh in meshes {
             let base = positions.len();
             if base + mesh.positions.len() > u32::MAX as usize {
-                return Err(MeshError::TooManyVertices {
-                    count: base + mesh.positions.len(),
-                });
+                return Err(MeshError::TooManyVertices { count: base + mesh.positions.len() });
             }
             positions.extend_from_slice(&mesh.positions);
             triangles.extend(mesh.triangles.iter().map(|t| t.map(|i| i + base as u32)));

@@ -23,18 +23,8 @@ pub fn cuboid(min: Vec3, max: Vec3) -> Mesh {
         })
         .collect();
     // Each face as a quad (a, b, c, d) counter-clockwise from outside.
-    let quads = [
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-    ];
-    let triangles = quads
-        .iter()
-        .flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]])
-        .collect();
+    let quads = [[0, 4, 6, 2], [1, 3, 7, 5], [0, 1, 5, 4], [2, 6, 7, 3], [0, 2, 3, 1], [4, 5, 7, 6]];
+    let triangles = quads.iter().flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]]).collect();
     build(positions, triangles)
 }
 
@@ -87,8 +77,7 @@ pub fn icosphere(center: Vec3, radius: f32, level: u32) -> Mesh {
         [9, 8, 1],
     ];
     for _ in 0..level.min(10) {
-        let mut midpoints: HashMap<(u32, u32), u32> =
-            HashMap::with_capacity(triangles.len() * 3 / 2);
+        let mut midpoints: HashMap<(u32, u32), u32> = HashMap::with_capacity(triangles.len() * 3 / 2);
         let mut midpoint = |a: u32, b: u32, positions: &mut Vec<Vec3>| {
             *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
                 positions.push(((positions[a as usize] + positions[b as usize]) * 0.5).normalize());
@@ -104,10 +93,7 @@ pub fn icosphere(center: Vec3, radius: f32, level: u32) -> Mesh {
         }
         triangles = next;
     }
-    build(
-        positions.into_iter().map(|p| center + p * radius).collect(),
-        triangles,
-    )
+    build(positions.into_iter().map(|p| center + p * radius).collect(), triangles)
 }
 
 /// A UV sphere with `stacks` rings and `slices` segments (poles are single vertices). Closed.
@@ -118,11 +104,7 @@ pub fn uv_sphere(center: Vec3, radius: f32, stacks: u32, slices: u32) -> Mesh {
         let phi = std::f32::consts::PI * i as f32 / stacks as f32;
         for j in 0..slices {
             let theta = std::f32::consts::TAU * j as f32 / slices as f32;
-            positions.push(
-                center
-                    + radius
-                        * Vec3::new(phi.sin() * theta.cos(), phi.cos(), -phi.sin() * theta.sin()),
-            );
+            positions.push(center + radius * Vec3::new(phi.sin() * theta.cos(), phi.cos(), -phi.sin() * theta.sin()));
         }
     }
     positions.push(center - Vec3::Y * radius);
@@ -135,12 +117,7 @@ pub fn uv_sphere(center: Vec3, radius: f32, stacks: u32, slices: u32) -> Mesh {
     }
     for i in 1..stacks - 1 {
         for j in 0..slices {
-            let (a, b, c, d) = (
-                ring(i, j),
-                ring(i + 1, j),
-                ring(i + 1, j + 1),
-                ring(i, j + 1),
-            );
+            let (a, b, c, d) = (ring(i, j), ring(i + 1, j), ring(i + 1, j + 1), ring(i, j + 1));
             triangles.push([a, b, c]);
             triangles.push([a, c, d]);
         }
@@ -183,9 +160,7 @@ pub fn large_torus(triangles: usize) -> Mesh {
 
 /// `count` disjoint closed components (icospheres of level 1 in a row), for component counts.
 pub fn disjoint_spheres(count: usize) -> Mesh {
-    let parts: Vec<Mesh> = (0..count.max(1))
-        .map(|i| icosphere(Vec3::new(3.0 * i as f32, 0.0, 0.0), 1.0, 1))
-        .collect();
+    let parts: Vec<Mesh> = (0..count.max(1)).map(|i| icosphere(Vec3::new(3.0 * i as f32, 0.0, 0.0), 1.0, 1)).collect();
     Mesh::merge(&parts).expect("valid parts")
 }
 
@@ -211,13 +186,7 @@ pub fn open_cylinder(radius: f32, height: f32, segments: u32) -> Mesh {
 
 /// A "book": three triangles sharing one edge (the spine), so that edge is non-manifold.
 pub fn book() -> Mesh {
-    let positions = vec![
-        Vec3::ZERO,
-        Vec3::Y,
-        Vec3::X,
-        Vec3::Z,
-        Vec3::new(-1.0, 0.0, -1.0),
-    ];
+    let positions = vec![Vec3::ZERO, Vec3::Y, Vec3::X, Vec3::Z, Vec3::new(-1.0, 0.0, -1.0)];
     build(positions, vec![[0, 1, 2], [1, 0, 3], [0, 1, 4]])
 }
 
@@ -234,11 +203,7 @@ pub fn grid(n: u32, size: f32, y: f32) -> Mesh {
     let mut positions = Vec::new();
     for i in 0..=n {
         for j in 0..=n {
-            positions.push(Vec3::new(
-                size * (j as f32 / n as f32 - 0.5),
-                y,
-                size * (i as f32 / n as f32 - 0.5),
-            ));
+            positions.push(Vec3::new(size * (j as f32 / n as f32 - 0.5), y, size * (i as f32 / n as f32 - 0.5)));
         }
     }
     let at = |i: u32, j: u32| i * (n + 1) + j;
@@ -255,19 +220,12 @@ pub fn grid(n: u32, size: f32, y: f32) -> Mesh {
 /// The mesh with every triangle given its own three vertex copies, as a loader that splits at
 /// every seam would produce. Welding it gives the original connectivity back.
 pub fn unwelded(mesh: &Mesh) -> Mesh {
-    let positions = mesh
-        .triangles()
-        .iter()
-        .flat_map(|t| t.map(|i| mesh.positions()[i as usize]))
-        .collect();
-    let triangles = (0..mesh.triangles().len() as u32)
-        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
-        .collect();
+    let positions = mesh.triangles().iter().flat_map(|t| t.map(|i| mesh.positions()[i as usize])).collect();
+    let triangles = (0..mesh.triangles().len() as u32).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
     build(positions, triangles)
 }
 
 /// The mesh moved by an affine transform (a convenience over [`Mesh::transformed`]).
 pub fn moved(mesh: &Mesh, matrix: Mat4) -> Mesh {
-    mesh.transformed(matrix)
-        .expect("a finite transform of a valid mesh")
+    mesh.transformed(matrix).expect("a finite transform of a valid mesh")
 }

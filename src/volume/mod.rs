@@ -48,11 +48,7 @@ impl VolumeRanges {
 #[non_exhaustive]
 pub enum VolumeError {
     #[error("index {index} at position {at} is out of range for {vertex_count} vertices")]
-    IndexOutOfRange {
-        at: usize,
-        index: u32,
-        vertex_count: usize,
-    },
+    IndexOutOfRange { at: usize, index: u32, vertex_count: usize },
     #[error("the ranges cover {ranges} indices but the buffer holds {indices}")]
     RangeMismatch { ranges: usize, indices: usize },
     #[error("a part of {count} indices is not made of whole triangles")]
@@ -83,17 +79,10 @@ impl VolumeBuffers {
         ranges: VolumeRanges,
     ) -> Result<VolumeBuffers, VolumeError> {
         validate(vertices.len(), &indices, ranges)?;
-        if let Some(vertex) = vertices
-            .iter()
-            .position(|v| !v.iter().all(|c| c.is_finite()))
-        {
+        if let Some(vertex) = vertices.iter().position(|v| !v.iter().all(|c| c.is_finite())) {
             return Err(VolumeError::NonFiniteVertex { vertex });
         }
-        Ok(VolumeBuffers {
-            vertices,
-            indices,
-            ranges,
-        })
+        Ok(VolumeBuffers { vertices, indices, ranges })
     }
 
     pub fn vertices(&self) -> &[HVertex] {
@@ -113,43 +102,22 @@ impl VolumeBuffers {
     }
     /// The triangles of one index range, as vertex triples.
     pub fn triangles(&self, range: Range<usize>) -> impl Iterator<Item = [HVertex; 3]> + '_ {
-        self.indices[range]
-            .chunks_exact(3)
-            .map(|t| [0, 1, 2].map(|k| self.vertices[t[k] as usize]))
+        self.indices[range].chunks_exact(3).map(|t| [0, 1, 2].map(|k| self.vertices[t[k] as usize]))
     }
 }
 
 /// Checks that `indices` are in range and that `ranges` tile the buffer in whole triangles.
-pub(crate) fn validate(
-    vertex_count: usize,
-    indices: &[u32],
-    ranges: VolumeRanges,
-) -> Result<(), VolumeError> {
-    for count in [
-        ranges.side_indices,
-        ranges.far_cap_indices,
-        ranges.near_cap_indices,
-    ] {
+pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRanges) -> Result<(), VolumeError> {
+    for count in [ranges.side_indices, ranges.far_cap_indices, ranges.near_cap_indices] {
         if count % 3 != 0 {
             return Err(VolumeError::PartialTriangle { count });
         }
     }
     if ranges.total_indices() != indices.len() {
-        return Err(VolumeError::RangeMismatch {
-            ranges: ranges.total_indices(),
-            indices: indices.len(),
-        });
+        return Err(VolumeError::RangeMismatch { ranges: ranges.total_indices(), indices: indices.len() });
     }
-    if let Some((at, &index)) = indices
-        .iter()
-        .enumerate()
-        .find(|&(_, &i)| i as usize >= vertex_count)
-    {
-        return Err(VolumeError::IndexOutOfRange {
-            at,
-            index,
-            vertex_count,
-        });
+    if let Some((at, &index)) = indices.iter().enumerate().find(|&(_, &i)| i as usize >= vertex_count) {
+        return Err(VolumeError::IndexOutOfRange { at, index, vertex_count });
     }
     Ok(())
 }
