@@ -12,6 +12,7 @@
 
 pub mod light;
 pub mod mesh;
+pub mod topology;
 pub mod volume;
 
 #[cfg(feature = "bake")]
