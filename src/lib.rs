@@ -10,8 +10,11 @@
 #![forbid(unsafe_code)]
 #![warn(missing_debug_implementations)]
 
+pub mod caster;
+pub mod facing;
 pub mod light;
 pub mod mesh;
+pub mod silhouette;
 pub mod topology;
 pub mod volume;
 

@@ -148,7 +148,7 @@ impl Mesh {
     /// Validates a mesh from borrowed slices: positions as `[f32; 3]` (or anything `Pod` of that
     /// layout) and a flat index list, three indices per triangle.
     pub fn from_slices(positions: &[[f32; 3]], indices: &[u32]) -> Result<Mesh, MeshError> {
-        if indices.len() % 3 != 0 {
+        if !indices.len().is_multiple_of(3) {
             return Err(MeshError::PartialTriangle { len: indices.len() });
         }
         let triangles = indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();

@@ -109,7 +109,7 @@ impl VolumeBuffers {
 /// Checks that `indices` are in range and that `ranges` tile the buffer in whole triangles.
 pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRanges) -> Result<(), VolumeError> {
     for count in [ranges.side_indices, ranges.far_cap_indices, ranges.near_cap_indices] {
-        if count % 3 != 0 {
+        if !count.is_multiple_of(3) {
             return Err(VolumeError::PartialTriangle { count });
         }
     }
@@ -120,4 +120,63 @@ pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRange
         return Err(VolumeError::IndexOutOfRange { at, index, vertex_count });
     }
     Ok(())
+}
+
+mod build;
+
+pub use build::{Caps, Extrusion, FINITE_REACH, VertexMap, far_vertex};
+pub(crate) use build::{CpuNumbering, GpuNumbering, emit};
+
+use crate::light::Light;
+use crate::mesh::Mesh;
+
+/// The light-independent half of the GPU-extrusion layout (Doom 3's shadow cache): `2N`
+/// vertices, `(x, y, z, 1)` for every mesh vertex, then `(x, y, z, 0)` for every mesh vertex.
+/// Built once per mesh. A vertex shader makes the far copies per light with the same formula
+/// as [`far_vertex`], written in GLSL as:
+///
+/// ```glsl
+/// vec4 p = v.w == 1.0 ? v : vec4(v.xyz * light.w - light.xyz, 0.0);
+/// ```
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExtrusionVertices {
+    vertices: Vec<HVertex>,
+}
+
+impl ExtrusionVertices {
+    pub fn new(mesh: &Mesh) -> ExtrusionVertices {
+        let near = mesh.positions().iter().map(|p| p.extend(1.0).to_array());
+        let far = mesh.positions().iter().map(|p| p.extend(0.0).to_array());
+        ExtrusionVertices { vertices: near.chain(far).collect() }
+    }
+
+    pub fn vertices(&self) -> &[HVertex] {
+        &self.vertices
+    }
+
+    /// What the vertex shader outputs for vertex `index` under `light` (a CPU reference).
+    pub fn shade(&self, index: u32, light: &Light) -> HVertex {
+        let v = self.vertices[index as usize];
+        if v[3] == 1.0 { v } else { far_vertex(glam::Vec3::new(v[0], v[1], v[2]), light, Extrusion::Infinite) }
+    }
+}
+
+/// The per-light half of the GPU-extrusion layout: indices into [`ExtrusionVertices`], in the
+/// same order as [`VolumeBuffers`] (sides, far cap, near cap). Reused across frames.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct VolumeIndexBuffer {
+    pub(crate) indices: Vec<u32>,
+    pub(crate) ranges: VolumeRanges,
+}
+
+impl VolumeIndexBuffer {
+    pub fn new() -> VolumeIndexBuffer {
+        VolumeIndexBuffer::default()
+    }
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+    pub fn ranges(&self) -> VolumeRanges {
+        self.ranges
+    }
 }

@@ -1,0 +1,303 @@
+//! A mesh prepared for shadow volumes: topology, face planes and clusters, built once; then a
+//! volume per light into caller-owned buffers.
+
+use std::time::{Duration, Instant};
+
+use glam::Vec3;
+
+use crate::facing::{FacePlanes, FaceSet};
+use crate::light::Light;
+use crate::mesh::Mesh;
+use crate::silhouette::clusters::{CLUSTER_FACES, ClusteredEdges};
+use crate::silhouette::{Casting, SilhouetteEdge};
+use crate::topology::{EdgeCounts, Topology};
+use crate::volume::{
+    Caps, CpuNumbering, Extrusion, ExtrusionVertices, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer,
+    VolumeRanges, emit, far_vertex,
+};
+
+/// How the silhouette is found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum SilhouetteMethod {
+    /// Clustered when the mesh is large and smooth enough for cones to pay, else linear.
+    #[default]
+    Auto,
+    /// Every face and edge tested.
+    Linear,
+    /// Uniform clusters skipped (same output as linear).
+    Clustered,
+}
+
+/// Options for one volume.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct VolumeOptions {
+    pub casting: Casting,
+    pub caps: Caps,
+    pub extrusion: Extrusion,
+    pub silhouette: SilhouetteMethod,
+}
+
+/// Why no volume could be made.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum VolumeBuildError {
+    #[error(
+        "one-sided casting needs a closed mesh, but this one has {} boundary, {} non-manifold and {} inconsistent edges; use two-sided casting (or Casting::Auto)",
+        .0.boundary, .0.non_manifold, .0.inconsistent
+    )]
+    NotClosed(EdgeCounts),
+    #[error("finite extrusion needs a point light with a range")]
+    ExtrusionNeedsRange,
+    #[error("the volume would need {0} indices, more than u32 can count")]
+    TooLarge(usize),
+}
+
+/// Per-stage wall times of one build.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StageTimings {
+    pub facing_and_silhouette: Duration,
+    pub extrude: Duration,
+}
+
+/// What one build produced.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct VolumeStats {
+    /// Silhouette records with non-zero multiplicity.
+    pub silhouette_edges: usize,
+    pub side_triangles: usize,
+    pub far_cap_triangles: usize,
+    pub near_cap_triangles: usize,
+    /// Faces that needed the exact facing predicate.
+    pub exact_facing_fallbacks: usize,
+    /// The casting rule used after resolving [`Casting::Auto`].
+    pub casting: Casting,
+    /// Whether the clustered silhouette was used.
+    pub clustered: bool,
+    pub timings: StageTimings,
+}
+
+/// Scratch storage reused across builds (no allocation once warm).
+#[derive(Clone, Debug, Default)]
+pub struct VolumeScratch {
+    lit: FaceSet,
+    silhouette: Vec<SilhouetteEdge>,
+    vertex_map: VertexMap,
+}
+
+impl VolumeScratch {
+    pub fn new() -> VolumeScratch {
+        VolumeScratch::default()
+    }
+    /// The silhouette of the last build.
+    pub fn silhouette(&self) -> &[SilhouetteEdge] {
+        &self.silhouette
+    }
+    /// The lit faces of the last build (faces numbered as in [`ShadowCaster::mesh`]).
+    pub fn lit_faces(&self) -> &FaceSet {
+        &self.lit
+    }
+}
+
+/// A mesh prepared once for any number of lights.
+///
+/// ```
+/// use glam::Vec3;
+/// use shadow_volume::{Light, caster::{ShadowCaster, VolumeOptions, VolumeScratch}, mesh::shapes, volume::VolumeBuffers};
+///
+/// let caster = ShadowCaster::new(&shapes::unit_cube());
+/// let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
+/// let light = Light::point(Vec3::new(0.3, 4.0, 0.2))?;
+/// let stats = caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume)?;
+/// assert_eq!(stats.silhouette_edges, 4); // the top face's outline
+/// assert_eq!(volume.ranges().side_indices, 4 * 6);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct ShadowCaster {
+    mesh: Mesh,
+    topology: Topology,
+    planes: FacePlanes,
+    edges: ClusteredEdges,
+    clusters_pay: bool,
+}
+
+impl ShadowCaster {
+    /// Prepares `mesh`: faces are renumbered along a Morton curve (the set of triangles is
+    /// unchanged), then topology, planes and clusters are built. The mesh should be welded
+    /// (see [`crate::mesh::weld`]) so that seams do not open it.
+    pub fn new(mesh: &Mesh) -> ShadowCaster {
+        let mesh = morton_ordered(mesh);
+        let topology = Topology::build(&mesh);
+        let planes = FacePlanes::new(&mesh);
+        let edges = ClusteredEdges::new(&mesh, &topology);
+        let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
+        let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
+        ShadowCaster { mesh, topology, planes, edges, clusters_pay }
+    }
+
+    /// The mesh as renumbered for casting.
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+    pub fn topology(&self) -> &Topology {
+        &self.topology
+    }
+    pub fn is_closed(&self) -> bool {
+        self.topology.is_closed()
+    }
+
+    /// The light-independent vertices of the GPU layout.
+    pub fn extrusion_vertices(&self) -> ExtrusionVertices {
+        ExtrusionVertices::new(&self.mesh)
+    }
+
+    /// Facing and silhouette for `light` into `scratch`; returns (casting, exact fallbacks, clustered).
+    fn silhouette(
+        &self,
+        light: &Light,
+        options: &VolumeOptions,
+        scratch: &mut VolumeScratch,
+    ) -> Result<(Casting, usize, bool), VolumeBuildError> {
+        let casting = options.casting.resolve(self.is_closed());
+        if casting != Casting::TwoSided && !self.is_closed() {
+            return Err(VolumeBuildError::NotClosed(self.topology.counts()));
+        }
+        if options.extrusion == Extrusion::ToRange && light.range().is_none() {
+            return Err(VolumeBuildError::ExtrusionNeedsRange);
+        }
+        let clustered = match options.silhouette {
+            SilhouetteMethod::Auto => self.clusters_pay,
+            SilhouetteMethod::Linear => false,
+            SilhouetteMethod::Clustered => true,
+        };
+        let (lit, out) = (&mut scratch.lit, &mut scratch.silhouette);
+        let fallbacks = if clustered {
+            self.edges.clustered(&self.planes, &self.mesh, light, casting, lit, out)
+        } else {
+            self.edges.linear(&self.planes, &self.mesh, light, casting, lit, out)
+        };
+        Ok((casting, fallbacks, clustered))
+    }
+
+    /// Builds the CPU-extruded volume for `light` into `out` (cleared first, storage reused).
+    pub fn build(
+        &self,
+        light: &Light,
+        options: &VolumeOptions,
+        scratch: &mut VolumeScratch,
+        out: &mut VolumeBuffers,
+    ) -> Result<VolumeStats, VolumeBuildError> {
+        let start = Instant::now();
+        let (casting, fallbacks, clustered) = self.silhouette(light, options, scratch)?;
+        let silhouette_done = Instant::now();
+        out.clear();
+        let directional = light.is_directional();
+        let apex = directional.then(|| {
+            out.vertices.push(far_vertex(Vec3::ZERO, light, Extrusion::Infinite));
+            0
+        });
+        scratch.vertex_map.begin(self.mesh.positions().len());
+        let mut numbering = CpuNumbering {
+            map: &mut scratch.vertex_map,
+            vertices: &mut out.vertices,
+            positions: self.mesh.positions(),
+            light,
+            extrusion: options.extrusion,
+            apex,
+        };
+        out.ranges = emit(
+            &self.mesh,
+            &scratch.silhouette,
+            &scratch.lit,
+            casting,
+            options.caps,
+            directional,
+            &mut numbering,
+            &mut out.indices,
+        );
+        let timings =
+            StageTimings { facing_and_silhouette: silhouette_done - start, extrude: silhouette_done.elapsed() };
+        Ok(self.stats(&scratch.silhouette, out.ranges, fallbacks, casting, clustered, timings))
+    }
+
+    /// Builds the per-light indices of the GPU layout into `out` (cleared first, storage
+    /// reused). Only infinite extrusion: finite extrusion needs the CPU layout.
+    pub fn build_indices(
+        &self,
+        light: &Light,
+        options: &VolumeOptions,
+        scratch: &mut VolumeScratch,
+        out: &mut VolumeIndexBuffer,
+    ) -> Result<VolumeStats, VolumeBuildError> {
+        let start = Instant::now();
+        let options = VolumeOptions { extrusion: Extrusion::Infinite, ..*options };
+        let (casting, fallbacks, clustered) = self.silhouette(light, &options, scratch)?;
+        let silhouette_done = Instant::now();
+        out.indices.clear();
+        let mut numbering = GpuNumbering { vertex_count: self.mesh.positions().len() as u32 };
+        out.ranges = emit(
+            &self.mesh,
+            &scratch.silhouette,
+            &scratch.lit,
+            casting,
+            options.caps,
+            light.is_directional(),
+            &mut numbering,
+            &mut out.indices,
+        );
+        let timings =
+            StageTimings { facing_and_silhouette: silhouette_done - start, extrude: silhouette_done.elapsed() };
+        Ok(self.stats(&scratch.silhouette, out.ranges, fallbacks, casting, clustered, timings))
+    }
+
+    fn stats(
+        &self,
+        silhouette: &[SilhouetteEdge],
+        ranges: VolumeRanges,
+        fallbacks: usize,
+        casting: Casting,
+        clustered: bool,
+        timings: StageTimings,
+    ) -> VolumeStats {
+        VolumeStats {
+            silhouette_edges: silhouette.len(),
+            side_triangles: ranges.side_indices as usize / 3,
+            far_cap_triangles: ranges.far_cap_indices as usize / 3,
+            near_cap_triangles: ranges.near_cap_indices as usize / 3,
+            exact_facing_fallbacks: fallbacks,
+            casting,
+            clustered,
+            timings,
+        }
+    }
+}
+
+/// The mesh with its faces sorted by the Morton code of their centroids, so that fixed-size
+/// runs of faces are compact clusters.
+fn morton_ordered(mesh: &Mesh) -> Mesh {
+    let bounds = mesh.bounds();
+    let extent = bounds.size().max_element().max(f32::MIN_POSITIVE);
+    let positions = mesh.positions();
+    let mut keyed: Vec<(u64, [u32; 3])> = mesh
+        .triangles()
+        .iter()
+        .map(|t| {
+            let centroid = t.iter().map(|&i| positions[i as usize]).sum::<Vec3>() / 3.0;
+            let q = ((centroid - bounds.min) / extent * 2_097_151.0).clamp(Vec3::ZERO, Vec3::splat(2_097_151.0));
+            (morton3(q.x as u64) | morton3(q.y as u64) << 1 | morton3(q.z as u64) << 2, *t)
+        })
+        .collect();
+    keyed.sort_by_key(|&(key, _)| key);
+    let triangles = keyed.into_iter().map(|(_, t)| t).collect();
+    Mesh::new(positions.to_vec(), triangles).expect("a renumbering of a valid mesh is valid")
+}
+
+/// Spreads the low 21 bits of `x` three bits apart.
+fn morton3(mut x: u64) -> u64 {
+    x &= 0x1f_ffff;
+    x = (x | x << 32) & 0x1f00000000ffff;
+    x = (x | x << 16) & 0x1f0000ff0000ff;
+    x = (x | x << 8) & 0x100f00f00f00f00f;
+    x = (x | x << 4) & 0x10c30c30c30c30c3;
+    (x | x << 2) & 0x1249249249249249
+}

@@ -1,0 +1,282 @@
+//! Stage 3, facing: which faces a light strictly lights, decided once per face per light.
+//!
+//! A face is lit when the light is strictly on its front side. A light exactly in a face's
+//! plane counts as not lit. Every later stage reads these bits, so every edge sees the same
+//! decision and the volume stays closed whatever the numerics.
+//!
+//! The fast path evaluates a precomputed f32 plane, `s = n·L.xyz + d·L.w`, and trusts its sign
+//! only when `|s|` exceeds a per-face error bound. Otherwise the exact path decides: Shewchuk's
+//! `orient3d` (the `robust` crate) for point lights, and an exact expansion sum of the triple
+//! product for directional lights. Both are exact for the f32 input, so the decision is the
+//! exact one for every face.
+//!
+//! The bound: planes are built in f64 from the f32 vertices and scaled by a power of two (an
+//! exact step) so that the largest normal component lies in [1, 2). With `u = 2⁻⁵³`, each
+//! f64 normal component is within `8u(|p|+|q|)` of the exact cross product (two rounded
+//! differences, two products and a subtraction, for the component `p − q`), and `d = −n·a`
+//! carries that error times `|a|` plus `4u Σ|nᵢaᵢ|`. Rounding to f32 adds `2⁻²⁴` relative per
+//! value, and the f32 dot product of four terms adds at most `γ₄ Σ|terms|` (`γ₄ < 5·2⁻²⁴`).
+//! Folding the normal and offset terms into one per-face scalar `t` with the mesh's reach
+//! `R = max |v|₁` gives `|s − s_exact| ≤ t·(|L.xyz|₁ + R·|L.w|)`, and `t` is stored doubled to
+//! cover the rounding of that product itself.
+
+use glam::{DVec3, Vec4};
+
+use crate::light::Light;
+use crate::mesh::Mesh;
+
+/// A face plane `n·x + d = 0` with `n` the outward (counter-clockwise) normal, scaled.
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct FacePlane {
+    pub normal: [f32; 3],
+    pub offset: f32,
+}
+
+/// Face planes and their error bounds, built once per mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FacePlanes {
+    planes: Vec<FacePlane>,
+    tolerances: Vec<f32>,
+    reach: f32,
+}
+
+const U64: f64 = f64::EPSILON / 2.0;
+const U32: f64 = f32::EPSILON as f64 / 2.0;
+
+impl FacePlanes {
+    /// Planes of every face of `mesh`.
+    pub fn new(mesh: &Mesh) -> FacePlanes {
+        let positions = mesh.positions();
+        let reach64 =
+            positions.iter().map(|p| p.abs().element_sum() as f64).fold(0.0, f64::max).max(f32::MIN_POSITIVE as f64);
+        let (planes, tolerances) = mesh
+            .triangles()
+            .iter()
+            .map(|t| plane_with_tolerance(t.map(|i| positions[i as usize].as_dvec3()), reach64))
+            .unzip();
+        FacePlanes { planes, tolerances, reach: round_up_f32(reach64) }
+    }
+
+    pub fn planes(&self) -> &[FacePlane] {
+        &self.planes
+    }
+
+    pub fn len(&self) -> usize {
+        self.planes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.planes.is_empty()
+    }
+
+    /// Decides every face for `light` into `lit` (resized as needed, its storage reused) and
+    /// returns how many faces needed the exact path. `mesh` must be the mesh the planes came from.
+    pub fn classify(&self, mesh: &Mesh, light: &Light, lit: &mut FaceSet) -> usize {
+        self.classify_range(mesh, light, 0..self.planes.len(), lit)
+    }
+
+    /// Like [`FacePlanes::classify`], deciding only faces in `faces` (the other bits keep their
+    /// previous values; `lit` is resized to the face count).
+    pub fn classify_range(
+        &self,
+        mesh: &Mesh,
+        light: &Light,
+        faces: std::ops::Range<usize>,
+        lit: &mut FaceSet,
+    ) -> usize {
+        lit.resize(self.planes.len());
+        let l = light.homogeneous();
+        let scale = self.bound_scale(l);
+        let mut fallbacks = 0;
+        // Whole 64-face words at a time, so the bits are written without read-modify-write.
+        let mut face = faces.start;
+        while face < faces.end {
+            let word_end = ((face / 64 + 1) * 64).min(faces.end);
+            let mut word = lit.words[face / 64];
+            for f in face..word_end {
+                let plane = self.planes[f];
+                let s = Vec4::from_array([plane.normal[0], plane.normal[1], plane.normal[2], plane.offset]).dot(l);
+                let bound = self.tolerances[f] * scale;
+                let is_lit = if s > bound {
+                    true
+                } else if s < -bound {
+                    false
+                } else {
+                    fallbacks += 1;
+                    exact_is_lit(mesh, f, l)
+                };
+                let bit = 1u64 << (f % 64);
+                word = if is_lit { word | bit } else { word & !bit };
+            }
+            lit.words[face / 64] = word;
+            face = word_end;
+        }
+        fallbacks
+    }
+
+    /// The per-light factor of the error bound: `|L.xyz|₁ + R·|L.w|`, rounded up.
+    fn bound_scale(&self, l: Vec4) -> f32 {
+        let scale = (l.x.abs() + l.y.abs() + l.z.abs()) + self.reach * l.w.abs();
+        scale * (1.0 + 4.0 * f32::EPSILON)
+    }
+}
+
+/// The plane of triangle `p` and its error-bound scalar (see the module docs).
+fn plane_with_tolerance(p: [DVec3; 3], reach: f64) -> (FacePlane, f32) {
+    let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
+    let normal = e1.cross(e2);
+    let terms = DVec3::new(
+        (e1.y * e2.z).abs() + (e1.z * e2.y).abs(),
+        (e1.z * e2.x).abs() + (e1.x * e2.z).abs(),
+        (e1.x * e2.y).abs() + (e1.y * e2.x).abs(),
+    );
+    let normal_error = 8.0 * U64 * terms;
+    let magnitude = normal.abs().max_element().max(normal_error.max_element());
+    if magnitude == 0.0 {
+        // Exactly degenerate: the exact path will find the light in the plane.
+        return (FacePlane::default(), 0.0);
+    }
+    let scale = 2f64.powi(-magnitude.log2().floor() as i32);
+    let (normal, normal_error) = (normal * scale, normal_error * scale);
+    let offset = -normal.dot(p[0]);
+    let offset_error = normal_error.dot(p[0].abs()) + 4.0 * U64 * (normal * p[0]).abs().element_sum();
+
+    let plane = FacePlane { normal: normal.as_vec3().to_array(), offset: offset as f32 };
+    if !plane.offset.is_finite() || !normal.as_vec3().is_finite() {
+        return (plane, f32::INFINITY);
+    }
+    let normal_f = normal.as_vec3().as_dvec3();
+    let normal_total = (normal_error + U32 * normal.abs()).max_element() + 5.0 * U32 * normal_f.abs().max_element();
+    let offset_total = offset_error + U32 * offset.abs() + 5.0 * U32 * (plane.offset as f64).abs();
+    (plane, round_up_f32(2.0 * normal_total.max(offset_total / reach)))
+}
+
+/// The smallest f32 not below `x` (for non-negative `x`), or infinity.
+fn round_up_f32(x: f64) -> f32 {
+    let y = x as f32;
+    if (y as f64) < x { f32::from_bits(y.to_bits() + 1) } else { y }
+}
+
+/// The exact decision for face `f`: is the light strictly on its front side?
+fn exact_is_lit(mesh: &Mesh, f: usize, l: Vec4) -> bool {
+    let [a, b, c] = mesh.triangles()[f].map(|i| mesh.positions()[i as usize]);
+    if l.w != 0.0 {
+        let coord = |v: glam::Vec3| robust::Coord3D { x: v.x, y: v.y, z: v.z };
+        // robust: positive when the fourth point is below, i.e. behind a counter-clockwise face.
+        robust::orient3d(coord(a), coord(b), coord(c), robust::Coord3D { x: l.x, y: l.y, z: l.z }) < 0.0
+    } else {
+        directional_facing_sign(a.to_array(), b.to_array(), c.to_array(), l.truncate().to_array()) > 0
+    }
+}
+
+/// The exact sign of `((b − a) × (c − a))·l` for f32 input, as −1, 0 or 1.
+///
+/// The normal is `a×b + b×c + c×a`, so the value is a sum of 18 triple products of f32
+/// numbers. A product of two f32 values is exact in f64; the third factor gives an exact
+/// two-term result by a fused multiply-add; the 36 terms are summed exactly as a
+/// non-overlapping expansion (Shewchuk's grow-expansion).
+pub fn directional_facing_sign(a: [f32; 3], b: [f32; 3], c: [f32; 3], l: [f32; 3]) -> i32 {
+    let mut expansion: Vec<f64> = Vec::with_capacity(64);
+    let mut add_triple = |x: f32, y: f32, z: f32, sign: f64| {
+        let xy = x as f64 * y as f64; // exact: 48 significant bits
+        let hi = xy * z as f64;
+        let lo = xy.mul_add(z as f64, -hi);
+        grow_expansion(&mut expansion, sign * hi);
+        grow_expansion(&mut expansion, sign * lo);
+    };
+    // det[p, q, l] = p·(q × l), for (p, q) in (a, b), (b, c), (c, a).
+    for (p, q) in [(a, b), (b, c), (c, a)] {
+        add_triple(p[0], q[1], l[2], 1.0);
+        add_triple(p[0], q[2], l[1], -1.0);
+        add_triple(p[1], q[2], l[0], 1.0);
+        add_triple(p[1], q[0], l[2], -1.0);
+        add_triple(p[2], q[0], l[1], 1.0);
+        add_triple(p[2], q[1], l[0], -1.0);
+    }
+    // The expansion's largest-magnitude component carries the sign of the sum.
+    match expansion.iter().rev().find(|&&x| x != 0.0) {
+        Some(&x) if x > 0.0 => 1,
+        Some(_) => -1,
+        None => 0,
+    }
+}
+
+/// Adds `x` to a non-overlapping expansion (components in increasing magnitude), exactly.
+fn grow_expansion(expansion: &mut Vec<f64>, x: f64) {
+    let mut q = x;
+    let mut out = 0;
+    for i in 0..expansion.len() {
+        let e = expansion[i];
+        let sum = q + e;
+        let b_virtual = sum - q;
+        let error = (q - (sum - b_virtual)) + (e - b_virtual);
+        q = sum;
+        if error != 0.0 {
+            expansion[out] = error;
+            out += 1;
+        }
+    }
+    expansion.truncate(out);
+    if q != 0.0 {
+        expansion.push(q);
+    }
+}
+
+/// A set of faces as a bitset, reused across lights.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct FaceSet {
+    words: Vec<u64>,
+    len: usize,
+}
+
+impl FaceSet {
+    pub fn new() -> FaceSet {
+        FaceSet::default()
+    }
+
+    /// Resizes to `len` faces; new faces are not in the set.
+    pub fn resize(&mut self, len: usize) {
+        self.words.resize(len.div_ceil(64), 0);
+        if !len.is_multiple_of(64) {
+            // Drop stale bits past the end, left by a longer set.
+            self.words[len / 64] &= (1u64 << (len % 64)) - 1;
+        }
+        self.len = len;
+    }
+
+    #[inline]
+    pub fn contains(&self, face: u32) -> bool {
+        self.words[face as usize / 64] >> (face % 64) & 1 == 1
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Sets every face in `faces` to `value`. Whole words are written directly, so a range
+    /// aligned to 64 faces costs one store per word.
+    pub fn fill_range(&mut self, faces: std::ops::Range<usize>, value: bool) {
+        let mut face = faces.start;
+        while face < faces.end {
+            let word_end = ((face / 64 + 1) * 64).min(faces.end);
+            let bits = if word_end - face == 64 { u64::MAX } else { ((1u64 << (word_end - face)) - 1) << (face % 64) };
+            let word = &mut self.words[face / 64];
+            *word = if value { *word | bits } else { *word & !bits };
+            face = word_end;
+        }
+    }
+
+    /// How many faces are in the set.
+    pub fn count(&self) -> usize {
+        self.words.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    pub fn words(&self) -> &[u64] {
+        &self.words
+    }
+}

@@ -1,0 +1,265 @@
+//! Sublinear silhouettes for smooth meshes: faces in fixed clusters with normal cones.
+//!
+//! Faces are numbered so that cluster `k` is faces `k·CLUSTER_FACES ..` (the caster sorts
+//! them along a Morton curve first). A cluster whose faces provably all face the same way for
+//! a light has no silhouette among its interior edges, so only edges on cluster borders and
+//! inside mixed clusters are tested. The proof is conservative in f64 against the real geometry
+//! of the f32 vertices, so it agrees with the exact per-face decision, and the output equals the
+//! linear scan's, record for record.
+
+use glam::{DVec3, Vec4};
+
+use super::{Casting, SilhouetteEdge};
+use crate::facing::{FacePlanes, FaceSet};
+use crate::light::Light;
+use crate::mesh::Mesh;
+use crate::topology::{Edge, Topology};
+
+/// Faces per cluster: a multiple of 64, so a uniform cluster fills whole bitset words.
+pub const CLUSTER_FACES: usize = 128;
+
+/// The facing of a whole cluster for one light.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClusterFacing {
+    AllLit,
+    AllUnlit,
+    Mixed,
+}
+
+/// A bounding sphere and a cone holding every face normal of a cluster.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormalCone {
+    pub center: DVec3,
+    pub radius: f64,
+    pub axis: DVec3,
+    /// cos and sin of the cone's half-angle; `cos_half_angle <= 0` means the cone is useless.
+    pub cos_half_angle: f64,
+    pub sin_half_angle: f64,
+}
+
+impl NormalCone {
+    /// Decides a whole cluster if the geometry allows, else [`ClusterFacing::Mixed`].
+    pub fn facing(&self, light: Vec4) -> ClusterFacing {
+        if self.cos_half_angle <= 0.0 {
+            return ClusterFacing::Mixed;
+        }
+        let l = light.as_dvec4();
+        // Directional: v is the direction towards the light; point: from the sphere's centre.
+        let (v, r) = if l.w == 0.0 { (l.truncate(), 0.0) } else { (l.truncate() - self.center, self.radius) };
+        let length = v.length();
+        if length == 0.0 || !length.is_finite() {
+            return ClusterFacing::Mixed;
+        }
+        let cos_b = (self.axis.dot(v) / length).clamp(-1.0, 1.0);
+        let sin_b = (1.0 - cos_b * cos_b).max(0.0).sqrt();
+        // Over the cone: n·v ranges within |v|·[cos(min(β+α, π)), cos(max(β−α, 0))].
+        let (ca, sa) = (self.cos_half_angle, self.sin_half_angle);
+        let lowest = if cos_b * ca - sin_b * sa < -1.0 { -1.0 } else { cos_b * ca - sin_b * sa };
+        let highest = if cos_b >= ca { 1.0 } else { cos_b * ca + sin_b * sa };
+        let margin = 1e-9 * (length + r) + r;
+        if length * lowest > margin {
+            ClusterFacing::AllLit
+        } else if length * highest < -margin {
+            ClusterFacing::AllUnlit
+        } else {
+            ClusterFacing::Mixed
+        }
+    }
+}
+
+/// Edge records in cluster order: each cluster's interior manifold records, then the border.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClusteredEdges {
+    records: Vec<Edge>,
+    /// `interior_ends[k]` is one past cluster k's last interior record.
+    interior_ends: Vec<u32>,
+    /// Border runs: manifold records between clusters, inconsistent, boundary-like.
+    border_manifold_end: usize,
+    inconsistent_end: usize,
+    cones: Vec<NormalCone>,
+    face_count: usize,
+}
+
+impl ClusteredEdges {
+    /// Regroups `topology`'s records by cluster and builds each cluster's normal cone.
+    pub fn new(mesh: &Mesh, topology: &Topology) -> ClusteredEdges {
+        let face_count = mesh.triangles().len();
+        let cluster_count = face_count.div_ceil(CLUSTER_FACES);
+        let cluster = |face: u32| face as usize / CLUSTER_FACES;
+        let mut interior_ends = vec![0u32; cluster_count];
+        let mut border = Vec::new();
+        for e in topology.manifold_edges() {
+            if cluster(e.faces[0]) == cluster(e.faces[1]) {
+                interior_ends[cluster(e.faces[0])] += 1;
+            } else {
+                border.push(*e);
+            }
+        }
+        let mut start = 0;
+        let mut cursor = vec![0u32; cluster_count];
+        for (k, end) in interior_ends.iter_mut().enumerate() {
+            cursor[k] = start;
+            start += *end;
+            *end = start;
+        }
+        let mut records = vec![Edge { v: [0; 2], faces: [0; 2] }; start as usize];
+        for e in topology.manifold_edges() {
+            let k = cluster(e.faces[0]);
+            if k == cluster(e.faces[1]) {
+                records[cursor[k] as usize] = *e;
+                cursor[k] += 1;
+            }
+        }
+        records.extend_from_slice(&border);
+        let border_manifold_end = records.len();
+        records.extend_from_slice(topology.inconsistent_edges());
+        let inconsistent_end = records.len();
+        records.extend_from_slice(topology.boundary_like_edges());
+        let cones = (0..cluster_count)
+            .map(|k| cone_of(mesh, k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(face_count)))
+            .collect();
+        ClusteredEdges { records, interior_ends, border_manifold_end, inconsistent_end, cones, face_count }
+    }
+
+    pub fn cones(&self) -> &[NormalCone] {
+        &self.cones
+    }
+
+    pub fn cluster_count(&self) -> usize {
+        self.cones.len()
+    }
+
+    fn interior(&self, k: usize) -> &[Edge] {
+        let start = if k == 0 { 0 } else { self.interior_ends[k - 1] as usize };
+        &self.records[start..self.interior_ends[k] as usize]
+    }
+
+    fn scan_border(&self, lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+        let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
+        scan_manifold(&self.records[interior_end..self.border_manifold_end], lit, casting, out);
+        scan_paired(&self.records[self.border_manifold_end..self.inconsistent_end], lit, casting, out);
+        scan_single(&self.records[self.inconsistent_end..], lit, casting, out);
+    }
+
+    /// Linear scan in cluster order: classifies every face and tests every record.
+    pub fn linear(
+        &self,
+        planes: &FacePlanes,
+        mesh: &Mesh,
+        light: &Light,
+        casting: Casting,
+        lit: &mut FaceSet,
+        out: &mut Vec<SilhouetteEdge>,
+    ) -> usize {
+        out.clear();
+        let fallbacks = planes.classify(mesh, light, lit);
+        for k in 0..self.cluster_count() {
+            scan_manifold(self.interior(k), lit, casting, out);
+        }
+        self.scan_border(lit, casting, out);
+        fallbacks
+    }
+
+    /// Cluster-accelerated scan: same output as [`ClusteredEdges::linear`]. Faces of uniform
+    /// clusters get their bits without a per-face test; only mixed clusters' interiors and the
+    /// border are scanned. Returns the exact-path count.
+    pub fn clustered(
+        &self,
+        planes: &FacePlanes,
+        mesh: &Mesh,
+        light: &Light,
+        casting: Casting,
+        lit: &mut FaceSet,
+        out: &mut Vec<SilhouetteEdge>,
+    ) -> usize {
+        out.clear();
+        lit.resize(self.face_count);
+        let l = light.homogeneous();
+        let mut fallbacks = 0;
+        let mut mixed = Vec::new();
+        for (k, cone) in self.cones.iter().enumerate() {
+            let faces = k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(self.face_count);
+            match cone.facing(l) {
+                ClusterFacing::AllLit => lit.fill_range(faces, true),
+                ClusterFacing::AllUnlit => lit.fill_range(faces, false),
+                ClusterFacing::Mixed => {
+                    fallbacks += planes.classify_range(mesh, light, faces, lit);
+                    mixed.push(k);
+                }
+            }
+        }
+        for k in mixed {
+            scan_manifold(self.interior(k), lit, casting, out);
+        }
+        self.scan_border(lit, casting, out);
+        fallbacks
+    }
+}
+
+/// Manifold records: one-sided casting gives m = lit(f1) − lit(f0), two-sided twice that.
+#[inline]
+fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+    let factor = if casting == Casting::TwoSided { 2 } else { 1 };
+    for e in records {
+        let (l0, l1) = (lit.contains(e.faces[0]), lit.contains(e.faces[1]));
+        if l0 != l1 {
+            out.push(SilhouetteEdge { v: e.v, multiplicity: factor * (l1 as i32 - l0 as i32) });
+        }
+    }
+}
+
+/// Inconsistent records: both faces traverse v0 → v1.
+fn scan_paired(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+    for e in records {
+        let m = casting.sign(lit.contains(e.faces[0])) + casting.sign(lit.contains(e.faces[1]));
+        if m != 0 {
+            out.push(SilhouetteEdge { v: e.v, multiplicity: m });
+        }
+    }
+}
+
+/// Boundary-like records: one face.
+fn scan_single(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+    for e in records {
+        let m = casting.sign(lit.contains(e.faces[0]));
+        if m != 0 {
+            out.push(SilhouetteEdge { v: e.v, multiplicity: m });
+        }
+    }
+}
+
+/// The bounding sphere and normal cone of faces `faces`, widened for rounding (see module docs).
+fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
+    let positions = mesh.positions();
+    let triangles = &mesh.triangles()[faces];
+    let corners = || triangles.iter().flat_map(|t| t.iter().map(|&i| positions[i as usize].as_dvec3()));
+    let (lo, hi) = corners().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+    let center = (lo + hi) * 0.5;
+    let radius = corners().map(|p| (p - center).length()).fold(0.0, f64::max) * (1.0 + 1e-12);
+    let useless = NormalCone { center, radius, axis: DVec3::Z, cos_half_angle: -1.0, sin_half_angle: 0.0 };
+
+    // Unit normals with their direction error: for a sliver the rounded cross product is
+    // imprecise relative to its length, so such faces widen the cone (or disable it).
+    let mut normals = Vec::with_capacity(triangles.len());
+    for t in triangles {
+        let [a, b, c] = t.map(|i| positions[i as usize].as_dvec3());
+        let (e1, e2) = (b - a, c - a);
+        let n = e1.cross(e2);
+        let length = n.length();
+        let error = 16.0 * f64::EPSILON * e1.length() * e2.length();
+        if length <= 1e3 * error || !length.is_finite() {
+            return useless;
+        }
+        normals.push((n / length, error / length));
+    }
+    let axis = normals.iter().fold(DVec3::ZERO, |s, (n, _)| s + *n).normalize_or_zero();
+    if axis == DVec3::ZERO {
+        return useless;
+    }
+    let half_angle =
+        normals.iter().map(|(n, err)| n.dot(axis).clamp(-1.0, 1.0).acos() + err * 2.0).fold(0.0, f64::max) + 1e-9;
+    if half_angle >= std::f64::consts::FRAC_PI_2 {
+        return useless;
+    }
+    NormalCone { center, radius, axis, cos_half_angle: half_angle.cos(), sin_half_angle: half_angle.sin() }
+}

@@ -1,0 +1,62 @@
+//! Stage 4, silhouette: edges whose casting faces do not cancel, with their multiplicity.
+//!
+//! The volume is the sum of the prisms that the casting faces sweep away from the light. Each
+//! casting face contributes ±1 to each of its edges, by the direction in which it traverses the
+//! edge and the orientation its prism needs; interior contributions cancel and what remains is
+//! the silhouette. A record with multiplicity `m` yields `|m|` side quads, oriented by its sign.
+//!
+//! Casting faces (see [`Casting`]):
+//! - [`Casting::BackFaces`] (Doom 3): faces turned away from the light, each sweeping a prism
+//!   that starts on the unlit surface, so caps never lie on lit surface and cannot make acne
+//!   there. On a closed mesh it stays right with the light inside the mesh.
+//! - [`Casting::LitFaces`]: faces turned towards the light. The same silhouette on a closed
+//!   mesh; the near cap lies on the lit surface.
+//! - [`Casting::TwoSided`]: every face casts, flipped as needed. A point is then in shadow
+//!   exactly when its segment to the light crosses any triangle, on any mesh, open or not
+//!   (GPU Gems 3, chapter 11).
+
+pub mod clusters;
+
+/// Which faces sweep prisms away from the light.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Casting {
+    /// Back faces on closed meshes, two-sided on anything else (never silently wrong).
+    #[default]
+    Auto,
+    /// Faces turned away from the light (requires a closed mesh).
+    BackFaces,
+    /// Faces turned towards the light (requires a closed mesh).
+    LitFaces,
+    /// Every face, for open, non-manifold or inconsistently wound meshes.
+    TwoSided,
+}
+
+impl Casting {
+    /// The casting rule actually used for a mesh that is (or is not) closed.
+    pub fn resolve(self, closed: bool) -> Casting {
+        match self {
+            Casting::Auto if closed => Casting::BackFaces,
+            Casting::Auto => Casting::TwoSided,
+            other => other,
+        }
+    }
+
+    /// The prism orientation of a face: +1 swept as a back face, −1 as a lit face, 0 if it does
+    /// not cast. Edge contributions are this sign for the face's own traversal direction.
+    #[inline]
+    pub fn sign(self, lit: bool) -> i32 {
+        match (self, lit) {
+            (Casting::BackFaces | Casting::Auto, false) | (Casting::TwoSided, false) => 1,
+            (Casting::LitFaces, true) | (Casting::TwoSided, true) => -1,
+            _ => 0,
+        }
+    }
+}
+
+/// A silhouette edge: `multiplicity > 0` gives that many quads `(v0, v1, v1', v0')`, a negative
+/// one gives `|m|` quads the other way round.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SilhouetteEdge {
+    pub v: [u32; 2],
+    pub multiplicity: i32,
+}

@@ -1,0 +1,298 @@
+//! Shadow volumes on closed meshes with random lights: closed by construction, winding number
+//! non-zero exactly where the segment to the light crosses the mesh, both layouts equal, the
+//! clustered silhouette equal to the linear one, and invariance under triangle permutation.
+
+use std::collections::HashMap;
+
+use glam::{DVec3, Mat4, Vec3};
+use proptest::prelude::*;
+use shadow_volume::Light;
+use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch};
+use shadow_volume::mesh::{Mesh, shapes};
+use shadow_volume::silhouette::Casting;
+use shadow_volume::volume::{Caps, HVertex, VolumeBuffers, VolumeIndexBuffer};
+
+fn build(caster: &ShadowCaster, light: &Light, options: VolumeOptions) -> VolumeBuffers {
+    let mut volume = VolumeBuffers::new();
+    caster.build(light, &options, &mut VolumeScratch::new(), &mut volume).unwrap();
+    volume
+}
+
+/// Every directed edge is matched by its reverse, as a multiset.
+fn assert_closed(volume: &VolumeBuffers) {
+    let mut balance: HashMap<(u32, u32), i64> = HashMap::new();
+    for t in volume.indices().chunks_exact(3) {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if a == b {
+                continue;
+            }
+            *balance.entry((a.min(b), a.max(b))).or_default() += if a < b { 1 } else { -1 };
+        }
+    }
+    let open: Vec<_> = balance.iter().filter(|&(_, &n)| n != 0).collect();
+    assert!(open.is_empty(), "unmatched directed edges: {:?}", &open[..open.len().min(5)]);
+}
+
+/// A finite stand-in for a homogeneous vertex: points at infinity go very far along their
+/// direction from `origin`.
+fn finite(v: HVertex, origin: DVec3, far: f64) -> DVec3 {
+    let p = DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+    if v[3] == 0.0 { origin + p.normalize() * far } else { p }
+}
+
+/// Generalized winding number from signed solid angles (Van Oosterom and Strackee).
+fn winding_number(triangles: impl Iterator<Item = [DVec3; 3]>, point: DVec3) -> f64 {
+    let mut total = 0.0;
+    for [a, b, c] in triangles {
+        let (a, b, c) = (a - point, b - point, c - point);
+        let (la, lb, lc) = (a.length(), b.length(), c.length());
+        let numerator = a.dot(b.cross(c));
+        let denominator = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
+        total += 2.0 * numerator.atan2(denominator);
+    }
+    total / (4.0 * std::f64::consts::PI)
+}
+
+fn volume_winding(volume: &VolumeBuffers, light: &Light, point: DVec3) -> f64 {
+    let origin = if light.is_directional() { DVec3::ZERO } else { light.homogeneous().truncate().as_dvec3() };
+    winding_number(volume.triangles(volume.ranges().zfail()).map(|t| t.map(|v| finite(v, origin, 1e9))), point)
+}
+
+fn orient(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> f64 {
+    let k = |v: DVec3| robust::Coord3D { x: v.x, y: v.y, z: v.z };
+    robust::orient3d(k(a), k(b), k(c), k(d))
+}
+
+/// Whether segment p–q crosses any triangle of `mesh` (exact predicates; touching counts).
+fn segment_crosses(mesh: &Mesh, p: DVec3, q: DVec3) -> bool {
+    mesh.triangles().iter().any(|t| {
+        let [a, b, c] = t.map(|i| mesh.positions()[i as usize].as_dvec3());
+        let (sp, sq) = (orient(a, b, c, p), orient(a, b, c, q));
+        if sp * sq > 0.0 || (sp == 0.0 && sq == 0.0) {
+            return false;
+        }
+        let (x, y, z) = (orient(p, q, a, b), orient(p, q, b, c), orient(p, q, c, a));
+        (x >= 0.0 && y >= 0.0 && z >= 0.0) || (x <= 0.0 && y <= 0.0 && z <= 0.0)
+    })
+}
+
+fn light_point(light: &Light, point: DVec3) -> DVec3 {
+    let l = light.homogeneous().as_dvec4();
+    if l.w == 0.0 { point + l.truncate().normalize() * 1e6 } else { l.truncate() }
+}
+
+fn meshes() -> Vec<Mesh> {
+    vec![
+        shapes::icosphere(Vec3::ZERO, 1.0, 2),
+        shapes::torus(1.5, 0.5, 14, 9),
+        shapes::moved(&shapes::unit_cube(), Mat4::from_rotation_y(0.3) * Mat4::from_scale(Vec3::new(2.0, 1.0, 1.5))),
+        Mesh::merge(&[
+            shapes::icosphere(Vec3::new(-1.5, 0.0, 0.0), 1.0, 1),
+            shapes::unit_cube().transformed(Mat4::from_translation(Vec3::new(1.5, 0.3, 0.0))).unwrap(),
+        ])
+        .unwrap(),
+    ]
+}
+
+fn random_light() -> impl Strategy<Value = Light> {
+    prop_oneof![
+        (-4.0f32..4.0, -4.0f32..4.0, -4.0f32..4.0).prop_map(|(x, y, z)| Light::point(Vec3::new(x, y, z)).unwrap()),
+        (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0)
+            .prop_filter("non-zero", |(x, y, z)| x.abs() + y.abs() + z.abs() > 0.1)
+            .prop_map(|(x, y, z)| Light::directional(Vec3::new(x, y, z)).unwrap()),
+        // Inside the meshes (near the origin and inside the torus tube).
+        (-0.2f32..0.2, -0.2f32..0.2, -0.2f32..0.2).prop_map(|(x, y, z)| Light::point(Vec3::new(x, y, z)).unwrap()),
+        (-0.2f32..0.2, -0.2f32..0.2).prop_map(|(y, z)| Light::point(Vec3::new(1.5, y, z)).unwrap()),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn volumes_are_closed_and_shadow_exactly_what_the_mesh_occludes(
+        mesh_index in 0usize..4, light in random_light(), two_sided in any::<bool>(),
+        points in prop::collection::vec((-3.5f64..3.5, -3.5f64..3.5, -3.5f64..3.5), 24),
+    ) {
+        let mesh = &meshes()[mesh_index];
+        let caster = ShadowCaster::new(mesh);
+        let casting = if two_sided { Casting::TwoSided } else { Casting::BackFaces };
+        let volume = build(&caster, &light, VolumeOptions { casting, caps: Caps::ZFail, ..Default::default() });
+        assert_closed(&volume);
+        let mesh_triangles = || mesh.triangles().iter().map(|t| t.map(|i| mesh.positions()[i as usize].as_dvec3()));
+        for (x, y, z) in points {
+            let p = DVec3::new(x, y, z);
+            let inside_mesh = winding_number(mesh_triangles(), p).abs() > 0.5;
+            if inside_mesh && !two_sided {
+                continue;
+            }
+            let w = volume_winding(&volume, &light, p);
+            prop_assert!((w - w.round()).abs() < 1e-3, "winding {} is not an integer", w);
+            let crosses = segment_crosses(mesh, p, light_point(&light, p));
+            prop_assert_eq!(w.round() != 0.0, crosses, "point {:?}: winding {}, crosses {}", p, w, crosses);
+        }
+    }
+
+    #[test]
+    fn silhouettes_are_cycles(mesh_index in 0usize..4, light in random_light()) {
+        let caster = ShadowCaster::new(&meshes()[mesh_index]);
+        let mut scratch = VolumeScratch::new();
+        caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut VolumeBuffers::new()).unwrap();
+        let mut degree: HashMap<u32, (u32, i64)> = HashMap::new();
+        for e in scratch.silhouette() {
+            let m = e.multiplicity as i64;
+            let d0 = degree.entry(e.v[0]).or_default();
+            d0.0 += m.unsigned_abs() as u32;
+            d0.1 += m;
+            let d1 = degree.entry(e.v[1]).or_default();
+            d1.0 += m.unsigned_abs() as u32;
+            d1.1 -= m;
+        }
+        for (v, (count, net)) in degree {
+            prop_assert!(count % 2 == 0 && net == 0, "vertex {} has degree {} and net flow {}", v, count, net);
+        }
+    }
+
+    #[test]
+    fn both_layouts_describe_the_same_triangles(mesh_index in 0usize..4, light in random_light(), zfail in any::<bool>()) {
+        let caster = ShadowCaster::new(&meshes()[mesh_index]);
+        let options = VolumeOptions { caps: if zfail { Caps::ZFail } else { Caps::ZPass }, ..Default::default() };
+        let cpu = build(&caster, &light, options);
+        let mut gpu = VolumeIndexBuffer::new();
+        caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
+        prop_assert_eq!(cpu.ranges(), gpu.ranges());
+        let shared = caster.extrusion_vertices();
+        let gpu_triangles: Vec<[HVertex; 3]> = gpu.indices().chunks_exact(3).map(|t| [0, 1, 2].map(|k| shared.shade(t[k], &light))).collect();
+        let cpu_triangles: Vec<[HVertex; 3]> = cpu.triangles(cpu.ranges().zfail()).collect();
+        prop_assert_eq!(cpu_triangles, gpu_triangles);
+    }
+}
+
+#[test]
+fn clustered_silhouette_equals_linear_on_many_lights() {
+    for mesh in [
+        shapes::icosphere(Vec3::ZERO, 1.0, 5),
+        shapes::large_torus(60_000),
+        shapes::uv_sphere(Vec3::ZERO, 2.0, 90, 120),
+    ] {
+        let caster = ShadowCaster::new(&mesh);
+        let (mut a, mut b) = (VolumeScratch::new(), VolumeScratch::new());
+        let (mut va, mut vb) = (VolumeBuffers::new(), VolumeBuffers::new());
+        let mut state = 12345u64;
+        let mut rand = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let mut skipped_work = false;
+        for i in 0..200 {
+            let v = Vec3::new(rand(), rand(), rand());
+            let light = match i % 4 {
+                0 => Light::directional(v).unwrap(),
+                1 => Light::point(v * 10.0).unwrap(),
+                2 => Light::point(v * 0.5).unwrap(),              // inside
+                _ => Light::point(v.normalize() * 2.05).unwrap(), // just outside the surface
+            };
+            for caps in [Caps::ZPass, Caps::ZFail] {
+                let linear = VolumeOptions { caps, silhouette: SilhouetteMethod::Linear, ..Default::default() };
+                let clustered = VolumeOptions { silhouette: SilhouetteMethod::Clustered, ..linear };
+                let sa = caster.build(&light, &linear, &mut a, &mut va).unwrap();
+                let sb = caster.build(&light, &clustered, &mut b, &mut vb).unwrap();
+                assert_eq!(a.silhouette(), b.silhouette(), "light {light:?}");
+                assert_eq!(a.lit_faces(), b.lit_faces());
+                assert_eq!(va, vb);
+                skipped_work |= sb.exact_facing_fallbacks <= sa.exact_facing_fallbacks && sb.clustered;
+            }
+        }
+        assert!(skipped_work);
+    }
+}
+
+fn normalized_triangles(volume: &VolumeBuffers) -> Vec<[[u32; 4]; 3]> {
+    let mut out: Vec<[[u32; 4]; 3]> = volume
+        .triangles(volume.ranges().zfail())
+        .map(|t| {
+            let t = t.map(|v| v.map(f32::to_bits));
+            let first = (0..3).min_by_key(|&k| t[k]).unwrap();
+            [t[first], t[(first + 1) % 3], t[(first + 2) % 3]]
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn permuting_input_triangles_keeps_the_set_of_output_triangles() {
+    let mesh = shapes::torus(1.5, 0.5, 20, 10);
+    let (positions, triangles) = mesh.clone().into_parts();
+    let mut permuted = triangles.clone();
+    permuted.reverse();
+    permuted.rotate_left(37);
+    let other = Mesh::new(positions, permuted).unwrap();
+    for light in
+        [Light::point(Vec3::new(0.5, 3.0, 0.2)).unwrap(), Light::directional(Vec3::new(0.3, -1.0, 0.1)).unwrap()]
+    {
+        let a = build(&ShadowCaster::new(&mesh), &light, VolumeOptions::default());
+        let b = build(&ShadowCaster::new(&other), &light, VolumeOptions::default());
+        assert_eq!(normalized_triangles(&a), normalized_triangles(&b));
+    }
+}
+
+#[test]
+fn equal_inputs_give_bit_identical_outputs_and_buffers_are_reused() {
+    let caster = ShadowCaster::new(&shapes::icosphere(Vec3::ZERO, 1.0, 4));
+    let light = Light::point(Vec3::new(2.0, 3.0, 1.0)).unwrap();
+    let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
+    caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
+    let first = volume.clone();
+    let capacity = (volume.vertices().as_ptr(), volume.indices().as_ptr());
+    caster
+        .build(&Light::point(Vec3::new(-2.0, 1.0, 1.0)).unwrap(), &VolumeOptions::default(), &mut scratch, &mut volume)
+        .unwrap();
+    caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
+    assert_eq!(volume, first);
+    assert_eq!((volume.vertices().as_ptr(), volume.indices().as_ptr()), capacity, "warm buffers were reallocated");
+}
+
+#[test]
+fn open_meshes_refuse_one_sided_casting_and_auto_goes_two_sided() {
+    let caster = ShadowCaster::new(&shapes::open_cylinder(1.0, 2.0, 12));
+    let light = Light::point(Vec3::new(0.0, 5.0, 3.0)).unwrap();
+    let options = VolumeOptions { casting: Casting::BackFaces, ..Default::default() };
+    let err = caster.build(&light, &options, &mut VolumeScratch::new(), &mut VolumeBuffers::new()).unwrap_err();
+    assert!(matches!(err, VolumeBuildError::NotClosed(counts) if counts.boundary == 24));
+    let stats =
+        caster.build(&light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut VolumeBuffers::new()).unwrap();
+    assert_eq!(stats.casting, Casting::TwoSided);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Two-sided casting on open and non-manifold meshes: shadowed exactly where the segment to
+    /// the light crosses any triangle, for every point.
+    #[test]
+    fn two_sided_volumes_are_exact_on_open_meshes(
+        which in 0usize..3, light in random_light(),
+        points in prop::collection::vec((-3.0f64..3.0, -3.0f64..3.0, -3.0f64..3.0), 24),
+    ) {
+        let mesh = [shapes::open_cylinder(1.0, 1.5, 10), shapes::book(), shapes::grid(3, 2.0, 0.3)][which].clone();
+        let caster = ShadowCaster::new(&mesh);
+        let volume = build(&caster, &light, VolumeOptions::default());
+        assert_closed(&volume);
+        for (x, y, z) in points {
+            let p = DVec3::new(x, y, z);
+            let w = volume_winding(&volume, &light, p);
+            let crosses = segment_crosses(&mesh, p, light_point(&light, p));
+            prop_assert_eq!(w.round() != 0.0, crosses, "point {:?}: winding {}", p, w);
+        }
+    }
+}
+
+#[test]
+fn lecture_example_extrusion() {
+    // The lecture's light at (1,3,1) sends (-3,-1,1) to (-4,-4,0) and (2,-2,1) to (1,-5,0).
+    let light = Light::point(Vec3::new(1.0, 3.0, 1.0)).unwrap();
+    let p = shadow_volume::volume::far_vertex(Vec3::new(-3.0, -1.0, 1.0), &light, Default::default());
+    assert_eq!(p, [-4.0, -4.0, 0.0, 0.0]);
+}
