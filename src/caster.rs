@@ -139,6 +139,13 @@ impl ShadowCaster {
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
     }
+    pub fn planes(&self) -> &FacePlanes {
+        &self.planes
+    }
+    /// Edge records in the order the silhouette scans them.
+    pub fn edges(&self) -> &ClusteredEdges {
+        &self.edges
+    }
     pub fn topology(&self) -> &Topology {
         &self.topology
     }
@@ -248,6 +255,24 @@ impl ShadowCaster {
         let timings =
             StageTimings { facing_and_silhouette: silhouette_done - start, extrude: silhouette_done.elapsed() };
         Ok(self.stats(&scratch.silhouette, out.ranges, fallbacks, casting, clustered, timings))
+    }
+
+    /// Builds one volume per light in parallel (rayon), into `outputs` (resized to the light
+    /// count; each buffer's storage reused). Results come back in light order.
+    #[cfg(feature = "parallel")]
+    pub fn build_many(
+        &self,
+        lights: &[Light],
+        options: &VolumeOptions,
+        outputs: &mut Vec<VolumeBuffers>,
+    ) -> Vec<Result<VolumeStats, VolumeBuildError>> {
+        use rayon::prelude::*;
+        outputs.resize_with(lights.len(), VolumeBuffers::new);
+        lights
+            .par_iter()
+            .zip(outputs.par_iter_mut())
+            .map_init(VolumeScratch::new, |scratch, (light, out)| self.build(light, options, scratch, out))
+            .collect()
     }
 
     fn stats(

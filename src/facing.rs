@@ -62,6 +62,11 @@ impl FacePlanes {
         &self.planes
     }
 
+    /// Per-face error-bound scalars (see the module docs).
+    pub fn tolerances(&self) -> &[f32] {
+        &self.tolerances
+    }
+
     pub fn len(&self) -> usize {
         self.planes.len()
     }
