@@ -55,7 +55,8 @@ pub enum VolumeBuildError {
 /// Per-stage wall times of one build.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct StageTimings {
-    pub facing_and_silhouette: Duration,
+    pub facing: Duration,
+    pub silhouette: Duration,
     pub extrude: Duration,
 }
 
@@ -158,13 +159,14 @@ impl ShadowCaster {
         ExtrusionVertices::new(&self.mesh)
     }
 
-    /// Facing and silhouette for `light` into `scratch`; returns (casting, exact fallbacks, clustered).
+    /// Facing and silhouette for `light` into `scratch`; returns the casting rule, the exact-path
+    /// count, whether clusters were used, and when facing ended.
     fn silhouette(
         &self,
         light: &Light,
         options: &VolumeOptions,
         scratch: &mut VolumeScratch,
-    ) -> Result<(Casting, usize, bool), VolumeBuildError> {
+    ) -> Result<(Casting, usize, bool, Instant), VolumeBuildError> {
         let casting = options.casting.resolve(self.is_closed());
         if casting != Casting::TwoSided && !self.is_closed() {
             return Err(VolumeBuildError::NotClosed(self.topology.counts()));
@@ -178,12 +180,12 @@ impl ShadowCaster {
             SilhouetteMethod::Clustered => true,
         };
         let (lit, out) = (&mut scratch.lit, &mut scratch.silhouette);
-        let fallbacks = if clustered {
+        let (fallbacks, facing_done) = if clustered {
             self.edges.clustered(&self.planes, &self.mesh, light, casting, lit, out)
         } else {
             self.edges.linear(&self.planes, &self.mesh, light, casting, lit, out)
         };
-        Ok((casting, fallbacks, clustered))
+        Ok((casting, fallbacks, clustered, facing_done))
     }
 
     /// Builds the CPU-extruded volume for `light` into `out` (cleared first, storage reused).
@@ -195,7 +197,7 @@ impl ShadowCaster {
         out: &mut VolumeBuffers,
     ) -> Result<VolumeStats, VolumeBuildError> {
         let start = Instant::now();
-        let (casting, fallbacks, clustered) = self.silhouette(light, options, scratch)?;
+        let (casting, fallbacks, clustered, facing_done) = self.silhouette(light, options, scratch)?;
         let silhouette_done = Instant::now();
         out.clear();
         let directional = light.is_directional();
@@ -222,8 +224,11 @@ impl ShadowCaster {
             &mut numbering,
             &mut out.indices,
         );
-        let timings =
-            StageTimings { facing_and_silhouette: silhouette_done - start, extrude: silhouette_done.elapsed() };
+        let timings = StageTimings {
+            facing: facing_done - start,
+            silhouette: silhouette_done - facing_done,
+            extrude: silhouette_done.elapsed(),
+        };
         Ok(self.stats(&scratch.silhouette, out.ranges, fallbacks, casting, clustered, timings))
     }
 
@@ -238,7 +243,7 @@ impl ShadowCaster {
     ) -> Result<VolumeStats, VolumeBuildError> {
         let start = Instant::now();
         let options = VolumeOptions { extrusion: Extrusion::Infinite, ..*options };
-        let (casting, fallbacks, clustered) = self.silhouette(light, &options, scratch)?;
+        let (casting, fallbacks, clustered, facing_done) = self.silhouette(light, &options, scratch)?;
         let silhouette_done = Instant::now();
         out.indices.clear();
         let mut numbering = GpuNumbering { vertex_count: self.mesh.positions().len() as u32 };
@@ -252,8 +257,11 @@ impl ShadowCaster {
             &mut numbering,
             &mut out.indices,
         );
-        let timings =
-            StageTimings { facing_and_silhouette: silhouette_done - start, extrude: silhouette_done.elapsed() };
+        let timings = StageTimings {
+            facing: facing_done - start,
+            silhouette: silhouette_done - facing_done,
+            extrude: silhouette_done.elapsed(),
+        };
         Ok(self.stats(&scratch.silhouette, out.ranges, fallbacks, casting, clustered, timings))
     }
 

@@ -146,7 +146,8 @@ impl ClusteredEdges {
         scan_single(&self.records[self.inconsistent_end..], lit, casting, out);
     }
 
-    /// Linear scan in cluster order: classifies every face and tests every record.
+    /// Linear scan in cluster order: classifies every face and tests every record. Returns the
+    /// exact-path count and when facing ended.
     pub fn linear(
         &self,
         planes: &FacePlanes,
@@ -155,19 +156,20 @@ impl ClusteredEdges {
         casting: Casting,
         lit: &mut FaceSet,
         out: &mut Vec<SilhouetteEdge>,
-    ) -> usize {
+    ) -> (usize, std::time::Instant) {
         out.clear();
         let fallbacks = planes.classify(mesh, light, lit);
+        let facing_done = std::time::Instant::now();
         for k in 0..self.cluster_count() {
             scan_manifold(self.interior(k), lit, casting, out);
         }
         self.scan_border(lit, casting, out);
-        fallbacks
+        (fallbacks, facing_done)
     }
 
     /// Cluster-accelerated scan: same output as [`ClusteredEdges::linear`]. Faces of uniform
     /// clusters get their bits without a per-face test; only mixed clusters' interiors and the
-    /// border are scanned. Returns the exact-path count.
+    /// border are scanned. Returns the exact-path count and when facing ended.
     pub fn clustered(
         &self,
         planes: &FacePlanes,
@@ -176,7 +178,7 @@ impl ClusteredEdges {
         casting: Casting,
         lit: &mut FaceSet,
         out: &mut Vec<SilhouetteEdge>,
-    ) -> usize {
+    ) -> (usize, std::time::Instant) {
         out.clear();
         lit.resize(self.face_count);
         let l = light.homogeneous();
@@ -193,11 +195,12 @@ impl ClusteredEdges {
                 }
             }
         }
+        let facing_done = std::time::Instant::now();
         for k in mixed {
             scan_manifold(self.interior(k), lit, casting, out);
         }
         self.scan_border(lit, casting, out);
-        fallbacks
+        (fallbacks, facing_done)
     }
 }
 
