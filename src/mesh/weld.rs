@@ -1,1 +1,379 @@
 //! Position welding: exact (bit-identical, -0.0 == 0.0) or grid-hashed with a tolerance.
+//!
+//! Loaders split vertices wherever a UV or normal seam runs, but shadow volumes need position
+//! connectivity: [`weld`] merges vertices by position, remaps the triangles and drops the ones
+//! that collapse (two corners on one vertex).
+//!
+//! ```
+//! use shadow_volume::mesh::shapes;
+//! use shadow_volume::mesh::weld::{Weld, weld};
+//!
+//! let cube = shapes::unit_cube();
+//! let split = shapes::unwelded(&cube); // 36 vertices, one copy per triangle corner
+//! let welded = weld(&split, Weld::Exact)?;
+//! assert_eq!(welded.mesh.positions().len(), 8);
+//! assert_eq!(welded.collapsed_triangles, 0);
+//! # Ok::<(), shadow_volume::mesh::weld::WeldError>(())
+//! ```
+
+use std::str::FromStr;
+
+use glam::Vec3;
+
+use super::{Bounds, Mesh};
+
+/// How [`weld`] merges vertices.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Weld {
+    /// No welding: the mesh is returned unchanged with the identity remap.
+    Off,
+    /// Vertices with bit-identical positions merge; `-0.0` counts as `0.0`.
+    Exact,
+    /// Vertices within `eps × d` of a representative merge, where `d` is the length of the mesh's
+    /// bounding-box diagonal (so `eps` is relative and unitless; `1e-6` is a typical value).
+    ///
+    /// The rule, in input vertex order: each vertex joins the representative with the lowest
+    /// output index whose position lies within Euclidean distance `eps × d` (computed in `f64`);
+    /// if there is none, it becomes a new representative. Hence every vertex moves by at most
+    /// `eps × d`, vertices more than `2 · eps × d` apart never merge, representatives are more
+    /// than `eps × d` apart from each other (so welding twice changes nothing), and exact
+    /// duplicates always merge. Two vertices within `eps × d` of each other merge unless an
+    /// earlier representative already claimed one of them (chains do not merge transitively).
+    /// `Tolerance(0.0)` is the same as [`Weld::Exact`].
+    Tolerance(f32),
+}
+
+impl FromStr for Weld {
+    type Err = WeldError;
+
+    /// Parses `off`, `exact` or a relative tolerance such as `1e-6` (the CLI's `--weld`).
+    fn from_str(s: &str) -> Result<Weld, WeldError> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "off" | "none" => Ok(Weld::Off),
+            "exact" => Ok(Weld::Exact),
+            other => match other.parse::<f32>() {
+                Ok(eps) if eps.is_finite() && eps >= 0.0 => Ok(Weld::Tolerance(eps)),
+                _ => Err(WeldError::Unparsable { text: s.to_owned() }),
+            },
+        }
+    }
+}
+
+/// What [`weld`] produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Welded {
+    /// The welded mesh. Vertex `n` is the first input vertex (in input order) that started
+    /// output vertex `n`, so the order is deterministic: first-occurrence order.
+    pub mesh: Mesh,
+    /// For every input vertex, the output vertex it became.
+    pub remap: Vec<u32>,
+    /// Triangles dropped because two of their corners became the same vertex (including input
+    /// triangles that already had a repeated index). Zero for [`Weld::Off`].
+    pub collapsed_triangles: usize,
+}
+
+/// Why [`weld`] could not produce a mesh.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum WeldError {
+    /// The tolerance is negative, NaN or infinite.
+    #[error("weld tolerance {eps} must be a finite number >= 0 (relative to the bounding-box diagonal)")]
+    InvalidTolerance { eps: f32 },
+    /// Every triangle collapsed: nothing would be left.
+    #[error("welding collapsed all {triangles} triangles; use a smaller tolerance")]
+    AllCollapsed { triangles: usize },
+    /// A `--weld` value that is neither `off`, `exact` nor a tolerance.
+    #[error("cannot parse weld mode {text:?}: expected off, exact or a tolerance such as 1e-6")]
+    Unparsable { text: String },
+}
+
+/// Merges vertices by position (see [`Weld`] for the rules) and drops collapsed triangles.
+///
+/// Runs in expected O(n) time with open-addressing tables (no SipHash): an exact pass over
+/// every vertex, then, for tolerances, a grid pass over the distinct positions only.
+pub fn weld(mesh: &Mesh, mode: Weld) -> Result<Welded, WeldError> {
+    let positions = mesh.positions();
+    let remap = match mode {
+        Weld::Off => {
+            let remap = (0..positions.len() as u32).collect();
+            return Ok(Welded { mesh: mesh.clone(), remap, collapsed_triangles: 0 });
+        }
+        Weld::Exact => exact_remap(positions).0,
+        Weld::Tolerance(eps) => {
+            if !eps.is_finite() || eps < 0.0 {
+                return Err(WeldError::InvalidTolerance { eps });
+            }
+            tolerance_remap(positions, mesh.bounds(), eps)
+        }
+    };
+    rebuild(mesh, remap)
+}
+
+/// Builds the output mesh from a remap whose targets are numbered in first-occurrence order.
+fn rebuild(mesh: &Mesh, remap: Vec<u32>) -> Result<Welded, WeldError> {
+    let positions = mesh.positions();
+    let count = remap.iter().copied().max().map_or(0, |m| m as usize + 1);
+    let mut out = Vec::with_capacity(count);
+    for (old, &new) in remap.iter().enumerate() {
+        // Targets appear in increasing order of first occurrence, so a new one is always next.
+        if new as usize == out.len() {
+            out.push(positions[old]);
+        }
+    }
+    let mut triangles = Vec::with_capacity(mesh.triangles().len());
+    for t in mesh.triangles() {
+        let [a, b, c] = t.map(|i| remap[i as usize]);
+        if a != b && b != c && c != a {
+            triangles.push([a, b, c]);
+        }
+    }
+    let collapsed_triangles = mesh.triangles().len() - triangles.len();
+    if triangles.is_empty() {
+        return Err(WeldError::AllCollapsed { triangles: collapsed_triangles });
+    }
+    let mesh = Mesh::new(out, triangles).expect("welded vertices are a subset of valid ones, indices in range");
+    Ok(Welded { mesh, remap, collapsed_triangles })
+}
+
+const EMPTY: u32 = u32::MAX;
+
+/// The bit pattern that identifies a position exactly; adding 0.0 turns -0.0 into 0.0.
+#[inline]
+fn key_bits(p: Vec3) -> [u32; 3] {
+    [(p.x + 0.0).to_bits(), (p.y + 0.0).to_bits(), (p.z + 0.0).to_bits()]
+}
+
+/// A 64-bit multiply-xorshift mix (FxHash-like, plus a final fold so the low bits that index
+/// the table depend on every input bit; lattice-like cell keys cluster otherwise).
+#[inline]
+fn mix(a: u64, b: u64) -> u64 {
+    let mut h = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+    h ^= h >> 32;
+    h = h.wrapping_mul(0xD6E8_FEB8_6659_FD93);
+    h ^ (h >> 32)
+}
+
+#[inline]
+fn hash_bits(k: [u32; 3]) -> u64 {
+    mix(u64::from(k[0]) | (u64::from(k[1]) << 32), u64::from(k[2]))
+}
+
+/// A power-of-two table size with load factor at most one half.
+fn table_size(n: usize) -> usize {
+    (n.max(1) * 2).next_power_of_two()
+}
+
+/// Exact remap: `(remap, first)`, where `first[u]` is the first input vertex with position `u`.
+fn exact_remap(positions: &[Vec3]) -> (Vec<u32>, Vec<u32>) {
+    let size = table_size(positions.len());
+    let mask = size - 1;
+    let mut slots = vec![EMPTY; size];
+    let mut keys: Vec<[u32; 3]> = Vec::new();
+    let mut first: Vec<u32> = Vec::new();
+    let mut remap = Vec::with_capacity(positions.len());
+    for (i, &p) in positions.iter().enumerate() {
+        let key = key_bits(p);
+        let mut slot = hash_bits(key) as usize & mask;
+        let id = loop {
+            let s = slots[slot];
+            if s == EMPTY {
+                let id = keys.len() as u32;
+                slots[slot] = id;
+                keys.push(key);
+                first.push(i as u32);
+                break id;
+            }
+            if keys[s as usize] == key {
+                break s;
+            }
+            slot = (slot + 1) & mask;
+        };
+        remap.push(id);
+    }
+    (remap, first)
+}
+
+/// Tolerance remap: an exact pass (duplicates always share a representative, so this gives the
+/// same answer as running the rule on every vertex), then the grid rule over distinct positions.
+fn tolerance_remap(positions: &[Vec3], bounds: Bounds, eps: f32) -> Vec<u32> {
+    let (exact, first) = exact_remap(positions);
+    let min = bounds.min.as_dvec3();
+    let diag = (bounds.max.as_dvec3() - min).length();
+    let radius = f64::from(eps) * diag;
+    if radius == 0.0 || first.len() < 2 {
+        return exact;
+    }
+    // Cells of side 2r (slightly more) mean a ball of radius r around a point meets only 2 cells
+    // per axis: its own and the neighbour on the side of the cell's nearer half, so 8 probes.
+    // The widening `slack` absorbs f64 rounding in the cell coordinates, and also keeps them
+    // below 2^45 for absurdly small tolerances (bigger cells only cost speed, never answers).
+    let slack = (2f64.powi(-20)).max(2f64.powi(-40) / f64::from(eps));
+    let cell = 2.0 * radius * (1.0 + slack);
+    let radius2 = radius * radius;
+
+    let unique: Vec<glam::DVec3> = first.iter().map(|&i| positions[i as usize].as_dvec3()).collect();
+    let mut grid = CellTable::with_capacity(unique.len());
+    // Representatives so far: their position index and the next one in the same cell.
+    let mut rep_point: Vec<u32> = Vec::new();
+    let mut rep_next: Vec<u32> = Vec::new();
+    let mut unique_to_rep = Vec::with_capacity(unique.len());
+    for (u, &p) in unique.iter().enumerate() {
+        let q = (p - min) / cell;
+        let c = [q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64];
+        let side = [
+            if q.x - c[0] as f64 >= 0.5 { 1 } else { -1 },
+            if q.y - c[1] as f64 >= 0.5 { 1 } else { -1 },
+            if q.z - c[2] as f64 >= 0.5 { 1 } else { -1 },
+        ];
+        let mut best = EMPTY;
+        for n in 0..8 {
+            let key = [
+                c[0] + if n & 1 != 0 { side[0] } else { 0 },
+                c[1] + if n & 2 != 0 { side[1] } else { 0 },
+                c[2] + if n & 4 != 0 { side[2] } else { 0 },
+            ];
+            let mut r = grid.head(key);
+            while r != EMPTY {
+                if r < best && unique[rep_point[r as usize] as usize].distance_squared(p) <= radius2 {
+                    best = r;
+                }
+                r = rep_next[r as usize];
+            }
+        }
+        if best == EMPTY {
+            best = rep_point.len() as u32;
+            rep_point.push(u as u32);
+            let head = grid.head_mut(c);
+            rep_next.push(*head);
+            *head = best;
+        }
+        unique_to_rep.push(best);
+    }
+    exact.into_iter().map(|u| unique_to_rep[u as usize]).collect()
+}
+
+/// Open-addressing map from an integer cell to the head of its representative list.
+/// A small occupancy bitset (about 2 bytes per point, so it stays in cache) answers most
+/// probes of empty neighbour cells without touching the table.
+struct CellTable {
+    slots: Vec<u32>,
+    mask: usize,
+    keys: Vec<[i64; 3]>,
+    heads: Vec<u32>,
+    occupied: Vec<u64>,
+    bit_mask: usize,
+}
+
+impl CellTable {
+    fn with_capacity(n: usize) -> CellTable {
+        let size = table_size(n);
+        let bits = (n.max(1) * 16).next_power_of_two().max(64);
+        CellTable {
+            slots: vec![EMPTY; size],
+            mask: size - 1,
+            keys: Vec::new(),
+            heads: Vec::new(),
+            occupied: vec![0; bits / 64],
+            bit_mask: bits - 1,
+        }
+    }
+
+    #[inline]
+    fn hash(key: [i64; 3]) -> u64 {
+        let [x, y, z] = key.map(|v| v as u64);
+        mix(x ^ y.rotate_left(21), z.rotate_left(42) ^ y)
+    }
+
+    /// The list head for `key`, or `EMPTY` if the cell has no representative.
+    #[inline]
+    fn head(&self, key: [i64; 3]) -> u32 {
+        let hash = Self::hash(key);
+        let bit = (hash >> 32) as usize & self.bit_mask;
+        if self.occupied[bit / 64] & (1 << (bit % 64)) == 0 {
+            return EMPTY;
+        }
+        let mut slot = hash as usize & self.mask;
+        loop {
+            let s = self.slots[slot];
+            if s == EMPTY {
+                return EMPTY;
+            }
+            if self.keys[s as usize] == key {
+                return self.heads[s as usize];
+            }
+            slot = (slot + 1) & self.mask;
+        }
+    }
+
+    /// The list head for `key`, inserting an empty cell if needed.
+    fn head_mut(&mut self, key: [i64; 3]) -> &mut u32 {
+        let hash = Self::hash(key);
+        let bit = (hash >> 32) as usize & self.bit_mask;
+        self.occupied[bit / 64] |= 1 << (bit % 64);
+        let mut slot = hash as usize & self.mask;
+        loop {
+            let s = self.slots[slot];
+            if s == EMPTY {
+                let id = self.keys.len() as u32;
+                self.slots[slot] = id;
+                self.keys.push(key);
+                self.heads.push(EMPTY);
+                return &mut self.heads[id as usize];
+            }
+            if self.keys[s as usize] == key {
+                return &mut self.heads[s as usize];
+            }
+            slot = (slot + 1) & self.mask;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::shapes;
+
+    #[test]
+    fn off_is_identity() {
+        let m = shapes::unwelded(&shapes::unit_cube());
+        let w = weld(&m, Weld::Off).unwrap();
+        assert_eq!(w.mesh, m);
+        assert_eq!(w.remap, (0..36).collect::<Vec<u32>>());
+        assert_eq!(w.collapsed_triangles, 0);
+    }
+
+    #[test]
+    fn parses_modes() {
+        assert_eq!("off".parse::<Weld>().unwrap(), Weld::Off);
+        assert_eq!("Exact".parse::<Weld>().unwrap(), Weld::Exact);
+        assert_eq!("1e-6".parse::<Weld>().unwrap(), Weld::Tolerance(1e-6));
+        assert!(matches!("-1".parse::<Weld>(), Err(WeldError::Unparsable { .. })));
+        assert!(matches!("nan".parse::<Weld>(), Err(WeldError::Unparsable { .. })));
+        assert!(matches!("maybe".parse::<Weld>(), Err(WeldError::Unparsable { .. })));
+    }
+
+    #[test]
+    fn invalid_tolerance_is_an_error() {
+        let m = shapes::unit_cube();
+        for eps in [-1e-6, f32::NAN, f32::INFINITY] {
+            assert!(matches!(weld(&m, Weld::Tolerance(eps)), Err(WeldError::InvalidTolerance { .. })));
+        }
+    }
+
+    #[test]
+    fn huge_tolerance_collapses_everything() {
+        let m = shapes::unit_cube();
+        let err = weld(&m, Weld::Tolerance(2.0)).unwrap_err();
+        assert!(matches!(err, WeldError::AllCollapsed { triangles: 12 }));
+    }
+
+    #[test]
+    fn cell_table_finds_what_it_stored() {
+        let mut t = CellTable::with_capacity(4);
+        *t.head_mut([1, -2, 3]) = 7;
+        *t.head_mut([-1, 2, 3]) = 9;
+        assert_eq!(t.head([1, -2, 3]), 7);
+        assert_eq!(t.head([-1, 2, 3]), 9);
+        assert_eq!(t.head([0, 0, 0]), EMPTY);
+    }
+}
