@@ -49,15 +49,25 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
     if bytes.starts_with(b"glTF") {
         check_glb_header(bytes).map_err(malformed)?;
     }
-    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| malformed(format!("invalid glTF: {e}")))?;
+    let invalid = |e: gltf::Error| malformed(e.to_string());
+    let (json, blob) = if bytes.starts_with(b"glTF") {
+        let glb = gltf::Glb::from_slice(bytes).map_err(invalid)?;
+        (glb.json, glb.bin)
+    } else {
+        (bytes.into(), None)
+    };
+    let root: gltf::json::Root =
+        gltf::json::deserialize::from_slice(&json).map_err(|e| malformed(format!("invalid glTF JSON: {e}")))?;
+    check_position_indices(&root).map_err(malformed)?;
+    let doc = gltf::Document::from_json(root).map_err(invalid)?;
     let mut reader = Reader {
         path,
         base_dir,
-        blob: gltf.blob.as_deref(),
-        buffers: vec![None; gltf.document.buffers().len()],
+        blob: blob.as_deref(),
+        buffers: vec![None; doc.buffers().len()],
         zero_limit: bytes.len(),
     };
-    let doc = &gltf.document;
+    let doc = &doc;
 
     let instances = collect_instances(doc).map_err(malformed)?;
 
@@ -117,6 +127,26 @@ fn check_glb_header(bytes: &[u8]) -> Result<(), String> {
     }
     if length < 20 || length as usize > bytes.len() {
         return Err(format!("GLB header declares {length} bytes, but the file has {}", bytes.len()));
+    }
+    Ok(())
+}
+
+/// gltf-json 1.4.1's validation indexes the accessor list with each POSITION index before
+/// checking it, so an out-of-range one would panic there: check it first.
+fn check_position_indices(root: &gltf::json::Root) -> Result<(), String> {
+    let positions = gltf::json::validation::Checked::Valid(gltf::Semantic::Positions);
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            if let Some(index) = prim.attributes.get(&positions)
+                && index.value() >= root.accessors.len()
+            {
+                return Err(format!(
+                    "mesh {m} primitive {p}: POSITION names accessor {}, but there are {}",
+                    index.value(),
+                    root.accessors.len()
+                ));
+            }
+        }
     }
     Ok(())
 }
@@ -254,7 +284,7 @@ impl Reader<'_> {
 
         let triangles: Vec<[u32; 3]> = match mode {
             Mode::Triangles => {
-                if indices.len() % 3 != 0 {
+                if !indices.len().is_multiple_of(3) {
                     return Err(MeshError::PartialTriangle { len: indices.len() }.in_file(self.path, element));
                 }
                 indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect()
@@ -452,7 +482,7 @@ fn decode_data_uri(uri: &str) -> Result<Vec<u8>, String> {
 fn decode_base64(text: &str) -> Result<Vec<u8>, String> {
     let raw = text.as_bytes();
     let body = raw.strip_suffix(b"==").or_else(|| raw.strip_suffix(b"=")).unwrap_or(raw);
-    if body.len() % 4 == 1 || (body.len() != raw.len() && raw.len() % 4 != 0) {
+    if body.len() % 4 == 1 || (body.len() != raw.len() && !raw.len().is_multiple_of(4)) {
         return Err(format!("base64 data of {} characters is truncated or badly padded", raw.len()));
     }
     let mut out = Vec::with_capacity(body.len() / 4 * 3 + 2);

@@ -75,7 +75,7 @@ pub fn parse_off(text: &str, name: impl AsRef<Path>) -> Result<Mesh, MeshError> 
 
     // Every vertex and face needs a line of its own: check before allocating anything.
     let rest: Vec<(usize, &str)> = lines.collect();
-    let needed = vertex_count.checked_add(face_count).unwrap_or(usize::MAX);
+    let needed = vertex_count.saturating_add(face_count);
     if needed > rest.len() {
         return Err(malformed(
             counts_line,
