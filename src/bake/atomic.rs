@@ -1,0 +1,177 @@
+//! Atomic file replacement: readers see either the complete old file or the complete new one.
+//!
+//! [`write_atomic`] writes into a temporary file in the target's directory, fsyncs it, renames it
+//! over the target (atomic on POSIX file systems) and fsyncs the directory so the rename itself
+//! survives a crash. On any error the temporary file is removed.
+//!
+//! A process killed mid-write (SIGKILL, power loss) cannot clean up, so it may leave a temporary
+//! file behind. Temporary names are recognisable — `.<target name>.tmp.<pid>.<n>` — so
+//! [`is_temp_name`] and [`stray_temp_files`] can find them; nothing in this crate ever loads one.
+
+use std::ffi::OsStr;
+use std::fs::{self, File, OpenOptions};
+use std::io;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Marks a temporary file, between the target's name and the pid.
+const TEMP_MARK: &str = ".tmp.";
+
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// Writes `path` atomically: `write` fills a fresh temporary file in the same directory, which then
+/// replaces `path` in one rename. `path` keeps its old content if anything fails.
+///
+/// ```
+/// use std::io::Write;
+/// use shadow_volume::bake::atomic::write_atomic;
+///
+/// let dir = tempfile::tempdir()?;
+/// let path = dir.path().join("hello.txt");
+/// write_atomic(&path, |file| file.write_all(b"hello"))?;
+/// assert_eq!(std::fs::read(&path)?, b"hello");
+/// # Ok::<(), std::io::Error>(())
+/// ```
+pub fn write_atomic<E, F>(path: &Path, write: F) -> Result<(), E>
+where
+    E: From<io::Error>,
+    F: FnOnce(&mut File) -> Result<(), E>,
+{
+    let (dir, name) = split(path)?;
+    let (temp, mut file) = create_temp(&dir, name)?;
+    let result = write(&mut file).and_then(|()| {
+        file.sync_all()?;
+        drop(file);
+        fs::rename(&temp, path)?;
+        sync_dir(&dir)?;
+        Ok(())
+    });
+    if result.is_err() {
+        // The rename may or may not have happened; removing a missing temp file is harmless.
+        let _ = fs::remove_file(&temp);
+    }
+    result
+}
+
+/// Whether `file_name` is a temporary file that [`write_atomic`] made for a target named `target`.
+pub fn is_temp_name(file_name: &OsStr, target: &OsStr) -> bool {
+    let (Some(name), Some(target)) = (file_name.to_str(), target.to_str()) else { return false };
+    let Some(rest) = name.strip_prefix('.').and_then(|r| r.strip_prefix(target)) else { return false };
+    let Some(rest) = rest.strip_prefix(TEMP_MARK) else { return false };
+    let mut parts = rest.split('.');
+    let numeric = |p: Option<&str>| p.is_some_and(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()));
+    numeric(parts.next()) && numeric(parts.next()) && parts.next().is_none()
+}
+
+/// Temporary files left next to `path` by interrupted [`write_atomic`] calls (for example a killed
+/// process). Some may belong to a write still in progress in another process.
+pub fn stray_temp_files(path: &Path) -> io::Result<Vec<PathBuf>> {
+    let (dir, name) = split(path)?;
+    let mut found = Vec::new();
+    for entry in fs::read_dir(&dir)? {
+        let entry = entry?;
+        if is_temp_name(&entry.file_name(), name) {
+            found.push(entry.path());
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+fn split(path: &Path) -> io::Result<(PathBuf, &OsStr)> {
+    let name = path.file_name().ok_or_else(|| {
+        io::Error::new(io::ErrorKind::InvalidInput, format!("{} does not name a file", path.display()))
+    })?;
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    Ok((dir, name))
+}
+
+fn create_temp(dir: &Path, name: &OsStr) -> io::Result<(PathBuf, File)> {
+    let pid = std::process::id();
+    loop {
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let mut temp_name = std::ffi::OsString::from(".");
+        temp_name.push(name);
+        temp_name.push(format!("{TEMP_MARK}{pid}.{n}"));
+        let temp = dir.join(temp_name);
+        // create_new: never clobber another writer's temporary file.
+        match OpenOptions::new().write(true).create_new(true).open(&temp) {
+            Ok(file) => return Ok((temp, file)),
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+#[cfg(unix)]
+fn sync_dir(dir: &Path) -> io::Result<()> {
+    File::open(dir)?.sync_all()
+}
+
+#[cfg(not(unix))]
+fn sync_dir(_dir: &Path) -> io::Result<()> {
+    // Directories cannot be opened for syncing on this platform; the rename is still atomic.
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    #[test]
+    fn replaces_content_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.svol");
+        fs::write(&path, b"old").unwrap();
+        write_atomic(&path, |f| f.write_all(b"new")).unwrap();
+        assert_eq!(fs::read(&path).unwrap(), b"new");
+        assert!(stray_temp_files(&path).unwrap().is_empty());
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn failure_keeps_old_content_and_removes_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.svol");
+        fs::write(&path, b"old").unwrap();
+        let err = write_atomic(&path, |f| {
+            f.write_all(b"partial")?;
+            Err(io::Error::other("boom"))
+        })
+        .unwrap_err();
+        assert_eq!(err.to_string(), "boom");
+        assert_eq!(fs::read(&path).unwrap(), b"old");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn temp_names_are_recognised() {
+        let t = OsStr::new("a.svol");
+        assert!(is_temp_name(OsStr::new(".a.svol.tmp.123.0"), t));
+        assert!(!is_temp_name(OsStr::new("a.svol"), t));
+        assert!(!is_temp_name(OsStr::new(".a.svol.tmp.123"), t));
+        assert!(!is_temp_name(OsStr::new(".a.svol.tmp.12x.0"), t));
+        assert!(!is_temp_name(OsStr::new(".b.svol.tmp.1.0"), t));
+        assert!(!is_temp_name(OsStr::new(".a.svol.tmp.1.0.2"), t));
+    }
+
+    #[test]
+    fn stray_temps_are_listed() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.svol");
+        let stray = dir.path().join(".a.svol.tmp.99.7");
+        fs::write(&stray, b"junk").unwrap();
+        fs::write(dir.path().join("other"), b"x").unwrap();
+        assert_eq!(stray_temp_files(&path).unwrap(), vec![stray]);
+    }
+
+    #[test]
+    fn path_without_file_name_is_an_error() {
+        let err = write_atomic(Path::new("/"), |_f| Ok::<(), io::Error>(())).unwrap_err();
+        assert_eq!(err.kind(), io::ErrorKind::InvalidInput);
+    }
+}

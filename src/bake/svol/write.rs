@@ -1,0 +1,182 @@
+//! Writing: deterministic bytes (equal input, identical file), atomic replacement on disk.
+
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use glam::Vec3;
+use xxhash_rust::xxh3::Xxh3Default;
+
+use super::error::WriteError;
+use super::{
+    ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, CastingFaces, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
+    hash_words,
+};
+use crate::bake::atomic::write_atomic;
+use crate::light::Light;
+use crate::mesh::Bounds;
+use crate::volume::{VolumeBuffers, VolumeError};
+
+/// One (mesh, light) volume to store.
+#[derive(Clone, Copy, Debug)]
+pub struct EntryToWrite<'a> {
+    /// [`mesh_hash`](super::mesh_hash) of the mesh the volume was built from.
+    pub mesh_hash: u64,
+    pub light: Light,
+    pub options: BakeOptions,
+    pub volume: &'a VolumeBuffers,
+}
+
+/// Writes a `.svol` file holding `entries`, in order. The output depends only on the input.
+/// Volumes are checked first, so a file this writes always loads.
+pub fn write_svol<W: Write>(writer: W, entries: &[EntryToWrite<'_>]) -> Result<(), WriteError> {
+    if entries.len() > (u32::MAX / 2) as usize {
+        return Err(WriteError::TooLarge { what: "the number of entries" });
+    }
+    for (entry, e) in entries.iter().enumerate() {
+        check_entry(entry, e)?;
+    }
+    let table_end = HEADER_SIZE + entries.len() * ENTRY_SIZE;
+    let mut cursor = table_end as u64;
+    let mut table = Vec::with_capacity(entries.len() * ENTRY_SIZE);
+    for e in entries {
+        let vertices: &[u32] = bytemuck::cast_slice(e.volume.vertices());
+        let vertex_section = place(&mut cursor, vertices);
+        let index_section = place(&mut cursor, e.volume.indices());
+        table.extend_from_slice(&record(e, vertex_section, index_section));
+    }
+    let file_size = cursor.next_multiple_of(ALIGNMENT as u64);
+
+    let mut header = [0u8; HEADER_SIZE];
+    header[0..8].copy_from_slice(&MAGIC);
+    header[8..12].copy_from_slice(&VERSION.to_le_bytes());
+    header[12..16].copy_from_slice(&BYTE_ORDER_MARK.to_le_bytes());
+    header[16..20].copy_from_slice(&(HEADER_SIZE as u32).to_le_bytes());
+    // 20..24: flags, 0.
+    header[24..28].copy_from_slice(&(ALIGNMENT as u32).to_le_bytes());
+    header[28..32].copy_from_slice(&(entries.len() as u32).to_le_bytes());
+    header[32..36].copy_from_slice(&(2 * entries.len() as u32).to_le_bytes());
+    header[36..40].copy_from_slice(&(ENTRY_SIZE as u32).to_le_bytes());
+    header[40..48].copy_from_slice(&file_size.to_le_bytes());
+    header[48..56].copy_from_slice(&xxhash_rust::xxh3::xxh3_64(&table).to_le_bytes());
+    let checksum = xxhash_rust::xxh3::xxh3_64(&header[..56]);
+    header[56..64].copy_from_slice(&checksum.to_le_bytes());
+
+    // Large sections bypass the buffer; it only gathers the small writes.
+    let mut out = BufWriter::with_capacity(64 * 1024, writer);
+    out.write_all(&header)?;
+    out.write_all(&table)?;
+    let mut written = table_end as u64;
+    for e in entries {
+        let vertices: &[u32] = bytemuck::cast_slice(e.volume.vertices());
+        for words in [vertices, e.volume.indices()] {
+            written = pad(&mut out, written)?;
+            write_words(&mut out, words)?;
+            written += 4 * words.len() as u64;
+        }
+    }
+    pad(&mut out, written)?;
+    out.flush()?;
+    Ok(())
+}
+
+/// Writes a `.svol` file atomically: `path` holds either its old content or the complete new
+/// file, even if the process dies mid-write. See [`crate::bake::atomic`] for stray temporary files.
+pub fn save_svol_atomic(path: impl AsRef<Path>, entries: &[EntryToWrite<'_>]) -> Result<(), WriteError> {
+    let path = path.as_ref();
+    write_atomic(path, |file| write_svol(&mut *file, entries)).map_err(|e| match e {
+        WriteError::Io { path: None, source } => WriteError::Io { path: Some(path.to_path_buf()), source },
+        other => other,
+    })
+}
+
+fn check_entry(entry: usize, e: &EntryToWrite<'_>) -> Result<(), WriteError> {
+    let v = e.volume;
+    let bad = |source| WriteError::BadVolume { entry, source };
+    crate::volume::validate(v.vertices().len(), v.indices(), v.ranges()).map_err(bad)?;
+    if let Some(vertex) = v.vertices().iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        return Err(bad(VolumeError::NonFiniteVertex { vertex }));
+    }
+    if e.options.extrusion == Extrusion::ToRange && e.light.range().is_none() {
+        return Err(WriteError::ExtrusionNeedsRange { entry });
+    }
+    Ok(())
+}
+
+/// (offset, length in bytes, checksum) of a section placed at the next aligned offset.
+fn place(cursor: &mut u64, words: &[u32]) -> (u64, u64, u64) {
+    let start = cursor.next_multiple_of(ALIGNMENT as u64);
+    let len = 4 * words.len() as u64;
+    let mut hasher = Xxh3Default::new();
+    hash_words(&mut hasher, words);
+    *cursor = start + len;
+    (start, len, hasher.digest())
+}
+
+fn pad<W: Write>(out: &mut W, written: u64) -> std::io::Result<u64> {
+    let to = written.next_multiple_of(ALIGNMENT as u64);
+    out.write_all(&[0u8; ALIGNMENT][..(to - written) as usize])?;
+    Ok(to)
+}
+
+fn write_words<W: Write>(out: &mut W, words: &[u32]) -> std::io::Result<()> {
+    if cfg!(target_endian = "little") {
+        out.write_all(bytemuck::cast_slice(words))
+    } else {
+        for chunk in words.chunks(4096) {
+            let le: Vec<u8> = chunk.iter().flat_map(|w| w.to_le_bytes()).collect();
+            out.write_all(&le)?;
+        }
+        Ok(())
+    }
+}
+
+/// Bounds of the vertices with w ≠ 0, as (x/w, y/w, z/w), skipping any that divide to infinity.
+fn finite_bounds(volume: &VolumeBuffers) -> Option<Bounds> {
+    let points: Vec<Vec3> = volume
+        .vertices()
+        .iter()
+        .filter(|v| v[3] != 0.0)
+        .map(|v| Vec3::new(v[0], v[1], v[2]) / v[3])
+        .filter(|p| p.is_finite())
+        .collect();
+    Bounds::of_points(&points)
+}
+
+fn record(e: &EntryToWrite<'_>, vertices: (u64, u64, u64), indices: (u64, u64, u64)) -> [u8; ENTRY_SIZE] {
+    let mut r = [0u8; ENTRY_SIZE];
+    let mut put = |at: usize, bytes: &[u8]| r[at..at + bytes.len()].copy_from_slice(bytes);
+    put(0, &e.mesh_hash.to_le_bytes());
+    for (k, c) in e.light.homogeneous().to_array().iter().enumerate() {
+        put(8 + 4 * k, &c.to_le_bytes());
+    }
+    put(24, &e.light.range().unwrap_or(0.0).to_le_bytes());
+    let o = e.options;
+    let bounds = finite_bounds(e.volume);
+    put(
+        28,
+        &[
+            e.light.range().is_some() as u8,
+            (o.caps == Caps::ZFail) as u8,
+            (o.casting == CastingFaces::Lit) as u8,
+            o.two_sided as u8,
+            (o.extrusion == Extrusion::ToRange) as u8,
+            bounds.is_some() as u8,
+        ],
+    );
+    if let Some(b) = bounds {
+        for k in 0..3 {
+            put(36 + 4 * k, &b.min[k].to_le_bytes());
+            put(48 + 4 * k, &b.max[k].to_le_bytes());
+        }
+    }
+    let ranges = e.volume.ranges();
+    put(60, &ranges.side_indices.to_le_bytes());
+    put(64, &ranges.far_cap_indices.to_le_bytes());
+    put(68, &ranges.near_cap_indices.to_le_bytes());
+    for (at, (start, len, checksum)) in [(80, vertices), (104, indices)] {
+        put(at, &start.to_le_bytes());
+        put(at + 8, &len.to_le_bytes());
+        put(at + 16, &checksum.to_le_bytes());
+    }
+    r
+}
