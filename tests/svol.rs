@@ -1,0 +1,348 @@
+//! The `.svol` file through its public API: round trips, corruption, staleness, atomic saves.
+#![cfg(feature = "bake")]
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use glam::Vec3;
+use proptest::prelude::*;
+use shadow_volume::bake::atomic::{is_temp_name, stray_temp_files};
+use shadow_volume::bake::svol::{
+    BakeOptions, Caps, CastingFaces, Entry, EntryToWrite, Extrusion, Stale, SvolError, SvolFile, mesh_hash,
+    save_svol_atomic, write_svol,
+};
+use shadow_volume::volume::{VolumeBuffers, VolumeRanges};
+use shadow_volume::{Light, Mesh};
+
+/// A hand-made volume: `n` side triangles fanning over `n + 2` vertices (some at w = 0), plus
+/// one far-cap and one near-cap triangle when `caps`.
+fn volume(n: u32, caps: bool, seed: f32) -> VolumeBuffers {
+    let vertices: Vec<[f32; 4]> = (0..n + 2)
+        .map(|i| {
+            let t = i as f32 * 0.37 + seed;
+            [t.sin() * 3.0, t.cos(), -t, if i % 3 == 2 { 0.0 } else { 1.0 }]
+        })
+        .collect();
+    let mut indices: Vec<u32> = (0..n).flat_map(|i| [0, i + 1, i + 2]).collect();
+    let (far, near) = if caps { (3, 3) } else { (0, 0) };
+    if caps {
+        indices.extend([2, 5.min(n + 1), 1, 0, 1, n + 1]);
+    }
+    let ranges = VolumeRanges { side_indices: 3 * n, far_cap_indices: far, near_cap_indices: near };
+    VolumeBuffers::from_parts(vertices, indices, ranges).unwrap()
+}
+
+fn lights() -> [Light; 3] {
+    [
+        Light::point(Vec3::new(1.0, 3.0, 1.0)).unwrap(),
+        Light::directional(Vec3::new(0.3, -1.0, 0.2)).unwrap(),
+        Light::point(Vec3::new(-2.0, 4.0, 0.5)).unwrap().with_range(12.5).unwrap(),
+    ]
+}
+
+struct Bake {
+    volumes: Vec<VolumeBuffers>,
+    lights: Vec<Light>,
+    options: Vec<BakeOptions>,
+}
+
+impl Bake {
+    fn entries(&self) -> Vec<EntryToWrite<'_>> {
+        (0..self.volumes.len())
+            .map(|i| EntryToWrite {
+                mesh_hash: 0x1234_5678_9abc_def0 ^ i as u64,
+                light: self.lights[i],
+                options: self.options[i],
+                volume: &self.volumes[i],
+            })
+            .collect()
+    }
+    fn bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        write_svol(&mut out, &self.entries()).unwrap();
+        out
+    }
+}
+
+/// Point, directional and ranged lights, each with z-pass (sides only) and z-fail layouts.
+fn every_kind() -> Bake {
+    let mut bake = Bake { volumes: vec![], lights: vec![], options: vec![] };
+    for (l, light) in lights().into_iter().enumerate() {
+        for caps in [Caps::ZPass, Caps::ZFail] {
+            bake.volumes.push(volume(4 + l as u32, caps == Caps::ZFail, l as f32));
+            bake.lights.push(light);
+            let extrusion = if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite };
+            let casting = if l == 1 { CastingFaces::Lit } else { CastingFaces::Back };
+            bake.options.push(BakeOptions { caps, casting, two_sided: l == 0, extrusion });
+        }
+    }
+    bake
+}
+
+fn bits(v: &[[f32; 4]]) -> Vec<[u32; 4]> {
+    v.iter().map(|p| p.map(f32::to_bits)).collect()
+}
+
+fn assert_entry_eq(e: &Entry<'_>, w: &EntryToWrite<'_>) {
+    assert_eq!(e.mesh_hash(), w.mesh_hash);
+    assert_eq!(
+        e.light().homogeneous().to_array().map(f32::to_bits),
+        w.light.homogeneous().to_array().map(f32::to_bits)
+    );
+    assert_eq!(e.light().range().map(f32::to_bits), w.light.range().map(f32::to_bits));
+    assert_eq!(e.options(), w.options);
+    assert_eq!(e.ranges(), w.volume.ranges());
+    assert_eq!(bits(e.vertices()), bits(w.volume.vertices()));
+    assert_eq!(e.indices(), w.volume.indices());
+    assert_eq!(&e.to_volume_buffers(), w.volume);
+}
+
+#[test]
+fn round_trip_every_light_and_cap_layout() {
+    let bake = every_kind();
+    let bytes = bake.bytes();
+    let file = SvolFile::from_bytes(&bytes).unwrap();
+    assert_eq!(file.len(), 6);
+    for (e, w) in file.entries().zip(bake.entries()) {
+        assert_entry_eq(&e, &w);
+    }
+    // z-pass entries hold sides only; a z-pass draw of a z-fail entry takes only the sides.
+    let zfail = file.entry(1).unwrap();
+    assert!(zfail.ranges().far_cap_indices > 0 && zfail.ranges().near_cap_indices > 0);
+    assert_eq!(file.entry(0).unwrap().ranges().zpass(), 0..file.entry(0).unwrap().indices().len());
+}
+
+#[test]
+fn round_trip_through_a_file() {
+    let bake = every_kind();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("scene.svol");
+    save_svol_atomic(&path, &bake.entries()).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), bake.bytes());
+    let file = SvolFile::open(&path).unwrap();
+    for (e, w) in file.entries().zip(bake.entries()) {
+        assert_entry_eq(&e, &w);
+    }
+    assert_eq!(file.as_bytes(), &bake.bytes()[..]);
+}
+
+#[test]
+fn large_file_spanning_many_chunks_round_trips() {
+    // Sections larger than the loader's 256 KiB validation chunk, at unaligned lengths.
+    let bake = Bake {
+        volumes: vec![volume(40_001, true, 0.5), volume(7, false, 1.0), volume(30_000, true, 2.0)],
+        lights: lights().to_vec(),
+        options: vec![BakeOptions::default(); 3],
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("big.svol");
+    save_svol_atomic(&path, &bake.entries()).unwrap();
+    let file = SvolFile::open(&path).unwrap();
+    for (e, w) in file.entries().zip(bake.entries()) {
+        assert_entry_eq(&e, &w);
+    }
+}
+
+#[test]
+fn output_is_deterministic() {
+    assert_eq!(every_kind().bytes(), every_kind().bytes());
+    let empty = Bake { volumes: vec![], lights: vec![], options: vec![] };
+    let file = SvolFile::from_bytes(&empty.bytes()).unwrap();
+    assert!(file.is_empty());
+}
+
+#[test]
+fn describe_lists_header_and_sections() {
+    let bytes = every_kind().bytes();
+    let file = SvolFile::from_bytes(&bytes).unwrap();
+    let report = file.describe();
+    assert_eq!((report.version, report.entry_count, report.section_count), (1, 6, 12));
+    assert_eq!(report.file_size, bytes.len() as u64);
+    assert_eq!(report.header_checksum, u64::from_le_bytes(bytes[56..64].try_into().unwrap()));
+    for (e, r) in file.entries().zip(&report.entries) {
+        assert_eq!(r.sections[0].len, 16 * e.vertices().len() as u64);
+        assert_eq!(r.sections[1].len, 4 * e.indices().len() as u64);
+        assert!(r.sections.iter().all(|s| s.offset % 64 == 0));
+    }
+    let text = report.to_string();
+    assert!(text.contains("6 entries") && text.contains("index section"), "{text}");
+}
+
+#[test]
+fn stale_when_mesh_or_light_changes() {
+    let mesh = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z], vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+        .unwrap();
+    let hash = mesh_hash(&mesh);
+    let light = lights()[2];
+    let v = volume(3, true, 0.0);
+    let mut bytes = Vec::new();
+    let options = BakeOptions { extrusion: Extrusion::ToRange, ..BakeOptions::default() };
+    write_svol(&mut bytes, &[EntryToWrite { mesh_hash: hash, light, options, volume: &v }]).unwrap();
+    let file = SvolFile::from_bytes(&bytes).unwrap();
+    let e = file.entry(0).unwrap();
+    assert_eq!(e.check_fresh(hash, &light), Ok(()));
+    assert!(file.find(hash, &light).is_some());
+
+    let moved = mesh.transformed(glam::Mat4::from_translation(Vec3::new(0.0, 1e-3, 0.0))).unwrap();
+    assert!(matches!(e.check_fresh(mesh_hash(&moved), &light), Err(Stale::Mesh { baked, .. }) if baked == hash));
+    let other = Light::point(Vec3::new(-2.0, 4.0, 0.5001)).unwrap().with_range(12.5).unwrap();
+    assert!(matches!(e.check_fresh(hash, &other), Err(Stale::Light { .. })));
+    let longer = Light::point(Vec3::new(-2.0, 4.0, 0.5)).unwrap().with_range(13.0).unwrap();
+    assert!(matches!(e.check_fresh(hash, &longer), Err(Stale::Light { .. })));
+    let unranged = Light::point(Vec3::new(-2.0, 4.0, 0.5)).unwrap();
+    assert!(matches!(e.check_fresh(hash, &unranged), Err(Stale::Light { .. })));
+    assert!(file.find(hash, &unranged).is_none());
+}
+
+#[test]
+fn mesh_hash_covers_positions_and_triangles() {
+    let a = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]]).unwrap();
+    let b = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::new(0.0, 1.0, f32::EPSILON)], vec![[0, 1, 2]]).unwrap();
+    let c = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[1, 2, 0]]).unwrap();
+    let (ha, hb, hc) = (mesh_hash(&a), mesh_hash(&b), mesh_hash(&c));
+    assert!(ha != hb && ha != hc && hb != hc);
+    // Independent recomputation from the documented byte layout.
+    let mut bytes = Vec::new();
+    bytes.extend(3u64.to_le_bytes());
+    bytes.extend(1u64.to_le_bytes());
+    for p in a.positions() {
+        p.to_array().iter().for_each(|c| bytes.extend(c.to_le_bytes()));
+    }
+    [0u32, 1, 2].iter().for_each(|i| bytes.extend(i.to_le_bytes()));
+    assert_eq!(ha, xxhash_rust::xxh3::xxh3_64(&bytes));
+}
+
+#[test]
+fn writer_rejects_what_the_reader_would() {
+    let v = volume(2, false, 0.0);
+    let options = BakeOptions { extrusion: Extrusion::ToRange, ..BakeOptions::default() };
+    let entry = EntryToWrite { mesh_hash: 1, light: lights()[0], options, volume: &v };
+    let err = write_svol(Vec::new(), &[entry]).unwrap_err();
+    assert!(err.to_string().contains("range"), "{err}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// Every byte is checksummed or must be zero, so any change to any byte is a clean error.
+    #[test]
+    fn flipped_bytes_are_always_detected(
+        flips in proptest::collection::vec((any::<prop::sample::Index>(), 1u8..=255), 1..4),
+    ) {
+        let mut bytes = small_bake();
+        let mut touched = std::collections::HashSet::new();
+        for (at, x) in &flips {
+            let at = at.index(bytes.len());
+            if touched.insert(at) {
+                bytes[at] ^= x;
+            }
+        }
+        prop_assert!(SvolFile::from_bytes(&bytes).is_err());
+    }
+
+    #[test]
+    fn truncation_is_always_detected(cut in any::<prop::sample::Index>()) {
+        let bytes = small_bake();
+        let cut = cut.index(bytes.len());
+        let err = SvolFile::from_bytes(&bytes[..cut]).unwrap_err();
+        prop_assert!(matches!(err, SvolError::Truncated { len, .. } if len == cut as u64), "{}", err);
+    }
+
+    #[test]
+    fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
+        let _ = SvolFile::from_bytes(&bytes);
+        let mut forged = small_bake();
+        let n = bytes.len().min(forged.len());
+        forged[..n].copy_from_slice(&bytes[..n]);
+        let _ = SvolFile::from_bytes(&forged);
+    }
+
+    #[test]
+    fn random_volumes_round_trip(n in 0u32..50, caps in any::<bool>(), seed in -10.0f32..10.0) {
+        let v = if n == 0 { VolumeBuffers::new() } else { volume(n, caps, seed) };
+        let entry = EntryToWrite { mesh_hash: n as u64, light: lights()[1], options: BakeOptions::default(), volume: &v };
+        let mut bytes = Vec::new();
+        write_svol(&mut bytes, &[entry]).unwrap();
+        let file = SvolFile::from_bytes(&bytes).unwrap();
+        assert_entry_eq(&file.entry(0).unwrap(), &entry);
+    }
+}
+
+fn small_bake() -> Vec<u8> {
+    let bake = Bake {
+        volumes: vec![volume(3, true, 0.0), volume(2, false, 1.0), VolumeBuffers::new()],
+        lights: lights().to_vec(),
+        options: vec![BakeOptions::default(); 3],
+    };
+    bake.bytes()
+}
+
+/// Two big bakes that a killed writer alternates between.
+fn big_bake(version: u32) -> Bake {
+    Bake {
+        volumes: vec![volume(150_000 + version * 1_000, true, version as f32)],
+        lights: vec![lights()[version as usize % 3]],
+        options: vec![BakeOptions::default()],
+    }
+}
+
+const CHILD_ENV: &str = "SHADOW_VOLUME_SVOL_ATOMIC_CHILD";
+
+/// Not a test on its own: when re-invoked by `atomic_save_survives_sigkill` with the env var
+/// set, it saves the two big bakes over the target, alternately, until killed.
+#[test]
+fn atomic_child() {
+    let Ok(target) = std::env::var(CHILD_ENV) else { return };
+    let bakes = [big_bake(0), big_bake(1)];
+    for i in 0.. {
+        save_svol_atomic(&target, &bakes[i % 2].entries()).unwrap();
+    }
+}
+
+#[test]
+fn atomic_save_survives_sigkill() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("bake.svol");
+    let versions = [big_bake(0).bytes(), big_bake(1).bytes()];
+    std::fs::write(&target, &versions[1]).unwrap();
+    let mut state = 0x9e37_79b9_u32;
+    let mut seen = [0usize; 2];
+    let mut strays = 0;
+    for _ in 0..8 {
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "atomic_child", "--nocapture", "--test-threads=1"])
+            .env(CHILD_ENV, &target)
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        std::thread::sleep(Duration::from_millis(20 + u64::from(state % 400)));
+        child.kill().unwrap();
+        child.wait().unwrap();
+        seen[check_whole(&target, &versions)] += 1;
+        strays += stray_temp_files(&target).unwrap().len();
+    }
+    eprintln!("after kills: old/new {seen:?}, {strays} stray temp files seen");
+    // The child got far enough to replace the file at least once, so kills hit real writes.
+    assert!(seen[0] > 0, "the child never completed a save: {seen:?}");
+    // A killed writer may leave temporary files; they are recognisable and never the target.
+    for entry in std::fs::read_dir(dir.path()).unwrap() {
+        let name = entry.unwrap().file_name();
+        assert!(name == "bake.svol" || is_temp_name(&name, "bake.svol".as_ref()), "unexpected file {name:?}");
+    }
+    for stray in stray_temp_files(&target).unwrap() {
+        std::fs::remove_file(stray).unwrap();
+    }
+}
+
+/// Which complete version the target holds; fails if it is neither.
+fn check_whole(target: &Path, versions: &[Vec<u8>; 2]) -> usize {
+    let bytes = std::fs::read(target).unwrap();
+    let which = versions.iter().position(|v| *v == bytes);
+    assert!(which.is_some(), "target is neither complete version ({} bytes)", bytes.len());
+    SvolFile::open(target).unwrap();
+    which.unwrap_or_default()
+}
