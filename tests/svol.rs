@@ -346,3 +346,88 @@ fn check_whole(target: &Path, versions: &[Vec<u8>; 2]) -> usize {
     SvolFile::open(target).unwrap();
     which.unwrap_or_default()
 }
+
+/// Recomputes every checksum of a possibly corrupted file as the spec defines them, so the soak
+/// reaches the checks behind the checksums. Leaves what it cannot make sense of alone.
+fn reseal(b: &mut [u8]) {
+    if b.len() < 64 {
+        return;
+    }
+    let u64_at = |b: &[u8], at: usize| u64::from_le_bytes(b[at..at + 8].try_into().unwrap());
+    let n = (u32::from_le_bytes(b[28..32].try_into().unwrap()) as usize).min((b.len() - 64) / 128);
+    for i in 0..n {
+        for at in [64 + 128 * i + 80, 64 + 128 * i + 104] {
+            let (start, len) = (u64_at(b, at) as usize, u64_at(b, at + 8) as usize);
+            if let Some(section) = start.checked_add(len).and_then(|end| b.get(start..end)) {
+                let sum = xxhash_rust::xxh3::xxh3_64(section);
+                b[at + 16..at + 24].copy_from_slice(&sum.to_le_bytes());
+            }
+        }
+    }
+    let table = xxhash_rust::xxh3::xxh3_64(&b[64..64 + 128 * n]);
+    b[48..56].copy_from_slice(&table.to_le_bytes());
+    let header = xxhash_rust::xxh3::xxh3_64(&b[..56]);
+    b[56..64].copy_from_slice(&header.to_le_bytes());
+}
+
+/// A stable-Rust stand-in for the cargo-fuzz target: mutates valid files (byte flips, field
+/// overwrites with edge values, inserts, deletes, truncation), half the time resealing the
+/// checksums, and checks the loader never panics and only accepts consistent files.
+/// `SVOL_SOAK_ITERS=1000000 cargo test --test svol soak -- --ignored --nocapture`.
+#[test]
+#[ignore = "soak: run explicitly"]
+fn soak_mutated_files() {
+    let iterations: u64 = std::env::var("SVOL_SOAK_ITERS").ok().and_then(|s| s.parse().ok()).unwrap_or(100_000);
+    let seeds = [small_bake(), every_kind().bytes()];
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let (mut accepted, mut rejected) = (0u64, 0u64);
+    for _ in 0..iterations {
+        let original = &seeds[(next() % 2) as usize];
+        let mut b = original.clone();
+        for _ in 0..1 + next() % 3 {
+            let len = b.len().max(1) as u64;
+            let at = (next() % len) as usize;
+            match next() % 6 {
+                0 if !b.is_empty() => b[at] ^= 1 << (next() % 8),
+                1 if !b.is_empty() => b[at] = next() as u8,
+                2 if at + 8 <= b.len() => {
+                    let edge = [0, 1, 3, 63, 64, u32::MAX as u64, u64::MAX, len, len.saturating_sub(64), next()];
+                    let v = edge[(next() % edge.len() as u64) as usize];
+                    let width = if next() % 2 == 0 { 4 } else { 8 };
+                    b[at..at + width].copy_from_slice(&v.to_le_bytes()[..width]);
+                }
+                3 => b.insert(at.min(b.len()), next() as u8),
+                4 if !b.is_empty() => {
+                    b.remove(at);
+                }
+                _ => b.truncate(at),
+            }
+        }
+        let resealed = next() % 2 == 0;
+        if resealed {
+            reseal(&mut b);
+        }
+        match SvolFile::from_bytes(&b) {
+            Ok(file) => {
+                assert!(resealed || b == *original, "an unresealed change was accepted");
+                for e in file.entries() {
+                    assert!(e.indices().iter().all(|&i| (i as usize) < e.vertices().len()));
+                    assert_eq!(e.ranges().total_indices(), e.indices().len());
+                    assert!(e.vertices().iter().flatten().all(|c| c.is_finite()));
+                }
+                accepted += 1;
+            }
+            Err(err) => {
+                assert!(!err.to_string().is_empty());
+                rejected += 1;
+            }
+        }
+    }
+    eprintln!("soak: {iterations} mutated files, {accepted} accepted, {rejected} rejected");
+}
