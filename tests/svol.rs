@@ -9,7 +9,7 @@ use glam::Vec3;
 use proptest::prelude::*;
 use shadow_volume::bake::atomic::{is_temp_name, stray_temp_files};
 use shadow_volume::bake::svol::{
-    BakeOptions, Caps, CastingFaces, Entry, EntryToWrite, Extrusion, Stale, SvolError, SvolFile, mesh_hash,
+    BakeOptions, Caps, Casting, Entry, EntryToWrite, Extrusion, Stale, SvolError, SvolFile, mesh_hash,
     save_svol_atomic, write_svol,
 };
 use shadow_volume::volume::{VolumeBuffers, VolumeRanges};
@@ -73,8 +73,12 @@ fn every_kind() -> Bake {
             bake.volumes.push(volume(4 + l as u32, caps == Caps::ZFail, l as f32));
             bake.lights.push(light);
             let extrusion = if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite };
-            let casting = if l == 1 { CastingFaces::Lit } else { CastingFaces::Back };
-            bake.options.push(BakeOptions { caps, casting, two_sided: l == 0, extrusion });
+            let casting = match l {
+                0 => Casting::TwoSided,
+                1 => Casting::LitFaces,
+                _ => Casting::BackFaces,
+            };
+            bake.options.push(BakeOptions { caps, casting, extrusion });
         }
     }
     bake

@@ -113,43 +113,22 @@ pub const ENTRY_SIZE: usize = 128;
 /// Every data section starts at a multiple of this many bytes.
 pub const ALIGNMENT: usize = 64;
 
-/// Which volume caps the bake produced.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Caps {
-    /// Sides only are needed (camera outside every volume).
-    #[default]
-    ZPass,
-    /// Sides plus near and far caps, for z-fail.
-    ZFail,
-}
+pub use crate::silhouette::Casting;
+pub use crate::volume::{Caps, Extrusion};
 
-/// Which faces of the mesh cast: their silhouette and (for z-fail) their caps.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum CastingFaces {
-    /// Faces turned away from the light.
-    #[default]
-    Back,
-    /// Faces turned towards the light.
-    Lit,
-}
-
-/// How far the sides are extruded.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Extrusion {
-    /// To homogeneous infinity, w = 0.
-    #[default]
-    Infinite,
-    /// To the light's range (needs a ranged light); all vertices have w = 1.
-    ToRange,
-}
-
-/// The options a volume was baked with, stored so a loader can tell how to draw it.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+/// The options a volume was baked with, stored so a loader can tell how to draw it. The
+/// casting rule is stored resolved: [`Casting::Auto`] is written as [`Casting::BackFaces`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BakeOptions {
     pub caps: Caps,
-    pub casting: CastingFaces,
-    pub two_sided: bool,
+    pub casting: Casting,
     pub extrusion: Extrusion,
+}
+
+impl Default for BakeOptions {
+    fn default() -> BakeOptions {
+        BakeOptions { caps: Caps::ZFail, casting: Casting::BackFaces, extrusion: Extrusion::Infinite }
+    }
 }
 
 /// The content hash a bake records for its mesh, to detect stale bakes.

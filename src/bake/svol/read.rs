@@ -10,7 +10,7 @@ use xxhash_rust::xxh3::{Xxh3Default, xxh3_64};
 
 use super::error::{SectionKind, Stale, SvolError};
 use super::{
-    ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, CastingFaces, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
+    ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, Casting, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
 };
 use crate::light::Light;
 use crate::mesh::Bounds;
@@ -381,8 +381,8 @@ impl fmt::Display for Report {
             let o = e.options;
             writeln!(
                 f,
-                ", {:?} caps, {:?} faces, two-sided {}, {:?} extrusion",
-                o.caps, o.casting, o.two_sided, o.extrusion
+                ", {:?} caps, {:?} casting, {:?} extrusion",
+                o.caps, o.casting, o.extrusion
             )?;
             match e.bounds {
                 Some(b) => writeln!(f, "  bounds {:?} .. {:?}", b.min.to_array(), b.max.to_array())?,
@@ -589,12 +589,12 @@ fn parse_record(r: &[u8], entry: usize, base: u64, data_start: u64, file_len: u6
         1 => Caps::ZFail,
         v => return Err(field(29, "caps", v.into(), "0 (z-pass) or 1 (z-fail)")),
     };
-    let casting = match r[30] {
-        0 => CastingFaces::Back,
-        1 => CastingFaces::Lit,
-        v => return Err(field(30, "casting faces", v.into(), "0 (back) or 1 (lit)")),
+    let casting = match (r[30], flag(31, "two-sided flag")?) {
+        (0, false) => Casting::BackFaces,
+        (1, false) => Casting::LitFaces,
+        (0, true) => Casting::TwoSided,
+        (v, _) => return Err(field(30, "casting faces", v.into(), "0 (back, or two-sided) or 1 (lit)")),
     };
-    let two_sided = flag(31, "two-sided flag")?;
     let extrusion = match r[32] {
         0 => Extrusion::Infinite,
         1 => Extrusion::ToRange,
@@ -685,7 +685,7 @@ fn parse_record(r: &[u8], entry: usize, base: u64, data_start: u64, file_len: u6
     Ok(EntryMeta {
         mesh_hash: u64_at(r, 0),
         light,
-        options: BakeOptions { caps, casting, two_sided, extrusion },
+        options: BakeOptions { caps, casting, extrusion },
         bounds,
         ranges,
         vertices,

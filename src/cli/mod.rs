@@ -1,0 +1,129 @@
+//! Subcommands and what they share: typed errors, light parsing, mesh loading with timings.
+
+mod bake;
+mod inspect;
+
+use std::fmt;
+use std::io::Write;
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::{Parser, Subcommand};
+use glam::Vec3;
+use shadow_volume::Light;
+use shadow_volume::mesh::weld::{Weld, weld};
+use shadow_volume::mesh::{Mesh, load_path};
+
+#[derive(Debug, Parser)]
+#[command(name = "shadow-volume", version, about = "Stencil shadow volumes: inspect, bake and verify.")]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print mesh diagnostics (OBJ, glTF, GLB, OFF).
+    Inspect(inspect::InspectArgs),
+    /// Build shadow volumes for lights and export them.
+    Bake(bake::BakeArgs),
+}
+
+pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
+    match cli.command {
+        Command::Inspect(args) => inspect::run(args),
+        Command::Bake(args) => bake::run(args),
+    }
+}
+
+/// A failure reported as one line on stderr, with exit code 2.
+#[derive(Debug)]
+pub struct CliError(pub String);
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl<E: std::error::Error> From<E> for CliError {
+    fn from(error: E) -> CliError {
+        // One line: error chains are joined.
+        let mut message = error.to_string();
+        let mut source = error.source();
+        while let Some(cause) = source {
+            let text = cause.to_string();
+            if !message.contains(&text) {
+                message.push_str(": ");
+                message.push_str(&text);
+            }
+            source = cause.source();
+        }
+        CliError(message.replace('\n', " "))
+    }
+}
+
+/// A light as written on the command line: `point:X,Y,Z` or `dir:X,Y,Z` (the direction the
+/// light travels; `dir:0,-1,0` shines straight down).
+pub fn parse_light(text: &str) -> Result<Light, String> {
+    let (kind, rest) = text.split_once(':').ok_or_else(|| format!("light {text:?}: expected point:X,Y,Z or dir:X,Y,Z"))?;
+    let v = parse_vec3(rest).map_err(|e| format!("light {text:?}: {e}"))?;
+    match kind {
+        "point" => Light::point(v),
+        "dir" => Light::directional(v),
+        other => return Err(format!("light {text:?}: unknown kind {other:?}, expected point or dir")),
+    }
+    .map_err(|e| format!("light {text:?}: {e}"))
+}
+
+/// `X,Y,Z` as three finite numbers.
+pub fn parse_vec3(text: &str) -> Result<Vec3, String> {
+    let parts: Vec<&str> = text.split(',').collect();
+    let [x, y, z] = parts.as_slice() else {
+        return Err(format!("expected three comma-separated numbers, got {text:?}"));
+    };
+    let number = |s: &str| -> Result<f32, String> {
+        let value: f32 = s.trim().parse().map_err(|_| format!("{s:?} is not a number"))?;
+        if value.is_finite() { Ok(value) } else { Err(format!("{s:?} is not finite")) }
+    };
+    Ok(Vec3::new(number(x)?, number(y)?, number(z)?))
+}
+
+/// A mesh loaded and welded, with what it took.
+pub struct LoadedMesh {
+    pub mesh: Mesh,
+    pub vertices_before_weld: usize,
+    pub collapsed_triangles: usize,
+    pub load: Duration,
+    pub weld: Duration,
+}
+
+pub fn load_and_weld(path: &Path, mode: Weld) -> Result<LoadedMesh, CliError> {
+    let start = Instant::now();
+    let raw = load_path(path)?;
+    let loaded = Instant::now();
+    let welded = weld(&raw, mode).map_err(|e| CliError(format!("{}: {e}", path.display())))?;
+    Ok(LoadedMesh {
+        vertices_before_weld: raw.positions().len(),
+        collapsed_triangles: welded.collapsed_triangles,
+        mesh: welded.mesh,
+        load: loaded - start,
+        weld: loaded.elapsed(),
+    })
+}
+
+pub fn milliseconds(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Writes `path` atomically through a buffered writer: the file holds its old or its new
+/// content, never a torn one.
+pub fn write_output(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<(), CliError> {
+    shadow_volume::bake::atomic::write_atomic(path, |file: &mut std::fs::File| {
+        let mut writer = std::io::BufWriter::new(file);
+        fill(&mut writer)?;
+        writer.flush()
+    })
+    .map_err(|e: std::io::Error| CliError(format!("cannot write {}: {e}", path.display())))
+}
