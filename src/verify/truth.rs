@@ -600,7 +600,8 @@ fn shade_pixel(scene: &RayScene, params: &TruthParams, light: Vec4, x: u32, y: u
         normal = -normal;
     }
     let to_light = light.truncate() - position * light.w;
-    let back_facing_light = !(normal.dot(to_light) > 0.0);
+    let light_side = normal.dot(to_light) > 0.0;
+    let back_facing_light = !light_side;
     let shadowed = back_facing_light || {
         let eps = scene.offset();
         let start = position + normal * eps;
@@ -612,13 +613,5 @@ fn shade_pixel(scene: &RayScene, params: &TruthParams, light: Vec4, x: u32, y: u
             length > eps && scene.occluded_skipping(start, segment, 0.0, 1.0 - eps / length, hit.triangle)
         }
     };
-    TruthPixel {
-        covered: true,
-        shadowed,
-        back_facing_light,
-        triangle: Some(hit.triangle),
-        t: hit.t,
-        position,
-        normal,
-    }
+    TruthPixel { covered: true, shadowed, back_facing_light, triangle: Some(hit.triangle), t: hit.t, position, normal }
 }
