@@ -112,14 +112,15 @@ pub struct RayScene {
 }
 
 /// A ray prepared for the watertight test: the shear that maps it to +z (Woop et al. §3).
+///
+/// The permute-and-shear of a vertex offset `a` is written as three dot products,
+/// `ax = a · mx` with `mx = e_kx − sx e_kz` and so on: the other products are exact zeros and
+/// ones, so each result is bit-identical to `a[kx] − sx · a[kz]`, without indexed loads.
 struct Sheared {
     origin: Vec3A,
-    kx: usize,
-    ky: usize,
-    kz: usize,
-    sx: f32,
-    sy: f32,
-    sz: f32,
+    mx: Vec3A,
+    my: Vec3A,
+    mz: Vec3A,
 }
 
 impl Sheared {
@@ -138,22 +139,25 @@ impl Sheared {
         if dir[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
-        Sheared { origin, kx, ky, kz, sx: dir[kx] / dir[kz], sy: dir[ky] / dir[kz], sz: 1.0 / dir[kz] }
+        let (sx, sy, sz) = (dir[kx] / dir[kz], dir[ky] / dir[kz], 1.0 / dir[kz]);
+        let (mut mx, mut my, mut mz) = (Vec3A::ZERO, Vec3A::ZERO, Vec3A::ZERO);
+        mx[kx] = 1.0;
+        mx[kz] = -sx;
+        my[ky] = 1.0;
+        my[kz] = -sy;
+        mz[kz] = sz;
+        Sheared { origin, mx, my, mz }
     }
 
     /// The hit parameter and barycentrics, if the ray meets the triangle with t in [lo, hi].
     #[inline(always)]
     fn intersect(&self, tri: &[Vec3A; 3], lo: f32, hi: f32) -> Option<(f32, Vec3)> {
-        let (kx, ky, kz) = (self.kx, self.ky, self.kz);
         let a = tri[0] - self.origin;
         let b = tri[1] - self.origin;
         let c = tri[2] - self.origin;
-        let ax = a[kx] - self.sx * a[kz];
-        let ay = a[ky] - self.sy * a[kz];
-        let bx = b[kx] - self.sx * b[kz];
-        let by = b[ky] - self.sy * b[kz];
-        let cx = c[kx] - self.sx * c[kz];
-        let cy = c[ky] - self.sy * c[kz];
+        let (ax, ay) = (a.dot(self.mx), a.dot(self.my));
+        let (bx, by) = (b.dot(self.mx), b.dot(self.my));
+        let (cx, cy) = (c.dot(self.mx), c.dot(self.my));
         let mut u = cx * by - cy * bx;
         let mut v = ax * cy - ay * cx;
         let mut w = bx * ay - by * ax;
@@ -172,7 +176,7 @@ impl Sheared {
         if det == 0.0 {
             return None;
         }
-        let t = (u * (self.sz * a[kz]) + v * (self.sz * b[kz]) + w * (self.sz * c[kz])) / det;
+        let t = (u * a.dot(self.mz) + v * b.dot(self.mz) + w * c.dot(self.mz)) / det;
         if !(t >= lo && t <= hi) {
             return None;
         }
