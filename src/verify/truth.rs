@@ -95,7 +95,8 @@ pub struct Hit {
 
 /// Triangles in a BVH for closest-hit and occlusion queries.
 ///
-/// Rays with a non-finite origin, direction or range, or a zero direction, hit nothing: a
+/// Rays with a non-finite origin, direction or range, or a zero direction (or one too short
+/// for its length to be representable, below about 1e-19), hit nothing: a
 /// ground truth must not invent occluders from garbage input, and callers can check their
 /// rays. Degenerate (zero-area) triangles are kept but are never hit.
 #[derive(Debug)]
