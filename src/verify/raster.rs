@@ -1,1 +1,0 @@
-//! A CPU depth and stencil rasterizer with OpenGL semantics.

@@ -1,0 +1,185 @@
+//! Homogeneous clipping (Sutherland–Hodgman in clip space).
+
+use glam::Vec4;
+
+use super::{ClipControl, GUARD_BAND, W_MIN};
+
+/// Most vertices a triangle can have after clipping against every plane (3 + one per plane).
+pub(super) const MAX_POLY: usize = 3 + PLANES;
+const PLANES: usize = 7;
+
+/// A clip plane; a point is inside when its distance is `>= 0` (planes are inclusive).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Plane {
+    NearZero,
+    NearNegW,
+    Far,
+    WMin,
+    Left,
+    Right,
+    Bottom,
+    Top,
+}
+
+impl Plane {
+    #[inline]
+    fn distance(self, p: Vec4) -> f32 {
+        match self {
+            Plane::NearZero => p.z,
+            Plane::NearNegW => p.z + p.w,
+            Plane::Far => p.w - p.z,
+            Plane::WMin => p.w - W_MIN,
+            Plane::Left => p.x + GUARD_BAND * p.w,
+            Plane::Right => GUARD_BAND * p.w - p.x,
+            Plane::Bottom => p.y + GUARD_BAND * p.w,
+            Plane::Top => GUARD_BAND * p.w - p.y,
+        }
+    }
+}
+
+/// The planes in use, in the fixed order every triangle is clipped in.
+#[derive(Debug, Clone)]
+pub(super) struct Clipper {
+    planes: [Plane; PLANES],
+    count: usize,
+}
+
+/// A convex polygon of at most [`MAX_POLY`] clip-space vertices.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Polygon {
+    pub(super) vertices: [Vec4; MAX_POLY],
+    pub(super) len: usize,
+}
+
+/// What clipping did to a triangle.
+#[derive(Debug)]
+pub(super) enum Clipped {
+    /// Entirely inside: draw the triangle as it is.
+    Inside,
+    /// Entirely outside.
+    Outside,
+    /// Partly inside: draw this polygon (possibly empty, or degenerate).
+    Polygon(Polygon),
+}
+
+impl Clipper {
+    pub(super) fn new(clip_control: ClipControl, depth_clamp: bool) -> Clipper {
+        let mut planes = [Plane::WMin; PLANES];
+        let mut count = 0;
+        let mut push = |p| {
+            planes[count] = p;
+            count += 1;
+        };
+        if !depth_clamp {
+            push(match clip_control {
+                ClipControl::ZeroToOne => Plane::NearZero,
+                ClipControl::NegOneToOne => Plane::NearNegW,
+            });
+            push(Plane::Far);
+        }
+        for p in [Plane::WMin, Plane::Left, Plane::Right, Plane::Bottom, Plane::Top] {
+            push(p);
+        }
+        Clipper { planes, count }
+    }
+
+    fn planes(&self) -> &[Plane] {
+        &self.planes[..self.count]
+    }
+
+    /// Clips a triangle against every plane.
+    pub(super) fn clip(&self, tri: &[Vec4; 3]) -> Clipped {
+        // Outcodes: a bit per plane the vertex is outside of.
+        let mut codes = [0u32; 3];
+        for (code, v) in codes.iter_mut().zip(tri) {
+            for (bit, plane) in self.planes().iter().enumerate() {
+                if plane.distance(*v) < 0.0 {
+                    *code |= 1 << bit;
+                }
+            }
+        }
+        if codes[0] | codes[1] | codes[2] == 0 {
+            return Clipped::Inside;
+        }
+        if codes[0] & codes[1] & codes[2] != 0 {
+            return Clipped::Outside;
+        }
+        let mut poly = Polygon { vertices: [Vec4::ZERO; MAX_POLY], len: 3 };
+        poly.vertices[..3].copy_from_slice(tri);
+        let mut scratch = poly;
+        let all = codes[0] | codes[1] | codes[2];
+        for (bit, &plane) in self.planes().iter().enumerate() {
+            if all & (1 << bit) != 0 {
+                clip_plane(&poly, &mut scratch, plane);
+                std::mem::swap(&mut poly, &mut scratch);
+                if poly.len < 3 {
+                    return Clipped::Outside;
+                }
+            }
+        }
+        Clipped::Polygon(poly)
+    }
+}
+
+/// One Sutherland–Hodgman step. The new point on a crossing edge is always computed from the
+/// outside endpoint towards the inside one, so it does not depend on the direction a triangle
+/// walks the edge: neighbours sharing the edge get bit-identical points.
+fn clip_plane(input: &Polygon, output: &mut Polygon, plane: Plane) {
+    output.len = 0;
+    let n = input.len;
+    let mut prev = input.vertices[n - 1];
+    let mut d_prev = plane.distance(prev);
+    for &cur in &input.vertices[..n] {
+        let d_cur = plane.distance(cur);
+        let (prev_in, cur_in) = (d_prev >= 0.0, d_cur >= 0.0);
+        if prev_in != cur_in {
+            let (out, d_out, inside, d_in) =
+                if cur_in { (prev, d_prev, cur, d_cur) } else { (cur, d_cur, prev, d_prev) };
+            // d_out < 0 <= d_in, so the denominator is negative and t is in (0, 1].
+            let t = d_out / (d_out - d_in);
+            output.vertices[output.len] = out + (inside - out) * t;
+            output.len += 1;
+        }
+        if cur_in {
+            output.vertices[output.len] = cur;
+            output.len += 1;
+        }
+        prev = cur;
+        d_prev = d_cur;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shared_edge_points_do_not_depend_on_direction() {
+        let clipper = Clipper::new(ClipControl::ZeroToOne, false);
+        let a = Vec4::new(0.3, 0.1, -0.7, 1.3);
+        let b = Vec4::new(-0.2, 0.4, 0.9, 2.1);
+        let tri1 = [a, b, Vec4::new(0.5, 0.5, 0.5, 1.0)];
+        let tri2 = [b, a, Vec4::new(-0.5, -0.5, 0.5, 1.0)];
+        let points = |c: Clipped| match c {
+            Clipped::Polygon(p) => p.vertices[..p.len].to_vec(),
+            other => panic!("expected a polygon, got {other:?}"),
+        };
+        let (p1, p2) = (points(clipper.clip(&tri1)), points(clipper.clip(&tri2)));
+        // The near plane z = 0 crosses a-b once: the new point is the same in both polygons.
+        let new1: Vec<_> = p1.iter().filter(|v| !tri1.contains(v)).collect();
+        let new2: Vec<_> = p2.iter().filter(|v| !tri2.contains(v)).collect();
+        assert!(new1.iter().any(|v| new2.contains(v)), "{p1:?} vs {p2:?}");
+    }
+
+    #[test]
+    fn trivial_cases() {
+        let clipper = Clipper::new(ClipControl::NegOneToOne, false);
+        let inside = [Vec4::new(0.0, 0.0, 0.0, 1.0), Vec4::new(1.0, 0.0, 0.0, 1.0), Vec4::new(0.0, 1.0, 0.0, 1.0)];
+        assert!(matches!(clipper.clip(&inside), Clipped::Inside));
+        let behind = inside.map(|v| Vec4::new(v.x, v.y, -2.0, 1.0));
+        assert!(matches!(clipper.clip(&behind), Clipped::Outside));
+        // w = 0 with z = w... the far plane is inclusive, so a point exactly on it stays.
+        let on_far = [Vec4::new(0.0, 0.0, 1.0, 1.0), Vec4::new(1.0, 0.0, 1.0, 1.0), Vec4::new(0.0, 1.0, 1.0, 1.0)];
+        assert!(matches!(clipper.clip(&on_far), Clipped::Inside));
+    }
+}

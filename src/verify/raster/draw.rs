@@ -1,0 +1,332 @@
+//! The draw loop: clip and set up triangles in chunks, then run the per-fragment pipeline over
+//! horizontal bands, one or several threads.
+
+use glam::Vec4;
+
+use super::clip::{Clipped, Clipper};
+use super::setup::{self, Rect, Triangle, Viewport};
+use super::{CompareFunc, DrawStats, Framebuffer, RasterError, RasterState, StencilFace};
+
+/// Triangles set up at a time (bounds the setup buffer).
+const CHUNK: usize = 8192;
+/// Image rows per band. Bands are dealt to threads round-robin to spread the load.
+const BAND_ROWS: usize = 32;
+/// Below this many bounding-box pixels in a chunk, threads cost more than they save.
+const PARALLEL_WORK: u64 = 1 << 16;
+
+pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
+    fb: &mut Framebuffer,
+    state: &RasterState,
+    count: usize,
+    fetch: F,
+) -> Result<DrawStats, RasterError> {
+    let pipeline = Pipeline::new(state)?;
+    let clipper = Clipper::new(state.clip_control, state.depth_clamp);
+    let viewport = Viewport::new(fb.width, fb.height, state.clip_control);
+    let rect = draw_rect(fb, state);
+    let mut stats = DrawStats { triangles: count as u64, ..DrawStats::default() };
+    let mut tris = Vec::with_capacity(CHUNK.min(count));
+    let mut start = 0;
+    while start < count {
+        let end = count.min(start + CHUNK);
+        tris.clear();
+        for i in start..end {
+            let tri = fetch(i);
+            if !tri.iter().all(|v| v.is_finite()) {
+                stats.non_finite += 1;
+                continue;
+            }
+            let id = state.primitive_id_base.wrapping_add(i as u32);
+            match clipper.clip(&tri) {
+                Clipped::Outside => stats.clipped_away += 1,
+                Clipped::Inside => match tri.map(|p| viewport.window(p)) {
+                    [Some(a), Some(b), Some(c)] => setup::setup([a, b, c], id, state.cull, rect, &mut tris, &mut stats),
+                    _ => stats.clipped_away += 1,
+                },
+                Clipped::Polygon(poly) => {
+                    let mut win = [None; super::clip::MAX_POLY];
+                    for (w, &p) in win.iter_mut().zip(&poly.vertices[..poly.len]) {
+                        *w = viewport.window(p);
+                    }
+                    let Some(win) = win[..poly.len].iter().copied().collect::<Option<Vec<_>>>() else {
+                        stats.clipped_away += 1;
+                        continue;
+                    };
+                    // A fan from the first vertex, each piece set up (and faced) on its own.
+                    for k in 1..win.len() - 1 {
+                        setup::setup([win[0], win[k], win[k + 1]], id, state.cull, rect, &mut tris, &mut stats);
+                    }
+                }
+            }
+        }
+        rasterize_chunk(fb, &pipeline, &tris, &mut stats);
+        start = end;
+    }
+    Ok(stats)
+}
+
+/// Framebuffer ∩ scissor, in columns and GL (y-up) rows. May be empty (x0 > x1 or j0 > j1).
+fn draw_rect(fb: &Framebuffer, state: &RasterState) -> Rect {
+    let (w, h) = (fb.width as i64, fb.height as i64);
+    let (mut x0, mut x1, mut r0, mut r1) = (0, w - 1, 0, h - 1);
+    if let Some(s) = state.scissor {
+        x0 = x0.max(i64::from(s.x));
+        x1 = x1.min(i64::from(s.x) + i64::from(s.width) - 1);
+        r0 = r0.max(i64::from(s.y));
+        r1 = r1.min(i64::from(s.y) + i64::from(s.height) - 1);
+    }
+    // Image row r is GL row h - 1 - r. Clamp so an empty scissor stays an empty i32 range.
+    let c = |v: i64| v.clamp(-1, w.max(h)) as i32;
+    Rect { x0: c(x0), x1: c(x1), j0: c(h - 1 - r1), j1: c(h - 1 - r0) }
+}
+
+/// Stencil state of one face as lookup tables over the stored value, write mask included.
+/// With the stencil test disabled every value passes and every op leaves it unchanged.
+#[derive(Debug, Clone)]
+struct FaceTables {
+    pass: [bool; 256],
+    sfail: [u8; 256],
+    dpfail: [u8; 256],
+    dppass: [u8; 256],
+}
+
+impl FaceTables {
+    fn new(face: &StencilFace, enabled: bool) -> FaceTables {
+        let mut t = FaceTables { pass: [true; 256], sfail: [0; 256], dpfail: [0; 256], dppass: [0; 256] };
+        for s in 0..=255u8 {
+            let i = usize::from(s);
+            if enabled {
+                t.pass[i] = face.test(s);
+                t.sfail[i] = face.update(face.sfail, s);
+                t.dpfail[i] = face.update(face.dpfail, s);
+                t.dppass[i] = face.update(face.dppass, s);
+            } else {
+                (t.sfail[i], t.dpfail[i], t.dppass[i]) = (s, s, s);
+            }
+        }
+        t
+    }
+}
+
+/// The per-fragment state of a draw.
+#[derive(Debug, Clone)]
+struct Pipeline {
+    /// Indexed by `front as usize`.
+    faces: [FaceTables; 2],
+    depth_test: bool,
+    depth_func: CompareFunc,
+    depth_write: bool,
+    bounds: Option<(f32, f32)>,
+}
+
+impl Pipeline {
+    fn new(state: &RasterState) -> Result<Pipeline, RasterError> {
+        let bounds = match state.depth_bounds {
+            Some(b) if !(b.min.is_finite() && b.max.is_finite() && b.min <= b.max) => {
+                return Err(RasterError::InvalidDepthBounds { min: b.min, max: b.max });
+            }
+            Some(b) => Some((b.min.clamp(0.0, 1.0), b.max.clamp(0.0, 1.0))),
+            None => None,
+        };
+        Ok(Pipeline {
+            faces: [
+                FaceTables::new(&state.stencil_back, state.stencil_test),
+                FaceTables::new(&state.stencil_front, state.stencil_test),
+            ],
+            depth_test: state.depth_test,
+            depth_func: state.depth_func,
+            depth_write: state.depth_write,
+            bounds,
+        })
+    }
+
+    /// Runs one span of fragments (consecutive columns from `x_start` on GL row `j`) and
+    /// returns how many passed every test.
+    #[inline]
+    fn span(&self, tri: &Triangle, j: i32, x_start: i32, px: Pixels<'_>) -> u64 {
+        if !self.depth_test {
+            return self.span_with(tri, j, x_start, px, None::<fn(f32, f32) -> bool>);
+        }
+        // One instance per depth function keeps the compare out of the inner loop's branches.
+        match self.depth_func {
+            CompareFunc::Never => self.span_with(tri, j, x_start, px, Some(|_: f32, _: f32| false)),
+            CompareFunc::Less => self.span_with(tri, j, x_start, px, Some(|z: f32, d: f32| z < d)),
+            CompareFunc::Equal => self.span_with(tri, j, x_start, px, Some(|z: f32, d: f32| z == d)),
+            CompareFunc::LessEqual => self.span_with(tri, j, x_start, px, Some(|z: f32, d: f32| z <= d)),
+            CompareFunc::Greater => self.span_with(tri, j, x_start, px, Some(|z: f32, d: f32| z > d)),
+            CompareFunc::NotEqual => self.span_with(tri, j, x_start, px, Some(|z: f32, d: f32| z != d)),
+            CompareFunc::GreaterEqual => self.span_with(tri, j, x_start, px, Some(|z: f32, d: f32| z >= d)),
+            CompareFunc::Always => self.span_with(tri, j, x_start, px, Some(|_: f32, _: f32| true)),
+        }
+    }
+
+    /// `depth`: the depth compare, or `None` when the depth test is disabled (then it passes
+    /// and depth is neither computed nor written).
+    #[inline(always)]
+    fn span_with<D: Fn(f32, f32) -> bool>(
+        &self,
+        tri: &Triangle,
+        j: i32,
+        x_start: i32,
+        px: Pixels<'_>,
+        depth: Option<D>,
+    ) -> u64 {
+        let face = &self.faces[usize::from(tri.front)];
+        let z_row = tri.z_row(j);
+        let x_start = f64::from(x_start);
+        let mut passed = 0;
+        let Pixels { depth: depths, stencil, mut ids } = px;
+        for k in 0..stencil.len() {
+            let (s, stored) = (stencil[k], depths[k]);
+            if let Some((lo, hi)) = self.bounds
+                && !(lo <= stored && stored <= hi)
+            {
+                continue;
+            }
+            let si = usize::from(s);
+            if !face.pass[si] {
+                stencil[k] = face.sfail[si];
+                continue;
+            }
+            if let Some(test) = &depth {
+                // Clamped to the depth range: the GL depth clamp, and a no-op up to rounding
+                // without it (clipping already bounds z).
+                let z = ((z_row + tri.dzdx * (x_start + k as f64)) as f32).clamp(0.0, 1.0);
+                if !test(z, stored) {
+                    stencil[k] = face.dpfail[si];
+                    continue;
+                }
+                if self.depth_write {
+                    depths[k] = z;
+                }
+            }
+            stencil[k] = face.dppass[si];
+            if let Some(ids) = ids.as_deref_mut() {
+                ids[k] = tri.id;
+            }
+            passed += 1;
+        }
+        passed
+    }
+}
+
+/// The pixels of one span.
+#[derive(Debug)]
+struct Pixels<'a> {
+    depth: &'a mut [f32],
+    stencil: &'a mut [u8],
+    ids: Option<&'a mut [u32]>,
+}
+
+/// Consecutive image rows `row0..row0 + rows` of the framebuffer.
+#[derive(Debug)]
+struct Band<'a> {
+    row0: usize,
+    rows: usize,
+    depth: &'a mut [f32],
+    stencil: &'a mut [u8],
+    ids: Option<&'a mut [u32]>,
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct Counts {
+    rasterized: u64,
+    passed: u64,
+}
+
+/// Image rows `(first, last)` a triangle covers (its bounding rectangle flipped).
+fn image_rows(tri: &Triangle, height: usize) -> (usize, usize) {
+    (height - 1 - tri.rect.j1 as usize, height - 1 - tri.rect.j0 as usize)
+}
+
+fn draw_in_band(
+    pipeline: &Pipeline,
+    tri: &Triangle,
+    band: &mut Band<'_>,
+    width: usize,
+    height: usize,
+    counts: &mut Counts,
+) {
+    let (first, last) = image_rows(tri, height);
+    let (first, last) = (first.max(band.row0), last.min(band.row0 + band.rows - 1));
+    for r in first..=last {
+        let j = (height - 1 - r) as i32;
+        let Some((x0, x1)) = tri.span(j) else { continue };
+        let (start, end) = ((r - band.row0) * width + x0 as usize, (r - band.row0) * width + x1 as usize + 1);
+        counts.rasterized += (end - start) as u64;
+        let px = Pixels {
+            depth: &mut band.depth[start..end],
+            stencil: &mut band.stencil[start..end],
+            ids: band.ids.as_deref_mut().map(|ids| &mut ids[start..end]),
+        };
+        counts.passed += pipeline.span(tri, j, x0, px);
+    }
+}
+
+fn rasterize_chunk(fb: &mut Framebuffer, pipeline: &Pipeline, tris: &[Triangle], stats: &mut DrawStats) {
+    if tris.is_empty() {
+        return;
+    }
+    let (width, height) = (fb.width as usize, fb.height as usize);
+    let bands = height.div_ceil(BAND_ROWS);
+    let wanted = match fb.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    let work: u64 = tris.iter().map(Triangle::area_estimate).sum();
+    let threads = if work < PARALLEL_WORK { 1 } else { wanted.min(bands) };
+    let mut counts = Counts::default();
+    if threads <= 1 {
+        let mut band = Band {
+            row0: 0,
+            rows: height,
+            depth: &mut fb.depth,
+            stencil: &mut fb.stencil,
+            ids: fb.primitive_ids.as_deref_mut(),
+        };
+        for tri in tris {
+            draw_in_band(pipeline, tri, &mut band, width, height, &mut counts);
+        }
+    } else {
+        let band_len = BAND_ROWS * width;
+        let mut ids: Vec<Option<&mut [u32]>> = match fb.primitive_ids.as_deref_mut() {
+            Some(ids) => ids.chunks_mut(band_len).map(Some).collect(),
+            None => (0..bands).map(|_| None).collect(),
+        };
+        let mut per_thread: Vec<Vec<Band<'_>>> = (0..threads).map(|_| Vec::new()).collect();
+        let layers = fb.depth.chunks_mut(band_len).zip(fb.stencil.chunks_mut(band_len)).zip(ids.drain(..));
+        for (b, ((depth, stencil), ids)) in layers.enumerate() {
+            let rows = stencil.len() / width;
+            per_thread[b % threads].push(Band { row0: b * BAND_ROWS, rows, depth, stencil, ids });
+        }
+        let results: Vec<Counts> = std::thread::scope(|scope| {
+            let handles: Vec<_> = per_thread
+                .into_iter()
+                .enumerate()
+                .map(|(t, mut mine)| {
+                    scope.spawn(move || {
+                        let mut counts = Counts::default();
+                        for tri in tris {
+                            let (first, last) = image_rows(tri, height);
+                            let (b0, b1) = (first / BAND_ROWS, last / BAND_ROWS);
+                            // First band at or after b0 that belongs to thread t.
+                            let mut b = b0 + (t + threads - b0 % threads) % threads;
+                            while b <= b1 {
+                                draw_in_band(pipeline, tri, &mut mine[b / threads], width, height, &mut counts);
+                                b += threads;
+                            }
+                        }
+                        counts
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))).collect()
+        });
+        for c in results {
+            counts.rasterized += c.rasterized;
+            counts.passed += c.passed;
+        }
+    }
+    stats.fragments_rasterized += counts.rasterized;
+    stats.fragments_passed += counts.passed;
+}

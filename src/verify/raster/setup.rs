@@ -1,0 +1,225 @@
+//! Viewport transform, sub-pixel snapping and triangle setup (facing, culling, edge functions,
+//! depth plane).
+
+use glam::Vec4;
+
+use super::{ClipControl, CullMode, DrawStats, SUBPIXEL_BITS};
+
+/// One pixel in snapped units.
+const ONE: i64 = 1 << SUBPIXEL_BITS;
+/// Snapped coordinates beyond this are rejected. The guard band keeps real ones below about
+/// 2^23; this bound keeps every edge-function term well inside `i64`.
+const SNAP_LIMIT: f32 = (1u64 << 28) as f32;
+/// Window depths are kept finite (they can only get large with depth clamp, and are then
+/// clamped per fragment anyway).
+const DEPTH_LIMIT: f32 = 1e30;
+
+/// A vertex in window space. `x` and `y` are snapped, in 1/256 pixel, relative to the grid of
+/// pixel centres: pixel column `i` has its centre at `x = i · 256` (GL y-up for `y`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct WinVertex {
+    x: i64,
+    y: i64,
+    z: f32,
+}
+
+/// The viewport transform for a full-framebuffer viewport and depth range [0, 1].
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Viewport {
+    half_width: f32,
+    half_height: f32,
+    z_scale: f32,
+    z_bias: f32,
+}
+
+impl Viewport {
+    pub(super) fn new(width: u32, height: u32, clip_control: ClipControl) -> Viewport {
+        let (z_scale, z_bias) = match clip_control {
+            ClipControl::ZeroToOne => (1.0, 0.0),
+            ClipControl::NegOneToOne => (0.5, 0.5),
+        };
+        Viewport { half_width: width as f32 * 0.5, half_height: height as f32 * 0.5, z_scale, z_bias }
+    }
+
+    /// Divides by w (which clipping made >= W_MIN), maps to window space and snaps. Same
+    /// operation order as Mesa's draw module: `x · (1/w) · scale + translate`.
+    pub(super) fn window(&self, p: Vec4) -> Option<WinVertex> {
+        let inv_w = 1.0 / p.w;
+        let x = p.x * inv_w * self.half_width + self.half_width;
+        let y = p.y * inv_w * self.half_height + self.half_height;
+        let z = p.z * inv_w * self.z_scale + self.z_bias;
+        Some(WinVertex { x: snap(x)?, y: snap(y)?, z: z.clamp(-DEPTH_LIMIT, DEPTH_LIMIT) })
+    }
+}
+
+/// Shift so pixel centres are at integers, then round to 1/256 (half to even, as the SSE
+/// conversion llvmpipe uses).
+fn snap(v: f32) -> Option<i64> {
+    let s = ((v - 0.5) * ONE as f32).round_ties_even();
+    (s.abs() < SNAP_LIMIT).then_some(s as i64)
+}
+
+/// The pixels a draw may touch: columns `x0..=x1`, GL rows `j0..=j1` (framebuffer ∩ scissor).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Rect {
+    pub(super) x0: i32,
+    pub(super) x1: i32,
+    pub(super) j0: i32,
+    pub(super) j1: i32,
+}
+
+/// An edge function `e(i, j) = a·i + b·j + c` over pixel indices; the pixel centre is on the
+/// covered side iff `e >= 0` (the fill-rule bias is folded into `c`).
+#[derive(Debug, Clone, Copy)]
+struct Edge {
+    a: i64,
+    b: i64,
+    c: i64,
+}
+
+/// A set-up triangle, ready for any band to draw.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Triangle {
+    edges: [Edge; 3],
+    /// Bounding box ∩ draw rectangle, in columns and GL rows, never empty.
+    pub(super) rect: Rect,
+    /// Depth plane: `z(i, j) = z_origin + dzdx·i + dzdy·j`.
+    z_origin: f64,
+    pub(super) dzdx: f64,
+    dzdy: f64,
+    pub(super) front: bool,
+    pub(super) id: u32,
+}
+
+#[inline]
+fn floor_div(n: i64, d: i64) -> i64 {
+    n.div_euclid(d)
+}
+
+#[inline]
+fn ceil_div(n: i64, d: i64) -> i64 {
+    -(-n).div_euclid(d)
+}
+
+impl Triangle {
+    /// Covered columns of GL row `j` within the rectangle, exactly the pixels whose edge
+    /// functions are all `>= 0`, solved per edge with integer division instead of testing each
+    /// pixel.
+    #[inline]
+    pub(super) fn span(&self, j: i32) -> Option<(i32, i32)> {
+        let (mut lo, mut hi) = (i64::from(self.rect.x0), i64::from(self.rect.x1));
+        for e in &self.edges {
+            let r = e.b * i64::from(j) + e.c;
+            if e.a > 0 {
+                lo = lo.max(ceil_div(-r, e.a));
+            } else if e.a < 0 {
+                hi = hi.min(floor_div(r, -e.a));
+            } else if r < 0 {
+                return None;
+            }
+        }
+        // lo, hi are within the rectangle's i32 columns whenever lo <= hi.
+        (lo <= hi).then_some((lo as i32, hi as i32))
+    }
+
+    /// Depth at column 0 of GL row `j`; add `dzdx · i` for column `i`.
+    #[inline]
+    pub(super) fn z_row(&self, j: i32) -> f64 {
+        self.z_origin + self.dzdy * f64::from(j)
+    }
+
+    /// Number of pixels in the bounding rectangle (a work estimate).
+    pub(super) fn area_estimate(&self) -> u64 {
+        let r = self.rect;
+        (r.x1 - r.x0 + 1) as u64 * (r.j1 - r.j0 + 1) as u64
+    }
+}
+
+/// Sets up one triangle (after clipping) and appends it to `out` if it can produce fragments.
+pub(super) fn setup(
+    v: [WinVertex; 3],
+    id: u32,
+    cull: CullMode,
+    rect: Rect,
+    out: &mut Vec<Triangle>,
+    stats: &mut DrawStats,
+) {
+    let area = (v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[2].x - v[0].x) * (v[1].y - v[0].y);
+    if area == 0 {
+        stats.degenerate += 1;
+        return;
+    }
+    // Counter-clockwise in y-up window space is front (glFrontFace(GL_CCW)).
+    let front = area > 0;
+    let culled = match cull {
+        CullMode::None => false,
+        CullMode::Front => front,
+        CullMode::Back => !front,
+        CullMode::FrontAndBack => true,
+    };
+    if culled {
+        stats.culled += 1;
+        return;
+    }
+    // Edge setup below assumes counter-clockwise order.
+    let v = if front { v } else { [v[0], v[2], v[1]] };
+
+    let (min_x, max_x) = (v[0].x.min(v[1].x).min(v[2].x), v[0].x.max(v[1].x).max(v[2].x));
+    let (min_y, max_y) = (v[0].y.min(v[1].y).min(v[2].y), v[0].y.max(v[1].y).max(v[2].y));
+    let bbox = Rect {
+        x0: ceil_div(min_x, ONE).max(i64::from(rect.x0)) as i32,
+        x1: floor_div(max_x, ONE).min(i64::from(rect.x1)) as i32,
+        j0: ceil_div(min_y, ONE).max(i64::from(rect.j0)) as i32,
+        j1: floor_div(max_y, ONE).min(i64::from(rect.j1)) as i32,
+    };
+    if bbox.x0 > bbox.x1 || bbox.j0 > bbox.j1 {
+        return;
+    }
+
+    let edges = [0, 1, 2].map(|k| {
+        let (p, q) = (v[k], v[(k + 1) % 3]);
+        let (dx, dy) = (q.x - p.x, q.y - p.y);
+        // e(X, Y) = a·(X - p.x) + b·(Y - p.y) > 0 inside (interior left of p→q, y up).
+        let (a, b) = (-dy, dx);
+        // Fill rule: centres on a left edge (a > 0, interior towards +x) or a bottom edge
+        // (a == 0, b > 0, interior towards +y) are covered; on other edges they are not.
+        let covered_on_edge = a > 0 || (a == 0 && b > 0);
+        Edge { a: a * ONE, b: b * ONE, c: -(a * p.x + b * p.y) - i64::from(!covered_on_edge) }
+    });
+
+    // Depth plane through the snapped vertices, in pixel units, in f64.
+    let px = v.map(|p| p.x as f64 / ONE as f64);
+    let py = v.map(|p| p.y as f64 / ONE as f64);
+    let pz = v.map(|p| f64::from(p.z));
+    let (dx1, dy1, dz1) = (px[1] - px[0], py[1] - py[0], pz[1] - pz[0]);
+    let (dx2, dy2, dz2) = (px[2] - px[0], py[2] - py[0], pz[2] - pz[0]);
+    let det = dx1 * dy2 - dx2 * dy1;
+    let dzdx = (dz1 * dy2 - dz2 * dy1) / det;
+    let dzdy = (dx1 * dz2 - dx2 * dz1) / det;
+    let z_origin = pz[0] - dzdx * px[0] - dzdy * py[0];
+
+    out.push(Triangle { edges, rect: bbox, z_origin, dzdx, dzdy, front, id });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn snapping_rounds_half_to_even_on_the_centre_grid() {
+        // 0.5 is the first centre; 0.5 + 1.5/256 rounds to 2/256, 0.5 + 2.5/256 to 2/256.
+        assert_eq!(snap(0.5), Some(0));
+        assert_eq!(snap(0.5 + 1.5 / 256.0), Some(2));
+        assert_eq!(snap(0.5 + 2.5 / 256.0), Some(2));
+        assert_eq!(snap(1.5), Some(256));
+        assert_eq!(snap(f32::INFINITY), None);
+        assert_eq!(snap(f32::NAN), None);
+    }
+
+    #[test]
+    fn divisions_round_the_right_way() {
+        assert_eq!((floor_div(-1, 256), ceil_div(-1, 256)), (-1, 0));
+        assert_eq!((floor_div(256, 256), ceil_div(256, 256)), (1, 1));
+        assert_eq!((floor_div(257, 256), ceil_div(257, 256)), (1, 2));
+    }
+}
