@@ -24,3 +24,8 @@ pub mod verify;
 
 pub use light::{Light, LightError};
 pub use mesh::{Mesh, MeshError};
+
+/// The README's examples, compiled and run as doc tests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -45,7 +45,8 @@ impl Light {
 
     /// A directional light travelling along `direction` (need not be normalized).
     pub fn directional(direction: Vec3) -> Result<Light, LightError> {
-        Light::from_homogeneous((-direction).extend(0.0))
+        // Adding +0.0 keeps -0.0 out of the stored light.
+        Light::from_homogeneous((-direction + Vec3::ZERO).extend(0.0))
     }
 
     /// A light from its homogeneous form: w = 1 is a point, w = 0 a direction (towards the light).

@@ -64,7 +64,12 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
     let start = Instant::now();
     let caster = ShadowCaster::new(&loaded.mesh);
     let prepare = start.elapsed();
-    let d = MeshDiagnostics::compute(caster.mesh(), caster.topology(), loaded.vertices_before_weld, loaded.collapsed_triangles);
+    let d = MeshDiagnostics::compute(
+        caster.mesh(),
+        caster.topology(),
+        loaded.vertices_before_weld,
+        loaded.collapsed_triangles,
+    );
     let mut casting = if args.two_sided { Casting::TwoSided } else { Casting::Auto };
     if !d.closed && !args.two_sided {
         eprintln!(
@@ -108,7 +113,8 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
     let mut volumes = Vec::with_capacity(lights.len());
     let mut stats: Vec<VolumeStats> = Vec::with_capacity(lights.len());
     for light in &lights {
-        let options = if light.range().is_none() { VolumeOptions { extrusion: Extrusion::Infinite, ..options } } else { options };
+        let options =
+            if light.range().is_none() { VolumeOptions { extrusion: Extrusion::Infinite, ..options } } else { options };
         let mut volume = VolumeBuffers::new();
         stats.push(caster.build(light, &options, &mut scratch, &mut volume)?);
         volumes.push(volume);

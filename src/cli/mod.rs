@@ -1,7 +1,9 @@
 //! Subcommands and what they share: typed errors, light parsing, mesh loading with timings.
 
 mod bake;
+mod demo;
 mod inspect;
+mod verify;
 
 use std::fmt;
 use std::io::Write;
@@ -28,12 +30,18 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Build shadow volumes for lights and export them.
     Bake(bake::BakeArgs),
+    /// Render a volume with the CPU stencil rasterizer and compare it with ray-traced truth.
+    Verify(verify::VerifyArgs),
+    /// Bake and verify an embedded scene (the bunny on a ground plane), write demo.png.
+    Demo(demo::DemoArgs),
 }
 
 pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {
         Command::Inspect(args) => inspect::run(args),
         Command::Bake(args) => bake::run(args),
+        Command::Verify(args) => verify::run(args),
+        Command::Demo(args) => demo::run(args),
     }
 }
 
@@ -67,7 +75,8 @@ impl<E: std::error::Error> From<E> for CliError {
 /// A light as written on the command line: `point:X,Y,Z` or `dir:X,Y,Z` (the direction the
 /// light travels; `dir:0,-1,0` shines straight down).
 pub fn parse_light(text: &str) -> Result<Light, String> {
-    let (kind, rest) = text.split_once(':').ok_or_else(|| format!("light {text:?}: expected point:X,Y,Z or dir:X,Y,Z"))?;
+    let (kind, rest) =
+        text.split_once(':').ok_or_else(|| format!("light {text:?}: expected point:X,Y,Z or dir:X,Y,Z"))?;
     let v = parse_vec3(rest).map_err(|e| format!("light {text:?}: {e}"))?;
     match kind {
         "point" => Light::point(v),

@@ -1,6 +1,9 @@
-//! Stage 8, verify: a CPU stencil rasterizer with OpenGL semantics, and ray-traced ground truth
-//! that is independent of it and of the volume code.
+//! Stage 8, verify: a CPU stencil rasterizer with OpenGL semantics, ray-traced ground truth
+//! that is independent of it and of the volume code, and the passes that compare the two.
 
+pub mod compare;
 pub mod raster;
+#[cfg(feature = "truth")]
+pub mod run;
 #[cfg(feature = "truth")]
 pub mod truth;

@@ -52,7 +52,7 @@ use crate::light::{Light, LightError};
 use crate::mesh::Mesh;
 
 /// Occlusion rays start this far off the surface, relative to the scene diagonal.
-pub const OFFSET_RELATIVE_TO_SIZE: f32 = 1e-5;
+pub const OFFSET_RELATIVE_TO_SIZE: f32 = 1e-7;
 /// Added to the offset and the box padding, relative to the largest coordinate magnitude, to
 /// stay above f32 rounding of positions far from the origin (about 8 ulps).
 pub const OFFSET_RELATIVE_TO_MAGNITUDE: f32 = 1e-6;

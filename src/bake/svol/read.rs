@@ -379,11 +379,7 @@ impl fmt::Display for Report {
                 write!(f, " range {r}")?;
             }
             let o = e.options;
-            writeln!(
-                f,
-                ", {:?} caps, {:?} casting, {:?} extrusion",
-                o.caps, o.casting, o.extrusion
-            )?;
+            writeln!(f, ", {:?} caps, {:?} casting, {:?} extrusion", o.caps, o.casting, o.extrusion)?;
             match e.bounds {
                 Some(b) => writeln!(f, "  bounds {:?} .. {:?}", b.min.to_array(), b.max.to_array())?,
                 None => writeln!(f, "  no finite bounds")?,

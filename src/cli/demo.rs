@@ -1,0 +1,114 @@
+//! `shadow-volume demo [--out demo.png]`: the embedded bunny on a ground plane, one point and
+//! one directional light, both methods; prints a table and writes a picture.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use glam::Vec3;
+use shadow_volume::Light;
+use shadow_volume::caster::ShadowCaster;
+use shadow_volume::mesh::obj::parse_obj;
+use shadow_volume::mesh::weld::{Weld, weld};
+use shadow_volume::silhouette::Casting;
+use shadow_volume::verify::compare::{Method, ProjectionKind, View};
+use shadow_volume::verify::run::{default_camera, default_ground_y, ground_quad, verify};
+
+use super::verify::render_rgb;
+use super::{CliError, milliseconds, write_output};
+
+const BUNNY: &[u8] = include_bytes!("../../fixtures/bunny.obj");
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Where to write the picture.
+    #[arg(long, default_value = "demo.png")]
+    out: PathBuf,
+    #[arg(long, default_value_t = 384)]
+    width: u32,
+    #[arg(long, default_value_t = 288)]
+    height: u32,
+}
+
+pub fn run(args: DemoArgs) -> Result<ExitCode, CliError> {
+    let mesh = weld(&parse_obj(BUNNY, "bunny.obj")?, Weld::Exact)?.mesh;
+    let caster = ShadowCaster::new(&mesh);
+    let bounds = mesh.bounds();
+    let radius = bounds.size().length() * 0.5;
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
+    let (eye, target) = default_camera(&bounds);
+    let view = View::look_at(
+        eye,
+        target,
+        Vec3::Y,
+        45f32.to_radians(),
+        radius * 0.05,
+        radius * 1000.0,
+        ProjectionKind::ReverseZ,
+        args.width,
+        args.height,
+    );
+    let lights = [
+        ("point", Light::point(bounds.center() + Vec3::new(-0.6, 2.2, 0.4) * radius)?),
+        ("directional", Light::directional(Vec3::new(0.5, -1.0, -0.3))?),
+    ];
+    println!("bunny: {} triangles, closed: {}", mesh.triangles().len(), caster.is_closed());
+    println!(
+        "{:<12} {:<6} {:>9} {:>9} {:>9} {:>7} {:>7} {:>6} {:>9} {:>9} {:>9}",
+        "light",
+        "method",
+        "silhouette",
+        "triangles",
+        "covered",
+        "false%",
+        "leak%",
+        "gross",
+        "depth ms",
+        "volume ms",
+        "truth ms"
+    );
+    let mut rows = Vec::new();
+    let mut gross_total = 0;
+    for (name, light) in &lights {
+        for method in [Method::ZFail, Method::ZPass] {
+            let o = verify(&caster, Some(&ground), light, &view, method, Casting::Auto)
+                .map_err(|e| CliError(e.to_string()))?;
+            let f = o.figures;
+            gross_total += f.gross;
+            println!(
+                "{:<12} {:<6} {:>10} {:>9} {:>9} {:>7.3} {:>7.3} {:>6} {:>9.2} {:>9.2} {:>9.2}",
+                name,
+                if method == Method::ZFail { "zfail" } else { "zpass" },
+                o.stats.silhouette_edges,
+                o.stats.side_triangles + o.stats.far_cap_triangles + o.stats.near_cap_triangles,
+                f.covered,
+                f.false_shadow_percent(),
+                f.leak_percent(),
+                f.gross,
+                milliseconds(o.timings.depth_pass),
+                milliseconds(o.timings.volume_pass),
+                milliseconds(o.timings.truth)
+            );
+            if method == Method::ZFail {
+                rows.push(render_rgb(&o, args.width, args.height));
+            }
+        }
+    }
+    // One row per light: shaded scene and diff side by side.
+    let (w, h) = (args.width, args.height);
+    let image: Vec<u8> = rows.concat();
+    write_output(&args.out, |out| {
+        let mut encoder = png::Encoder::new(out, 2 * w, h * rows.len() as u32);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
+        writer.write_image_data(&image).map_err(std::io::Error::other)?;
+        writer.finish().map_err(std::io::Error::other)
+    })?;
+    println!(
+        "wrote {} (left: shaded with the stencil shadow mask; right: diff, leaks red, false shadows blue)",
+        args.out.display()
+    );
+    println!("gross mismatches in all runs: {gross_total}");
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,249 @@
+//! `shadow-volume verify <MESH> [--light ...] [--camera ...] [--size WxH] [--method ...]
+//! [--projection ...] [--two-sided] [--no-ground] [--png OUT] [--stencil-out FILE] [--json]
+//! [--max-gross N]`
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, ValueEnum};
+use glam::Vec3;
+use serde_json::json;
+use shadow_volume::Light;
+use shadow_volume::caster::ShadowCaster;
+use shadow_volume::mesh::weld::Weld;
+use shadow_volume::silhouette::Casting;
+use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind, View};
+use shadow_volume::verify::run::{VerifyOutcome, default_camera, default_ground_y, default_light, ground_quad, verify};
+
+use super::{CliError, load_and_weld, milliseconds, parse_light, parse_vec3, write_output};
+
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum MethodArg {
+    Zpass,
+    Zfail,
+    Auto,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum ProjectionArg {
+    ReverseZ,
+    GlInfinite,
+    DepthClamp,
+}
+
+/// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]`
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraArg {
+    eye: Vec3,
+    target: Vec3,
+    up: Vec3,
+    fov_degrees: f32,
+    near: Option<f32>,
+}
+
+fn parse_camera(text: &str) -> Result<CameraArg, String> {
+    let mut camera = CameraArg { eye: Vec3::NAN, target: Vec3::NAN, up: Vec3::Y, fov_degrees: 45.0, near: None };
+    // Values are comma-separated too, so split at the known keys.
+    let mut rest = text;
+    while !rest.is_empty() {
+        let (key, after) = rest.split_once('=').ok_or_else(|| format!("camera {text:?}: expected key=value"))?;
+        let next =
+            ["eye=", "target=", "up=", "fov=", "near="].iter().filter_map(|k| after.find(&format!(",{k}"))).min();
+        let (value, tail) = match next {
+            Some(at) => (&after[..at], &after[at + 1..]),
+            None => (after, ""),
+        };
+        match key {
+            "eye" => camera.eye = parse_vec3(value)?,
+            "target" => camera.target = parse_vec3(value)?,
+            "up" => camera.up = parse_vec3(value)?,
+            "fov" => camera.fov_degrees = value.parse().map_err(|_| format!("fov {value:?} is not a number"))?,
+            "near" => camera.near = Some(value.parse().map_err(|_| format!("near {value:?} is not a number"))?),
+            other => return Err(format!("camera {text:?}: unknown key {other:?}")),
+        }
+        rest = tail;
+    }
+    if !camera.eye.is_finite() || !camera.target.is_finite() {
+        return Err(format!("camera {text:?}: eye and target are required"));
+    }
+    if !(camera.fov_degrees > 0.0 && camera.fov_degrees < 180.0)
+        || camera.near.is_some_and(|n| !(n > 0.0 && n.is_finite()))
+    {
+        return Err(format!("camera {text:?}: fov must be in (0, 180) degrees and near positive"));
+    }
+    Ok(camera)
+}
+
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(|| format!("size {text:?}: expected WxH"))?;
+    let (w, h): (u32, u32) =
+        (w.parse().map_err(|_| format!("bad width {w:?}"))?, h.parse().map_err(|_| format!("bad height {h:?}"))?);
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err(format!("size {text:?}: each side must be 1..=16384"));
+    }
+    Ok((w, h))
+}
+
+#[derive(Debug, Args)]
+pub struct VerifyArgs {
+    /// The mesh file (.obj, .gltf, .glb or .off).
+    mesh: PathBuf,
+    /// `point:X,Y,Z` or `dir:X,Y,Z` (default: a point light above the mesh).
+    #[arg(long, value_parser = parse_light)]
+    light: Option<Light>,
+    /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds).
+    #[arg(long, value_parser = parse_camera)]
+    camera: Option<CameraArg>,
+    #[arg(long, default_value = "512x384", value_parser = parse_size)]
+    size: (u32, u32),
+    #[arg(long, value_enum, default_value = "auto")]
+    method: MethodArg,
+    #[arg(long, value_enum, default_value = "reverse-z")]
+    projection: ProjectionArg,
+    #[arg(long)]
+    two_sided: bool,
+    /// No ground plane under the mesh.
+    #[arg(long)]
+    no_ground: bool,
+    /// Write the shaded scene and a diff image (leaks red, false shadows blue) side by side.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Write the final stencil buffer: W×H bytes, row 0 at the top.
+    #[arg(long)]
+    stencil_out: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+    /// Exit 1 when gross mismatches exceed N.
+    #[arg(long)]
+    max_gross: Option<usize>,
+    #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
+    weld: Weld,
+}
+
+pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
+    let loaded = load_and_weld(&args.mesh, args.weld)?;
+    let caster = ShadowCaster::new(&loaded.mesh);
+    let bounds = loaded.mesh.bounds();
+    let radius = (bounds.size().length() * 0.5).max(1e-6);
+    let light = args.light.unwrap_or_else(|| default_light(&bounds));
+    let (eye, target, up, fov, near) = match args.camera {
+        Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
+        None => {
+            let (eye, target) = default_camera(&bounds);
+            (eye, target, Vec3::Y, 45.0, radius * 0.05)
+        }
+    };
+    let kind = match args.projection {
+        ProjectionArg::ReverseZ => ProjectionKind::ReverseZ,
+        ProjectionArg::GlInfinite => ProjectionKind::GlInfinite,
+        ProjectionArg::DepthClamp => ProjectionKind::DepthClamp,
+    };
+    let (width, height) = args.size;
+    let view = View::look_at(eye, target, up, fov.to_radians(), near, radius * 1000.0, kind, width, height);
+    let ground_y = (!args.no_ground).then(|| default_ground_y(&bounds));
+    let ground = ground_y.map(|y| ground_quad(bounds.center(), radius * 60.0, y));
+    // Auto: z-fail, right wherever the camera is.
+    let method = if args.method == MethodArg::Zpass { Method::ZPass } else { Method::ZFail };
+    let casting = if args.two_sided { Casting::TwoSided } else { Casting::Auto };
+    let outcome = verify(&caster, ground.as_ref(), &light, &view, method, casting)
+        .map_err(|e| CliError(format!("{}: {e}", args.mesh.display())))?;
+
+    if let Some(path) = &args.stencil_out {
+        write_output(path, |out| out.write_all(&outcome.stencil))?;
+    }
+    if let Some(path) = &args.png {
+        write_png(path, &outcome, width, height)?;
+    }
+    let f = outcome.figures;
+    if args.json {
+        let value = json!({
+            "view": view.view.to_cols_array(),
+            "projection": view.projection.to_cols_array(),
+            "light": light.homogeneous().to_array(),
+            "size": [width, height],
+            "ground": ground_y.map(|y| json!({"y": y})),
+            "method": if method == Method::ZPass { "zpass" } else { "zfail" },
+            "projection_kind": format!("{:?}", args.projection).to_lowercase(),
+            "casting": format!("{:?}", outcome.stats.casting),
+            "figures": {
+                "covered": f.covered, "truth_shadowed": f.truth_shadowed, "shadowed": f.shadowed,
+                "false_shadow": f.false_shadow, "leak": f.leak, "gross": f.gross,
+                "false_shadow_percent": f.false_shadow_percent(), "leak_percent": f.leak_percent(),
+            },
+            "timings_ms": {
+                "depth_pass": milliseconds(outcome.timings.depth_pass),
+                "volume_pass": milliseconds(outcome.timings.volume_pass),
+                "truth": milliseconds(outcome.timings.truth),
+            },
+        });
+        println!("{value}");
+    } else {
+        print_figures(&args.mesh.display().to_string(), method, &outcome);
+    }
+    Ok(match args.max_gross {
+        Some(limit) if f.gross > limit => ExitCode::from(1),
+        _ => ExitCode::SUCCESS,
+    })
+}
+
+pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
+    let f = o.figures;
+    println!(
+        "{name} {:?}: covered {} px, shadowed {} (truth {}), false shadow {} ({:.3}%), leak {} ({:.3}%), gross {}; depth {:.1} ms, volume {:.1} ms, truth {:.1} ms",
+        method,
+        f.covered,
+        f.shadowed,
+        f.truth_shadowed,
+        f.false_shadow,
+        f.false_shadow_percent(),
+        f.leak,
+        f.leak_percent(),
+        f.gross,
+        milliseconds(o.timings.depth_pass),
+        milliseconds(o.timings.volume_pass),
+        milliseconds(o.timings.truth)
+    );
+}
+
+/// The shaded scene (left) and the diff (right): agreeing pixels grey, leaks red, false
+/// shadows blue, gross ones brighter.
+pub fn render_rgb(o: &VerifyOutcome, width: u32, height: u32) -> Vec<u8> {
+    let (w, h) = (width as usize, height as usize);
+    let mut rgb = vec![0u8; 2 * w * h * 3];
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let p = &o.truth.pixels()[i];
+            let (left, right) = if !p.covered {
+                ([40, 48, 64], [24, 24, 24])
+            } else {
+                let base = if p.triangle.is_some_and(|t| t as usize >= o.truth.pixels().len()) { 0.8 } else { 0.85 };
+                let shade = if o.mask[i] { 0.3 } else { 0.35 + 0.6 * base };
+                let g = (shade * 255.0) as u8;
+                let diff = match (o.classes[i], o.gross[i]) {
+                    (PixelClass::Leak, true) => [255, 0, 0],
+                    (PixelClass::Leak, false) => [170, 40, 40],
+                    (PixelClass::FalseShadow, true) => [0, 80, 255],
+                    (PixelClass::FalseShadow, false) => [40, 60, 170],
+                    _ => [g / 2, g / 2, g / 2],
+                };
+                ([g, g, (g as f32 * 0.95) as u8], diff)
+            };
+            rgb[(y * 2 * w + x) * 3..][..3].copy_from_slice(&left);
+            rgb[(y * 2 * w + w + x) * 3..][..3].copy_from_slice(&right);
+        }
+    }
+    rgb
+}
+
+pub fn write_png(path: &Path, o: &VerifyOutcome, width: u32, height: u32) -> Result<(), CliError> {
+    let rgb = render_rgb(o, width, height);
+    write_output(path, |out| {
+        let mut encoder = png::Encoder::new(out, 2 * width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
+        writer.write_image_data(&rgb).map_err(std::io::Error::other)?;
+        writer.finish().map_err(std::io::Error::other)
+    })
+}
