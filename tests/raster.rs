@@ -651,7 +651,7 @@ fn invalid_sizes_and_indices_are_errors() {
 }
 
 /// A scene with depth test, two-sided stencil and overlapping triangles, drawn once.
-fn busy_scene(threads: usize) -> (Framebuffer, Vec<DrawStats>) {
+fn busy_scene(threads: usize, ids: bool) -> (Framebuffer, Vec<DrawStats>) {
     use glam::camera::rh::{proj, view};
     let (w, h) = (300, 233);
     // Big triangles make every chunk's work estimate exceed the threshold for threads.
@@ -660,11 +660,14 @@ fn busy_scene(threads: usize) -> (Framebuffer, Vec<DrawStats>) {
         seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
         (seed >> 8) as f32 / (1 << 24) as f32
     };
-    let big_tris: Vec<[Vec4; 3]> =
-        (0..40).map(|_| [(); 3].map(|_| Vec4::new(rnd() * 3.0 - 1.5, rnd() * 3.0 - 1.5, rnd(), 1.0))).collect();
+    let big_tris: Vec<[Vec4; 3]> = (0..40)
+        .map(|_| [(); 3].map(|_| Vec4::new(rnd() * 3.0 - 1.5, rnd() * 3.0 - 1.5, 0.99 + 0.01 * rnd(), 1.0)))
+        .collect();
     let mut fb = Framebuffer::new(w, h).unwrap();
     fb.set_threads(threads);
-    fb.enable_primitive_ids().unwrap();
+    if ids {
+        fb.enable_primitive_ids().unwrap();
+    }
     let mvp = proj::directx::perspective(1.0, w as f32 / h as f32, 0.1, 20.0)
         * view::look_at_mat4(Vec3::new(0.5, 1.5, 4.0), Vec3::ZERO, Vec3::Y);
     let torus = shapes::torus(1.2, 0.5, 40, 20);
@@ -688,7 +691,7 @@ fn busy_scene(threads: usize) -> (Framebuffer, Vec<DrawStats>) {
     state.stencil_back.dpfail = StencilOp::IncrWrap;
     state.stencil_front.dpfail = StencilOp::DecrWrap;
     state.primitive_id_base = 500_000;
-    let big = shapes::icosphere(Vec3::new(-0.2, 0.1, 0.0), 1.6, 2);
+    let big = shapes::icosphere(Vec3::new(-0.9, 0.1, 0.0), 1.0, 2);
     let clip: Vec<Vec4> = big.positions().iter().map(|p| mvp * p.extend(1.0)).collect();
     let idx: Vec<u32> = big.triangles().iter().flatten().copied().collect();
     stats.push(rasterize_indexed(&mut fb, &state, &clip, &idx).unwrap());
@@ -697,14 +700,22 @@ fn busy_scene(threads: usize) -> (Framebuffer, Vec<DrawStats>) {
 
 #[test]
 fn single_and_multi_threaded_results_are_identical() {
-    let (one, s1) = busy_scene(1);
+    let (one, s1) = busy_scene(1, true);
     assert!(one.stencil().iter().any(|&s| s != 0), "the scene must exercise the stencil");
     for threads in [2, 3, 7, 0] {
-        let (many, sn) = busy_scene(threads);
+        let (many, sn) = busy_scene(threads, true);
         assert_eq!(s1, sn, "{threads} threads");
         assert!(one.stencil() == many.stencil(), "stencil differs with {threads} threads");
         assert!(one.depth() == many.depth(), "depth differs with {threads} threads");
         assert!(one.primitive_ids() == many.primitive_ids(), "ids differ with {threads} threads");
+    }
+    // Without primitive ids the counting passes take a branch-free path: same results.
+    let (plain, sp) = busy_scene(1, false);
+    assert_eq!(s1, sp);
+    assert!(one.stencil() == plain.stencil() && one.depth() == plain.depth());
+    let ids = one.primitive_ids().unwrap();
+    for range in [0..100_000, 100_000..500_000, 500_000..NO_PRIMITIVE] {
+        assert!(ids.iter().any(|i| range.contains(i)), "no id in {range:?}");
     }
 }
 

@@ -88,11 +88,16 @@ struct FaceTables {
     sfail: [u8; 256],
     dpfail: [u8; 256],
     dppass: [u8; 256],
+    /// `(pass, fail)` when the test passes every value and both depth-outcome ops add a
+    /// constant (KEEP, INCR_WRAP, DECR_WRAP through a full write mask: z-pass/z-fail counting),
+    /// which allows a branch-free inner loop.
+    additive: Option<(u8, u8)>,
 }
 
 impl FaceTables {
     fn new(face: &StencilFace, enabled: bool) -> FaceTables {
-        let mut t = FaceTables { pass: [true; 256], sfail: [0; 256], dpfail: [0; 256], dppass: [0; 256] };
+        let mut t =
+            FaceTables { pass: [true; 256], sfail: [0; 256], dpfail: [0; 256], dppass: [0; 256], additive: None };
         for s in 0..=255u8 {
             let i = usize::from(s);
             if enabled {
@@ -103,6 +108,10 @@ impl FaceTables {
             } else {
                 (t.sfail[i], t.dpfail[i], t.dppass[i]) = (s, s, s);
             }
+        }
+        let adds = |table: &[u8; 256]| (0..=255u8).all(|s| table[usize::from(s)] == s.wrapping_add(table[0]));
+        if t.pass.iter().all(|&p| p) && adds(&t.dppass) && adds(&t.dpfail) {
+            t.additive = Some((t.dppass[0], t.dpfail[0]));
         }
         t
     }
@@ -144,6 +153,32 @@ impl Pipeline {
     /// returns how many passed every test.
     #[inline]
     fn span(&self, tri: &Triangle, j: i32, x_start: i32, px: Pixels<'_>) -> u64 {
+        if let (None, None, Some((add_pass, add_fail))) =
+            (self.bounds, &px.ids, self.faces[usize::from(tri.front)].additive)
+        {
+            let add = Additive { z_row: tri.z_row(j), dzdx: tri.dzdx, x_start, add_pass, add_fail };
+            let Pixels { depth, stencil, .. } = px;
+            if !self.depth_test {
+                return add.run::<false>(depth, stencil, |_, _| true);
+            }
+            return match (self.depth_func, self.depth_write) {
+                (CompareFunc::Never, _) => add.run::<false>(depth, stencil, |_, _| false),
+                (CompareFunc::Less, true) => add.run::<true>(depth, stencil, |z, d| z < d),
+                (CompareFunc::Less, false) => add.run::<false>(depth, stencil, |z, d| z < d),
+                (CompareFunc::Equal, true) => add.run::<true>(depth, stencil, |z, d| z == d),
+                (CompareFunc::Equal, false) => add.run::<false>(depth, stencil, |z, d| z == d),
+                (CompareFunc::LessEqual, true) => add.run::<true>(depth, stencil, |z, d| z <= d),
+                (CompareFunc::LessEqual, false) => add.run::<false>(depth, stencil, |z, d| z <= d),
+                (CompareFunc::Greater, true) => add.run::<true>(depth, stencil, |z, d| z > d),
+                (CompareFunc::Greater, false) => add.run::<false>(depth, stencil, |z, d| z > d),
+                (CompareFunc::NotEqual, true) => add.run::<true>(depth, stencil, |z, d| z != d),
+                (CompareFunc::NotEqual, false) => add.run::<false>(depth, stencil, |z, d| z != d),
+                (CompareFunc::GreaterEqual, true) => add.run::<true>(depth, stencil, |z, d| z >= d),
+                (CompareFunc::GreaterEqual, false) => add.run::<false>(depth, stencil, |z, d| z >= d),
+                (CompareFunc::Always, true) => add.run::<true>(depth, stencil, |_, _| true),
+                (CompareFunc::Always, false) => add.run::<false>(depth, stencil, |_, _| true),
+            };
+        }
         if !self.depth_test {
             return self.span_with(tri, j, x_start, px, None::<fn(f32, f32) -> bool>);
         }
@@ -205,6 +240,36 @@ impl Pipeline {
                 ids[k] = tri.id;
             }
             passed += 1;
+        }
+        passed
+    }
+}
+
+/// A span where the stencil test always passes and both depth outcomes add a constant to the
+/// stencil: a branch-free loop the compiler can vectorise. Same results as the general path.
+#[derive(Debug, Clone, Copy)]
+struct Additive {
+    z_row: f64,
+    dzdx: f64,
+    x_start: i32,
+    add_pass: u8,
+    add_fail: u8,
+}
+
+impl Additive {
+    #[inline(always)]
+    fn run<const WRITE: bool>(self, depths: &mut [f32], stencil: &mut [u8], test: impl Fn(f32, f32) -> bool) -> u64 {
+        let mut passed = 0u64;
+        for (k, (d, s)) in depths.iter_mut().zip(stencil.iter_mut()).enumerate() {
+            // Spans are at most MAX_DIMENSION long, so k fits i32.
+            let x = f64::from(self.x_start + k as i32);
+            let z = ((self.z_row + self.dzdx * x) as f32).clamp(0.0, 1.0);
+            let pass = test(z, *d);
+            *s = s.wrapping_add(if pass { self.add_pass } else { self.add_fail });
+            if WRITE {
+                *d = if pass { z } else { *d };
+            }
+            passed += u64::from(pass);
         }
         passed
     }

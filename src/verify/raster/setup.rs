@@ -9,7 +9,7 @@ use super::{ClipControl, CullMode, DrawStats, SUBPIXEL_BITS};
 const ONE: i64 = 1 << SUBPIXEL_BITS;
 /// Snapped coordinates beyond this are rejected. The guard band keeps real ones below about
 /// 2^23; this bound keeps every edge-function term well inside `i64`.
-const SNAP_LIMIT: f32 = (1u64 << 28) as f32;
+const SNAP_LIMIT: f64 = (1u64 << 28) as f64;
 /// Window depths are kept finite (they can only get large with depth clamp, and are then
 /// clamped per fragment anyway).
 const DEPTH_LIMIT: f32 = 1e30;
@@ -55,8 +55,12 @@ impl Viewport {
 /// Shift so pixel centres are at integers, then round to 1/256 (half to even, as the SSE
 /// conversion llvmpipe uses).
 fn snap(v: f32) -> Option<i64> {
-    let s = ((v - 0.5) * ONE as f32).round_ties_even();
-    (s.abs() < SNAP_LIMIT).then_some(s as i64)
+    let s = (v - 0.5) * ONE as f32;
+    // Adding and removing 1.5 · 2^52 rounds an f64 below 2^51 to an integer, half to even
+    // (the default rounding mode); `round_ties_even` would be a libm call without SSE4.1.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let r = (f64::from(s) + MAGIC) - MAGIC;
+    (r.abs() < SNAP_LIMIT).then_some(r as i64)
 }
 
 /// The pixels a draw may touch: columns `x0..=x1`, GL rows `j0..=j1` (framebuffer ∩ scissor).
@@ -75,6 +79,8 @@ struct Edge {
     a: i64,
     b: i64,
     c: i64,
+    /// `1 / a` (0 when `a == 0`), for a first guess at span ends that integer steps then fix.
+    inv_a: f64,
 }
 
 /// A set-up triangle, ready for any band to draw.
@@ -102,24 +108,51 @@ fn ceil_div(n: i64, d: i64) -> i64 {
 }
 
 impl Triangle {
-    /// Covered columns of GL row `j` within the rectangle, exactly the pixels whose edge
-    /// functions are all `>= 0`, solved per edge with integer division instead of testing each
-    /// pixel.
+    /// Covered columns of GL row `j` within the rectangle: exactly the pixels whose edge
+    /// functions are all `>= 0`. Each edge bounds the span on one side; the bound is guessed in
+    /// floating point and then settled with exact integer tests, so the result is the same as
+    /// testing every pixel.
     #[inline]
     pub(super) fn span(&self, j: i32) -> Option<(i32, i32)> {
         let (mut lo, mut hi) = (i64::from(self.rect.x0), i64::from(self.rect.x1));
         for e in &self.edges {
             let r = e.b * i64::from(j) + e.c;
+            let inside = |i: i64| e.a * i + r >= 0;
+            if e.a == 0 {
+                if r < 0 {
+                    return None;
+                }
+                continue;
+            }
+            // Where a·i + r crosses zero, clamped so the fix-up loops stay short and in range.
+            let guess = ((-r as f64 * e.inv_a) as i64).clamp(lo - 1, hi + 1);
             if e.a > 0 {
-                lo = lo.max(ceil_div(-r, e.a));
-            } else if e.a < 0 {
-                hi = hi.min(floor_div(r, -e.a));
-            } else if r < 0 {
+                // Smallest inside column >= lo.
+                let mut i = guess.max(lo);
+                while i > lo && inside(i - 1) {
+                    i -= 1;
+                }
+                while i <= hi && !inside(i) {
+                    i += 1;
+                }
+                lo = i;
+            } else {
+                // Largest inside column <= hi.
+                let mut i = guess.min(hi);
+                while i < hi && inside(i + 1) {
+                    i += 1;
+                }
+                while i >= lo && !inside(i) {
+                    i -= 1;
+                }
+                hi = i;
+            }
+            if lo > hi {
                 return None;
             }
         }
-        // lo, hi are within the rectangle's i32 columns whenever lo <= hi.
-        (lo <= hi).then_some((lo as i32, hi as i32))
+        // lo, hi are within the rectangle's i32 columns here.
+        Some((lo as i32, hi as i32))
     }
 
     /// Depth at column 0 of GL row `j`; add `dzdx · i` for column `i`.
@@ -184,7 +217,8 @@ pub(super) fn setup(
         // Fill rule: centres on a left edge (a > 0, interior towards +x) or a bottom edge
         // (a == 0, b > 0, interior towards +y) are covered; on other edges they are not.
         let covered_on_edge = a > 0 || (a == 0 && b > 0);
-        Edge { a: a * ONE, b: b * ONE, c: -(a * p.x + b * p.y) - i64::from(!covered_on_edge) }
+        let inv_a = if a == 0 { 0.0 } else { 1.0 / (a * ONE) as f64 };
+        Edge { a: a * ONE, b: b * ONE, c: -(a * p.x + b * p.y) - i64::from(!covered_on_edge), inv_a }
     });
 
     // Depth plane through the snapped vertices, in pixel units, in f64.
@@ -214,6 +248,40 @@ mod tests {
         assert_eq!(snap(1.5), Some(256));
         assert_eq!(snap(f32::INFINITY), None);
         assert_eq!(snap(f32::NAN), None);
+    }
+
+    #[test]
+    fn spans_match_testing_every_pixel() {
+        let mut seed = 99u64;
+        let mut rnd = move |range: i64| {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 33) as i64).rem_euclid(2 * range + 1) - range
+        };
+        let rect = Rect { x0: 0, x1: 63, j0: 0, j1: 47 };
+        let mut checked = 0;
+        for round in 0..2000 {
+            // Coordinates in 1/256 pixel; every fourth triangle on whole centres for ties, some huge.
+            let scale = if round % 4 == 0 { 256 } else { 1 };
+            let range = if round % 7 == 0 { 1 << 22 } else { 80 * 256 / scale };
+            let v = [(); 3].map(|_| WinVertex {
+                x: 32 * 256 + rnd(range) * scale,
+                y: 24 * 256 + rnd(range) * scale,
+                z: 0.5,
+            });
+            let mut out = Vec::new();
+            setup(v, 0, CullMode::None, rect, &mut out, &mut DrawStats::default());
+            let Some(tri) = out.first() else { continue };
+            for j in rect.j0..=rect.j1 {
+                let brute: Vec<i32> = (rect.x0..=rect.x1)
+                    .filter(|&i| tri.edges.iter().all(|e| e.a * i64::from(i) + e.b * i64::from(j) + e.c >= 0))
+                    .collect();
+                let want = brute.first().map(|&lo| (lo, *brute.last().unwrap_or(&lo)));
+                let got = if (tri.rect.j0..=tri.rect.j1).contains(&j) { tri.span(j) } else { None };
+                assert_eq!(got, want, "row {j} of {v:?}");
+                checked += brute.len();
+            }
+        }
+        assert!(checked > 100_000, "only {checked} pixels covered");
     }
 
     #[test]
