@@ -16,15 +16,17 @@
 //!   coordinates have y going up; image row 0 is the top, so GL window row `j` is image row
 //!   `height - 1 - j`. Fragment depth is `z/w` (`ZeroToOne`) or `(z/w + 1)/2` (`NegOneToOne`),
 //!   interpolated linearly in window space, clamped to `[0, 1]`, compared and stored as `f32`.
-//! - Vertices are snapped to 1/256 pixel (8 sub-pixel bits, round half to even) and coverage is
-//!   decided with exact `i64` edge functions at pixel centres.
+//! - Window coordinates are `x_ndc · w/2 + w/2` (f32, GL y up). Vertices are then shifted by half
+//!   a pixel and snapped to 1/256 pixel (8 sub-pixel bits, round half to even), so pixel centres
+//!   are exact grid points, and coverage is decided with exact `i64` edge functions there. Each
+//!   row's covered span is solved per edge (a floating-point guess settled by integer tests), so
+//!   the inner loop only runs the fragment tests.
 //! - **Fill rule** (in GL's y-up window space): a pixel centre exactly on an edge is covered
 //!   when the edge is a *left* edge (the triangle's interior lies to its right, +x) or a
 //!   *bottom* edge (horizontal, interior above it, +y). Equivalently, a sample is covered iff the
-//!   point nudged by (ε, ε²) is strictly inside. This is D3D's top-left rule seen through the
-//!   y flip of the image, and what Mesa uses for GL. Any point is covered by exactly one of the
-//!   triangles of a planar partition, and a closed mesh covers each point equally often with
-//!   front and back faces.
+//!   point nudged by (ε, ε²) is strictly inside. In image coordinates (row 0 at the top) this is
+//!   the familiar top-left rule. Any point is covered by exactly one of the triangles of a planar
+//!   partition, and a closed mesh covers each point equally often with front and back faces.
 //! - Facing: counter-clockwise in GL window space (positive snapped area) is front, as with
 //!   `glFrontFace(GL_CCW)`. Triangles of zero snapped area produce no fragments.
 //! - Per fragment, in GL order: scissor, depth bounds (on the *stored* depth), stencil test,
@@ -33,8 +35,14 @@
 //!   stencil; a disabled depth test passes and never writes depth.
 //! - Triangles with a non-finite vertex are skipped and counted in [`DrawStats::non_finite`].
 //!
-//! Large framebuffers are split into horizontal bands drawn by several threads; each band sees
-//! the primitives in order, so the result does not depend on the thread count.
+//! Triangles are clipped and set up in chunks of a few thousand; when a chunk's bounding boxes
+//! cover enough pixels, its rasterization is split into horizontal bands of 32 rows dealt
+//! round-robin to several threads. Each band sees the primitives in order and every value is a
+//! function of the pixel alone, so results do not depend on the thread count.
+//!
+//! Depth is evaluated per fragment in f64 from the plane through the snapped vertices, then
+//! rounded to f32; GPU rasterizers (llvmpipe included) evaluate in f32, so depth-test outcomes
+//! can differ from theirs where the two depths are within an f32 rounding of each other.
 //!
 //! # Example
 //! ```

@@ -41,8 +41,8 @@ impl Viewport {
         Viewport { half_width: width as f32 * 0.5, half_height: height as f32 * 0.5, z_scale, z_bias }
     }
 
-    /// Divides by w (which clipping made >= W_MIN), maps to window space and snaps. Same
-    /// operation order as Mesa's draw module: `x · (1/w) · scale + translate`.
+    /// Divides by w (which clipping made >= W_MIN), maps to window space and snaps, in f32 as
+    /// `x · (1/w) · scale + translate`.
     pub(super) fn window(&self, p: Vec4) -> Option<WinVertex> {
         let inv_w = 1.0 / p.w;
         let x = p.x * inv_w * self.half_width + self.half_width;
