@@ -48,13 +48,16 @@ pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
                     for (w, &p) in win.iter_mut().zip(&poly.vertices[..poly.len]) {
                         *w = viewport.window(p);
                     }
-                    let Some(win) = win[..poly.len].iter().copied().collect::<Option<Vec<_>>>() else {
+                    let win = &win[..poly.len];
+                    if win.iter().any(Option::is_none) {
                         stats.clipped_away += 1;
                         continue;
-                    };
+                    }
                     // A fan from the first vertex, each piece set up (and faced) on its own.
                     for k in 1..win.len() - 1 {
-                        setup::setup([win[0], win[k], win[k + 1]], id, state.cull, rect, &mut tris, &mut stats);
+                        if let (Some(a), Some(b), Some(c)) = (win[0], win[k], win[k + 1]) {
+                            setup::setup([a, b, c], id, state.cull, rect, &mut tris, &mut stats);
+                        }
                     }
                 }
             }

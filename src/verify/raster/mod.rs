@@ -365,7 +365,8 @@ pub struct DrawStats {
     pub triangles: u64,
     /// Triangles skipped because a vertex had a NaN or infinite coordinate.
     pub non_finite: u64,
-    /// Triangles entirely outside the clip volume.
+    /// Triangles entirely outside the clip volume (or, which guard-band clipping should rule
+    /// out, with a clipped vertex too far out to snap).
     pub clipped_away: u64,
     /// Triangles after clipping (a clipped polygon counts as its fan of triangles) that were
     /// removed by face culling.
