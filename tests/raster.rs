@@ -4,8 +4,9 @@ use glam::{Mat4, Vec3, Vec4};
 use proptest::prelude::*;
 use shadow_volume::mesh::{Mesh, shapes};
 use shadow_volume::verify::raster::{
-    ClipControl, CompareFunc, CullMode, DepthBounds, DrawStats, Framebuffer, MAX_DIMENSION, NO_PRIMITIVE, RasterError,
-    RasterState, Scissor, StencilFace, StencilOp, project, rasterize, rasterize_homogeneous, rasterize_indexed,
+    ClipControl, CompareFunc, CullMode, DepthBounds, DrawStats, Framebuffer, GUARD_BAND, MAX_DIMENSION, NO_PRIMITIVE,
+    RasterError, RasterState, Scissor, StencilFace, StencilOp, project, rasterize, rasterize_homogeneous,
+    rasterize_indexed,
 };
 
 /// A full-viewport quad at clip depth `z` (w = 1), as two counter-clockwise triangles.
@@ -299,8 +300,13 @@ fn closed_meshes_leave_zero_stencil_and_convex_ones_cover_once() {
         (shapes::unit_cube(), true),
         (shapes::torus(1.0, 0.4, 24, 12), false),
     ];
+    let mut side_clipped = false;
     for (mesh, convex) in &meshes {
         for (mvp, cc) in cameras(w, h) {
+            side_clipped |= mesh.positions().iter().any(|p| {
+                let c = mvp * p.extend(1.0);
+                c.w > 0.0 && c.x.abs().max(c.y.abs()) > GUARD_BAND * c.w
+            });
             let (both, fronts, backs) = front_back_counts(mesh, mvp, w, h, cc);
             assert!(both.iter().all(|&s| s == 0), "front/back counts differ somewhere ({cc:?})");
             assert_eq!(fronts, backs, "front and back faces cover the same pixels as often");
@@ -310,6 +316,7 @@ fn closed_meshes_leave_zero_stencil_and_convex_ones_cover_once() {
             }
         }
     }
+    assert!(side_clipped, "some view must reach past the guard band");
 }
 
 /// A `n` × `n` grid of quads (each split in two) over window rectangle [x0, x1] × [y0, y1],
