@@ -5,6 +5,7 @@ mod common;
 
 use criterion::{Criterion, criterion_group};
 use shadow_volume::mesh::shapes;
+use shadow_volume::mesh::weld::{Weld, weld};
 use shadow_volume::topology::Topology;
 
 fn adjacency(c: &mut Criterion) {
@@ -44,7 +45,27 @@ fn adjacency(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, adjacency);
+/// Tolerance weld of a mesh split into per-triangle vertex copies, against meshoptimizer's
+/// position remap of the same vertices.
+fn welding(_: &mut Criterion) {
+    let mesh = shapes::unwelded(&shapes::large_torus(1_000_000));
+    let positions: &[[f32; 3]] = bytemuck::cast_slice(mesh.positions());
+    let flat: Vec<u32> = mesh.triangles().iter().flatten().copied().collect();
+    let mut ours = || drop(std::hint::black_box(weld(&mesh, Weld::Tolerance(1e-6)).unwrap()));
+    let mut exact = || drop(std::hint::black_box(weld(&mesh, Weld::Exact).unwrap()));
+    let mut meshopt = || drop(std::hint::black_box(meshopt::generate_vertex_remap(positions, Some(&flat))));
+    common::print_ratios(
+        &format!("welding {} vertices (per-triangle copies), 1 thread", positions.len()),
+        7,
+        &mut [
+            ("meshopt generate_vertex_remap (positions)", &mut meshopt),
+            ("shadow_volume weld Tolerance(1e-6)", &mut ours),
+            ("shadow_volume weld Exact", &mut exact),
+        ],
+    );
+}
+
+criterion_group!(benches, adjacency, welding);
 
 fn main() {
     benches();
