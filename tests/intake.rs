@@ -81,6 +81,28 @@ fn off_bad_inputs_name_the_line() {
     }
 }
 
+#[test]
+fn mutated_off_never_panics() {
+    let text = "OFF\n# c\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n4 0 1 2 3 255 0 0\n";
+    for i in 0..text.len() {
+        for c in ["-", "#", "0", " ", "9", "\n", "", "99999999999999999999", "nan", "1e99"] {
+            let bad = format!("{}{c}{}", &text[..i], &text[i + 1..]);
+            if let Err(e) = off::parse_off(&bad, "m.off") {
+                assert!(
+                    matches!(
+                        e.kind(),
+                        MeshError::Malformed { .. }
+                            | MeshError::Empty { .. }
+                            | MeshError::NonFinite { .. }
+                            | MeshError::IndexOutOfRange { .. }
+                    ),
+                    "{bad:?}: {e}"
+                );
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------- OBJ
 
 #[cfg(feature = "obj")]
@@ -156,6 +178,43 @@ p 3
             match parse_obj(&bytes[..cut], "t.obj") {
                 Ok(m) => assert!(m.triangles().len() < 3674),
                 Err(e) => assert!(matches!(e.kind(), MeshError::Malformed { .. } | MeshError::Empty { .. }), "{e}"),
+            }
+        }
+    }
+
+    #[test]
+    fn bad_uv_and_normal_references_are_ignored() {
+        // Relative indices before the first vt / vn made tobj 4.0.5 overflow; only positions
+        // are read, so these load.
+        for text in [
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/-5/1 2/-5/1 3/-5/1\n",
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/-7 2/1/-7 3/1/-7\n",
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/9/9 2/9/9 3/9/9\n",
+        ] {
+            assert_eq!(parse(text).unwrap().triangles(), &[[0, 1, 2]], "{text:?}");
+        }
+        // A missing position index is still an error.
+        assert!(matches!(
+            parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf /1/ 2 3\n").unwrap_err().kind(),
+            MeshError::Malformed { .. }
+        ));
+    }
+
+    #[test]
+    fn mutated_obj_never_panics() {
+        let text = "o A\nv 0 0 0\nv 1 0 0 1\nv 0 1 0 0.5 0.5 0.5\nvt 0 0\nvn 0 0 1\ng B\nf 1/1/1 2/1/1 -1/1/1\nf 1 2 3 1\nl 1 2\n";
+        for i in 0..text.len() {
+            for c in ["-", "/", "0", " ", "9", "f", "\n", "", "-9999999999999999999", "e99"] {
+                let bad = format!("{}{c}{}", &text[..i], &text[i + 1..]);
+                if let Err(e) = parse(&bad) {
+                    assert!(
+                        matches!(
+                            e.kind(),
+                            MeshError::Malformed { .. } | MeshError::Empty { .. } | MeshError::NonFinite { .. }
+                        ),
+                        "{bad:?}: {e}"
+                    );
+                }
             }
         }
     }

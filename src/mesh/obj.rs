@@ -1,7 +1,8 @@
 //! Wavefront OBJ intake (tobj): all objects and groups, polygons fan-triangulated.
 //!
 //! Every object and group is merged into one mesh. Points and lines are ignored, materials are
-//! not read (`mtllib` is skipped), and vertices are kept per position (not split at UV or
+//! not read (`mtllib` is skipped), texture coordinates and normals are dropped before parsing
+//! (so bad references to them are not errors), and vertices are kept per position (not split at UV or
 //! normal seams), although each object gets its own copy of the vertices it uses: weld the
 //! result (see [`super::weld`]) to join objects that share positions.
 //!
@@ -35,7 +36,8 @@ pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh, MeshError> {
 /// coordinate) is wrapped with [`MeshError::in_file`] naming it (`"object 'Cube'"`).
 pub fn parse_obj(bytes: &[u8], name: impl AsRef<Path>) -> Result<Mesh, MeshError> {
     let path = name.as_ref();
-    let mut reader = bytes;
+    let positions_only = strip_attributes(bytes);
+    let mut reader = &positions_only[..];
     let no_materials = |_: &Path| Ok((Vec::new(), HashMap::new()));
     let (models, _materials) = tobj::load_obj_buf(&mut reader, &LOAD_OPTIONS, no_materials)
         .map_err(|e| MeshError::Malformed { path: path.to_path_buf(), message: e.to_string() })?;
@@ -56,4 +58,47 @@ pub fn parse_obj(bytes: &[u8], name: impl AsRef<Path>) -> Result<Mesh, MeshError
         return Err(err.in_file(path, "all objects"));
     }
     Mesh::merge(&parts).map_err(|e| e.in_file(path, "all objects"))
+}
+
+/// The OBJ text with texture-coordinate and normal data removed: `vt` and `vn` lines become
+/// blank and face corners keep only their position index (`f 1/2/3` becomes `f 1`).
+///
+/// Only positions matter here, and tobj 4.0.5 computes `vt * 2` and `vn * 3` before checking
+/// them, which overflows (a panic where overflow checks are on) for a relative index that points
+/// before the first texture coordinate or normal. Bad UV or normal references are therefore
+/// ignored rather than reported.
+fn strip_attributes(bytes: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(bytes.len());
+    for line in bytes.split_inclusive(|&b| b == b'\n') {
+        let mut words = line.split(|b| b.is_ascii_whitespace()).filter(|w| !w.is_empty());
+        match words.next() {
+            Some(b"vt" | b"vn") => out.push(b'\n'),
+            Some(b"f") if line.contains(&b'/') => {
+                out.push(b'f');
+                for corner in words {
+                    out.push(b' ');
+                    match corner.split(|&b| b == b'/').next() {
+                        // An empty position index stays invalid for tobj to report.
+                        Some(v) if !v.is_empty() => out.extend_from_slice(v),
+                        _ => out.push(b'0'),
+                    }
+                }
+                out.push(b'\n');
+            }
+            _ => out.extend_from_slice(line),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn attributes_are_stripped() {
+        let text = b"v 0 0 0\r\nvt 0 0\nvn 0 0 1\nf 1/1/1 2//1 3/1 /4/\nf 1 2 3\n# f 1/1\nl 1/1 2/1";
+        let want = b"v 0 0 0\r\n\n\nf 1 2 3 0\nf 1 2 3\n# f 1/1\nl 1/1 2/1";
+        assert_eq!(String::from_utf8_lossy(&strip_attributes(text)), String::from_utf8_lossy(want));
+    }
 }
