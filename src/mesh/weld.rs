@@ -164,27 +164,28 @@ fn table_size(n: usize) -> usize {
 }
 
 /// Exact remap: `(remap, first)`, where `first[u]` is the first input vertex with position `u`.
+///
+/// The table stores each key inline with its id (16 bytes a slot, load factor at most 3/4), so
+/// a lookup is one cache miss; most lookups are hits when every corner is a copy.
 fn exact_remap(positions: &[Vec3]) -> (Vec<u32>, Vec<u32>) {
-    let size = table_size(positions.len());
+    let size = (positions.len().max(1) * 4 / 3 + 1).next_power_of_two();
     let mask = size - 1;
-    let mut slots = vec![EMPTY; size];
-    let mut keys: Vec<[u32; 3]> = Vec::new();
+    let mut slots = vec![[0, 0, 0, EMPTY]; size];
     let mut first: Vec<u32> = Vec::new();
     let mut remap = Vec::with_capacity(positions.len());
     for (i, &p) in positions.iter().enumerate() {
         let key = key_bits(p);
         let mut slot = hash_bits(key) as usize & mask;
         let id = loop {
-            let s = slots[slot];
-            if s == EMPTY {
-                let id = keys.len() as u32;
-                slots[slot] = id;
-                keys.push(key);
+            let [x, y, z, id] = slots[slot];
+            if id == EMPTY {
+                let id = first.len() as u32;
+                slots[slot] = [key[0], key[1], key[2], id];
                 first.push(i as u32);
                 break id;
             }
-            if keys[s as usize] == key {
-                break s;
+            if [x, y, z] == key {
+                break id;
             }
             slot = (slot + 1) & mask;
         };
@@ -203,12 +204,13 @@ fn tolerance_remap(positions: &[Vec3], bounds: Bounds, eps: f32) -> Vec<u32> {
     if radius == 0.0 || first.len() < 2 {
         return exact;
     }
-    // Cells of side 2r (slightly more) mean a ball of radius r around a point meets only 2 cells
-    // per axis: its own and the neighbour on the side of the cell's nearer half, so 8 probes.
+    // Cells of side 4r (slightly more): a ball of radius r around a point reaches a neighbour
+    // cell on an axis only when the point lies in the outer quarter on that side, so a query
+    // probes 1 to 8 cells, 3.4 on average (cells of side r would need 27 probes, 2r need 8).
     // The widening `slack` absorbs f64 rounding in the cell coordinates, and also keeps them
     // below 2^45 for absurdly small tolerances (bigger cells only cost speed, never answers).
     let slack = (2f64.powi(-20)).max(2f64.powi(-40) / f64::from(eps));
-    let cell = 2.0 * radius * (1.0 + slack);
+    let cell = 4.0 * radius * (1.0 + slack);
     let radius2 = radius * radius;
 
     let unique: Vec<glam::DVec3> = first.iter().map(|&i| positions[i as usize].as_dvec3()).collect();
@@ -220,13 +222,21 @@ fn tolerance_remap(positions: &[Vec3], bounds: Bounds, eps: f32) -> Vec<u32> {
     for (u, &p) in unique.iter().enumerate() {
         let q = (p - min) / cell;
         let c = [q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64];
-        let side = [
-            if q.x - c[0] as f64 >= 0.5 { 1 } else { -1 },
-            if q.y - c[1] as f64 >= 0.5 { 1 } else { -1 },
-            if q.z - c[2] as f64 >= 0.5 { 1 } else { -1 },
-        ];
+        // Per axis, the neighbour to probe too (-1 or +1), or 0 for none.
+        let side = [q.x - c[0] as f64, q.y - c[1] as f64, q.z - c[2] as f64].map(|f| {
+            if f < 0.25 {
+                -1
+            } else if f >= 0.75 {
+                1
+            } else {
+                0
+            }
+        });
         let mut best = EMPTY;
         for n in 0..8 {
+            if (n & 1 != 0 && side[0] == 0) || (n & 2 != 0 && side[1] == 0) || (n & 4 != 0 && side[2] == 0) {
+                continue;
+            }
             let key = [
                 c[0] + if n & 1 != 0 { side[0] } else { 0 },
                 c[1] + if n & 2 != 0 { side[1] } else { 0 },
@@ -252,13 +262,65 @@ fn tolerance_remap(positions: &[Vec3], bounds: Bounds, eps: f32) -> Vec<u32> {
     exact.into_iter().map(|u| unique_to_rep[u as usize]).collect()
 }
 
-/// Open-addressing map from an integer cell to the head of its representative list.
-/// A small occupancy bitset (about 2 bytes per point, so it stays in cache) answers most
-/// probes of empty neighbour cells without touching the table.
-struct CellTable {
-    slots: Vec<u32>,
+/// Open-addressing (linear probing) set of keys numbered in insertion order. Each slot holds
+/// the key's id and 32 bits of its hash, so a probe past another key is settled without
+/// reading that key (the key array is the cache miss that matters at a million entries).
+struct Table<K> {
+    slots: Vec<u64>,
     mask: usize,
-    keys: Vec<[i64; 3]>,
+    keys: Vec<K>,
+}
+
+const FREE: u64 = u64::MAX;
+
+impl<K: Copy + Eq> Table<K> {
+    fn with_capacity(n: usize) -> Table<K> {
+        let size = table_size(n);
+        Table { slots: vec![FREE; size], mask: size - 1, keys: Vec::with_capacity(n.min(1 << 20)) }
+    }
+
+    #[inline]
+    fn find(&self, hash: u64, key: K) -> Option<u32> {
+        let tag = hash >> 32;
+        let mut slot = hash as usize & self.mask;
+        loop {
+            let s = self.slots[slot];
+            if s == FREE {
+                return None;
+            }
+            if s >> 32 == tag && self.keys[(s as u32) as usize] == key {
+                return Some(s as u32);
+            }
+            slot = (slot + 1) & self.mask;
+        }
+    }
+
+    /// The key's id, and whether it was just inserted.
+    #[inline]
+    fn find_or_insert(&mut self, hash: u64, key: K) -> (u32, bool) {
+        let tag = hash >> 32;
+        let mut slot = hash as usize & self.mask;
+        loop {
+            let s = self.slots[slot];
+            if s == FREE {
+                let id = self.keys.len() as u32;
+                self.slots[slot] = (tag << 32) | u64::from(id);
+                self.keys.push(key);
+                return (id, true);
+            }
+            if s >> 32 == tag && self.keys[(s as u32) as usize] == key {
+                return (s as u32, false);
+            }
+            slot = (slot + 1) & self.mask;
+        }
+    }
+}
+
+/// Map from an integer cell to the head of its representative list. A small occupancy bitset
+/// (about 2 bytes per point, so it stays in cache) answers most probes of empty neighbour
+/// cells without touching the table.
+struct CellTable {
+    table: Table<[i64; 3]>,
     heads: Vec<u32>,
     occupied: Vec<u64>,
     bit_mask: usize,
@@ -266,12 +328,9 @@ struct CellTable {
 
 impl CellTable {
     fn with_capacity(n: usize) -> CellTable {
-        let size = table_size(n);
         let bits = (n.max(1) * 16).next_power_of_two().max(64);
         CellTable {
-            slots: vec![EMPTY; size],
-            mask: size - 1,
-            keys: Vec::new(),
+            table: Table::with_capacity(n),
             heads: Vec::new(),
             occupied: vec![0; bits / 64],
             bit_mask: bits - 1,
@@ -284,47 +343,34 @@ impl CellTable {
         mix(x ^ y.rotate_left(21), z.rotate_left(42) ^ y)
     }
 
+    #[inline]
+    fn bit(&self, hash: u64) -> (usize, u64) {
+        // Low hash bits pick the slot; take the bitset's from the middle so they differ.
+        let bit = (hash >> 20) as usize & self.bit_mask;
+        (bit / 64, 1 << (bit % 64))
+    }
+
     /// The list head for `key`, or `EMPTY` if the cell has no representative.
     #[inline]
     fn head(&self, key: [i64; 3]) -> u32 {
         let hash = Self::hash(key);
-        let bit = (hash >> 32) as usize & self.bit_mask;
-        if self.occupied[bit / 64] & (1 << (bit % 64)) == 0 {
+        let (word, bit) = self.bit(hash);
+        if self.occupied[word] & bit == 0 {
             return EMPTY;
         }
-        let mut slot = hash as usize & self.mask;
-        loop {
-            let s = self.slots[slot];
-            if s == EMPTY {
-                return EMPTY;
-            }
-            if self.keys[s as usize] == key {
-                return self.heads[s as usize];
-            }
-            slot = (slot + 1) & self.mask;
-        }
+        self.table.find(hash, key).map_or(EMPTY, |id| self.heads[id as usize])
     }
 
     /// The list head for `key`, inserting an empty cell if needed.
     fn head_mut(&mut self, key: [i64; 3]) -> &mut u32 {
         let hash = Self::hash(key);
-        let bit = (hash >> 32) as usize & self.bit_mask;
-        self.occupied[bit / 64] |= 1 << (bit % 64);
-        let mut slot = hash as usize & self.mask;
-        loop {
-            let s = self.slots[slot];
-            if s == EMPTY {
-                let id = self.keys.len() as u32;
-                self.slots[slot] = id;
-                self.keys.push(key);
-                self.heads.push(EMPTY);
-                return &mut self.heads[id as usize];
-            }
-            if self.keys[s as usize] == key {
-                return &mut self.heads[s as usize];
-            }
-            slot = (slot + 1) & self.mask;
+        let (word, bit) = self.bit(hash);
+        self.occupied[word] |= bit;
+        let (id, inserted) = self.table.find_or_insert(hash, key);
+        if inserted {
+            self.heads.push(EMPTY);
         }
+        &mut self.heads[id as usize]
     }
 }
 
@@ -365,6 +411,15 @@ mod tests {
         let m = shapes::unit_cube();
         let err = weld(&m, Weld::Tolerance(2.0)).unwrap_err();
         assert!(matches!(err, WeldError::AllCollapsed { triangles: 12 }));
+    }
+
+    #[test]
+    fn tiny_tolerances_still_merge_duplicates() {
+        let m = shapes::unwelded(&shapes::icosphere(glam::Vec3::ONE, 1.0, 1));
+        for eps in [1e-30, 1e-12, f32::from_bits(1)] {
+            let w = weld(&m, Weld::Tolerance(eps)).unwrap();
+            assert_eq!(w.mesh.positions().len(), 42, "eps {eps}");
+        }
     }
 
     #[test]
