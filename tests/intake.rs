@@ -330,7 +330,8 @@ mod gltf {
         let dir = tempfile::tempdir().unwrap();
         std::fs::copy(fixture("hierarchy.gltf"), dir.path().join("lonely.gltf")).unwrap();
         let err = load_path(dir.path().join("lonely.gltf")).unwrap_err();
-        assert!(matches!(err.kind(), MeshError::Malformed { .. } | MeshError::Io { .. }), "{err}");
+        assert!(matches!(err.kind(), MeshError::Io { .. }), "{err}");
+        assert!(err.to_string().contains("buffer 0"), "{err}");
     }
 
     #[test]

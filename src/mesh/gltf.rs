@@ -18,7 +18,8 @@
 //! Every offset, length, stride and count is checked against the bytes actually present, so a
 //! lying file gets [`MeshError::Malformed`] rather than a panic or a huge allocation. The one
 //! allocation not backed by file bytes, an accessor without a buffer view (all zeros), is
-//! limited to as many elements as the input has bytes. Elements are named by index
+//! limited to as many elements as the input has bytes, and instancing may not expand the file
+//! beyond [`MAX_EXPANSION`] times its size (at least [`MIN_OUTPUT_BUDGET`]). Elements are named by index
 //! (`"node 3 mesh 0 primitive 1"`): the `gltf` crate's `names` feature is off in this build.
 
 use std::path::{Path, PathBuf};
@@ -95,9 +96,8 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
     if total_vertices > u32::MAX as usize {
         return Err(MeshError::TooManyVertices { count: total_vertices }.in_file(path, "all instances"));
     }
-    if total_triangles > u32::MAX as usize {
-        return Err(malformed(format!("the scene instances {total_triangles} triangles, more than 2^32")));
-    }
+    let input = bytes.len() + reader.buffers.iter().flatten().map(Vec::len).sum::<usize>();
+    check_expansion(total_vertices, total_triangles, input).map_err(malformed)?;
 
     let mut parts = Vec::new();
     for inst in &instances {
@@ -113,6 +113,28 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
         return Err(err.in_file(path, "the scene has no triangle meshes"));
     }
     Mesh::merge(&parts).map_err(|e| e.in_file(path, "all instances"))
+}
+
+/// The most bytes of output geometry a file may expand to by instancing, as a multiple of its
+/// own size (the floor is [`MIN_OUTPUT_BUDGET`]).
+pub const MAX_EXPANSION: usize = 256;
+
+/// Output geometry any file may expand to by instancing: 1 GiB.
+pub const MIN_OUTPUT_BUDGET: usize = 1 << 30;
+
+/// Refuses scenes whose instanced vertices and triangles (12 bytes each) would take more than
+/// `max(MIN_OUTPUT_BUDGET, MAX_EXPANSION × input bytes)`, so a small file cannot make a huge
+/// allocation by instancing one mesh from many nodes.
+fn check_expansion(vertices: usize, triangles: usize, input: usize) -> Result<(), String> {
+    let output = vertices.saturating_add(triangles).saturating_mul(12);
+    let budget = MIN_OUTPUT_BUDGET.max(input.saturating_mul(MAX_EXPANSION));
+    if output > budget {
+        return Err(format!(
+            "instancing expands {input} bytes of input into {vertices} vertices and {triangles} triangles \
+             ({output} bytes), more than the {budget}-byte budget"
+        ));
+    }
+    Ok(())
 }
 
 /// The GLB header checks the `gltf` crate leaves to arithmetic that could wrap.
@@ -260,6 +282,7 @@ impl Reader<'_> {
             );
             return Err(self.malformed(message));
         }
+        self.load_buffers_for(&positions)?;
         let points = self
             .read(&positions, |b| Vec3::new(f32_at(b, 0), f32_at(b, 4), f32_at(b, 8)))
             .map_err(|m| self.malformed(format!("{element}: POSITION accessor {}: {m}", positions.index())))?;
@@ -277,6 +300,7 @@ impl Reader<'_> {
                         return Err(self.malformed(message));
                     }
                 };
+                self.load_buffers_for(&acc)?;
                 self.read(&acc, decode)
                     .map_err(|m| self.malformed(format!("{element}: index accessor {}: {m}", acc.index())))?
             }
@@ -304,7 +328,7 @@ impl Reader<'_> {
 
     /// Reads every element of an accessor (sparse substitutions applied) with `decode`, which
     /// gets exactly one element's bytes.
-    fn read<T: Copy>(&mut self, acc: &gltf::Accessor, decode: impl Fn(&[u8]) -> T) -> Result<Vec<T>, String> {
+    fn read<T: Copy>(&self, acc: &gltf::Accessor, decode: impl Fn(&[u8]) -> T) -> Result<Vec<T>, String> {
         let elem = component_size(acc.data_type()) * acc.dimensions().multiplicity();
         let count = acc.count();
         let zeros = [0u8; 64];
@@ -354,8 +378,7 @@ impl Reader<'_> {
                 gltf::accessor::sparse::IndexType::U32 => 4,
             };
             let index_bytes = sub_slice(self.view(&index_view)?, sparse.indices().offset(), n, isize)
-                .ok_or_else(|| format!("{n} sparse indices do not fit buffer view {}", index_view.index()))?
-                .to_vec();
+                .ok_or_else(|| format!("{n} sparse indices do not fit buffer view {}", index_view.index()))?;
             let values = sub_slice(self.view(&values_view)?, sparse.values().offset(), n, elem)
                 .ok_or_else(|| format!("{n} sparse values do not fit buffer view {}", values_view.index()))?;
             for (i, value) in values.chunks_exact(elem).enumerate() {
@@ -374,15 +397,28 @@ impl Reader<'_> {
         Ok(out)
     }
 
-    /// The bytes of a buffer view, loading its buffer on first use.
-    fn view(&mut self, view: &gltf::buffer::View) -> Result<&[u8], String> {
-        let buffer = view.buffer();
-        let index = buffer.index();
-        if self.buffers[index].is_none() {
-            let data = self.load_buffer(&buffer)?;
-            self.buffers[index] = Some(data);
+    /// Loads (once) every buffer the accessor's data and sparse substitutions live in. An
+    /// unreadable external file is [`MeshError::Io`]; anything else wrong is `Malformed`.
+    fn load_buffers_for(&mut self, acc: &gltf::Accessor) -> Result<(), MeshError> {
+        let mut views: Vec<gltf::buffer::View> = acc.view().into_iter().collect();
+        if let Some(sparse) = acc.sparse() {
+            views.extend([sparse.indices().view(), sparse.values().view()]);
         }
-        let data = self.buffers[index].as_deref().unwrap_or_default();
+        for view in views {
+            let buffer = view.buffer();
+            let index = buffer.index();
+            if self.buffers[index].is_none() {
+                let data = self.load_buffer(&buffer)?;
+                self.buffers[index] = Some(data);
+            }
+        }
+        Ok(())
+    }
+
+    /// The bytes of a buffer view whose buffer [`Self::load_buffers_for`] loaded.
+    fn view(&self, view: &gltf::buffer::View) -> Result<&[u8], String> {
+        let index = view.buffer().index();
+        let data = self.buffers[index].as_deref().ok_or_else(|| format!("buffer {index} was not loaded"))?;
         let (offset, length) = (view.offset(), view.length());
         offset.checked_add(length).filter(|&end| end <= data.len()).map(|end| &data[offset..end]).ok_or_else(|| {
             format!(
@@ -393,27 +429,26 @@ impl Reader<'_> {
         })
     }
 
-    fn load_buffer(&self, buffer: &gltf::Buffer) -> Result<Vec<u8>, String> {
+    fn load_buffer(&self, buffer: &gltf::Buffer) -> Result<Vec<u8>, MeshError> {
         let index = buffer.index();
+        let element = || format!("buffer {index}");
+        let malformed = |m: String| self.malformed(format!("buffer {index}: {m}"));
         let mut data = match buffer.source() {
-            gltf::buffer::Source::Bin => self
-                .blob
-                .ok_or_else(|| format!("buffer {index} refers to a GLB BIN chunk, but there is none"))?
-                .to_vec(),
-            gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
-                decode_data_uri(uri).map_err(|m| format!("buffer {index}: {m}"))?
+            gltf::buffer::Source::Bin => {
+                self.blob.ok_or_else(|| malformed("refers to a GLB BIN chunk, but there is none".into()))?.to_vec()
             }
+            gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => decode_data_uri(uri).map_err(malformed)?,
             gltf::buffer::Source::Uri(uri) => {
-                let relative = relative_path(uri).map_err(|m| format!("buffer {index}: {m}"))?;
-                let dir = self.base_dir.ok_or_else(|| {
-                    format!("buffer {index} is the external file {uri:?}, but no directory was given")
-                })?;
-                super::load::read_file(&dir.join(relative)).map_err(|e| format!("buffer {index}: {e}"))?
+                let relative = relative_path(uri).map_err(malformed)?;
+                let dir = self
+                    .base_dir
+                    .ok_or_else(|| malformed(format!("is the external file {uri:?}, but no directory was given")))?;
+                super::load::read_file(&dir.join(relative)).map_err(|e| e.in_file(self.path, element()))?
             }
         };
         let length = buffer.length();
         if data.len() < length {
-            return Err(format!("buffer {index} declares {length} bytes, but only {} are present", data.len()));
+            return Err(malformed(format!("declares {length} bytes, but only {} are present", data.len())));
         }
         data.truncate(length);
         Ok(data)
@@ -541,6 +576,15 @@ mod tests {
         for bad in ["http://example.com/a.bin", "file:///etc/passwd", "/etc/passwd", "a%2.bin", "c:x.bin"] {
             assert!(relative_path(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn expansion_budget() {
+        assert!(check_expansion(1000, 1000, 100).is_ok());
+        assert!(check_expansion(MIN_OUTPUT_BUDGET / 24, MIN_OUTPUT_BUDGET / 24, 10).is_ok());
+        assert!(check_expansion(MIN_OUTPUT_BUDGET / 12, 1, 10).is_err());
+        assert!(check_expansion(MIN_OUTPUT_BUDGET / 12, 1, 1 << 30).is_ok(), "a big file may be big");
+        assert!(check_expansion(usize::MAX, usize::MAX, 10).is_err(), "saturating sums");
     }
 
     #[test]
