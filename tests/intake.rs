@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use glam::Vec3;
+use shadow_volume::mesh::load::Format;
 use shadow_volume::mesh::{Mesh, MeshError, load_path, off};
 
 fn fixture(name: &str) -> PathBuf {
@@ -56,8 +56,14 @@ fn unknown_extensions_are_unsupported() {
 fn unreadable_files_are_io_errors() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["missing.off", "missing.obj", "missing.gltf", "missing.glb"] {
-        let err = load_path(dir.path().join(name)).unwrap_err();
-        assert!(matches!(err.kind(), MeshError::Io { .. }), "{name}: {err}");
+        let path = dir.path().join(name);
+        let err = load_path(&path).unwrap_err();
+        // A format whose feature is off is unsupported before the file is opened.
+        if Format::from_path(&path).unwrap().is_enabled() {
+            assert!(matches!(err.kind(), MeshError::Io { .. }), "{name}: {err}");
+        } else {
+            assert!(matches!(err.kind(), MeshError::UnsupportedFormat { .. }), "{name}: {err}");
+        }
     }
     // A directory opens on Linux but cannot be read.
     let as_dir = dir.path().join("folder.off");
@@ -108,6 +114,7 @@ fn mutated_off_never_panics() {
 #[cfg(feature = "obj")]
 mod obj {
     use super::*;
+    use glam::Vec3;
     use shadow_volume::mesh::obj::parse_obj;
 
     fn parse(text: &str) -> Result<Mesh, MeshError> {
@@ -242,6 +249,7 @@ p 3
 #[cfg(feature = "gltf")]
 mod gltf {
     use super::*;
+    use glam::Vec3;
     use shadow_volume::mesh::gltf::{load_gltf, parse_gltf};
 
     /// The fixture's world-space triangles, worked by hand (see examples/make_gltf_fixture.rs).
