@@ -73,7 +73,7 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
     let instances = collect_instances(doc).map_err(malformed)?;
 
     // Each primitive is read once, however many nodes instance its mesh.
-    let mut cache: Vec<Option<Vec<Mesh>>> = vec![None; doc.meshes().len()];
+    let mut cache: Vec<Option<Vec<(usize, Mesh)>>> = vec![None; doc.meshes().len()];
     let mut total_vertices = 0usize;
     let mut total_triangles = 0usize;
     for inst in &instances {
@@ -82,12 +82,12 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
             let mut prims = Vec::new();
             for prim in mesh.primitives() {
                 if let Some(m) = reader.primitive(&mesh, &prim)? {
-                    prims.push(m);
+                    prims.push((prim.index(), m));
                 }
             }
             cache[inst.mesh] = Some(prims);
         }
-        for m in cache[inst.mesh].as_deref().unwrap_or_default() {
+        for (_, m) in cache[inst.mesh].as_deref().unwrap_or_default() {
             total_vertices = total_vertices.saturating_add(m.positions().len());
             total_triangles = total_triangles.saturating_add(m.triangles().len());
         }
@@ -99,20 +99,25 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
     let input = bytes.len() + reader.buffers.iter().flatten().map(Vec::len).sum::<usize>();
     check_expansion(total_vertices, total_triangles, input).map_err(malformed)?;
 
-    let mut parts = Vec::new();
+    // Appended one instance at a time, so the peak is the result plus one instance.
+    let mut positions: Vec<Vec3> = Vec::with_capacity(total_vertices);
+    let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(total_triangles);
     for inst in &instances {
-        for (p, m) in cache[inst.mesh].as_deref().unwrap_or_default().iter().enumerate() {
+        for (p, m) in cache[inst.mesh].as_deref().unwrap_or_default() {
             let part = m
                 .transformed(inst.world)
                 .map_err(|e| e.in_file(path, format!("node {} mesh {} primitive {p}", inst.node, inst.mesh)))?;
-            parts.push(part);
+            let base = positions.len() as u32; // total_vertices <= u32::MAX was checked above
+            let (part_positions, part_triangles) = part.into_parts();
+            positions.extend(part_positions);
+            triangles.extend(part_triangles.into_iter().map(|t| t.map(|i| i + base)));
         }
     }
-    if parts.is_empty() {
-        let err = MeshError::Empty { vertices: 0, triangles: 0 };
+    if triangles.is_empty() {
+        let err = MeshError::Empty { vertices: positions.len(), triangles: 0 };
         return Err(err.in_file(path, "the scene has no triangle meshes"));
     }
-    Mesh::merge(&parts).map_err(|e| e.in_file(path, "all instances"))
+    Mesh::new(positions, triangles).map_err(|e| e.in_file(path, "all instances"))
 }
 
 /// The most bytes of output geometry a file may expand to by instancing, as a multiple of its
