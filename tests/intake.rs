@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use glam::Vec3;
+use shadow_volume::mesh::load::Format;
 use shadow_volume::mesh::{Mesh, MeshError, load_path, off};
 
 fn fixture(name: &str) -> PathBuf {
@@ -56,8 +56,14 @@ fn unknown_extensions_are_unsupported() {
 fn unreadable_files_are_io_errors() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["missing.off", "missing.obj", "missing.gltf", "missing.glb"] {
-        let err = load_path(dir.path().join(name)).unwrap_err();
-        assert!(matches!(err.kind(), MeshError::Io { .. }), "{name}: {err}");
+        let path = dir.path().join(name);
+        let err = load_path(&path).unwrap_err();
+        // A format whose feature is off is unsupported before the file is opened.
+        if Format::from_path(&path).unwrap().is_enabled() {
+            assert!(matches!(err.kind(), MeshError::Io { .. }), "{name}: {err}");
+        } else {
+            assert!(matches!(err.kind(), MeshError::UnsupportedFormat { .. }), "{name}: {err}");
+        }
     }
     // A directory opens on Linux but cannot be read.
     let as_dir = dir.path().join("folder.off");
@@ -81,11 +87,34 @@ fn off_bad_inputs_name_the_line() {
     }
 }
 
+#[test]
+fn mutated_off_never_panics() {
+    let text = "OFF\n# c\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n4 0 1 2 3 255 0 0\n";
+    for i in 0..text.len() {
+        for c in ["-", "#", "0", " ", "9", "\n", "", "99999999999999999999", "nan", "1e99"] {
+            let bad = format!("{}{c}{}", &text[..i], &text[i + 1..]);
+            if let Err(e) = off::parse_off(&bad, "m.off") {
+                assert!(
+                    matches!(
+                        e.kind(),
+                        MeshError::Malformed { .. }
+                            | MeshError::Empty { .. }
+                            | MeshError::NonFinite { .. }
+                            | MeshError::IndexOutOfRange { .. }
+                    ),
+                    "{bad:?}: {e}"
+                );
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------- OBJ
 
 #[cfg(feature = "obj")]
 mod obj {
     use super::*;
+    use glam::Vec3;
     use shadow_volume::mesh::obj::parse_obj;
 
     fn parse(text: &str) -> Result<Mesh, MeshError> {
@@ -161,6 +190,43 @@ p 3
     }
 
     #[test]
+    fn bad_uv_and_normal_references_are_ignored() {
+        // Relative indices before the first vt / vn made tobj 4.0.5 overflow; only positions
+        // are read, so these load.
+        for text in [
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/-5/1 2/-5/1 3/-5/1\n",
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/-7 2/1/-7 3/1/-7\n",
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/9/9 2/9/9 3/9/9\n",
+        ] {
+            assert_eq!(parse(text).unwrap().triangles(), &[[0, 1, 2]], "{text:?}");
+        }
+        // A missing position index is still an error.
+        assert!(matches!(
+            parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf /1/ 2 3\n").unwrap_err().kind(),
+            MeshError::Malformed { .. }
+        ));
+    }
+
+    #[test]
+    fn mutated_obj_never_panics() {
+        let text = "o A\nv 0 0 0\nv 1 0 0 1\nv 0 1 0 0.5 0.5 0.5\nvt 0 0\nvn 0 0 1\ng B\nf 1/1/1 2/1/1 -1/1/1\nf 1 2 3 1\nl 1 2\n";
+        for i in 0..text.len() {
+            for c in ["-", "/", "0", " ", "9", "f", "\n", "", "-9999999999999999999", "e99"] {
+                let bad = format!("{}{c}{}", &text[..i], &text[i + 1..]);
+                if let Err(e) = parse(&bad) {
+                    assert!(
+                        matches!(
+                            e.kind(),
+                            MeshError::Malformed { .. } | MeshError::Empty { .. } | MeshError::NonFinite { .. }
+                        ),
+                        "{bad:?}: {e}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn validation_errors_name_the_object() {
         let err = parse("o Cube\nv 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n").unwrap_err();
         assert!(matches!(err.kind(), MeshError::NonFinite { .. }), "{err}");
@@ -183,6 +249,7 @@ p 3
 #[cfg(feature = "gltf")]
 mod gltf {
     use super::*;
+    use glam::Vec3;
     use shadow_volume::mesh::gltf::{load_gltf, parse_gltf};
 
     /// The fixture's world-space triangles, worked by hand (see examples/make_gltf_fixture.rs).
@@ -271,7 +338,8 @@ mod gltf {
         let dir = tempfile::tempdir().unwrap();
         std::fs::copy(fixture("hierarchy.gltf"), dir.path().join("lonely.gltf")).unwrap();
         let err = load_path(dir.path().join("lonely.gltf")).unwrap_err();
-        assert!(matches!(err.kind(), MeshError::Malformed { .. } | MeshError::Io { .. }), "{err}");
+        assert!(matches!(err.kind(), MeshError::Io { .. }), "{err}");
+        assert!(err.to_string().contains("buffer 0"), "{err}");
     }
 
     #[test]
