@@ -54,7 +54,9 @@ pub enum MeshError {
     )]
     UnsupportedPrimitive { path: PathBuf, mesh: String, primitive: usize, mode: String },
     /// The file extension names no format this build can read.
-    #[error("{path}: unknown mesh format (expected .obj, .gltf, .glb or .off, with the matching crate feature enabled)")]
+    #[error(
+        "{path}: unknown mesh format (expected .obj, .gltf, .glb or .off, with the matching crate feature enabled)"
+    )]
     UnsupportedFormat { path: PathBuf },
     /// A problem found while validating one element of a file: the file and element are named.
     #[error("{path}: {element}: {source}")]
