@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use glam::Vec3;
 
-use crate::facing::{FacePlanes, FaceSet};
+use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
 use crate::mesh::Mesh;
 use crate::silhouette::clusters::{CLUSTER_FACES, ClusteredEdges};
@@ -35,6 +35,19 @@ pub struct VolumeOptions {
     pub caps: Caps,
     pub extrusion: Extrusion,
     pub silhouette: SilhouetteMethod,
+    /// For lights with a range, faces wholly outside the range sphere do not cast (their
+    /// prisms lie where the light does not reach); the cut becomes silhouette edges. Ignored
+    /// for two-sided casting.
+    pub range_cull: RangeCulling,
+}
+
+/// Whether ranged lights skip faces beyond their range.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum RangeCulling {
+    /// Skip faces wholly outside the range sphere.
+    #[default]
+    On,
+    Off,
 }
 
 /// Why no volume could be made.
@@ -179,11 +192,19 @@ impl ShadowCaster {
             SilhouetteMethod::Linear => false,
             SilhouetteMethod::Clustered => true,
         };
+        let cull = match (light.range(), options.range_cull, casting) {
+            (Some(radius), RangeCulling::On, Casting::BackFaces | Casting::LitFaces) => Some(RangeCull {
+                center: light.homogeneous().truncate(),
+                radius,
+                mark_as_lit: casting == Casting::BackFaces,
+            }),
+            _ => None,
+        };
         let (lit, out) = (&mut scratch.lit, &mut scratch.silhouette);
         let (fallbacks, facing_done) = if clustered {
-            self.edges.clustered(&self.planes, &self.mesh, light, casting, lit, out)
+            self.edges.clustered(&self.planes, &self.mesh, light, casting, cull, lit, out)
         } else {
-            self.edges.linear(&self.planes, &self.mesh, light, casting, lit, out)
+            self.edges.linear(&self.planes, &self.mesh, light, casting, cull, lit, out)
         };
         Ok((casting, fallbacks, clustered, facing_done))
     }

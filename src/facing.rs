@@ -250,6 +250,14 @@ impl FaceSet {
         self.len = len;
     }
 
+    /// Puts `face` in the set or takes it out.
+    #[inline]
+    pub fn set(&mut self, face: usize, value: bool) {
+        let bit = 1u64 << (face % 64);
+        let word = &mut self.words[face / 64];
+        *word = if value { *word | bit } else { *word & !bit };
+    }
+
     #[inline]
     pub fn contains(&self, face: u32) -> bool {
         self.words[face as usize / 64] >> (face % 64) & 1 == 1
@@ -284,4 +292,98 @@ impl FaceSet {
     pub fn words(&self) -> &[u64] {
         &self.words
     }
+}
+
+/// Faces wholly outside a light's range sphere cast nothing: their prisms lie beyond the range,
+/// where the light does not reach. Marking them non-casting lets the edge multiplicities turn
+/// the cut into silhouette edges, as in Doom 3's offline path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RangeCull {
+    pub center: glam::Vec3,
+    pub radius: f32,
+    /// Non-casting means lit for back-face casting, unlit for lit-face casting.
+    pub mark_as_lit: bool,
+}
+
+impl RangeCull {
+    /// Whether triangle `p` lies wholly outside the sphere (decided in f64, with a margin that
+    /// keeps any face touching the sphere).
+    pub fn is_outside(&self, p: [glam::Vec3; 3]) -> bool {
+        let distance = closest_point_distance(p.map(|v| v.as_dvec3()), self.center.as_dvec3());
+        distance > self.radius as f64 * (1.0 + 1e-6) + 1e-30
+    }
+
+    /// Whether a sphere of `radius` about `center` lies wholly outside (`Some(true)`), wholly
+    /// inside (`Some(false)`), or straddles the range (`None`).
+    pub fn sphere(&self, center: DVec3, radius: f64) -> Option<bool> {
+        let d = (center - self.center.as_dvec3()).length();
+        let r = self.radius as f64;
+        if d - radius > r * (1.0 + 1e-6) + 1e-30 {
+            Some(true)
+        } else if d + radius < r * (1.0 - 1e-6) {
+            Some(false)
+        } else {
+            None
+        }
+    }
+
+    /// Applies the cull to faces `faces` of `mesh` in `lit`.
+    pub fn apply(&self, mesh: &Mesh, faces: std::ops::Range<usize>, lit: &mut FaceSet) {
+        let positions = mesh.positions();
+        for f in faces {
+            if self.is_outside(mesh.triangles()[f].map(|i| positions[i as usize])) {
+                lit.set(f, self.mark_as_lit);
+            }
+        }
+    }
+}
+
+/// Distance from `q` to triangle `p` (closest point by Voronoi regions).
+fn closest_point_distance(p: [DVec3; 3], q: DVec3) -> f64 {
+    let [a, b, c] = p;
+    let (ab, ac, ap) = (b - a, c - a, q - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return (q - a).length();
+    }
+    let bp = q - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return (q - b).length();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let t = d1 / (d1 - d3);
+        return (q - (a + ab * t)).length();
+    }
+    let cp = q - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return (q - c).length();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let t = d2 / (d2 - d6);
+        return (q - (a + ac * t)).length();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (q - (b + (c - b) * t)).length();
+    }
+    let denominator = va + vb + vc;
+    if denominator == 0.0 || !denominator.is_finite() {
+        // Degenerate: the nearest of the three edges' closest points.
+        return [(a, b), (b, c), (c, a)]
+            .iter()
+            .map(|&(s, e)| {
+                let d = e - s;
+                let t =
+                    if d.length_squared() > 0.0 { ((q - s).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+                (q - (s + d * t)).length()
+            })
+            .fold(f64::INFINITY, f64::min);
+    }
+    let (v, w) = (vb / denominator, vc / denominator);
+    (q - (a + ab * v + ac * w)).length()
 }

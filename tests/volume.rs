@@ -7,10 +7,12 @@ use std::collections::HashMap;
 use glam::{DVec3, Mat4, Vec3};
 use proptest::prelude::*;
 use shadow_volume::Light;
-use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch};
+use shadow_volume::caster::{
+    RangeCulling, ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch,
+};
 use shadow_volume::mesh::{Mesh, shapes};
 use shadow_volume::silhouette::Casting;
-use shadow_volume::volume::{Caps, HVertex, VolumeBuffers, VolumeIndexBuffer};
+use shadow_volume::volume::{Caps, Extrusion, HVertex, VolumeBuffers, VolumeIndexBuffer};
 
 fn build(caster: &ShadowCaster, light: &Light, options: VolumeOptions) -> VolumeBuffers {
     let mut volume = VolumeBuffers::new();
@@ -295,4 +297,68 @@ fn lecture_example_extrusion() {
     let light = Light::point(Vec3::new(1.0, 3.0, 1.0)).unwrap();
     let p = shadow_volume::volume::far_vertex(Vec3::new(-3.0, -1.0, 1.0), &light, Default::default());
     assert_eq!(p, [-4.0, -4.0, 0.0, 0.0]);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Ranged lights: culling faces beyond the range, finite extrusion to the range, and
+    /// lit-face casting all keep the volume closed and exact for every point within range.
+    #[test]
+    fn ranged_lights_are_exact_within_range(
+        mesh_index in 0usize..4, light in random_light(), range in 0.5f32..6.0,
+        casting_choice in 0usize..3, finite in any::<bool>(), cull in any::<bool>(),
+        points in prop::collection::vec((-3.5f64..3.5, -3.5f64..3.5, -3.5f64..3.5), 24),
+    ) {
+        prop_assume!(!light.is_directional());
+        let light = light.with_range(range).unwrap();
+        let mesh = &meshes()[mesh_index];
+        let caster = ShadowCaster::new(mesh);
+        let casting = [Casting::BackFaces, Casting::LitFaces, Casting::TwoSided][casting_choice];
+        let options = VolumeOptions {
+            casting,
+            extrusion: if finite { Extrusion::ToRange } else { Extrusion::Infinite },
+            range_cull: if cull { RangeCulling::On } else { RangeCulling::Off },
+            ..Default::default()
+        };
+        let volume = build(&caster, &light, options);
+        assert_closed(&volume);
+        if finite {
+            prop_assert!(volume.vertices().iter().all(|v| v[3] == 1.0), "finite extrusion keeps w = 1");
+        }
+        let mesh_triangles = || mesh.triangles().iter().map(|t| t.map(|i| mesh.positions()[i as usize].as_dvec3()));
+        let l = light.homogeneous().truncate().as_dvec3();
+        // Lit-face casting is documented to fail for a light inside a closed mesh: no face is lit.
+        prop_assume!(casting != Casting::LitFaces || winding_number(mesh_triangles(), l).abs() < 0.5);
+        for (x, y, z) in points {
+            let p = DVec3::new(x, y, z);
+            if (p - l).length() >= range as f64 * 0.999 || (casting != Casting::TwoSided && winding_number(mesh_triangles(), p).abs() > 0.5) {
+                continue;
+            }
+            let w = volume_winding(&volume, &light, p);
+            let crosses = segment_crosses(mesh, p, l);
+            prop_assert_eq!(w.round() != 0.0, crosses, "point {:?}: winding {}", p, w);
+        }
+    }
+}
+
+#[test]
+fn range_culling_skips_far_faces_and_matches_in_both_scan_orders() {
+    let parts: Vec<Mesh> = (0..25)
+        .map(|i| shapes::icosphere(Vec3::new((i % 5) as f32 * 3.0, 0.0, (i / 5) as f32 * 3.0), 1.0, 3))
+        .collect();
+    let caster = ShadowCaster::new(&Mesh::merge(&parts).unwrap());
+    let light = Light::point(Vec3::new(1.5, 1.5, 1.5)).unwrap().with_range(3.0).unwrap();
+    let (mut a, mut b) = (VolumeScratch::new(), VolumeScratch::new());
+    let (mut va, mut vb) = (VolumeBuffers::new(), VolumeBuffers::new());
+    let off =
+        VolumeOptions { range_cull: RangeCulling::Off, silhouette: SilhouetteMethod::Linear, ..Default::default() };
+    let uncut = caster.build(&light, &off, &mut a, &mut va).unwrap();
+    let linear = VolumeOptions { range_cull: RangeCulling::On, ..off };
+    let cut = caster.build(&light, &linear, &mut a, &mut va).unwrap();
+    assert!(cut.near_cap_triangles * 4 < uncut.near_cap_triangles, "{cut:?} vs {uncut:?}");
+    let clustered = VolumeOptions { silhouette: SilhouetteMethod::Clustered, ..linear };
+    caster.build(&light, &clustered, &mut b, &mut vb).unwrap();
+    assert_eq!(a.silhouette(), b.silhouette());
+    assert_eq!(va, vb);
 }

@@ -99,6 +99,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
             Some(SilhouetteArg::Linear) => SilhouetteMethod::Linear,
             Some(SilhouetteArg::Clustered) => SilhouetteMethod::Clustered,
         },
+        ..Default::default()
     };
     let lights: Vec<Light> = args
         .lights

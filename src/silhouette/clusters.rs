@@ -10,7 +10,7 @@
 use glam::{DVec3, Vec4};
 
 use super::{Casting, SilhouetteEdge};
-use crate::facing::{FacePlanes, FaceSet};
+use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
 use crate::mesh::Mesh;
 use crate::topology::{Edge, Topology};
@@ -148,17 +148,22 @@ impl ClusteredEdges {
 
     /// Linear scan in cluster order: classifies every face and tests every record. Returns the
     /// exact-path count and when facing ended.
+    #[allow(clippy::too_many_arguments)]
     pub fn linear(
         &self,
         planes: &FacePlanes,
         mesh: &Mesh,
         light: &Light,
         casting: Casting,
+        cull: Option<RangeCull>,
         lit: &mut FaceSet,
         out: &mut Vec<SilhouetteEdge>,
     ) -> (usize, std::time::Instant) {
         out.clear();
         let fallbacks = planes.classify(mesh, light, lit);
+        if let Some(cull) = cull {
+            cull.apply(mesh, 0..self.face_count, lit);
+        }
         let facing_done = std::time::Instant::now();
         for k in 0..self.cluster_count() {
             scan_manifold(self.interior(k), lit, casting, out);
@@ -170,12 +175,14 @@ impl ClusteredEdges {
     /// Cluster-accelerated scan: same output as [`ClusteredEdges::linear`]. Faces of uniform
     /// clusters get their bits without a per-face test; only mixed clusters' interiors and the
     /// border are scanned. Returns the exact-path count and when facing ended.
+    #[allow(clippy::too_many_arguments)]
     pub fn clustered(
         &self,
         planes: &FacePlanes,
         mesh: &Mesh,
         light: &Light,
         casting: Casting,
+        cull: Option<RangeCull>,
         lit: &mut FaceSet,
         out: &mut Vec<SilhouetteEdge>,
     ) -> (usize, std::time::Instant) {
@@ -186,13 +193,25 @@ impl ClusteredEdges {
         let mut mixed = Vec::new();
         for (k, cone) in self.cones.iter().enumerate() {
             let faces = k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(self.face_count);
-            match cone.facing(l) {
-                ClusterFacing::AllLit => lit.fill_range(faces, true),
-                ClusterFacing::AllUnlit => lit.fill_range(faces, false),
-                ClusterFacing::Mixed => {
-                    fallbacks += planes.classify_range(mesh, light, faces, lit);
-                    mixed.push(k);
-                }
+            // A cluster wholly beyond the range casts nothing; one straddling it is culled per
+            // face and may then hold silhouettes in its interior.
+            let range = cull.map(|c| (c, c.sphere(cone.center, cone.radius)));
+            if let Some((c, Some(true))) = range {
+                lit.fill_range(faces, c.mark_as_lit);
+                continue;
+            }
+            let facing = cone.facing(l);
+            match facing {
+                ClusterFacing::AllLit => lit.fill_range(faces.clone(), true),
+                ClusterFacing::AllUnlit => lit.fill_range(faces.clone(), false),
+                ClusterFacing::Mixed => fallbacks += planes.classify_range(mesh, light, faces.clone(), lit),
+            }
+            let straddles = matches!(range, Some((_, None)));
+            if let Some((c, None)) = range {
+                c.apply(mesh, faces, lit);
+            }
+            if straddles || facing == ClusterFacing::Mixed {
+                mixed.push(k);
             }
         }
         let facing_done = std::time::Instant::now();

@@ -10,7 +10,8 @@
 //!   that starts on the unlit surface, so caps never lie on lit surface and cannot make acne
 //!   there. On a closed mesh it stays right with the light inside the mesh.
 //! - [`Casting::LitFaces`]: faces turned towards the light. The same silhouette on a closed
-//!   mesh; the near cap lies on the lit surface.
+//!   mesh; the near cap lies on the lit surface. Wrong for a light inside a closed mesh, where
+//!   no face is lit and so nothing casts.
 //! - [`Casting::TwoSided`]: every face casts, flipped as needed. A point is then in shadow
 //!   exactly when its segment to the light crosses any triangle, on any mesh, open or not
 //!   (GPU Gems 3, chapter 11).
@@ -25,7 +26,7 @@ pub enum Casting {
     Auto,
     /// Faces turned away from the light (requires a closed mesh).
     BackFaces,
-    /// Faces turned towards the light (requires a closed mesh).
+    /// Faces turned towards the light (requires a closed mesh; wrong for a light inside it).
     LitFaces,
     /// Every face, for open, non-manifold or inconsistently wound meshes.
     TwoSided,
