@@ -13,7 +13,7 @@ use crate::silhouette::{Casting, SilhouetteEdge};
 use crate::topology::{EdgeCounts, Topology};
 use crate::volume::{
     Caps, CpuNumbering, Extrusion, ExtrusionVertices, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer,
-    VolumeRanges, emit, far_vertex,
+    VolumeRanges, emit, far_vertex, finite_reach,
 };
 
 /// How the silhouette is found.
@@ -61,6 +61,10 @@ pub enum VolumeBuildError {
     NotClosed(EdgeCounts),
     #[error("finite extrusion needs a point light with a range")]
     ExtrusionNeedsRange,
+    #[error(
+        "finite extrusion is impossible: the light touches a casting face, so no finite far cap clears its range; extrude to infinity instead"
+    )]
+    FiniteExtrusionImpossible,
     #[error("the volume would need {0} indices, more than u32 can count")]
     TooLarge(usize),
 }
@@ -227,12 +231,30 @@ impl ShadowCaster {
             0
         });
         scratch.vertex_map.begin(self.mesh.positions().len());
+        let finite_reach = match (options.extrusion, light.range()) {
+            (Extrusion::ToRange, Some(range)) => {
+                let positions = self.mesh.positions();
+                let lit = &scratch.lit;
+                let casting_faces = self
+                    .mesh
+                    .triangles()
+                    .iter()
+                    .enumerate()
+                    .filter(|&(f, _)| casting.sign(lit.contains(f as u32)) != 0);
+                let faces = casting_faces.map(|(_, t)| t.map(|i| positions[i as usize]));
+                Some(
+                    finite_reach(light.homogeneous().truncate(), range, faces)
+                        .ok_or(VolumeBuildError::FiniteExtrusionImpossible)?,
+                )
+            }
+            _ => None,
+        };
         let mut numbering = CpuNumbering {
             map: &mut scratch.vertex_map,
             vertices: &mut out.vertices,
             positions: self.mesh.positions(),
             light,
-            extrusion: options.extrusion,
+            finite_reach,
             apex,
         };
         out.ranges = emit(

@@ -309,7 +309,7 @@ impl RangeCull {
     /// Whether triangle `p` lies wholly outside the sphere (decided in f64, with a margin that
     /// keeps any face touching the sphere).
     pub fn is_outside(&self, p: [glam::Vec3; 3]) -> bool {
-        let distance = closest_point_distance(p.map(|v| v.as_dvec3()), self.center.as_dvec3());
+        let distance = triangle_distance(p.map(|v| v.as_dvec3()), self.center.as_dvec3());
         distance > self.radius as f64 * (1.0 + 1e-6) + 1e-30
     }
 
@@ -339,7 +339,7 @@ impl RangeCull {
 }
 
 /// Distance from `q` to triangle `p` (closest point by Voronoi regions).
-fn closest_point_distance(p: [DVec3; 3], q: DVec3) -> f64 {
+pub(crate) fn triangle_distance(p: [DVec3; 3], q: DVec3) -> f64 {
     let [a, b, c] = p;
     let (ab, ac, ap) = (b - a, c - a, q - a);
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));

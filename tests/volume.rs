@@ -321,7 +321,13 @@ proptest! {
             range_cull: if cull { RangeCulling::On } else { RangeCulling::Off },
             ..Default::default()
         };
-        let volume = build(&caster, &light, options);
+        let mut volume = VolumeBuffers::new();
+        match caster.build(&light, &options, &mut VolumeScratch::new(), &mut volume) {
+            Err(VolumeBuildError::FiniteExtrusionImpossible) => {
+                prop_assume!(false, "the light touches a casting face");
+            }
+            other => { other.unwrap(); }
+        }
         assert_closed(&volume);
         if finite {
             prop_assert!(volume.vertices().iter().all(|v| v[3] == 1.0), "finite extrusion keeps w = 1");

@@ -15,14 +15,37 @@ pub enum Extrusion {
     #[default]
     Infinite,
     /// Finite (w = 1), just past the light's range sphere: the lecture's far-plane remedy for
-    /// attenuated lights. Far vertices go to `FINITE_REACH × range` from the light (or stay a
-    /// hair past the vertex when it already lies beyond that), which covers every face that
-    /// subtends less than 60° seen from the light.
+    /// attenuated lights. Every far vertex goes to one distance `D` from the light, chosen per
+    /// light from the casting faces so that each far cap triangle (and so each side's far
+    /// edge) lies wholly outside the range sphere: see [`finite_reach`].
     ToRange,
 }
 
-/// Far vertices of finite extrusion sit this many light ranges from the light.
-pub const FINITE_REACH: f32 = 2.0;
+/// The far distance for finite extrusion: the least `D` such that, for every casting face,
+/// the flat triangle through its vertices pushed to distance `D` from the light lies outside
+/// the sphere of `range`, and `D` is beyond every vertex. With `g` the distance from the light
+/// to the triangle through the face's unit directions, that is `D = range / min g`. `None` when
+/// some face's directions surround the light (`g = 0`: the light touches the face), where no
+/// finite volume exists.
+pub fn finite_reach(light: Vec3, range: f32, faces: impl Iterator<Item = [Vec3; 3]>) -> Option<f32> {
+    let mut least = 1.0f64;
+    let mut farthest = 0.0f64;
+    for face in faces {
+        let offsets = face.map(|v| (v - light).as_dvec3());
+        let lengths = offsets.map(|o| o.length());
+        if lengths.iter().any(|&l| l == 0.0) {
+            return None;
+        }
+        farthest = lengths.iter().fold(farthest, |m, &l| m.max(l));
+        let directions = [0, 1, 2].map(|k| offsets[k] / lengths[k]);
+        least = least.min(crate::facing::triangle_distance(directions, glam::DVec3::ZERO));
+    }
+    if least < 1e-6 {
+        return None;
+    }
+    let reach = (range as f64 * (1.0 + 1e-4) / least).max(farthest * (1.0 + 1.0 / 1024.0));
+    (reach < f32::MAX as f64).then_some(reach as f32)
+}
 
 /// Which parts a volume has.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -40,19 +63,21 @@ pub enum Caps {
 #[inline]
 pub fn far_vertex(p: Vec3, light: &Light, extrusion: Extrusion) -> HVertex {
     let l = light.homogeneous();
-    match (extrusion, light.range()) {
-        (Extrusion::ToRange, Some(range)) => {
-            let from_light = p - l.truncate();
-            let distance = from_light.length();
-            if distance == 0.0 {
-                return p.extend(1.0).to_array();
-            }
-            let stretch = (FINITE_REACH * range / distance).max(1.0 + 1.0 / 1024.0);
-            (l.truncate() + from_light * stretch).extend(1.0).to_array()
-        }
-        // Adding +0.0 turns -0.0 into 0.0, so equal inputs give bit-identical outputs.
-        _ => (p * l.w - l.truncate() + Vec3::ZERO).extend(0.0).to_array(),
+    // Adding +0.0 turns -0.0 into 0.0, so equal inputs give bit-identical outputs.
+    match extrusion {
+        Extrusion::Infinite | Extrusion::ToRange => (p * l.w - l.truncate() + Vec3::ZERO).extend(0.0).to_array(),
     }
+}
+
+/// The far copy of `p` under finite extrusion to distance `reach` from a point light at `light`.
+#[inline]
+pub fn finite_far_vertex(p: Vec3, light: Vec3, reach: f32) -> HVertex {
+    let offset = p - light;
+    let length = offset.length();
+    if length == 0.0 {
+        return p.extend(1.0).to_array();
+    }
+    (light + offset * (reach / length)).extend(1.0).to_array()
 }
 
 /// Numbers the near and far copies of mesh vertices in an output layout.
@@ -95,10 +120,23 @@ pub(crate) fn emit<N: VertexNumbering>(
     let mut far_cap_indices = 0;
     let mut near_cap_indices = 0;
     if caps == Caps::ZFail {
+        // Casting faces by whole bitset words: back faces are the clear bits, lit faces the
+        // set bits, and two-sided casting takes every face with its own sign.
+        let words = lit.words();
+        let triangles = mesh.triangles();
         let casting_faces = || {
-            mesh.triangles().iter().enumerate().filter_map(|(f, t)| {
-                let sign = casting.sign(lit.contains(f as u32));
-                (sign != 0).then_some((sign, *t))
+            words.iter().enumerate().flat_map(move |(w, &word)| {
+                let valid =
+                    if (w + 1) * 64 <= triangles.len() { u64::MAX } else { (1u64 << (triangles.len() % 64)) - 1 };
+                let mask = match casting {
+                    Casting::LitFaces => word,
+                    Casting::TwoSided => u64::MAX,
+                    _ => !word,
+                } & valid;
+                BitIter(mask).map(move |bit| {
+                    let f = w * 64 + bit;
+                    (casting.sign(word >> bit & 1 == 1), triangles[f])
+                })
             })
         };
         if !directional {
@@ -162,7 +200,8 @@ pub(crate) struct CpuNumbering<'a> {
     pub vertices: &'a mut Vec<HVertex>,
     pub positions: &'a [Vec3],
     pub light: &'a Light,
-    pub extrusion: Extrusion,
+    /// `Some(reach)` for finite extrusion (see [`finite_reach`]).
+    pub finite_reach: Option<f32>,
     /// Index of the shared apex of a directional light.
     pub apex: Option<u32>,
 }
@@ -177,7 +216,10 @@ impl CpuNumbering<'_> {
             let p = self.positions[v];
             self.vertices.push(p.extend(1.0).to_array());
             if self.apex.is_none() {
-                self.vertices.push(far_vertex(p, self.light, self.extrusion));
+                self.vertices.push(match self.finite_reach {
+                    Some(reach) => finite_far_vertex(p, self.light.homogeneous().truncate(), reach),
+                    None => far_vertex(p, self.light, Extrusion::Infinite),
+                });
             }
         }
         self.map.slot[v]
@@ -211,5 +253,21 @@ impl VertexNumbering for GpuNumbering {
     #[inline]
     fn far(&mut self, vertex: u32) -> u32 {
         vertex + self.vertex_count
+    }
+}
+
+/// The indices of the set bits of a word, lowest first.
+struct BitIter(u64);
+
+impl Iterator for BitIter {
+    type Item = usize;
+    #[inline]
+    fn next(&mut self) -> Option<usize> {
+        if self.0 == 0 {
+            return None;
+        }
+        let bit = self.0.trailing_zeros() as usize;
+        self.0 &= self.0 - 1;
+        Some(bit)
     }
 }

@@ -124,7 +124,7 @@ pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRange
 
 mod build;
 
-pub use build::{Caps, Extrusion, FINITE_REACH, VertexMap, far_vertex};
+pub use build::{Caps, Extrusion, VertexMap, far_vertex, finite_far_vertex, finite_reach};
 pub(crate) use build::{CpuNumbering, GpuNumbering, emit};
 
 use crate::light::Light;
