@@ -4,9 +4,25 @@
 //! homogeneous infinity (w = 0), caps for z-fail, offline bakes for static lights, and a CPU
 //! stencil rasterizer that checks every volume against ray-traced ground truth.
 //!
+//! ```
+//! use glam::Vec3;
+//! use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
+//! use shadow_volume::{Light, mesh::shapes, volume::VolumeBuffers};
+//!
+//! // Once per mesh.
+//! let caster = ShadowCaster::new(&shapes::icosphere(Vec3::ZERO, 1.0, 3));
+//! // Once per frame and light, into buffers the caller keeps.
+//! let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
+//! let light = Light::point(Vec3::new(2.0, 4.0, 1.0))?;
+//! caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume)?;
+//! let zfail_draw = &volume.indices()[volume.ranges().zfail()]; // sides, far cap, near cap
+//! assert!(!zfail_draw.is_empty());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! Data flows one way through one module per pipeline stage:
 //! [`mesh`] (intake, welding) → [`topology`] → [`facing`] → [`silhouette`] → [`volume`] →
-//! `scene` → `bake` → `verify`.
+//! [`caster`] (the stages tied together per mesh) → `bake` (the `.svol` file) → [`verify`].
 #![forbid(unsafe_code)]
 #![warn(missing_debug_implementations)]
 

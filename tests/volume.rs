@@ -243,17 +243,27 @@ fn permuting_input_triangles_keeps_the_set_of_output_triangles() {
 #[test]
 fn equal_inputs_give_bit_identical_outputs_and_buffers_are_reused() {
     let caster = ShadowCaster::new(&shapes::icosphere(Vec3::ZERO, 1.0, 4));
-    let light = Light::point(Vec3::new(2.0, 3.0, 1.0)).unwrap();
+    let lights = [Light::point(Vec3::new(2.0, 3.0, 1.0)).unwrap(), Light::point(Vec3::new(-2.0, 1.0, 1.0)).unwrap()];
     let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
-    caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
+    // Warm: the buffers have seen the largest volume of the loop.
+    for light in &lights {
+        caster.build(light, &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
+    }
+    caster.build(&lights[0], &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
     let first = volume.clone();
-    let capacity = (volume.vertices().as_ptr(), volume.indices().as_ptr());
-    caster
-        .build(&Light::point(Vec3::new(-2.0, 1.0, 1.0)).unwrap(), &VolumeOptions::default(), &mut scratch, &mut volume)
-        .unwrap();
-    caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
+    let storage = (volume.vertices().as_ptr(), volume.indices().as_ptr());
+    for _ in 0..3 {
+        for light in &lights {
+            caster.build(light, &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
+            assert_eq!(
+                (volume.vertices().as_ptr(), volume.indices().as_ptr()),
+                storage,
+                "warm buffers were reallocated"
+            );
+        }
+    }
+    caster.build(&lights[0], &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
     assert_eq!(volume, first);
-    assert_eq!((volume.vertices().as_ptr(), volume.indices().as_ptr()), capacity, "warm buffers were reallocated");
 }
 
 #[test]

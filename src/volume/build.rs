@@ -84,6 +84,11 @@ pub fn finite_far_vertex(p: Vec3, light: Vec3, reach: f32) -> HVertex {
 pub(crate) trait VertexNumbering {
     fn near(&mut self, vertex: u32) -> u32;
     fn far(&mut self, vertex: u32) -> u32;
+    /// Both copies at once (one lookup where the layout allows).
+    #[inline]
+    fn pair(&mut self, vertex: u32) -> (u32, u32) {
+        (self.near(vertex), self.far(vertex))
+    }
 }
 
 /// Emits sides, then (for z-fail) the far cap, then the near cap, into `indices`.
@@ -120,37 +125,44 @@ pub(crate) fn emit<N: VertexNumbering>(
     let mut far_cap_indices = 0;
     let mut near_cap_indices = 0;
     if caps == Caps::ZFail {
-        // Casting faces by whole bitset words: back faces are the clear bits, lit faces the
-        // set bits, and two-sided casting takes every face with its own sign.
-        let words = lit.words();
+        // One pass over the casting faces, by whole bitset words: back faces are the clear bits,
+        // lit faces the set bits, two-sided casting takes every face with its own sign. Both
+        // caps are sized up front from the popcount and filled together.
         let triangles = mesh.triangles();
-        let casting_faces = || {
-            words.iter().enumerate().flat_map(move |(w, &word)| {
-                let valid =
-                    if (w + 1) * 64 <= triangles.len() { u64::MAX } else { (1u64 << (triangles.len() % 64)) - 1 };
-                let mask = match casting {
+        let casting_mask = |w: usize, word: u64| {
+            let valid = if (w + 1) * 64 <= triangles.len() { u64::MAX } else { (1u64 << (triangles.len() % 64)) - 1 };
+            valid
+                & match casting {
                     Casting::LitFaces => word,
                     Casting::TwoSided => u64::MAX,
                     _ => !word,
-                } & valid;
-                BitIter(mask).map(move |bit| {
-                    let f = w * 64 + bit;
-                    (casting.sign(word >> bit & 1 == 1), triangles[f])
-                })
-            })
+                }
         };
-        if !directional {
-            for (sign, [a, b, c]) in casting_faces() {
-                let [fa, fb, fc] = [a, b, c].map(|v| numbering.far(v));
-                indices.extend_from_slice(&if sign > 0 { [fa, fb, fc] } else { [fa, fc, fb] });
+        let count: usize =
+            lit.words().iter().enumerate().map(|(w, &word)| casting_mask(w, word).count_ones() as usize).sum();
+        let far_start = indices.len();
+        let far_len = if directional { 0 } else { 3 * count };
+        let near_start = far_start + far_len;
+        indices.resize(near_start + 3 * count, 0);
+        let (far, near) = indices[far_start..].split_at_mut(far_len);
+        let mut k = 0;
+        for (w, &word) in lit.words().iter().enumerate() {
+            let mut mask = casting_mask(w, word);
+            while mask != 0 {
+                let bit = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let [a, b, c] = triangles[w * 64 + bit];
+                let [(na, fa), (nb, fb), (nc, fc)] = [a, b, c].map(|v| numbering.pair(v));
+                let back = casting.sign(word >> bit & 1 == 1) > 0;
+                near[k..k + 3].copy_from_slice(&if back { [na, nc, nb] } else { [na, nb, nc] });
+                if !directional {
+                    far[k..k + 3].copy_from_slice(&if back { [fa, fb, fc] } else { [fa, fc, fb] });
+                }
+                k += 3;
             }
-            far_cap_indices = indices.len() - start - side_indices;
         }
-        for (sign, [a, b, c]) in casting_faces() {
-            let [na, nb, nc] = [a, b, c].map(|v| numbering.near(v));
-            indices.extend_from_slice(&if sign > 0 { [na, nc, nb] } else { [na, nb, nc] });
-        }
-        near_cap_indices = indices.len() - start - side_indices - far_cap_indices;
+        far_cap_indices = far_len;
+        near_cap_indices = 3 * count;
     }
     VolumeRanges {
         side_indices: side_indices as u32,
@@ -228,6 +240,11 @@ impl CpuNumbering<'_> {
 
 impl VertexNumbering for CpuNumbering<'_> {
     #[inline]
+    fn pair(&mut self, vertex: u32) -> (u32, u32) {
+        let near = self.slot(vertex);
+        (near, self.apex.unwrap_or(near + 1))
+    }
+    #[inline]
     fn near(&mut self, vertex: u32) -> u32 {
         self.slot(vertex)
     }
@@ -253,21 +270,5 @@ impl VertexNumbering for GpuNumbering {
     #[inline]
     fn far(&mut self, vertex: u32) -> u32 {
         vertex + self.vertex_count
-    }
-}
-
-/// The indices of the set bits of a word, lowest first.
-struct BitIter(u64);
-
-impl Iterator for BitIter {
-    type Item = usize;
-    #[inline]
-    fn next(&mut self) -> Option<usize> {
-        if self.0 == 0 {
-            return None;
-        }
-        let bit = self.0.trailing_zeros() as usize;
-        self.0 &= self.0 - 1;
-        Some(bit)
     }
 }
