@@ -14,8 +14,8 @@ use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, ProjectionKind, View};
 use shadow_volume::verify::run::{default_camera, default_ground_y, ground_quad, verify};
 
-use super::verify::render_rgb;
-use super::{CliError, milliseconds, write_output};
+use super::verify::{render_rgb, write_png};
+use super::{CliError, milliseconds};
 
 const BUNNY: &[u8] = include_bytes!("../../fixtures/bunny.obj");
 
@@ -90,21 +90,13 @@ pub fn run(args: DemoArgs) -> Result<ExitCode, CliError> {
                 milliseconds(o.timings.truth)
             );
             if method == Method::ZFail {
-                rows.push(render_rgb(&o, args.width, args.height));
+                rows.push(render_rgb(&o, args.width, args.height, light, mesh.triangles().len(), radius * 0.5));
             }
         }
     }
     // One row per light: shaded scene and diff side by side.
     let (w, h) = (args.width, args.height);
-    let image: Vec<u8> = rows.concat();
-    write_output(&args.out, |out| {
-        let mut encoder = png::Encoder::new(out, 2 * w, h * rows.len() as u32);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
-        writer.write_image_data(&image).map_err(std::io::Error::other)?;
-        writer.finish().map_err(std::io::Error::other)
-    })?;
+    write_png(&args.out, &rows.concat(), w, h * rows.len() as u32)?;
     println!(
         "wrote {} (left: shaded with the stencil shadow mask; right: diff, leaks red, false shadows blue)",
         args.out.display()

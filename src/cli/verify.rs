@@ -152,7 +152,8 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         write_output(path, |out| out.write_all(&outcome.stencil))?;
     }
     if let Some(path) = &args.png {
-        write_png(path, &outcome, width, height)?;
+        let rgb = render_rgb(&outcome, width, height, &light, caster.mesh().triangles().len(), radius * 0.5);
+        write_png(path, &rgb, width, height)?;
     }
     let f = outcome.figures;
     if args.json {
@@ -205,29 +206,47 @@ pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
     );
 }
 
-/// The shaded scene (left) and the diff (right): agreeing pixels grey, leaks red, false
-/// shadows blue, gross ones brighter.
-pub fn render_rgb(o: &VerifyOutcome, width: u32, height: u32) -> Vec<u8> {
+/// The shaded scene (left) and the diff (right). The scene is Lambert-shaded by the light
+/// where the stencil mask says lit, with ambient light only where it says shadowed; the mesh
+/// is warm grey and the ground a checkerboard. In the diff, agreeing pixels are a dim copy of
+/// the scene, leaks red and false shadows blue (brighter where gross).
+pub fn render_rgb(
+    o: &VerifyOutcome,
+    width: u32,
+    height: u32,
+    light: &Light,
+    mesh_triangles: usize,
+    cell: f32,
+) -> Vec<u8> {
     let (w, h) = (width as usize, height as usize);
+    let l = light.homogeneous();
     let mut rgb = vec![0u8; 2 * w * h * 3];
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
             let p = &o.truth.pixels()[i];
             let (left, right) = if !p.covered {
-                ([40, 48, 64], [24, 24, 24])
+                ([46, 52, 64], [24, 24, 24])
             } else {
-                let base = if p.triangle.is_some_and(|t| t as usize >= o.truth.pixels().len()) { 0.8 } else { 0.85 };
-                let shade = if o.mask[i] { 0.3 } else { 0.35 + 0.6 * base };
-                let g = (shade * 255.0) as u8;
+                let ground = p.triangle.is_some_and(|t| t as usize >= mesh_triangles);
+                let albedo = if ground {
+                    let checker = ((p.position.x / cell).floor() as i64 + (p.position.z / cell).floor() as i64) & 1;
+                    if checker == 0 { Vec3::new(0.78, 0.78, 0.74) } else { Vec3::new(0.62, 0.63, 0.60) }
+                } else {
+                    Vec3::new(0.86, 0.70, 0.52)
+                };
+                let to_light = (l.truncate() - p.position * l.w).normalize_or_zero();
+                let diffuse = if o.mask[i] { 0.0 } else { p.normal.dot(to_light).max(0.0) };
+                let color = albedo * (0.22 + 0.78 * diffuse);
+                let scene = color.to_array().map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
                 let diff = match (o.classes[i], o.gross[i]) {
                     (PixelClass::Leak, true) => [255, 0, 0],
-                    (PixelClass::Leak, false) => [170, 40, 40],
-                    (PixelClass::FalseShadow, true) => [0, 80, 255],
-                    (PixelClass::FalseShadow, false) => [40, 60, 170],
-                    _ => [g / 2, g / 2, g / 2],
+                    (PixelClass::Leak, false) => [190, 40, 40],
+                    (PixelClass::FalseShadow, true) => [0, 90, 255],
+                    (PixelClass::FalseShadow, false) => [40, 70, 190],
+                    _ => scene.map(|c| c / 3),
                 };
-                ([g, g, (g as f32 * 0.95) as u8], diff)
+                (scene, diff)
             };
             rgb[(y * 2 * w + x) * 3..][..3].copy_from_slice(&left);
             rgb[(y * 2 * w + w + x) * 3..][..3].copy_from_slice(&right);
@@ -236,14 +255,13 @@ pub fn render_rgb(o: &VerifyOutcome, width: u32, height: u32) -> Vec<u8> {
     rgb
 }
 
-pub fn write_png(path: &Path, o: &VerifyOutcome, width: u32, height: u32) -> Result<(), CliError> {
-    let rgb = render_rgb(o, width, height);
+pub fn write_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), CliError> {
     write_output(path, |out| {
         let mut encoder = png::Encoder::new(out, 2 * width, height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
         let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
-        writer.write_image_data(&rgb).map_err(std::io::Error::other)?;
+        writer.write_image_data(rgb).map_err(std::io::Error::other)?;
         writer.finish().map_err(std::io::Error::other)
     })
 }
