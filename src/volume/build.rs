@@ -33,7 +33,7 @@ pub fn finite_reach(light: Vec3, range: f32, faces: impl Iterator<Item = [Vec3; 
     for face in faces {
         let offsets = face.map(|v| (v - light).as_dvec3());
         let lengths = offsets.map(|o| o.length());
-        if lengths.iter().any(|&l| l == 0.0) {
+        if lengths.contains(&0.0) {
             return None;
         }
         farthest = lengths.iter().fold(farthest, |m, &l| m.max(l));
