@@ -378,3 +378,44 @@ fn range_culling_skips_far_faces_and_matches_in_both_scan_orders() {
     assert_eq!(a.silhouette(), b.silhouette());
     assert_eq!(va, vb);
 }
+
+#[test]
+fn coincident_silhouette_edges_of_different_meshes_split_the_same_way() {
+    // Two boxes touching along x = 1: under a light above, both outlines contain the edge
+    // (1,1,0)-(1,1,1), traversed in opposite directions. Their side quads on it must be split by
+    // the same diagonal, so each mesh's triangles there are exactly the other's, reversed.
+    let a = shapes::cuboid(Vec3::ZERO, Vec3::ONE);
+    let b = shapes::cuboid(Vec3::new(1.0, 0.0, 0.0), Vec3::new(2.0, 1.0, 1.0));
+    // Lights in the plane x = 1 leave both touching faces unlit, so the edge is on both outlines.
+    for light in [Light::point(Vec3::new(1.0, 4.0, 0.4)).unwrap(), Light::point(Vec3::new(1.0, 3.0, 0.8)).unwrap()] {
+        let ends = [Vec3::new(1.0, 1.0, 0.0), Vec3::new(1.0, 1.0, 1.0)];
+        let quad: Vec<HVertex> = ends
+            .iter()
+            .flat_map(|&p| [p.extend(1.0).to_array(), shadow_volume::volume::far_vertex(p, &light, Default::default())])
+            .collect();
+        let on_shared_edge = |volume: &VolumeBuffers| -> Vec<[[u32; 4]; 3]> {
+            let mut out: Vec<[[u32; 4]; 3]> = volume
+                .triangles(volume.ranges().sides())
+                .filter(|t| t.iter().all(|v| quad.contains(v)))
+                .map(|t| {
+                    let t = t.map(|v| v.map(f32::to_bits));
+                    let first = (0..3).min_by_key(|&k| t[k]).unwrap();
+                    [t[first], t[(first + 1) % 3], t[(first + 2) % 3]]
+                })
+                .collect();
+            out.sort();
+            out
+        };
+        let reversed = |t: &[[u32; 4]; 3]| {
+            let r = [t[0], t[2], t[1]];
+            let first = (0..3).min_by_key(|&k| r[k]).unwrap();
+            [r[first], r[(first + 1) % 3], r[(first + 2) % 3]]
+        };
+        let ta = on_shared_edge(&build(&ShadowCaster::new(&a), &light, VolumeOptions::default()));
+        let tb = on_shared_edge(&build(&ShadowCaster::new(&b), &light, VolumeOptions::default()));
+        assert_eq!(ta.len(), 2, "one quad on the shared edge");
+        let mut tb_reversed: Vec<_> = tb.iter().map(reversed).collect();
+        tb_reversed.sort();
+        assert_eq!(ta, tb_reversed);
+    }
+}
