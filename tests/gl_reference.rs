@@ -1,0 +1,539 @@
+//! The CPU stencil rasterizer against real OpenGL: Mesa's llvmpipe (software, through EGL
+//! surfaceless) renders the same clip-space triangles with the same state, and the stencil
+//! buffers are compared.
+//!
+//! The reference renderer is the C program in `tests/opengl/`, built here with
+//! `tests/opengl/build.sh` (gcc, EGL and OpenGL development files; `.ci/install-gl` installs
+//! them). When it cannot be built or finds no llvmpipe context, the tests print a notice and
+//! pass on a developer's machine, but FAIL when the environment variable `CI` is set, so CI
+//! never silently skips the comparison.
+//!
+//! Both sides get bit-identical input: every vertex is multiplied by the view-projection
+//! matrix once, here, and the clip-space `Vec4`s are handed to the crate's `rasterize` and,
+//! as raw f32, to GL's pass-through vertex shader.
+#![cfg(all(feature = "truth", feature = "obj"))]
+
+use std::path::PathBuf;
+use std::process::Command;
+use std::sync::OnceLock;
+
+use glam::{Vec3, Vec4};
+use shadow_volume::Light;
+use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
+use shadow_volume::mesh::{Mesh, load_path, shapes, weld};
+use shadow_volume::verify::compare::{Method, ProjectionKind, View, depth_pass, volume_pass, volume_state};
+use shadow_volume::verify::raster::{
+    ClipControl, CompareFunc, CullMode, Framebuffer, RasterState, StencilFace, StencilOp, project, rasterize,
+};
+use shadow_volume::verify::run::{default_camera, default_ground_y, default_light, ground_quad};
+use shadow_volume::volume::{Caps, VolumeBuffers};
+
+// ---------------------------------------------------------------------------------------------
+// The reference renderer.
+
+/// Path of the built reference renderer, or why there is none.
+fn renderer() -> &'static Result<PathBuf, String> {
+    static EXE: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    EXE.get_or_init(|| {
+        let exe = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("gl_stencil");
+        let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/opengl/build.sh");
+        let out = Command::new("bash")
+            .arg(&script)
+            .arg(&exe)
+            .output()
+            .map_err(|e| format!("cannot run {}: {e}", script.display()))?;
+        if !out.status.success() {
+            return Err(format!("building the GL harness failed:\n{}", String::from_utf8_lossy(&out.stderr)));
+        }
+        // A one-pixel probe: is there an llvmpipe context at all?
+        let probe = Scene {
+            width: 1,
+            height: 1,
+            clip_control: ClipControl::ZeroToOne,
+            depth_clamp: false,
+            clear_depth: 1.0,
+            clear_stencil: 0,
+            draws: vec![],
+        };
+        run_gl(&exe, &[&probe]).map(|_| exe)
+    })
+}
+
+/// The renderer, or `None` after a skip notice; panics under CI (`CI` set), where skipping
+/// would hide that the comparison never ran.
+fn gl() -> Option<&'static PathBuf> {
+    match renderer() {
+        Ok(exe) => Some(exe),
+        Err(why) if std::env::var_os("CI").is_some() => {
+            panic!("CI is set but OpenGL (llvmpipe via EGL) is unavailable; run `bash .ci/install-gl`.\n{why}")
+        }
+        Err(why) => {
+            eprintln!("SKIPPED: no OpenGL reference (run `bash .ci/install-gl` as root to enable): {why}");
+            None
+        }
+    }
+}
+
+/// One draw call: its state and clip-space triangles.
+struct Draw {
+    state: RasterState,
+    tris: Vec<[Vec4; 3]>,
+}
+
+/// A framebuffer clear followed by draws. Clip control and depth clamp are per scene (the
+/// harness sets them once), so every draw's state must agree with them.
+struct Scene {
+    width: u32,
+    height: u32,
+    clip_control: ClipControl,
+    depth_clamp: bool,
+    clear_depth: f32,
+    clear_stencil: u8,
+    draws: Vec<Draw>,
+}
+
+/// Per pixel, whether the CPU stencil is sensitive to tiny perturbations (the places where two
+/// correct GL implementations may disagree).
+struct Sensitivity {
+    /// Changes when the fragments of draws that do not write depth move by ±[`TIE_DEPTH`] in
+    /// window depth: some fragment ties the stored depth within f32 rounding noise.
+    tie: Vec<bool>,
+    /// Changes when every vertex moves by [`EDGE_SHIFT`] px along x or y: a pixel centre is
+    /// within snapping distance of an edge.
+    edge: Vec<bool>,
+}
+
+/// Window-depth nudge for ties. llvmpipe evaluates depth planes in f32 (set up from the vertices
+/// in its own order), the CPU in f64; their depths for one surface differ by up to a few 1e-7
+/// here, so twice that margin covers them.
+const TIE_DEPTH: f32 = 2e-6;
+/// Vertex shift for edges, in pixels: more than a snapping step (1/256 px) in either direction.
+const EDGE_SHIFT: f32 = 2.0 / 256.0;
+
+impl Sensitivity {
+    fn of(scene: &Scene, base: &Buffers) -> Sensitivity {
+        let n = base.stencil.len();
+        let mut s = Sensitivity { tie: vec![false; n], edge: vec![false; n] };
+        let scale = if scene.clip_control == ClipControl::NegOneToOne { 2.0 } else { 1.0 };
+        for dz in [TIE_DEPTH, -TIE_DEPTH] {
+            let v = scene.moved(|d| !d.state.depth_write, |p| p + Vec4::new(0.0, 0.0, dz * scale * p.w, 0.0)).cpu();
+            s.tie.iter_mut().zip(&v.stencil).zip(&base.stencil).for_each(|((t, a), b)| *t |= a != b);
+        }
+        let (sx, sy) = (2.0 * EDGE_SHIFT / scene.width as f32, 2.0 * EDGE_SHIFT / scene.height as f32);
+        for (dx, dy) in [(sx, 0.0), (-sx, 0.0), (0.0, sy), (0.0, -sy)] {
+            let v = scene.moved(|_| true, |p| p + Vec4::new(dx * p.w, dy * p.w, 0.0, 0.0)).cpu();
+            s.edge.iter_mut().zip(&v.stencil).zip(&base.stencil).for_each(|((e, a), b)| *e |= a != b);
+        }
+        s
+    }
+}
+
+/// Final stencil (row 0 at the top) and depth.
+struct Buffers {
+    stencil: Vec<u8>,
+    depth: Vec<f32>,
+}
+
+fn gl_func(f: CompareFunc) -> u32 {
+    match f {
+        CompareFunc::Never => 0x0200,
+        CompareFunc::Less => 0x0201,
+        CompareFunc::Equal => 0x0202,
+        CompareFunc::LessEqual => 0x0203,
+        CompareFunc::Greater => 0x0204,
+        CompareFunc::NotEqual => 0x0205,
+        CompareFunc::GreaterEqual => 0x0206,
+        CompareFunc::Always => 0x0207,
+    }
+}
+
+fn gl_op(op: StencilOp) -> u32 {
+    match op {
+        StencilOp::Keep => 0x1E00,
+        StencilOp::Zero => 0,
+        StencilOp::Replace => 0x1E01,
+        StencilOp::Incr => 0x1E02,
+        StencilOp::Decr => 0x1E03,
+        StencilOp::Invert => 0x150A,
+        StencilOp::IncrWrap => 0x8507,
+        StencilOp::DecrWrap => 0x8508,
+    }
+}
+
+impl Scene {
+    fn encode(&self, out: &mut Vec<u8>) {
+        let mut u = |v: u32| out.extend_from_slice(&v.to_le_bytes());
+        u(self.width);
+        u(self.height);
+        u(u32::from(self.clip_control == ClipControl::NegOneToOne));
+        u(u32::from(self.depth_clamp));
+        u(self.clear_depth.to_bits());
+        u(u32::from(self.clear_stencil));
+        u(self.draws.len() as u32);
+        for d in &self.draws {
+            let s = &d.state;
+            // The harness only sets what shadow volumes use; anything else would be ignored there.
+            assert_eq!((s.clip_control, s.depth_clamp), (self.clip_control, self.depth_clamp));
+            assert!(s.cull == CullMode::None && s.scissor.is_none() && s.depth_bounds.is_none());
+            for f in [&s.stencil_front, &s.stencil_back] {
+                let plain =
+                    StencilFace { sfail: f.sfail, dpfail: f.dpfail, dppass: f.dppass, ..StencilFace::default() };
+                assert_eq!(*f, plain, "the harness uses func ALWAYS, ref 0, masks 0xFF");
+            }
+            for v in
+                [u32::from(s.depth_test), gl_func(s.depth_func), u32::from(s.depth_write), u32::from(s.stencil_test)]
+            {
+                u(v);
+            }
+            for f in [&s.stencil_front, &s.stencil_back] {
+                for op in [f.sfail, f.dpfail, f.dppass] {
+                    u(gl_op(op));
+                }
+            }
+            u(d.tris.len() as u32);
+            for v in d.tris.iter().flatten() {
+                for c in v.to_array() {
+                    u(c.to_bits());
+                }
+            }
+        }
+    }
+
+    /// The same scene with every triangle of the draws `pick` selects moved by `f`.
+    fn moved(&self, pick: impl Fn(&Draw) -> bool, f: impl Fn(Vec4) -> Vec4) -> Scene {
+        let draws = self
+            .draws
+            .iter()
+            .map(|d| Draw {
+                state: d.state,
+                tris: if pick(d) { d.tris.iter().map(|t| t.map(&f)).collect() } else { d.tris.clone() },
+            })
+            .collect();
+        Scene { draws, ..*self }
+    }
+
+    fn cpu(&self) -> Buffers {
+        let mut fb = Framebuffer::new(self.width, self.height).unwrap();
+        fb.clear_depth(self.clear_depth);
+        fb.clear_stencil(self.clear_stencil);
+        for d in &self.draws {
+            rasterize(&mut fb, &d.state, &d.tris).unwrap();
+        }
+        Buffers { stencil: fb.stencil().to_vec(), depth: fb.depth().to_vec() }
+    }
+}
+
+/// Renders scenes in one process (llvmpipe starts once).
+fn run_gl(exe: &PathBuf, scenes: &[&Scene]) -> Result<Vec<Buffers>, String> {
+    let dir = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).map_err(|e| e.to_string())?;
+    let (input, output) = (dir.path().join("scene.bin"), dir.path().join("out.bin"));
+    let mut bytes = b"SVGL".to_vec();
+    bytes.extend_from_slice(&1u32.to_le_bytes());
+    bytes.extend_from_slice(&(scenes.len() as u32).to_le_bytes());
+    for s in scenes {
+        s.encode(&mut bytes);
+    }
+    std::fs::write(&input, bytes).map_err(|e| e.to_string())?;
+    let out = Command::new(exe)
+        .arg(&input)
+        .arg(&output)
+        // Software Mesa, surfaceless EGL: the same path on any machine, GPU or not.
+        .env("LIBGL_ALWAYS_SOFTWARE", "1")
+        .env("GALLIUM_DRIVER", "llvmpipe")
+        .env("EGL_PLATFORM", "surfaceless")
+        .env("LP_NUM_THREADS", "2")
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", exe.display()))?;
+    if !out.status.success() {
+        return Err(format!("{} failed ({}): {}", exe.display(), out.status, String::from_utf8_lossy(&out.stderr)));
+    }
+    let data = std::fs::read(&output).map_err(|e| e.to_string())?;
+    let mut at = 0;
+    let mut result = Vec::new();
+    for s in scenes {
+        let n = (s.width * s.height) as usize;
+        let stencil = data[at..at + n].to_vec();
+        at += n;
+        let depth = data[at..at + 4 * n].chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+        at += 4 * n;
+        result.push(Buffers { stencil, depth });
+    }
+    assert_eq!(at, data.len(), "the harness wrote what the scenes ask for");
+    Ok(result)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Comparison.
+
+/// How a CPU image and a GL image of one scene agree.
+#[derive(Debug, Default, Clone, Copy)]
+struct Agreement {
+    pixels: usize,
+    stencil_exact: usize,
+    /// Differing stencils at tie-sensitive pixels (see [`Sensitivity`]).
+    differ_tie: usize,
+    /// Differing stencils at edge-sensitive pixels that are not tie-sensitive.
+    differ_edge: usize,
+    /// Differing stencils at pixels sensitive to neither.
+    differ_unexplained: usize,
+    /// Pixels whose shadow masks (stencil != 0) differ.
+    mask_differ: usize,
+    /// Of those, pixels that are not tie-sensitive and lie more than 1 px from a mask boundary
+    /// in both images.
+    mask_gross: usize,
+    depth_exact: usize,
+    /// Depths within 1e-6 of each other.
+    depth_close: usize,
+}
+
+impl Agreement {
+    fn of(width: u32, height: u32, cpu: &Buffers, gl: &Buffers, sens: &Sensitivity) -> Agreement {
+        let (w, h) = (width as usize, height as usize);
+        let mask = |b: &Buffers| b.stencil.iter().map(|&s| s != 0).collect::<Vec<_>>();
+        let (mc, mg) = (mask(cpu), mask(gl));
+        // A pixel is near a boundary of `m` when its 3×3 neighbourhood is not uniform.
+        let near_boundary = |m: &[bool], x: usize, y: usize| {
+            (y.saturating_sub(1)..(y + 2).min(h))
+                .any(|ny| (x.saturating_sub(1)..(x + 2).min(w)).any(|nx| m[ny * w + nx] != m[y * w + x]))
+        };
+        let mut a = Agreement { pixels: w * h, ..Agreement::default() };
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                if cpu.stencil[i] == gl.stencil[i] {
+                    a.stencil_exact += 1;
+                } else if sens.tie[i] {
+                    a.differ_tie += 1;
+                } else if sens.edge[i] {
+                    a.differ_edge += 1;
+                } else {
+                    a.differ_unexplained += 1;
+                }
+                if mc[i] != mg[i] {
+                    a.mask_differ += 1;
+                    if !sens.tie[i] && !near_boundary(&mc, x, y) && !near_boundary(&mg, x, y) {
+                        a.mask_gross += 1;
+                    }
+                }
+                let (dc, dg) = (cpu.depth[i], gl.depth[i]);
+                a.depth_exact += usize::from(dc.to_bits() == dg.to_bits());
+                a.depth_close += usize::from((dc - dg).abs() <= 1e-6);
+            }
+        }
+        a
+    }
+
+    fn add(&mut self, o: &Agreement) {
+        self.pixels += o.pixels;
+        self.stencil_exact += o.stencil_exact;
+        self.differ_tie += o.differ_tie;
+        self.differ_edge += o.differ_edge;
+        self.differ_unexplained += o.differ_unexplained;
+        self.mask_differ += o.mask_differ;
+        self.mask_gross += o.mask_gross;
+        self.depth_exact += o.depth_exact;
+        self.depth_close += o.depth_close;
+    }
+
+    fn differ(&self) -> usize {
+        self.pixels - self.stencil_exact
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shadow-volume scenes.
+
+fn fixture(name: &str) -> Mesh {
+    let raw = load_path(format!("{}/fixtures/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    weld::weld(&raw, weld::Weld::Exact).unwrap().mesh
+}
+
+fn expand(clip: &[Vec4], indices: &[u32]) -> Vec<[Vec4; 3]> {
+    indices.chunks_exact(3).map(|t| [0, 1, 2].map(|k| clip[t[k] as usize])).collect()
+}
+
+/// The scene a verification run draws: the mesh on a ground quad into depth, then its volume
+/// into the stencil, with the crate's own states for `view` and `method`.
+fn volume_scene(
+    caster: &ShadowCaster,
+    ground: &Mesh,
+    light: &Light,
+    view: &View,
+    method: Method,
+) -> (Scene, Mesh, VolumeBuffers) {
+    let scene_mesh = Mesh::merge(&[caster.mesh().clone(), ground.clone()]).unwrap();
+    let vp = view.view_projection();
+    let clip: Vec<Vec4> = scene_mesh.positions().iter().map(|p| vp * p.extend(1.0)).collect();
+    let indices: Vec<u32> = scene_mesh.triangles().iter().flatten().copied().collect();
+    let caps = if method == Method::ZPass { Caps::ZPass } else { Caps::ZFail };
+    let mut volume = VolumeBuffers::new();
+    caster.build(light, &VolumeOptions { caps, ..Default::default() }, &mut VolumeScratch::new(), &mut volume).unwrap();
+    let ranges = volume.ranges();
+    let range = if method == Method::ZPass { ranges.zpass() } else { ranges.zfail() };
+    let volume_clip = project(vp, volume.vertices());
+    let scene = Scene {
+        width: view.width,
+        height: view.height,
+        clip_control: view.clip_control(),
+        depth_clamp: view.kind == ProjectionKind::DepthClamp,
+        clear_depth: view.clear_depth(),
+        clear_stencil: 0,
+        draws: vec![
+            Draw { state: view.depth_state(), tris: expand(&clip, &indices) },
+            Draw { state: volume_state(view, method), tris: expand(&volume_clip, &volume.indices()[range]) },
+        ],
+    };
+    (scene, scene_mesh, volume)
+}
+
+struct Case {
+    name: String,
+    view: View,
+    scene: Scene,
+}
+
+/// Lights and cameras around `mesh`: a point light above, a directional light, a point light
+/// at the centre of the bounds (inside the bunny and elephant), and a camera from outside
+/// plus one inside the shadow (where z-pass goes wrong against truth but must still agree
+/// with GL), each with all three far-plane remedies and both methods.
+fn cases(name: &str, mesh: &Mesh, width: u32, height: u32) -> Vec<Case> {
+    let caster = ShadowCaster::new(mesh);
+    let bounds = mesh.bounds();
+    let radius = bounds.size().length() * 0.5;
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
+    let lights = [
+        ("point", default_light(&bounds)),
+        ("directional", Light::directional(Vec3::new(0.45, -1.0, -0.3)).unwrap()),
+        ("inside", Light::point(bounds.center() + Vec3::new(0.013, 0.021, -0.007) * radius).unwrap()),
+    ];
+    let (eye, target) = default_camera(&bounds);
+    let mut out = Vec::new();
+    for (li, (lname, light)) in lights.iter().enumerate() {
+        // In the shadow: below the mesh, on the far side from the light.
+        let away = (bounds.center() - light.homogeneous().truncate() * light.homogeneous().w).normalize_or(Vec3::Y);
+        let away = if light.is_directional() { -light.homogeneous().truncate().normalize() } else { away };
+        let shadow_eye = bounds.center() + away * radius * 1.4 + Vec3::new(0.11, 0.0, 0.07) * radius;
+        let cameras =
+            [("outside", eye, target), ("in-shadow", shadow_eye, bounds.center() + Vec3::new(0.3, -1.0, 0.2) * radius)];
+        for (ci, (cname, eye, target)) in cameras.iter().enumerate() {
+            for (ki, kind) in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp]
+                .into_iter()
+                .enumerate()
+            {
+                // Vary the field of view a little so pixel grids do not line up between cases.
+                let fov = 0.75 + 0.05 * (li * 6 + ci * 3 + ki) as f32 / 18.0;
+                let view =
+                    View::look_at(*eye, *target, Vec3::Y, fov, radius * 0.05, radius * 400.0, kind, width, height);
+                for method in [Method::ZPass, Method::ZFail] {
+                    let (scene, _, _) = volume_scene(&caster, &ground, light, &view, method);
+                    out.push(Case {
+                        name: format!("{name} {lname} light, {cname} camera, {kind:?} {method:?}"),
+                        view,
+                        scene,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Differences allowed between CPU and GL stencils away from depth ties, as a fraction of all
+/// pixels.
+const MAX_DIFFER_FRACTION: f64 = 1e-3;
+
+fn compare_cases(label: &str, cases: &[Case]) {
+    let Some(exe) = gl() else { return };
+    let scenes: Vec<&Scene> = cases.iter().map(|c| &c.scene).collect();
+    let gl_images = run_gl(exe, &scenes).unwrap();
+    let mut total = Agreement::default();
+    let mut shadowed = 0usize;
+    for (case, gl) in cases.iter().zip(&gl_images) {
+        let cpu = case.scene.cpu();
+        let n = cpu.stencil.len();
+        // Perturbed renders only where there is something to explain.
+        let sens = if cpu.stencil == gl.stencil {
+            Sensitivity { tie: vec![false; n], edge: vec![false; n] }
+        } else {
+            Sensitivity::of(&case.scene, &cpu)
+        };
+        let a = Agreement::of(case.view.width, case.view.height, &cpu, gl, &sens);
+        shadowed += cpu.stencil.iter().filter(|&&s| s != 0).count();
+        if a.differ() > 0 {
+            eprintln!(
+                "{}: stencil differs at {} of {} px (ties {}, edges {}, unexplained {}), masks at {} (gross {})",
+                case.name,
+                a.differ(),
+                a.pixels,
+                a.differ_tie,
+                a.differ_edge,
+                a.differ_unexplained,
+                a.mask_differ,
+                a.mask_gross
+            );
+        }
+        assert_eq!(a.mask_gross, 0, "{}: shadow masks differ away from ties and mask boundaries: {a:?}", case.name);
+        total.add(&a);
+    }
+    eprintln!(
+        "{label}: {} scenes, {} px ({} shadowed on the CPU); stencil exact at {} ({:.3}%), differs at {} \
+         (depth ties {}, edges {}, unexplained {}); masks differ at {}; depth exact at {}, within 1e-6 at {}",
+        cases.len(),
+        total.pixels,
+        shadowed,
+        total.stencil_exact,
+        100.0 * total.stencil_exact as f64 / total.pixels as f64,
+        total.differ(),
+        total.differ_tie,
+        total.differ_edge,
+        total.differ_unexplained,
+        total.mask_differ,
+        total.depth_exact,
+        total.depth_close,
+    );
+    assert!(shadowed > total.pixels / 20, "{label}: the scenes show shadows ({shadowed} px)");
+    let untied = (total.differ() - total.differ_tie) as f64 / total.pixels as f64;
+    assert!(
+        untied < MAX_DIFFER_FRACTION,
+        "{label}: {:.4}% of stencil pixels differ away from ties: {total:?}",
+        100.0 * untied
+    );
+}
+
+#[test]
+fn bunny_volumes_match_llvmpipe() {
+    compare_cases("bunny", &cases("bunny", &fixture("bunny.obj"), 160, 120));
+}
+
+#[test]
+fn elephant_volumes_match_llvmpipe() {
+    compare_cases("elephant", &cases("elephant", &fixture("elephant.off"), 160, 120));
+}
+
+#[test]
+fn torus_volumes_match_llvmpipe() {
+    compare_cases("torus", &cases("torus", &shapes::torus(1.0, 0.35, 48, 24), 160, 120));
+}
+
+/// The scenes above are what `verify` draws: the same stencil from the crate's own passes.
+#[test]
+fn scenes_are_what_the_verify_passes_draw() {
+    let mesh = shapes::torus(1.0, 0.35, 24, 12);
+    let caster = ShadowCaster::new(&mesh);
+    let bounds = mesh.bounds();
+    let ground = ground_quad(bounds.center(), 50.0, default_ground_y(&bounds));
+    let (eye, target) = default_camera(&bounds);
+    for kind in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp] {
+        let view = View::look_at(eye, target, Vec3::Y, 0.8, 0.05, 400.0, kind, 64, 48);
+        for method in [Method::ZPass, Method::ZFail] {
+            let (scene, scene_mesh, volume) = volume_scene(&caster, &ground, &default_light(&bounds), &view, method);
+            let mut fb = Framebuffer::new(64, 48).unwrap();
+            let indices: Vec<u32> = scene_mesh.triangles().iter().flatten().copied().collect();
+            depth_pass(&mut fb, &view, scene_mesh.positions(), &indices).unwrap();
+            volume_pass(&mut fb, &view, &volume, method).unwrap();
+            let ours = scene.cpu();
+            assert_eq!(fb.stencil(), &ours.stencil[..], "{kind:?} {method:?}");
+            assert!(ours.stencil.iter().any(|&s| s != 0), "{kind:?} {method:?} shows a shadow");
+        }
+    }
+}
