@@ -11,6 +11,14 @@
 //! Both sides get bit-identical input: every vertex is multiplied by the view-projection
 //! matrix once, here, and the clip-space `Vec4`s are handed to the crate's `rasterize` and,
 //! as raw f32, to GL's pass-through vertex shader.
+//!
+//! What differs, and why (each differing pixel is classified by [`Sensitivity`]):
+//! - Depth ties. A z-fail near cap is the caster's own triangle, drawn again with its vertices
+//!   in another order. llvmpipe sets up its f32 depth plane from that order, so the cap's depth
+//!   is a few 1e-7 off the depth pass's, with a sign that is linear over the triangle; the CPU
+//!   (f64 plane, rounded once) reproduces the stored depth, so the strict test fails there.
+//! - Edges of triangles llvmpipe clips at the viewport (it has no x/y guard band): the new
+//!   vertex is rounded off the edge, so a centre within ~1/256 px of that edge may flip.
 #![cfg(all(feature = "truth", feature = "obj"))]
 
 use std::path::PathBuf;
@@ -95,8 +103,8 @@ struct Scene {
 /// Per pixel, whether the CPU stencil is sensitive to tiny perturbations (the places where two
 /// correct GL implementations may disagree).
 struct Sensitivity {
-    /// Changes when the fragments of draws that do not write depth move by ±[`TIE_DEPTH`] in
-    /// window depth: some fragment ties the stored depth within f32 rounding noise.
+    /// Some fragment of a draw that does not write depth changes its depth-test outcome when the
+    /// stored depth moves by ±[`TIE_DEPTH`]: it ties the stored depth within rounding noise.
     tie: Vec<bool>,
     /// Changes when every vertex moves by [`EDGE_SHIFT`] px along x or y: a pixel centre is
     /// within snapping distance of an edge.
@@ -104,9 +112,9 @@ struct Sensitivity {
 }
 
 /// Window-depth nudge for ties. llvmpipe evaluates depth planes in f32 (set up from the vertices
-/// in its own order), the CPU in f64; their depths for one surface differ by up to a few 1e-7
-/// here, so twice that margin covers them.
-const TIE_DEPTH: f32 = 2e-6;
+/// in its own order), the CPU in f64 rounded once; their depths for one surface differ by a few
+/// 1e-7 here, and 1e-6 already explains every difference seen.
+const TIE_DEPTH: f32 = 1e-6;
 /// Vertex shift for edges, in pixels: more than a snapping step (1/256 px) in either direction.
 const EDGE_SHIFT: f32 = 2.0 / 256.0;
 
@@ -115,10 +123,24 @@ impl Sensitivity {
         let n = base.stencil.len();
         let mut s = Sensitivity { tie: vec![false; n], edge: vec![false; n] };
         let scale = if scene.clip_control == ClipControl::NegOneToOne { 2.0 } else { 1.0 };
-        for dz in [TIE_DEPTH, -TIE_DEPTH] {
-            let v = scene.moved(|d| !d.state.depth_write, |p| p + Vec4::new(0.0, 0.0, dz * scale * p.w, 0.0)).cpu();
-            s.tie.iter_mut().zip(&v.stencil).zip(&base.stencil).for_each(|((t, a), b)| *t |= a != b);
-        }
+        // Move the stored depth (the draws that write depth: finite scene geometry) rather than
+        // the volume, whose points at infinity sit within 2^-20 of the far plane and would be
+        // clipped. Count failed depth tests instead of running the ops: moving every stored depth
+        // one way only turns fails into passes (or back), so counts cannot cancel as +1 and -1 do.
+        let count_fails = StencilFace { dpfail: StencilOp::IncrWrap, ..StencilFace::default() };
+        let fails = |dz: f32| {
+            let mut probe = scene.moved(|d| d.state.depth_write, |p| p + Vec4::new(0.0, 0.0, dz * scale * p.w, 0.0));
+            for d in probe.draws.iter_mut().filter(|d| !d.state.depth_write) {
+                d.state = RasterState {
+                    stencil_test: true,
+                    stencil_front: count_fails,
+                    stencil_back: count_fails,
+                    ..d.state
+                };
+            }
+            probe.cpu().stencil
+        };
+        s.tie = fails(TIE_DEPTH).iter().zip(fails(-TIE_DEPTH)).map(|(a, b)| *a != b).collect();
         let (sx, sy) = (2.0 * EDGE_SHIFT / scene.width as f32, 2.0 * EDGE_SHIFT / scene.height as f32);
         for (dx, dy) in [(sx, 0.0), (-sx, 0.0), (0.0, sy), (0.0, -sy)] {
             let v = scene.moved(|_| true, |p| p + Vec4::new(dx * p.w, dy * p.w, 0.0, 0.0)).cpu();
@@ -438,8 +460,8 @@ fn cases(name: &str, mesh: &Mesh, width: u32, height: u32) -> Vec<Case> {
     out
 }
 
-/// Differences allowed between CPU and GL stencils away from depth ties, as a fraction of all
-/// pixels.
+/// Differences allowed between CPU and GL stencils, as a fraction of all pixels. Every one must
+/// also be explained by a depth tie or an edge (see [`Sensitivity`]).
 const MAX_DIFFER_FRACTION: f64 = 1e-3;
 
 fn compare_cases(label: &str, cases: &[Case]) {
@@ -536,4 +558,153 @@ fn scenes_are_what_the_verify_passes_draw() {
             assert!(ours.stencil.iter().any(|&s| s != 0), "{kind:?} {method:?} shows a shadow");
         }
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bit-exact scenes: no depth can tie within rounding, so every pixel must match.
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f32 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 40) as f32 / (1u64 << 24) as f32
+    }
+    fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.next()
+    }
+}
+
+/// How far out random vertices go, in NDC. llvmpipe clips at the viewport itself (no guard band
+/// for x and y): a clipped triangle's new vertex is rounded off its edge and snaps up to 1/256 px
+/// away, so pixel centres near such edges can flip. On screen nothing is clipped.
+const SPREAD: f32 = 1.0;
+
+/// A clip-space vertex at NDC `(x, y)` and window depth `depth`, with clip `w`.
+fn at(x: f32, y: f32, depth: f32, w: f32, clip: ClipControl) -> Vec4 {
+    let z = if clip == ClipControl::NegOneToOne { 2.0 * depth - 1.0 } else { depth };
+    Vec4::new(x * w, y * w, z * w, w)
+}
+
+/// Random triangles of constant window depth (z/w is the same at all three vertices, so depth
+/// planes are flat and exact in any precision) at levels 1/64 apart, perspective `w` per vertex,
+/// some vertices exactly on pixel centres (fill-rule ties), all on screen. A jittered grid
+/// tiles the screen for the depth pass (shared edges), large triangles go over it, and a
+/// "volume" draw of both windings runs distinct stencil ops per face and depth outcome.
+fn exact_scene(seed: u64, width: u32, height: u32, clip: ClipControl, depth_clamp: bool, reverse: bool) -> Scene {
+    let mut rng = Rng(seed);
+    // Levels strictly inside (0, 1); with depth clamp also beyond, to be clamped to 0 or 1.
+    let level = |rng: &mut Rng| {
+        let k = (rng.next() * 62.0) as i32 + 1;
+        if depth_clamp && rng.next() < 0.15 { if rng.next() < 0.5 { -0.25 } else { 1.25 } } else { k as f32 / 64.0 }
+    };
+    let vertex = |rng: &mut Rng, spread: f32| {
+        let (mut x, mut y) = (rng.range(-spread, spread), rng.range(-spread, spread));
+        if rng.next() < 0.3 {
+            // Snap to a pixel centre: exact in f32 for power-of-two sizes.
+            x = (((x + 1.0) * 0.5 * width as f32).floor() + 0.5) / width as f32 * 2.0 - 1.0;
+            y = (((y + 1.0) * 0.5 * height as f32).floor() + 0.5) / height as f32 * 2.0 - 1.0;
+        }
+        (x, y, rng.range(0.5, 3.0))
+    };
+    // Depth pass: a jittered 6×5 grid over the screen, then large triangles on top.
+    let (gx, gy) = (6, 5);
+    let mut grid = Vec::new();
+    for j in 0..=gy {
+        for i in 0..=gx {
+            let jitter =
+                |rng: &mut Rng, k: usize, n: usize| if k == 0 || k == n { 0.0 } else { rng.range(-0.12, 0.12) };
+            let x = -1.0 + 2.0 * i as f32 / gx as f32 + jitter(&mut rng, i, gx);
+            let y = -1.0 + 2.0 * j as f32 / gy as f32 + jitter(&mut rng, j, gy);
+            grid.push((x, y, rng.range(0.5, 3.0)));
+        }
+    }
+    let mut depth_tris = Vec::new();
+    for j in 0..gy {
+        for i in 0..gx {
+            let c = |di: usize, dj: usize| grid[(j + dj) * (gx + 1) + i + di];
+            for tri in [[c(0, 0), c(1, 0), c(1, 1)], [c(0, 0), c(1, 1), c(0, 1)]] {
+                let d = level(&mut rng);
+                depth_tris.push(tri.map(|(x, y, w)| at(x, y, d, w, clip)));
+            }
+        }
+    }
+    for _ in 0..12 {
+        let d = level(&mut rng);
+        depth_tris.push([(); 3].map(|_| vertex(&mut rng, SPREAD)).map(|(x, y, w)| at(x, y, d, w, clip)));
+    }
+    let mut volume_tris = Vec::new();
+    for _ in 0..60 {
+        let d = level(&mut rng) + 0.5 / 64.0; // between the scene's levels: never equal to one
+        volume_tris.push([(); 3].map(|_| vertex(&mut rng, SPREAD)).map(|(x, y, w)| at(x, y, d, w, clip)));
+    }
+    let depth_state = RasterState {
+        depth_test: true,
+        depth_func: if reverse { CompareFunc::Greater } else { CompareFunc::Less },
+        depth_clamp,
+        clip_control: clip,
+        ..RasterState::default()
+    };
+    let face = |dpfail, dppass| StencilFace { dpfail, dppass, ..StencilFace::default() };
+    let volume_state = RasterState {
+        depth_write: false,
+        stencil_test: true,
+        stencil_front: face(StencilOp::Invert, StencilOp::IncrWrap),
+        stencil_back: face(StencilOp::Incr, StencilOp::DecrWrap),
+        ..depth_state
+    };
+    Scene {
+        width,
+        height,
+        clip_control: clip,
+        depth_clamp,
+        clear_depth: if reverse { 0.0 } else { 1.0 },
+        clear_stencil: 0,
+        draws: vec![Draw { state: depth_state, tris: depth_tris }, Draw { state: volume_state, tris: volume_tris }],
+    }
+}
+
+/// Largest depth difference allowed in the flat scenes, in f32 ulps.
+const MAX_FLAT_DEPTH_ULPS: u32 = 8;
+
+#[test]
+fn flat_scenes_match_llvmpipe_bit_for_bit() {
+    let Some(exe) = gl() else { return };
+    let mut scenes = Vec::new();
+    for (k, (clip, clamp, reverse)) in [
+        (ClipControl::ZeroToOne, false, false),
+        (ClipControl::ZeroToOne, false, true),
+        (ClipControl::NegOneToOne, false, false),
+        (ClipControl::ZeroToOne, true, false),
+        (ClipControl::NegOneToOne, true, true),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for (s, (w, h)) in [(256, 128), (200, 150), (64, 64)].into_iter().enumerate() {
+            scenes.push(exact_scene(1000 + 10 * k as u64 + s as u64, w, h, clip, clamp, reverse));
+        }
+    }
+    let refs: Vec<&Scene> = scenes.iter().collect();
+    let gl_images = run_gl(exe, &refs).unwrap();
+    let (mut pixels, mut nonzero, mut max_ulps) = (0, 0, 0);
+    for (i, (scene, gl)) in scenes.iter().zip(&gl_images).enumerate() {
+        let cpu = scene.cpu();
+        let bad: Vec<usize> = (0..cpu.stencil.len()).filter(|&p| cpu.stencil[p] != gl.stencil[p]).collect();
+        let w = scene.width as usize;
+        let first: Vec<_> = bad.iter().take(8).map(|&p| (p % w, p / w, cpu.stencil[p], gl.stencil[p])).collect();
+        assert!(bad.is_empty(), "scene {i}: stencil differs at {} px; (x, y, cpu, gl): {first:?}", bad.len());
+        // Depth only nearly: z = depth · w is rounded, so z/w differs from the level by an ulp or
+        // so per vertex and each side interpolates that in its own precision.
+        let ulps =
+            (0..cpu.depth.len()).map(|p| cpu.depth[p].to_bits().abs_diff(gl.depth[p].to_bits())).max().unwrap_or(0);
+        max_ulps = max_ulps.max(ulps);
+        assert!(ulps <= MAX_FLAT_DEPTH_ULPS, "scene {i}: depth differs by {ulps} ulps");
+        pixels += cpu.stencil.len();
+        nonzero += cpu.stencil.iter().filter(|&&s| s != 0).count();
+    }
+    eprintln!(
+        "flat scenes: {} scenes, {pixels} px, stencil bit-identical ({nonzero} px nonzero), depth within {max_ulps} ulps",
+        scenes.len()
+    );
+    assert!(nonzero > pixels / 4, "the volumes reach the stencil ({nonzero} of {pixels} px)");
 }
