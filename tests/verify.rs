@@ -84,8 +84,15 @@ fn zfail_and_zpass_match_truth_on_a_torus_and_a_box() {
     run_many(&shapes::moved(&shapes::unit_cube(), glam::Mat4::from_rotation_y(0.4)), 9, 4);
 }
 
+/// Case 5 (z-fail, depth clamp) has one "gross" leak at pixel (52, 29). Root cause: not the
+/// volume. The pixel's sample point lies 1.8e-5 world units (under 1/1000 px) inside the side
+/// wall of a silhouette edge, and the truth there is a lit sliver narrower than a pixel: moving
+/// the sample by 1/64 px flips the truth to lit, ±1/4 px gives shadow again. The rasterizer
+/// snaps wall vertices to 1/256 px and stores f32 depth, so the wall lands one depth ulp in
+/// front of the surface instead of two behind it. The 3×3 "near a boundary" rule samples truth
+/// only at pixel centres and cannot see a sub-pixel lit sliver, so the pixel counts as gross.
 #[test]
-#[ignore = "known issue: one case leaks one gross pixel on the open scan (two-sided z-fail, depth clamp); under investigation"]
+#[ignore = "truth is ambiguous at one pixel: a sub-pixel lit sliver (see the comment); needs a sub-pixel stability rule for gross"]
 fn two_sided_open_scan_matches_truth() {
     run_many(&fixture("elephant-with-holes.off"), 6, 5);
 }

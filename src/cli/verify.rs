@@ -1,6 +1,6 @@
 //! `shadow-volume verify <MESH> [--light ...] [--camera ...] [--size WxH] [--method ...]
-//! [--projection ...] [--two-sided] [--no-ground] [--png OUT] [--stencil-out FILE] [--json]
-//! [--max-gross N]`
+//! [--projection ...] [--far F] [--range R] [--finite-extrusion] [--two-sided] [--no-ground]
+//! [--png OUT] [--stencil-out FILE] [--json] [--max-gross N]`
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -9,11 +9,14 @@ use clap::{Args, ValueEnum};
 use glam::Vec3;
 use serde_json::json;
 use shadow_volume::Light;
-use shadow_volume::caster::ShadowCaster;
+use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind, View};
-use shadow_volume::verify::run::{VerifyOutcome, default_camera, default_ground_y, default_light, ground_quad, verify};
+use shadow_volume::verify::run::{
+    VerifyOutcome, choose_method, default_camera, default_ground_y, default_light, ground_quad, verify_with,
+};
+use shadow_volume::volume::Extrusion;
 
 use super::{CliError, load_and_weld, milliseconds, parse_light, parse_vec3, write_output};
 
@@ -29,6 +32,9 @@ pub enum ProjectionArg {
     ReverseZ,
     GlInfinite,
     DepthClamp,
+    /// A finite far plane without depth clamp: z-fail far caps get clipped (the lecture's
+    /// far-plane problem), unless the volume is finite (`--range` with `--finite-extrusion`).
+    Finite,
 }
 
 /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]`
@@ -74,6 +80,13 @@ fn parse_camera(text: &str) -> Result<CameraArg, String> {
     Ok(camera)
 }
 
+fn parse_positive(text: &str) -> Result<f32, String> {
+    match text.parse::<f32>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("{text:?} is not a positive finite number")),
+    }
+}
+
 fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text.split_once(['x', 'X']).ok_or_else(|| format!("size {text:?}: expected WxH"))?;
     let (w, h): (u32, u32) =
@@ -96,10 +109,23 @@ pub struct VerifyArgs {
     camera: Option<CameraArg>,
     #[arg(long, default_value = "512x384", value_parser = parse_size)]
     size: (u32, u32),
+    /// `auto` takes z-pass only when no near-plane point can be in a shadow volume (the eye and
+    /// near-plane corners see the light, and no caster triangle touches the hull of the near
+    /// rectangle and the light), z-fail otherwise.
     #[arg(long, value_enum, default_value = "auto")]
     method: MethodArg,
     #[arg(long, value_enum, default_value = "reverse-z")]
     projection: ProjectionArg,
+    /// Far-plane distance of the finite projections (default: 1000 × the mesh radius).
+    #[arg(long, value_parser = parse_positive)]
+    far: Option<f32>,
+    /// Give the (point) light this range.
+    #[arg(long, value_parser = parse_positive)]
+    range: Option<f32>,
+    /// Extrude volumes to `FINITE_REACH` × the light's range (w = 1) instead of infinity: the
+    /// lecture's attenuated-light remedy for the far plane. Needs `--range`.
+    #[arg(long)]
+    finite_extrusion: bool,
     #[arg(long)]
     two_sided: bool,
     /// No ground plane under the mesh.
@@ -126,6 +152,10 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
     let bounds = loaded.mesh.bounds();
     let radius = (bounds.size().length() * 0.5).max(1e-6);
     let light = args.light.unwrap_or_else(|| default_light(&bounds));
+    let light = match args.range {
+        Some(range) => light.with_range(range).map_err(|e| CliError(format!("--range: {e}")))?,
+        None => light,
+    };
     let (eye, target, up, fov, near) = match args.camera {
         Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
         None => {
@@ -137,16 +167,34 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         ProjectionArg::ReverseZ => ProjectionKind::ReverseZ,
         ProjectionArg::GlInfinite => ProjectionKind::GlInfinite,
         ProjectionArg::DepthClamp => ProjectionKind::DepthClamp,
+        ProjectionArg::Finite => ProjectionKind::FiniteUnclamped,
     };
     let (width, height) = args.size;
-    let view = View::look_at(eye, target, up, fov.to_radians(), near, radius * 1000.0, kind, width, height);
+    let view = View::look_at(
+        eye,
+        target,
+        up,
+        fov.to_radians(),
+        near,
+        args.far.unwrap_or(radius * 1000.0),
+        kind,
+        width,
+        height,
+    );
     let ground_y = (!args.no_ground).then(|| default_ground_y(&bounds));
     let ground = ground_y.map(|y| ground_quad(bounds.center(), radius * 60.0, y));
-    // Auto: z-fail, right wherever the camera is.
-    let method = if args.method == MethodArg::Zpass { Method::ZPass } else { Method::ZFail };
-    let casting = if args.two_sided { Casting::TwoSided } else { Casting::Auto };
-    let outcome = verify(&caster, ground.as_ref(), &light, &view, method, casting)
-        .map_err(|e| CliError(format!("{}: {e}", args.mesh.display())))?;
+    let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
+    let method = match args.method {
+        MethodArg::Zpass => Method::ZPass,
+        MethodArg::Zfail => Method::ZFail,
+        MethodArg::Auto => choose_method(&caster, ground.as_ref(), &light, &view).map_err(|e| in_file(&e))?,
+    };
+    let options = VolumeOptions {
+        casting: if args.two_sided { Casting::TwoSided } else { Casting::Auto },
+        extrusion: if args.finite_extrusion { Extrusion::ToRange } else { Extrusion::Infinite },
+        ..VolumeOptions::default()
+    };
+    let outcome = verify_with(&caster, ground.as_ref(), &light, &view, method, &options).map_err(|e| in_file(&e))?;
 
     if let Some(path) = &args.stencil_out {
         write_output(path, |out| out.write_all(&outcome.stencil))?;
@@ -160,9 +208,12 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             "view": view.view.to_cols_array(),
             "projection": view.projection.to_cols_array(),
             "light": light.homogeneous().to_array(),
+            "light_range": light.range(),
             "size": [width, height],
             "ground": ground_y.map(|y| json!({"y": y})),
             "method": if method == Method::ZPass { "zpass" } else { "zfail" },
+            "method_requested": format!("{:?}", args.method).to_lowercase(),
+            "extrusion": if args.finite_extrusion { "to-range" } else { "infinite" },
             "projection_kind": format!("{:?}", args.projection).to_lowercase(),
             "casting": format!("{:?}", outcome.stats.casting),
             "figures": {

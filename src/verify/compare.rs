@@ -88,6 +88,27 @@ impl View {
         self.projection * self.view
     }
 
+    /// The camera position in world space.
+    pub fn eye(&self) -> Vec3 {
+        self.view.inverse().transform_point3(Vec3::ZERO)
+    }
+
+    /// The four corners of the near-plane rectangle in world space, in order around it
+    /// (bottom-left, bottom-right, top-right, top-left in NDC).
+    pub fn near_corners(&self) -> [Vec3; 4] {
+        // The NDC depth of the near plane: 1 for reverse-Z, −1 for the GL range, else 0.
+        let z = match self.kind {
+            ProjectionKind::ReverseZ => 1.0,
+            ProjectionKind::GlInfinite => -1.0,
+            ProjectionKind::DepthClamp | ProjectionKind::FiniteUnclamped => 0.0,
+        };
+        let inverse = self.view_projection().inverse();
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| {
+            let h = inverse * Vec4::new(x, y, z, 1.0);
+            h.truncate() / h.w
+        })
+    }
+
     pub fn clip_control(&self) -> ClipControl {
         if self.kind == ProjectionKind::GlInfinite { ClipControl::NegOneToOne } else { ClipControl::ZeroToOne }
     }

@@ -2,6 +2,7 @@
 //! that is independent of it and of the volume code, and the passes that compare the two.
 
 pub mod compare;
+pub mod planar;
 pub mod raster;
 #[cfg(feature = "truth")]
 pub mod run;

@@ -1,0 +1,75 @@
+//! Planar tricks from the lecture that need no volume: the mirror matrix of a stencil-masked
+//! planar reflection, and the projection matrix of a planar projected ("flattened") shadow.
+//!
+//! A plane is a `Vec4` `(a, b, c, d)`: the points `p` with `a·x + b·y + c·z + d = 0`, i.e.
+//! `plane · (p, 1) = 0`. Its normal need not be unit length for [`planar_shadow_matrix`];
+//! [`reflection_matrix`] normalizes it.
+
+use glam::{Mat4, Vec3, Vec4};
+
+/// The matrix that projects points from a homogeneous `light` onto `plane` (flattened shadow).
+///
+/// With `P` the plane and `L` the light (point `(x, y, z, 1)` or directional `(-d, 0)`) this
+/// is `M = (P·L)·I − L·Pᵀ`: for any point `a`, `M·a = (P·L)·a − (P·a)·L` is a combination of
+/// `a` and `L` (so on the line from the light through `a`) with `P·(M·a) = 0` (so on the
+/// plane). For the plane y = 0 (`P = (0, 1, 0, 0)`) and a point light it is the lecture's
+///
+/// ```text
+/// | ly -lx  0  0 |
+/// |  0   0  0  0 |
+/// |  0 -lz ly  0 |
+/// |  0  -1  0 ly |
+/// ```
+///
+/// The sign is chosen so that `P·L` counts as positive whichever way the plane is oriented:
+/// then points strictly between the light and its plane side project with `w > 0`, so they
+/// survive clipping (a point on the far side of the light gets `w < 0` and is clipped, which
+/// is right: it casts no shadow on the plane). When the light lies on the plane (or a
+/// directional light runs parallel to it) `P·L = 0` and the matrix is degenerate: no planar
+/// shadow exists.
+///
+/// ```
+/// use glam::{Vec3, Vec4};
+/// use shadow_volume::verify::planar::planar_shadow_matrix;
+///
+/// let m = planar_shadow_matrix(Vec4::new(0.0, 1.0, 0.0, 0.0), Vec4::new(0.0, 4.0, 0.0, 1.0));
+/// // A point halfway down from the light lands twice as far out on the floor.
+/// let s = m * Vec4::new(1.0, 2.0, 0.0, 1.0);
+/// assert_eq!(s.truncate() / s.w, Vec3::new(2.0, 0.0, 0.0));
+/// ```
+pub fn planar_shadow_matrix(plane: Vec4, light: Vec4) -> Mat4 {
+    let dot = plane.dot(light);
+    let (plane, dot) = if dot < 0.0 { (-plane, -dot) } else { (plane, dot) };
+    // Column j of L·Pᵀ is L scaled by P[j].
+    let outer = Mat4::from_cols(light * plane.x, light * plane.y, light * plane.z, light * plane.w);
+    Mat4::from_diagonal(Vec4::splat(dot)) - outer
+}
+
+/// The reflection (mirror) matrix across `plane`: `p ↦ p − 2 (n·p + d) n` with the normal
+/// normalized. Its determinant is −1, so it reverses triangle winding: draw a mirrored mesh
+/// with its triangles rewound (or with the front-face convention swapped), or back-face culling
+/// removes the wrong faces. A plane with a zero or non-finite normal gives `None`.
+///
+/// ```
+/// use glam::{Vec3, Vec4};
+/// use shadow_volume::verify::planar::reflection_matrix;
+///
+/// let r = reflection_matrix(Vec4::new(0.0, 2.0, 0.0, -2.0)).unwrap(); // the plane y = 1
+/// assert_eq!(r.transform_point3(Vec3::new(3.0, 4.0, 5.0)), Vec3::new(3.0, -2.0, 5.0));
+/// assert_eq!(r.determinant(), -1.0);
+/// ```
+pub fn reflection_matrix(plane: Vec4) -> Option<Mat4> {
+    let length = plane.truncate().length();
+    if !(length > 0.0 && length.is_finite() && plane.w.is_finite()) {
+        return None;
+    }
+    let (n, d) = (plane.truncate() / length, plane.w / length);
+    let column = |axis: Vec3| (axis - 2.0 * n.dot(axis) * n).extend(0.0);
+    Some(Mat4::from_cols(column(Vec3::X), column(Vec3::Y), column(Vec3::Z), (-2.0 * d * n).extend(1.0)))
+}
+
+/// The triangles of a mesh with their winding reversed, for drawing it through a matrix of
+/// negative determinant such as [`reflection_matrix`].
+pub fn rewound(triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
+    triangles.iter().map(|&[a, b, c]| [a, c, b]).collect()
+}
