@@ -1,7 +1,7 @@
 //! The lecture's exercises ("Reflexões, Sombras e Projective Texturing: Shadow Volumes e Shadow
 //! Maps"), run through the CPU rasterizer with GL semantics: stencil-masked planar reflection,
-//! planar projected shadows drawn once per pixel, and the near- and far-plane problems of
-//! shadow volumes with each remedy, checked against ray-traced truth.
+//! planar projected shadows drawn once per pixel, the near- and far-plane problems of
+//! shadow volumes with each remedy, and shadow maps, checked against ray-traced truth.
 #![cfg(feature = "truth")]
 
 use glam::{Mat4, Vec3, Vec4};
@@ -451,4 +451,80 @@ fn far_plane_remedies_each_fix_the_leak() {
     let (caster, ground, light, near_far) = far_cap_scene(ProjectionKind::FiniteUnclamped, 12.0);
     let clipped = verify_with(&caster, Some(&ground), &light, &near_far, Method::ZFail, &options).unwrap();
     assert!(check(&clipped).figures.gross > 100, "{:?}", clipped.figures);
+}
+
+// --- Shadow maps -------------------------------------------------------------------------------
+
+/// Shadow-map mismatches against truth on the hanging box, seen from outside: a depth map
+/// rendered from the light at `size`² texels, then per camera pixel the lecture's test
+/// "shadowed if d1 > d2" with `d1` the point's depth from the light, `d2` the map's, plus
+/// `bias`. Returns (false shadows, leaks) over covered pixels that face the light.
+fn shadow_map_errors(size: u32, bias: f32) -> (usize, usize) {
+    let (caster, ground, light) = hanging_box();
+    let scene = scene_mesh(&caster, Some(&ground));
+    let lamp = light.homogeneous().truncate();
+    // The light looks obliquely down towards the camera's side, so the ground's light depth varies
+    // across each texel (a receiver square to the light's axis would show no acne).
+    let light_view =
+        View::look_at(lamp, Vec3::new(2.5, 0.0, 2.5), Vec3::Z, 2.0, 1.0, 20.0, ProjectionKind::DepthClamp, size, size);
+    let mut map = Framebuffer::new(size, size).unwrap();
+    let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
+    shadow_volume::verify::compare::depth_pass(&mut map, &light_view, scene.positions(), &indices).unwrap();
+
+    let camera = View::look_at(
+        Vec3::new(6.0, 5.0, 6.0),
+        Vec3::new(0.0, 0.5, 0.0),
+        Vec3::Y,
+        0.9,
+        0.05,
+        100.0,
+        ProjectionKind::ReverseZ,
+        W,
+        H,
+    );
+    let rays = RayScene::from_mesh(&scene);
+    let params = shadow_volume::verify::truth::TruthParams {
+        inverse_view_projection: camera.view_projection().inverse(),
+        depth_range: shadow_volume::verify::truth::DepthRange::ZeroToOne,
+        width: W,
+        height: H,
+        light: light.homogeneous(),
+    };
+    let truth = shadow_volume::verify::truth::shadow_truth(&rays, &params).unwrap();
+    let light_vp = light_view.view_projection();
+    let (mut false_shadow, mut leak, mut counted) = (0, 0, 0);
+    for p in truth.pixels().iter().filter(|p| p.covered && !p.back_facing_light) {
+        let clip = light_vp * p.position.extend(1.0);
+        let ndc = clip.truncate() / clip.w;
+        // Texel of the point: GL window x, y up; image row 0 at the top.
+        let (tx, ty) = ((ndc.x * 0.5 + 0.5) * size as f32, (ndc.y * 0.5 + 0.5) * size as f32);
+        // Only points the light's frustum sees (the far ground is outside it).
+        if !((0.0..size as f32).contains(&tx) && (0.0..size as f32).contains(&ty) && ndc.z <= 1.0) {
+            continue;
+        }
+        counted += 1;
+        let stored = map.depth_at(tx as u32, size - 1 - ty as u32).unwrap();
+        let shadowed = ndc.z > stored + bias;
+        false_shadow += usize::from(shadowed && !p.shadowed);
+        leak += usize::from(!shadowed && p.shadowed);
+    }
+    assert!(counted > (W * H) as usize / 3, "the map covers most of the view ({counted} px)");
+    (false_shadow, leak)
+}
+
+#[test]
+fn shadow_maps_show_acne_without_bias_and_resolution_errors() {
+    // Depth slope across one texel of the ground, in depth units, is well under 1e-3 here.
+    let bias = 1e-3;
+    let (acne, _) = shadow_map_errors(512, 0.0);
+    let (fine_false, fine_leak) = shadow_map_errors(512, bias);
+    let (coarse_false, coarse_leak) = shadow_map_errors(32, bias);
+    // Without bias the lit ground shadows itself wherever its depth rises inside a texel.
+    assert!(acne > 20 * (fine_false + 1), "acne {acne} vs biased {fine_false}");
+    // A fine map is nearly right. A coarse one misses outline pixels (blocky edges leak), and
+    // the same bias no longer covers the depth change across its larger texels (acne returns).
+    let (fine, coarse) = (fine_false + fine_leak, coarse_false + coarse_leak);
+    assert!(fine < 40, "fine map errors {fine}");
+    assert!(coarse_leak > 5 * (fine_leak + 1), "coarse leaks {coarse_leak} vs fine {fine_leak}");
+    assert!(coarse > 3 * fine, "coarse {coarse} vs fine {fine}");
 }
