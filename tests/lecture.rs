@@ -6,6 +6,7 @@
 
 use glam::{Mat4, Vec3, Vec4};
 use proptest::prelude::*;
+use shadow_volume::caster::VolumeScratch;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::{Mesh, shapes};
 use shadow_volume::silhouette::Casting;
@@ -16,7 +17,7 @@ use shadow_volume::verify::raster::{
 };
 use shadow_volume::verify::run::{auto_method, ground_quad, scene_mesh, verify, verify_with};
 use shadow_volume::verify::truth::RayScene;
-use shadow_volume::volume::{Extrusion, FINITE_REACH};
+use shadow_volume::volume::{Extrusion, VolumeBuffers};
 use shadow_volume::{Light, verify::run::VerifyOutcome};
 
 const W: u32 = 128;
@@ -419,9 +420,26 @@ fn far_cap_scene(kind: ProjectionKind, far: f32) -> (ShadowCaster, Mesh, Light, 
 
 const RANGE: f32 = 20.0;
 
+/// How far the finite (ranged) volume of the far-cap scene reaches from its light.
+fn finite_reach() -> f32 {
+    let (caster, _, light, _) = far_cap_scene(ProjectionKind::FiniteUnclamped, 1.0);
+    let options = VolumeOptions { extrusion: Extrusion::ToRange, ..VolumeOptions::default() };
+    let mut volume = VolumeBuffers::new();
+    caster.build(&light, &options, &mut VolumeScratch::new(), &mut volume).unwrap();
+    let l = light.homogeneous().truncate();
+    volume.vertices().iter().map(|v| (Vec3::new(v[0], v[1], v[2]) - l).length()).fold(0.0, f32::max)
+}
+
+/// A far plane beyond every finite volume vertex, seen from the scene's eye.
+fn far_beyond_finite_volume() -> f32 {
+    let (_, _, light, view) = far_cap_scene(ProjectionKind::FiniteUnclamped, 1.0);
+    (view.eye() - light.homogeneous().truncate()).length() + finite_reach() + 1.0
+}
+
 #[test]
 fn far_plane_problem_zfail_leaks_with_a_clipped_far_cap() {
-    let far = RANGE * (FINITE_REACH + 1.0) + 1.0;
+    // Any finite far plane clips the far cap at infinity.
+    let far = far_beyond_finite_volume();
     let (caster, ground, light, view) = far_cap_scene(ProjectionKind::FiniteUnclamped, far);
     let leaky = verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::Auto).unwrap();
     let f = check(&leaky).figures;
@@ -432,14 +450,14 @@ fn far_plane_problem_zfail_leaks_with_a_clipped_far_cap() {
 
 #[test]
 fn far_plane_remedies_each_fix_the_leak() {
-    let far = RANGE * (FINITE_REACH + 1.0) + 1.0;
+    let far = far_beyond_finite_volume();
     for kind in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp] {
         let (caster, ground, light, view) = far_cap_scene(kind, far);
         let o = verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::Auto).unwrap();
         assert_eq!(check(&o).figures.gross, 0, "{kind:?}: {:?}", o.figures);
     }
-    // The lecture's other remedy: an attenuated light, a finite volume (w = 1, out to
-    // FINITE_REACH × range) and a far plane beyond it, with the plain finite projection.
+    // The lecture's other remedy: an attenuated light, a finite volume (w = 1, just past the
+    // range sphere) and a far plane beyond it, with the plain finite projection.
     let (caster, ground, light, view) = far_cap_scene(ProjectionKind::FiniteUnclamped, far);
     let eye_to_light = (view.eye() - light.homogeneous().truncate()).length();
     assert!(eye_to_light < RANGE, "the far plane covers the whole volume");
