@@ -92,7 +92,6 @@ fn zfail_and_zpass_match_truth_on_a_torus_and_a_box() {
 /// front of the surface instead of two behind it. The 3×3 "near a boundary" rule samples truth
 /// only at pixel centres and cannot see a sub-pixel lit sliver, so the pixel counts as gross.
 #[test]
-#[ignore = "truth is ambiguous at one pixel: a sub-pixel lit sliver (see the comment); needs a sub-pixel stability rule for gross"]
 fn two_sided_open_scan_matches_truth() {
     run_many(&fixture("elephant-with-holes.off"), 6, 5);
 }

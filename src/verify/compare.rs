@@ -200,7 +200,9 @@ pub struct Figures {
     pub false_shadow: usize,
     /// Lit in the mask, shadowed in truth.
     pub leak: usize,
-    /// Mismatches more than 1 px from any truth boundary (of shadow or coverage).
+    /// Mismatches more than 1 px from any truth boundary (of shadow or coverage): no pixel
+    /// centre of the 3×3 neighbourhood differs, and (in [`crate::verify::run`]) neither does
+    /// truth sampled every 1/64 px within 1 px.
     pub gross: usize,
 }
 

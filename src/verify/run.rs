@@ -7,7 +7,7 @@ use glam::{Vec3, Vec4};
 
 use super::compare::{Figures, Method, PixelClass, View, compare, depth_pass, volume_pass};
 use super::raster::{Framebuffer, RasterError};
-use super::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, shadow_truth};
+use super::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, shade_sample, shadow_truth};
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats};
 use crate::light::Light;
 use crate::mesh::{Bounds, Mesh};
@@ -25,6 +25,14 @@ pub enum VerifyError {
     #[error(transparent)]
     Truth(#[from] TruthError),
 }
+
+/// The spacing, in pixels, at which truth is sampled within 1 px of a candidate gross
+/// mismatch: four times the rasterizer's sub-pixel step of 1/256 px.
+pub const GROSS_SAMPLE_STEP: f32 = 1.0 / 64.0;
+
+/// At most this many gross candidates are refined by sub-pixel truth sampling; with more, the
+/// reported gross count is an upper bound.
+pub const MAX_REFINED_CANDIDATES: usize = 16;
 
 /// Per-stage wall times.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -146,7 +154,33 @@ pub fn verify_with(
     let pixels = truth.pixels();
     let mask: Vec<bool> = stencil.iter().zip(pixels).map(|(&s, p)| s != 0 || p.back_facing_light).collect();
     let truth_mask: Vec<Option<bool>> = pixels.iter().map(|p| p.covered.then_some(p.shadowed)).collect();
-    let (figures, classes, gross) = compare(view.width, view.height, &mask, &truth_mask);
+    let (mut figures, classes, mut gross) = compare(view.width, view.height, &mask, &truth_mask);
+    // Pixel centres 1 px apart cannot see a truth boundary around a sliver narrower than a
+    // pixel. Before calling a candidate gross, sample truth over the square within 1 px of it
+    // at GROSS_SAMPLE_STEP. Only a handful of candidates are refined: a run with more is
+    // failing anyway, and its count is then an upper bound.
+    let w = view.width as usize;
+    let steps = (1.0 / GROSS_SAMPLE_STEP) as i32;
+    let refine = figures.gross <= MAX_REFINED_CANDIDATES;
+    for (i, is_gross) in gross.iter_mut().enumerate().filter(|(_, g)| **g && refine) {
+        let (cx, cy) = ((i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
+        let center = truth_mask[i];
+        let near_boundary = (-steps..=steps).any(|dy| {
+            (-steps..=steps).any(|dx| {
+                let p = shade_sample(
+                    &rays,
+                    &params,
+                    cx + dx as f32 * GROSS_SAMPLE_STEP,
+                    cy + dy as f32 * GROSS_SAMPLE_STEP,
+                );
+                p.covered.then_some(p.shadowed) != center
+            })
+        });
+        if near_boundary {
+            *is_gross = false;
+            figures.gross -= 1;
+        }
+    }
     Ok(VerifyOutcome {
         figures,
         classes,

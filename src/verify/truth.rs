@@ -426,8 +426,14 @@ impl TruthParams {
     /// is finite even when the far plane is at infinity (far w = 0, then `t_max` = ∞).
     /// `None` if the matrix is singular or does not yield a ray for this pixel.
     pub fn pixel_ray(&self, x: u32, y: u32) -> Option<PixelRay> {
-        let nx = 2.0 * (x as f32 + 0.5) / self.width as f32 - 1.0;
-        let ny = 1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32;
+        self.pixel_ray_at(x as f32 + 0.5, y as f32 + 0.5)
+    }
+
+    /// The primary ray through image point (`fx`, `fy`) in pixel units, row 0 at the top:
+    /// pixel (x, y)'s centre is (x + 0.5, y + 0.5).
+    pub fn pixel_ray_at(&self, fx: f32, fy: f32) -> Option<PixelRay> {
+        let nx = 2.0 * fx / self.width as f32 - 1.0;
+        let ny = 1.0 - 2.0 * fy / self.height as f32;
         let (lo, hi) = self.depth_range.ends();
         let unproject = |z: f32| self.inverse_view_projection * Vec4::new(nx, ny, z, 1.0);
         let (h_lo, h_hi, h_mid) = (unproject(lo), unproject(hi), unproject(0.5 * (lo + hi)));
@@ -595,7 +601,17 @@ pub fn shadow_truth_with_threads(
 }
 
 fn shade_pixel(scene: &RayScene, params: &TruthParams, light: Vec4, x: u32, y: u32) -> TruthPixel {
-    let Some(ray) = params.pixel_ray(x, y) else { return TruthPixel::EMPTY };
+    shade_ray(scene, params.pixel_ray(x, y), light)
+}
+
+/// The truth at any image point (`fx`, `fy`) in pixel units (see [`TruthParams::pixel_ray_at`]),
+/// by the same rules as [`shadow_truth`].
+pub fn shade_sample(scene: &RayScene, params: &TruthParams, fx: f32, fy: f32) -> TruthPixel {
+    shade_ray(scene, params.pixel_ray_at(fx, fy), params.light)
+}
+
+fn shade_ray(scene: &RayScene, ray: Option<PixelRay>, light: Vec4) -> TruthPixel {
+    let Some(ray) = ray else { return TruthPixel::EMPTY };
     let Some(hit) = scene.first_hit(ray.origin, ray.direction, ray.t_max) else { return TruthPixel::EMPTY };
     let Some([a, b, c]) = scene.triangle(hit.triangle) else { return TruthPixel::EMPTY };
     let w = hit.barycentrics;
