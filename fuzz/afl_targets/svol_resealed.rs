@@ -1,0 +1,5 @@
+//! AFL++ entry point (persistent mode); the checks live in `shadow_volume_fuzz::svol_resealed`.
+
+fn main() {
+    afl::fuzz!(|data: &[u8]| shadow_volume_fuzz::svol_resealed(data));
+}

@@ -1,0 +1,4 @@
+//! libFuzzer entry point; the checks live in `shadow_volume_fuzz::off_intake`.
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| shadow_volume_fuzz::off_intake(data));
