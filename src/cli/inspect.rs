@@ -1,11 +1,16 @@
-//! `shadow-volume inspect <MESH> [--weld exact|off|EPS] [--json]`
+//! `shadow-volume inspect <MESH> [--weld exact|off|EPS] [--json]`, or
+//! `shadow-volume inspect <FILE.svol> [--json]`: header, sections and checksums of a bake, which is
+//! validated in full. Exit status for a bake: 0 valid, 1 invalid (corrupt), 2 unreadable.
 
-use std::path::PathBuf;
+use std::io::Read;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::Args;
 use serde_json::json;
+use shadow_volume::bake::svol::{self, SvolError, SvolFile};
+use shadow_volume::mesh::load::Format;
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::topology::{MeshDiagnostics, Topology};
 
@@ -13,7 +18,7 @@ use super::{CliError, load_and_weld, milliseconds};
 
 #[derive(Debug, Args)]
 pub struct InspectArgs {
-    /// The mesh file (.obj, .gltf, .glb or .off).
+    /// The mesh file (.obj, .gltf, .glb or .off), or a .svol bake.
     mesh: PathBuf,
     /// Position welding: `exact`, `off`, or a tolerance relative to the bounding-box diagonal.
     #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
@@ -24,6 +29,9 @@ pub struct InspectArgs {
 }
 
 pub fn run(args: InspectArgs) -> Result<ExitCode, CliError> {
+    if is_svol(&args.mesh) {
+        return Ok(inspect_svol(&args.mesh, args.json));
+    }
     let loaded = load_and_weld(&args.mesh, args.weld)?;
     let start = Instant::now();
     let topology = Topology::build(&loaded.mesh);
@@ -79,4 +87,92 @@ pub fn run(args: InspectArgs) -> Result<ExitCode, CliError> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A `.svol` by extension, or a file of no mesh format that starts with the `.svol` magic.
+fn is_svol(path: &Path) -> bool {
+    if path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("svol")) {
+        return true;
+    }
+    if Format::from_path(path).is_some() {
+        return false;
+    }
+    let mut magic = [0u8; 8];
+    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut magic)).is_ok() && magic == svol::MAGIC
+}
+
+/// Prints the report (or the problem) and returns 0 valid, 1 invalid, 2 unreadable.
+fn inspect_svol(path: &Path, as_json: bool) -> ExitCode {
+    let shown = path.display().to_string();
+    let file = match SvolFile::open(path) {
+        Ok(file) => file,
+        Err(error) => {
+            let unreadable = matches!(error, SvolError::Io { .. });
+            let message = if unreadable { error.to_string() } else { format!("{shown}: invalid: {error}") };
+            eprintln!("shadow-volume: {message}");
+            if as_json {
+                let value = json!({
+                    "file": shown,
+                    "readable": !unreadable,
+                    "valid": false,
+                    "error": error.to_string(),
+                    "offset": error.offset(),
+                    "entry": error.entry(),
+                });
+                println!("{value}");
+            }
+            return ExitCode::from(if unreadable { 2 } else { 1 });
+        }
+    };
+    let report = file.describe();
+    if as_json {
+        let hex = |x: u64| format!("{x:#018x}");
+        let entries: Vec<_> = report
+            .entries
+            .iter()
+            .map(|e| {
+                json!({
+                    "index": e.index,
+                    "mesh_hash": hex(e.mesh_hash),
+                    "light": e.light.homogeneous().to_array(),
+                    "range": e.light.range(),
+                    "caps": format!("{:?}", e.options.caps),
+                    "casting": format!("{:?}", e.options.casting),
+                    "extrusion": format!("{:?}", e.options.extrusion),
+                    "bounds": e.bounds.map(|b| json!({ "min": b.min.to_array(), "max": b.max.to_array() })),
+                    "vertices": e.vertex_count,
+                    "side_indices": e.ranges.side_indices,
+                    "far_cap_indices": e.ranges.far_cap_indices,
+                    "near_cap_indices": e.ranges.near_cap_indices,
+                    "sections": e.sections.iter().map(|s| json!({
+                        "kind": s.kind.to_string(),
+                        "offset": s.offset,
+                        "bytes": s.len,
+                        "checksum": hex(s.checksum),
+                    })).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        let value = json!({
+            "file": shown,
+            "readable": true,
+            "valid": true,
+            "version": report.version,
+            "file_size": report.file_size,
+            "header_size": report.header_size,
+            "flags": report.flags,
+            "alignment": report.alignment,
+            "header_checksum": hex(report.header_checksum),
+            "table_checksum": hex(report.table_checksum),
+            "entry_count": report.entry_count,
+            "section_count": report.section_count,
+            "entries": entries,
+        });
+        println!("{value}");
+    } else {
+        println!("{shown}");
+        print!("{report}");
+        println!("valid: every checksum, field, padding byte, vertex and index checked");
+    }
+    ExitCode::SUCCESS
 }

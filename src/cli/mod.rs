@@ -3,6 +3,7 @@
 mod bake;
 mod demo;
 mod inspect;
+mod merge;
 mod verify;
 
 use std::fmt;
@@ -26,10 +27,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Print mesh diagnostics (OBJ, glTF, GLB, OFF).
+    /// Print mesh diagnostics (OBJ, glTF, GLB, OFF), or check a .svol bake (exit 0 valid, 1 corrupt, 2 unreadable).
     Inspect(inspect::InspectArgs),
-    /// Build shadow volumes for lights and export them.
+    /// Build shadow volumes for lights and export them (.svol, GLB, OBJ).
     Bake(bake::BakeArgs),
+    /// Join .svol bakes (for example the shards of `bake --shard`) into one.
+    Merge(merge::MergeArgs),
     /// Render a volume with the CPU stencil rasterizer and compare it with ray-traced truth.
     Verify(verify::VerifyArgs),
     /// Bake and verify an embedded scene (the bunny on a ground plane), write demo.png.
@@ -40,6 +43,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {
         Command::Inspect(args) => inspect::run(args),
         Command::Bake(args) => bake::run(args),
+        Command::Merge(args) => merge::run(args),
         Command::Verify(args) => verify::run(args),
         Command::Demo(args) => demo::run(args),
     }
