@@ -1,0 +1,395 @@
+//! The `bake`, `merge` and `inspect FILE.svol` commands, run as the built binary on the fixtures.
+//! Bakes are checked against fresh library builds bit for bit, not against stored outputs.
+#![cfg(feature = "cli")]
+
+use std::collections::BTreeSet;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use glam::Vec3;
+use shadow_volume::Light;
+use shadow_volume::bake::svol::{Casting, SvolFile, mesh_hash};
+use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
+use shadow_volume::mesh::load_path;
+use shadow_volume::mesh::weld::{Weld, weld};
+use shadow_volume::volume::{Caps, Extrusion, VolumeBuffers};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name)
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shadow-volume")).args(args).output().expect("the binary runs")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = run(args);
+    assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// The volume as its raw bits, so that -0.0 and 0.0 (or two NaNs) are told apart.
+fn bits(vertices: &[[f32; 4]], indices: &[u32]) -> (Vec<u32>, Vec<u32>) {
+    (vertices.iter().flatten().map(|c| c.to_bits()).collect(), indices.to_vec())
+}
+
+/// Bakes `mesh` with `args` into a .svol, then rebuilds every entry with the library and checks
+/// hash, options and buffers bit for bit.
+fn check_round_trip(mesh: &Path, light_args: &[&str], expected_casting: Casting) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bake.svol");
+    let mut args = vec!["bake", s(mesh), "-o", s(&out), "--quiet"];
+    args.extend_from_slice(light_args);
+    ok(&args);
+    let file = SvolFile::open(&out).unwrap();
+
+    let welded = weld(&load_path(mesh).unwrap(), Weld::Exact).unwrap().mesh;
+    let caster = ShadowCaster::new(&welded);
+    let hash = mesh_hash(caster.mesh());
+    assert!(!file.is_empty());
+    let mut scratch = VolumeScratch::new();
+    for entry in file.entries() {
+        assert_eq!(entry.mesh_hash(), hash, "{}: the hash is of the caster's (renumbered) welded mesh", mesh.display());
+        let light = entry.light();
+        let extrusion = if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite };
+        let o = entry.options();
+        assert_eq!((o.caps, o.casting, o.extrusion), (Caps::ZFail, expected_casting, extrusion));
+        let options = VolumeOptions { casting: expected_casting, caps: Caps::ZFail, extrusion, ..Default::default() };
+        let mut fresh = VolumeBuffers::new();
+        caster.build(&light, &options, &mut scratch, &mut fresh).unwrap();
+        assert_eq!(bits(entry.vertices(), entry.indices()), bits(fresh.vertices(), fresh.indices()));
+        assert_eq!(entry.ranges(), fresh.ranges());
+    }
+}
+
+#[test]
+fn bakes_round_trip_bit_for_bit() {
+    let lights = ["--light", "point:0.1,0.4,0.05", "--light", "dir:0.2,-1,0.1", "--light", "point:-0.2,0.3,0.1"];
+    check_round_trip(&fixture("bunny.obj"), &lights, Casting::BackFaces);
+    // Open scan: cast two-sided.
+    check_round_trip(&fixture("elephant-with-holes.off"), &["--light", "point:0,2,0.5"], Casting::TwoSided);
+    // A whole glTF scene, nodes merged with their transforms (open triangles: two-sided).
+    check_round_trip(
+        &fixture("hierarchy.glb"),
+        &["--light", "point:5,5,5", "--light", "dir:0,0,-1"],
+        Casting::TwoSided,
+    );
+}
+
+#[test]
+fn ranged_lights_from_a_file_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let lights = dir.path().join("lights.json");
+    std::fs::write(
+        &lights,
+        r#"[{"kind": "point", "position": [0.1, 0.4, 0.05], "range": 0.5}, {"kind": "dir", "direction": [0, -1, 0]}]"#,
+    )
+    .unwrap();
+    check_round_trip(&fixture("bunny.obj"), &["--lights", s(&lights)], Casting::BackFaces);
+}
+
+/// Every entry as (hash, light bits, range bits, vertex bits, indices).
+type EntryKey = (u64, [u32; 4], Option<u32>, Vec<u32>, Vec<u32>);
+
+fn entry_set(path: &Path) -> Vec<EntryKey> {
+    let file = SvolFile::open(path).unwrap();
+    file.entries()
+        .map(|e| {
+            let l = e.light();
+            let (v, i) = bits(e.vertices(), e.indices());
+            (e.mesh_hash(), l.homogeneous().to_array().map(f32::to_bits), l.range().map(f32::to_bits), v, i)
+        })
+        .collect()
+}
+
+fn seven_lights(dir: &Path) -> PathBuf {
+    let path = dir.join("lights.toml");
+    let mut text = String::new();
+    for k in 0..7 {
+        let a = k as f32 * 0.9;
+        if k % 3 == 2 {
+            writeln!(text, "[[lights]]\nkind = \"dir\"\ndirection = [{}, -1, {}]\n", a.cos() * 0.3, a.sin() * 0.3)
+                .unwrap();
+        } else {
+            writeln!(text, "[[lights]]\nkind = \"point\"\nposition = [{}, 0.4, {}]\n", a.cos() * 0.2, a.sin() * 0.2)
+                .unwrap();
+        }
+    }
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn shards_merge_to_the_unsharded_bake() {
+    let dir = tempfile::tempdir().unwrap();
+    let lights = seven_lights(dir.path());
+    let bunny = fixture("bunny.obj");
+    let whole = dir.path().join("whole.svol");
+    ok(&["bake", s(&bunny), "--lights", s(&lights), "-o", s(&whole), "--quiet"]);
+    let mut shards = Vec::new();
+    for i in 0..3 {
+        let shard = dir.path().join(format!("shard{i}.svol"));
+        ok(&["bake", s(&bunny), "--lights", s(&lights), "--shard", &format!("{i}/3"), "-o", s(&shard), "--quiet"]);
+        // Light k goes to shard k % 3: 7 lights split 3, 2, 2.
+        assert_eq!(SvolFile::open(&shard).unwrap().len(), [3, 2, 2][i]);
+        shards.push(shard);
+    }
+    let merged = dir.path().join("merged.svol");
+    ok(&["merge", s(&merged), s(&shards[0]), s(&shards[1]), s(&shards[2])]);
+    let a: BTreeSet<_> = entry_set(&whole).into_iter().collect();
+    let b = entry_set(&merged);
+    assert_eq!(b.len(), 7);
+    assert_eq!(a, b.into_iter().collect::<BTreeSet<_>>());
+
+    // The same shard twice is refused, naming both inputs, and writes nothing.
+    let again = dir.path().join("again.svol");
+    let out = run(&["merge", s(&again), s(&shards[1]), s(&shards[0]), s(&shards[1])]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("input 3") && stderr(&out).contains("duplicates input 1"), "{}", stderr(&out));
+    assert!(!again.exists());
+
+    // A corrupt input is named.
+    let mut bytes = std::fs::read(&shards[2]).unwrap();
+    let at = bytes.len() - 100;
+    bytes[at] ^= 0x40;
+    std::fs::write(&shards[2], bytes).unwrap();
+    let out = run(&["merge", s(&again), s(&shards[0]), s(&shards[2])]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("shard2.svol: invalid"), "{}", stderr(&out));
+
+    for bad in ["3/3", "0/0", "1", "a/2"] {
+        let out = run(&["bake", s(&bunny), "--lights", s(&lights), "--shard", bad]);
+        assert_eq!(out.status.code(), Some(2), "--shard {bad}");
+    }
+}
+
+#[test]
+fn inspect_exit_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("b.svol");
+    ok(&["bake", s(&fixture("bunny.obj")), "--light", "point:0,1,0", "--light", "dir:0,-1,0", "-o", s(&path), "-q"]);
+    let out = run(&["inspect", s(&path)]);
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("entry 1") && text.contains("checksum"), "{text}");
+    let out = run(&["inspect", s(&path), "--json"]);
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(value["valid"], true);
+    assert_eq!(value["entry_count"], 2);
+    assert_eq!(value["entries"][1]["light"], serde_json::json!([0.0, 1.0, 0.0, 0.0]));
+
+    // Any single flipped byte makes the file invalid: header, table, data, padding, last byte.
+    let good = std::fs::read(&path).unwrap();
+    for at in [0, 9, 30, 60, 64 + 5, 64 + 128 + 90, good.len() / 2, good.len() - 1] {
+        let mut bytes = good.clone();
+        bytes[at] ^= 0x01;
+        let bad = dir.path().join(format!("bad{at}.svol"));
+        std::fs::write(&bad, bytes).unwrap();
+        let out = run(&["inspect", s(&bad)]);
+        assert_eq!(out.status.code(), Some(1), "byte {at}: {}", stderr(&out));
+        assert!(stderr(&out).contains(&format!("bad{at}.svol: invalid: byte ")), "{}", stderr(&out));
+    }
+    let truncated = dir.path().join("short.svol");
+    std::fs::write(&truncated, &good[..good.len() - 64]).unwrap();
+    assert_eq!(run(&["inspect", s(&truncated)]).status.code(), Some(1));
+    let out = run(&["inspect", s(&truncated), "--json"]);
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((value["valid"].clone(), value["readable"].clone()), (false.into(), true.into()));
+
+    // Unreadable: missing, or a directory.
+    let out = run(&["inspect", s(&dir.path().join("missing.svol"))]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("missing.svol"), "{}", stderr(&out));
+    let folder = dir.path().join("folder.svol");
+    std::fs::create_dir(&folder).unwrap();
+    assert_eq!(run(&["inspect", s(&folder)]).status.code(), Some(2));
+
+    // A .svol under another name is recognised by its magic; meshes still inspect as before.
+    let renamed = dir.path().join("bake.bin");
+    std::fs::copy(&path, &renamed).unwrap();
+    assert!(String::from_utf8_lossy(&ok(&["inspect", s(&renamed)]).stdout).contains("svol version 1"));
+    let out = ok(&["inspect", s(&fixture("bunny.obj")), "--json"]);
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((value["triangles"].clone(), value["closed"].clone()), (3674.into(), true.into()));
+}
+
+#[test]
+fn json_and_toml_lights_files_bake_the_same_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("l.json");
+    let toml = dir.path().join("l.toml");
+    std::fs::write(
+        &json,
+        r#"{"lights": [{"kind": "point", "position": [0, 1, 0], "range": 2.5}, {"kind": "dir", "direction": [1, -2, 0]}]}"#,
+    )
+    .unwrap();
+    std::fs::write(
+        &toml,
+        "[[lights]]\nkind = \"point\"\nposition = [0, 1, 0]\nrange = 2.5\n\n[[lights]]\nkind = \"dir\"\ndirection = [1, -2, 0]\n",
+    )
+    .unwrap();
+    let (a, b, c) = (dir.path().join("a.svol"), dir.path().join("b.svol"), dir.path().join("c.svol"));
+    let bunny = fixture("bunny.obj");
+    ok(&["bake", s(&bunny), "--lights", s(&json), "-o", s(&a), "-q"]);
+    ok(&["bake", s(&bunny), "--lights", s(&toml), "-o", s(&b), "-q"]);
+    // The same lights on the command line (range via --range: it applies to point lights only).
+    ok(&["bake", s(&bunny), "--light", "point:0,1,0", "--light", "dir:1,-2,0", "--range", "2.5", "-o", s(&c), "-q"]);
+    let bytes = std::fs::read(&a).unwrap();
+    assert_eq!(bytes, std::fs::read(&b).unwrap());
+    assert_eq!(bytes, std::fs::read(&c).unwrap());
+    let file = SvolFile::open(&a).unwrap();
+    let expected = [
+        Light::point(Vec3::Y).unwrap().with_range(2.5).unwrap(),
+        Light::directional(Vec3::new(1.0, -2.0, 0.0)).unwrap(),
+    ];
+    assert_eq!(file.entries().map(|e| e.light()).collect::<Vec<_>>(), expected);
+}
+
+#[test]
+fn bad_lights_files_are_named_with_the_entry() {
+    let dir = tempfile::tempdir().unwrap();
+    let bunny = fixture("bunny.obj");
+    let good = r#"{"kind": "point", "position": [0, 1, 0]}"#;
+    let cases: [(&str, String, &str); 7] = [
+        ("a.json", format!(r#"[{good}, {{"kind": "point", "position": [0, 1]}}]"#), "light 1"),
+        ("b.json", format!(r#"[{good}, {good}, {{"kind": "lamp", "position": [0, 1, 0]}}]"#), "light 2"),
+        ("c.json", format!(r#"[{good}, {{"kind": "dir", "direction": [0, -1, 0], "range": 1}}]"#), "light 1"),
+        ("d.json", "[{\"kind\": ".into(), "line 1"),
+        ("e.toml", "[[lights]]\nkind = \"point\"\nposition = [0, nan, 0]\n".into(), "light 0"),
+        ("f.toml", "[[lights]]\nkind = \"point\"\nposition = [0, 1, 0]\nrange = 0\n".into(), "light 0"),
+        ("g.yaml", "- kind: point".into(), ".json or .toml"),
+    ];
+    for (name, text, expect) in cases {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        let out = run(&["bake", s(&bunny), "--lights", s(&path)]);
+        assert_eq!(out.status.code(), Some(2), "{name}");
+        let err = stderr(&out);
+        assert!(err.contains(name) && err.contains(expect), "{name}: {err}");
+        assert_eq!(err.lines().count(), 1, "{name}: one line: {err}");
+    }
+    let out = run(&["bake", s(&bunny), "--lights", s(&dir.path().join("none.json"))]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("none.json"));
+    // No light at all.
+    assert_eq!(run(&["bake", s(&bunny)]).status.code(), Some(2));
+}
+
+#[test]
+fn glb_has_one_finite_mesh_per_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("v.glb");
+    let out = ok(&[
+        "bake",
+        s(&fixture("bunny.obj")),
+        "--light",
+        "point:0.1,0.4,0.05",
+        "--light",
+        "dir:0.2,-1,0.1",
+        "--light",
+        "point:0,0.3,0.3",
+        "--range",
+        "1",
+        "--glb",
+        s(&glb),
+        "--json",
+    ]);
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["output"]["glb"]["nodes"], 3);
+    assert_eq!(summary["lights"].as_array().unwrap().len(), 3);
+    let bytes = std::fs::read(&glb).unwrap();
+    let gltf = gltf::Gltf::from_slice(&bytes).unwrap();
+    assert_eq!(gltf.meshes().count(), 3);
+    assert_eq!(gltf.nodes().filter(|n| n.mesh().is_some()).count(), 3);
+    let blob = gltf.blob.as_deref().unwrap();
+    for mesh in gltf.meshes() {
+        for primitive in mesh.primitives() {
+            let reader = primitive.reader(|_| Some(blob));
+            let positions: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
+            assert!(!positions.is_empty());
+            assert!(positions.iter().flatten().all(|c| c.is_finite()));
+            let indices: Vec<u32> = reader.read_indices().unwrap().into_u32().collect();
+            assert!(indices.len() % 3 == 0 && indices.iter().all(|&i| (i as usize) < positions.len()));
+        }
+    }
+}
+
+/// A big closed torus as OBJ text.
+fn write_torus_obj(path: &Path, triangles: usize) {
+    let mesh = shadow_volume::mesh::shapes::large_torus(triangles);
+    let mut text = String::with_capacity(mesh.triangles().len() * 40);
+    for p in mesh.positions() {
+        writeln!(text, "v {} {} {}", p.x, p.y, p.z).unwrap();
+    }
+    for t in mesh.triangles() {
+        writeln!(text, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1).unwrap();
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn killed_bakes_leave_the_old_file_or_the_new_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("torus.obj");
+    write_torus_obj(&mesh, 300_000);
+    let target = dir.path().join("big.svol");
+    // The old file: a valid small bake.
+    ok(&["bake", s(&fixture("bunny.obj")), "--light", "point:0,1,0", "-o", s(&target), "-q"]);
+    let old = std::fs::read(&target).unwrap();
+    let lights: Vec<String> =
+        (0..12).map(|k| format!("point:{},5,{}", (k as f32).cos() * 3.0, (k as f32).sin())).collect();
+    let mut args = vec!["bake", s(&mesh), "-o", s(&target), "-q"];
+    for light in &lights {
+        args.extend(["--light", light.as_str()]);
+    }
+    // One complete run into another file gives the new content (the writer is deterministic).
+    let reference = dir.path().join("reference.svol");
+    let mut reference_args = args.clone();
+    reference_args[3] = s(&reference);
+    let start = Instant::now();
+    ok(&reference_args);
+    let full = start.elapsed();
+    let new = std::fs::read(&reference).unwrap();
+    assert_ne!(old, new);
+
+    let mut seed = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64 | 1;
+    println!("seed {seed}, full run {full:?}");
+    let mut killed_early = 0;
+    for _ in 0..6 {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        // Aim at the later part of the run, where the file is written.
+        let fraction = 0.3 + 0.75 * (seed % 1000) as f64 / 1000.0;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_shadow-volume"))
+            .args(&args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_secs_f64(full.as_secs_f64() * fraction));
+        let finished = child.try_wait().unwrap().is_some();
+        child.kill().unwrap_or(()); // SIGKILL on Unix
+        child.wait().unwrap();
+        killed_early += usize::from(!finished);
+        let now = std::fs::read(&target).unwrap();
+        assert!(now == old || now == new, "torn file of {} bytes after a kill at {fraction:.2} of the run", now.len());
+        SvolFile::open(&target).unwrap();
+        // Start each run from the old content again, and clear what the killed writer left.
+        std::fs::write(&target, &old).unwrap();
+        for stray in shadow_volume::bake::atomic::stray_temp_files(&target).unwrap() {
+            std::fs::remove_file(stray).unwrap();
+        }
+    }
+    println!("{killed_early} of 6 runs were killed before they finished");
+}
