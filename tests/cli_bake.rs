@@ -319,7 +319,7 @@ fn glb_has_one_finite_mesh_per_light() {
             assert!(!positions.is_empty());
             assert!(positions.iter().flatten().all(|c| c.is_finite()));
             let indices: Vec<u32> = reader.read_indices().unwrap().into_u32().collect();
-            assert!(indices.len() % 3 == 0 && indices.iter().all(|&i| (i as usize) < positions.len()));
+            assert!(indices.len().is_multiple_of(3) && indices.iter().all(|&i| (i as usize) < positions.len()));
         }
     }
 }
