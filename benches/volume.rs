@@ -28,11 +28,8 @@ fn streaming_pass(caster: &ShadowCaster) -> f32 {
         }
     }
     let records: &[u64] = bytemuck::cast_slice(caster.edges().records());
-    let bits = records.iter().fold([0u64; 4], |mut acc, &x| {
-        acc[0] ^= x;
-        acc.rotate_left(1);
-        acc
-    });
+    let bits =
+        records.chunks_exact(4).fold([0u64; 4], |acc, x| [acc[0] ^ x[0], acc[1] ^ x[1], acc[2] ^ x[2], acc[3] ^ x[3]]);
     sum.element_sum() + tolerance_sum.iter().sum::<f32>() + (bits[0] ^ bits[1] ^ bits[2] ^ bits[3]) as f32
 }
 

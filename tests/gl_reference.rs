@@ -708,3 +708,17 @@ fn flat_scenes_match_llvmpipe_bit_for_bit() {
     );
     assert!(nonzero > pixels / 4, "the volumes reach the stencil ({nonzero} of {pixels} px)");
 }
+
+/// The same comparison on meshes outside the repository, named by
+/// `SHADOW_VOLUME_GL_MESHES=a.off:b.obj` (run with `--ignored`).
+#[test]
+#[ignore = "needs SHADOW_VOLUME_GL_MESHES, a ':'-separated list of mesh files"]
+fn external_meshes_match_llvmpipe() {
+    let list = std::env::var("SHADOW_VOLUME_GL_MESHES").expect("set SHADOW_VOLUME_GL_MESHES to mesh paths");
+    for path in list.split(':').filter(|p| !p.is_empty()) {
+        let raw = load_path(path).unwrap();
+        let mesh = weld::weld(&raw, weld::Weld::Exact).unwrap().mesh;
+        let name = std::path::Path::new(path).file_name().unwrap().to_string_lossy().into_owned();
+        compare_cases(&name, &cases(&name, &mesh, 160, 120));
+    }
+}

@@ -165,9 +165,9 @@ impl ClusteredEdges {
             cull.apply(mesh, 0..self.face_count, lit);
         }
         let facing_done = std::time::Instant::now();
-        for k in 0..self.cluster_count() {
-            scan_manifold(self.interior(k), lit, casting, out);
-        }
+        // Every cluster's interior in one run: the same records, in the same order.
+        let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
+        scan_manifold(&self.records[..interior_end], lit, casting, out);
         self.scan_border(lit, casting, out);
         (fallbacks, facing_done)
     }
@@ -227,9 +227,12 @@ impl ClusteredEdges {
 #[inline]
 fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
     let factor = if casting == Casting::TwoSided { 2 } else { 1 };
+    let words = lit.words();
+    let bit = |face: u32| (words[face as usize >> 6] >> (face & 63)) & 1;
     for e in records {
-        let (l0, l1) = (lit.contains(e.faces[0]), lit.contains(e.faces[1]));
-        if l0 != l1 {
+        // Most records are not silhouettes: one XOR decides, the rare hit does the rest.
+        let (l0, l1) = (bit(e.faces[0]), bit(e.faces[1]));
+        if l0 ^ l1 != 0 {
             out.push(SilhouetteEdge { v: e.v, multiplicity: factor * (l1 as i32 - l0 as i32) });
         }
     }

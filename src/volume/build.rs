@@ -190,17 +190,17 @@ fn canonical_less(p: Vec3, q: Vec3) -> bool {
 /// generation stamp per mesh vertex avoids clearing the map between lights.
 #[derive(Clone, Debug, Default)]
 pub struct VertexMap {
-    stamp: Vec<u32>,
-    slot: Vec<u32>,
+    /// Per mesh vertex: (generation stamp, output slot), side by side so a lookup touches one
+    /// cache line.
+    entries: Vec<[u32; 2]>,
     generation: u32,
 }
 
 impl VertexMap {
     pub(crate) fn begin(&mut self, vertex_count: usize) {
-        if self.stamp.len() != vertex_count || self.generation == u32::MAX {
-            self.stamp.clear();
-            self.stamp.resize(vertex_count, 0);
-            self.slot.resize(vertex_count, 0);
+        if self.entries.len() != vertex_count || self.generation == u32::MAX {
+            self.entries.clear();
+            self.entries.resize(vertex_count, [0, 0]);
             self.generation = 0;
         }
         self.generation += 1;
@@ -222,9 +222,10 @@ impl CpuNumbering<'_> {
     #[inline]
     fn slot(&mut self, vertex: u32) -> u32 {
         let v = vertex as usize;
-        if self.map.stamp[v] != self.map.generation {
-            self.map.stamp[v] = self.map.generation;
-            self.map.slot[v] = self.vertices.len() as u32;
+        let generation = self.map.generation;
+        let entry = &mut self.map.entries[v];
+        if entry[0] != generation {
+            *entry = [generation, self.vertices.len() as u32];
             let p = self.positions[v];
             self.vertices.push(p.extend(1.0).to_array());
             if self.apex.is_none() {
@@ -234,7 +235,7 @@ impl CpuNumbering<'_> {
                 });
             }
         }
-        self.map.slot[v]
+        self.map.entries[v][1]
     }
 }
 
