@@ -18,6 +18,7 @@
  * The vertex shader passes clip-space positions through, so no GL matrix math intervenes.
  * Exit codes: 0 ok, 1 bad input or I/O, 2 no usable GL (stderr says why).
  */
+#define _POSIX_C_SOURCE 199309L
 #define GL_GLEXT_PROTOTYPES 1
 #define EGL_EGLEXT_PROTOTYPES 1
 #include <EGL/egl.h>
@@ -25,6 +26,7 @@
 #include <GL/glcorearb.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <time.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -137,6 +139,7 @@ static void scene(FILE *out) {
     glClear(GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT);
     check_gl("setup");
 
+    uint32_t last_n = 0;
     for (uint32_t d = 0; d < draws; d++) {
         uint32_t depth_test = rd_u32(), depth_func = rd_u32(), depth_write = rd_u32(), stencil_test = rd_u32();
         uint32_t ops[6];
@@ -159,6 +162,7 @@ static void scene(FILE *out) {
         glDrawArrays(GL_TRIANGLES, 0, (GLsizei)(n * 3));
         check_gl("draw");
         free(data);
+        last_n = n;
     }
 
     size_t px = (size_t)w * h;
@@ -176,6 +180,29 @@ static void scene(FILE *out) {
         if (fwrite(depth + (size_t)(h - 1 - r) * w, sizeof(float), w, out) != w) die(1, "write failed");
     free(stencil);
     free(depth);
+    /* Timing mode (after the results are written, so they are unaffected): the last draw again,
+       GL_STENCIL_TIME_REPEATS times, each between glFinish calls; the median goes to stdout. */
+    const char *repeats_text = getenv("GL_STENCIL_TIME_REPEATS");
+    int repeats = repeats_text ? atoi(repeats_text) : 0;
+    if (repeats > 0 && draws > 0) {
+        if (repeats > 1000) repeats = 1000;
+        double samples[1000];
+        for (int r = 0; r < repeats; r++) {
+            glFinish();
+            struct timespec t0, t1;
+            clock_gettime(CLOCK_MONOTONIC, &t0);
+            glDrawArrays(GL_TRIANGLES, 0, (GLsizei)(last_n * 3));
+            glFinish();
+            clock_gettime(CLOCK_MONOTONIC, &t1);
+            samples[r] = (double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec);
+        }
+        for (int i = 1; i < repeats; i++)
+            for (int j = i; j > 0 && samples[j - 1] > samples[j]; j--) {
+                double t = samples[j]; samples[j] = samples[j - 1]; samples[j - 1] = t;
+            }
+        printf("time_ns %.0f\n", samples[repeats / 2]);
+        fflush(stdout);
+    }
     glDeleteRenderbuffers(1, &rb);
     glDeleteFramebuffers(1, &fbo);
 }
