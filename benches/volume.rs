@@ -18,8 +18,9 @@ use shadow_volume::volume::{Caps, VolumeBuffers, VolumeIndexBuffer};
 fn streaming_pass(caster: &ShadowCaster) -> f32 {
     let planes = caster.planes();
     let mut sum = glam::Vec4::ZERO;
-    for plane in planes.planes() {
-        sum += glam::Vec4::from_array([plane.normal[0], plane.normal[1], plane.normal[2], plane.offset]);
+    let [x, y, z, d] = planes.components();
+    for k in 0..x.len() {
+        sum += glam::Vec4::new(x[k], y[k], z[k], d[k]);
     }
     let mut tolerance_sum = [0.0f32; 8];
     for chunk in planes.tolerances().chunks_exact(8) {

@@ -33,10 +33,12 @@ pub struct FacePlane {
     pub offset: f32,
 }
 
-/// Face planes and their error bounds, built once per mesh.
+/// Face planes and their error bounds, built once per mesh. Stored as separate component
+/// arrays so that the per-light test runs several faces per SIMD instruction.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FacePlanes {
-    planes: Vec<FacePlane>,
+    /// Normal x, y, z and offset of every face.
+    components: [Vec<f32>; 4],
     tolerances: Vec<f32>,
     reach: f32,
 }
@@ -50,16 +52,29 @@ impl FacePlanes {
         let positions = mesh.positions();
         let reach64 =
             positions.iter().map(|p| p.abs().element_sum() as f64).fold(0.0, f64::max).max(f32::MIN_POSITIVE as f64);
-        let (planes, tolerances) = mesh
+        let (planes, tolerances): (Vec<FacePlane>, Vec<f32>) = mesh
             .triangles()
             .iter()
             .map(|t| plane_with_tolerance(t.map(|i| positions[i as usize].as_dvec3()), reach64))
             .unzip();
-        FacePlanes { planes, tolerances, reach: round_up_f32(reach64) }
+        let component = |k: usize| planes.iter().map(|p| if k < 3 { p.normal[k] } else { p.offset }).collect();
+        FacePlanes {
+            components: [component(0), component(1), component(2), component(3)],
+            tolerances,
+            reach: round_up_f32(reach64),
+        }
     }
 
-    pub fn planes(&self) -> &[FacePlane] {
-        &self.planes
+    /// The plane of face `face`.
+    pub fn plane(&self, face: usize) -> FacePlane {
+        let [x, y, z, d] = &self.components;
+        FacePlane { normal: [x[face], y[face], z[face]], offset: d[face] }
+    }
+
+    /// Normal x, y, z and offset arrays, one entry per face.
+    pub fn components(&self) -> [&[f32]; 4] {
+        let [x, y, z, d] = &self.components;
+        [x, y, z, d]
     }
 
     /// Per-face error-bound scalars (see the module docs).
@@ -68,17 +83,17 @@ impl FacePlanes {
     }
 
     pub fn len(&self) -> usize {
-        self.planes.len()
+        self.tolerances.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.planes.is_empty()
+        self.tolerances.is_empty()
     }
 
     /// Decides every face for `light` into `lit` (resized as needed, its storage reused) and
     /// returns how many faces needed the exact path. `mesh` must be the mesh the planes came from.
     pub fn classify(&self, mesh: &Mesh, light: &Light, lit: &mut FaceSet) -> usize {
-        self.classify_range(mesh, light, 0..self.planes.len(), lit)
+        self.classify_range(mesh, light, 0..self.len(), lit)
     }
 
     /// Like [`FacePlanes::classify`], deciding only faces in `faces` (the other bits keep their
@@ -90,31 +105,44 @@ impl FacePlanes {
         faces: std::ops::Range<usize>,
         lit: &mut FaceSet,
     ) -> usize {
-        lit.resize(self.planes.len());
+        lit.resize(self.len());
         let l = light.homogeneous();
         let scale = self.bound_scale(l);
         let mut fallbacks = 0;
-        // Whole 64-face words at a time, so the bits are written without read-modify-write.
+        // Whole 64-face words at a time: each face sets its lit bit and, when the bound cannot
+        // decide, its bit in an undecided mask, without branches; the rare undecided faces then
+        // go to the exact path.
         let mut face = faces.start;
         while face < faces.end {
             let word_end = ((face / 64 + 1) * 64).min(faces.end);
-            let mut word = lit.words[face / 64];
-            for f in face..word_end {
-                let plane = self.planes[f];
-                let s = Vec4::from_array([plane.normal[0], plane.normal[1], plane.normal[2], plane.offset]).dot(l);
-                let bound = self.tolerances[f] * scale;
-                let is_lit = if s > bound {
-                    true
-                } else if s < -bound {
-                    false
-                } else {
-                    fallbacks += 1;
-                    exact_is_lit(mesh, f, l)
-                };
-                let bit = 1u64 << (f % 64);
-                word = if is_lit { word | bit } else { word & !bit };
+            let (mut lit_bits, mut undecided) = (0u64, 0u64);
+            let [x, y, z, d] = self.components();
+            let (x, y, z, d) = (&x[face..word_end], &y[face..word_end], &z[face..word_end], &d[face..word_end]);
+            let tolerances = &self.tolerances[face..word_end];
+            // Values first (vectorizes over faces), then bits.
+            let (mut values, mut bounds) = ([0f32; 64], [0f32; 64]);
+            for k in 0..x.len() {
+                values[k] = x[k] * l.x + y[k] * l.y + z[k] * l.z + d[k] * l.w;
+                bounds[k] = tolerances[k] * scale;
             }
-            lit.words[face / 64] = word;
+            let shift = face % 64;
+            for k in 0..x.len() {
+                lit_bits |= u64::from(values[k] > bounds[k]) << (shift + k);
+                undecided |= u64::from(!(values[k].abs() > bounds[k])) << (shift + k);
+            }
+            let mut pending = undecided;
+            while pending != 0 {
+                let bit = pending.trailing_zeros() as usize;
+                pending &= pending - 1;
+                fallbacks += 1;
+                if exact_is_lit(mesh, face / 64 * 64 + bit, l) {
+                    lit_bits |= 1 << bit;
+                }
+            }
+            let range_bits =
+                if word_end - face == 64 { u64::MAX } else { ((1u64 << (word_end - face)) - 1) << (face % 64) };
+            let word = &mut lit.words[face / 64];
+            *word = (*word & !range_bits) | (lit_bits & range_bits);
             face = word_end;
         }
         fallbacks
