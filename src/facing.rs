@@ -128,7 +128,8 @@ impl FacePlanes {
             let shift = face % 64;
             for k in 0..x.len() {
                 lit_bits |= u64::from(values[k] > bounds[k]) << (shift + k);
-                undecided |= u64::from(!(values[k].abs() > bounds[k])) << (shift + k);
+                // NaN (impossible for finite input) would be undecided too, so exact decides.
+                undecided |= u64::from(values[k].abs() <= bounds[k] || values[k].is_nan()) << (shift + k);
             }
             let mut pending = undecided;
             while pending != 0 {
