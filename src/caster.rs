@@ -176,14 +176,14 @@ impl ShadowCaster {
         ExtrusionVertices::new(&self.mesh)
     }
 
-    /// Facing and silhouette for `light` into `scratch`; returns the casting rule, the exact-path
-    /// count, whether clusters were used, and when facing ended.
+    /// Facing and silhouette for `light` into `scratch`.
     fn silhouette(
         &self,
         light: &Light,
         options: &VolumeOptions,
         scratch: &mut VolumeScratch,
-    ) -> Result<(Casting, usize, bool, Instant), VolumeBuildError> {
+    ) -> Result<SilhouettePass, VolumeBuildError> {
+        let start = Instant::now();
         let casting = options.casting.resolve(self.is_closed());
         if casting != Casting::TwoSided && !self.is_closed() {
             return Err(VolumeBuildError::NotClosed(self.topology.counts()));
@@ -210,7 +210,7 @@ impl ShadowCaster {
         } else {
             self.edges.linear(&self.planes, &self.mesh, light, casting, cull, lit, out)
         };
-        Ok((casting, fallbacks, clustered, facing_done))
+        Ok(SilhouettePass { casting, fallbacks, clustered, start, facing_done, silhouette_done: Instant::now() })
     }
 
     /// Builds the CPU-extruded volume for `light` into `out` (cleared first, storage reused).
@@ -221,9 +221,8 @@ impl ShadowCaster {
         scratch: &mut VolumeScratch,
         out: &mut VolumeBuffers,
     ) -> Result<VolumeStats, VolumeBuildError> {
-        let start = Instant::now();
-        let (casting, fallbacks, clustered, facing_done) = self.silhouette(light, options, scratch)?;
-        let silhouette_done = Instant::now();
+        let pass = self.silhouette(light, options, scratch)?;
+        let casting = pass.casting;
         out.clear();
         let directional = light.is_directional();
         let apex = directional.then(|| {
@@ -267,12 +266,7 @@ impl ShadowCaster {
             &mut numbering,
             &mut out.indices,
         );
-        let timings = StageTimings {
-            facing: facing_done - start,
-            silhouette: silhouette_done - facing_done,
-            extrude: silhouette_done.elapsed(),
-        };
-        Ok(self.stats(&scratch.silhouette, out.ranges, fallbacks, casting, clustered, timings))
+        Ok(pass.stats(&scratch.silhouette, out.ranges))
     }
 
     /// Builds the per-light indices of the GPU layout into `out` (cleared first, storage
@@ -284,28 +278,21 @@ impl ShadowCaster {
         scratch: &mut VolumeScratch,
         out: &mut VolumeIndexBuffer,
     ) -> Result<VolumeStats, VolumeBuildError> {
-        let start = Instant::now();
         let options = VolumeOptions { extrusion: Extrusion::Infinite, ..*options };
-        let (casting, fallbacks, clustered, facing_done) = self.silhouette(light, &options, scratch)?;
-        let silhouette_done = Instant::now();
+        let pass = self.silhouette(light, &options, scratch)?;
         out.indices.clear();
         let mut numbering = GpuNumbering { vertex_count: self.mesh.positions().len() as u32 };
         out.ranges = emit(
             &self.mesh,
             &scratch.silhouette,
             &scratch.lit,
-            casting,
+            pass.casting,
             options.caps,
             light.is_directional(),
             &mut numbering,
             &mut out.indices,
         );
-        let timings = StageTimings {
-            facing: facing_done - start,
-            silhouette: silhouette_done - facing_done,
-            extrude: silhouette_done.elapsed(),
-        };
-        Ok(self.stats(&scratch.silhouette, out.ranges, fallbacks, casting, clustered, timings))
+        Ok(pass.stats(&scratch.silhouette, out.ranges))
     }
 
     /// Builds one volume per light in parallel (rayon), into `outputs` (resized to the light
@@ -325,25 +312,34 @@ impl ShadowCaster {
             .map_init(VolumeScratch::new, |scratch, (light, out)| self.build(light, options, scratch, out))
             .collect()
     }
+}
 
-    fn stats(
-        &self,
-        silhouette: &[SilhouetteEdge],
-        ranges: VolumeRanges,
-        fallbacks: usize,
-        casting: Casting,
-        clustered: bool,
-        timings: StageTimings,
-    ) -> VolumeStats {
+/// What the facing and silhouette stages decided, and when they ended.
+struct SilhouettePass {
+    casting: Casting,
+    fallbacks: usize,
+    clustered: bool,
+    start: Instant,
+    facing_done: Instant,
+    silhouette_done: Instant,
+}
+
+impl SilhouettePass {
+    /// The build's statistics, with extrusion timed up to now.
+    fn stats(&self, silhouette: &[SilhouetteEdge], ranges: VolumeRanges) -> VolumeStats {
         VolumeStats {
             silhouette_edges: silhouette.len(),
             side_triangles: ranges.side_indices as usize / 3,
             far_cap_triangles: ranges.far_cap_indices as usize / 3,
             near_cap_triangles: ranges.near_cap_indices as usize / 3,
-            exact_facing_fallbacks: fallbacks,
-            casting,
-            clustered,
-            timings,
+            exact_facing_fallbacks: self.fallbacks,
+            casting: self.casting,
+            clustered: self.clustered,
+            timings: StageTimings {
+                facing: self.facing_done - self.start,
+                silhouette: self.silhouette_done - self.facing_done,
+                extrude: self.silhouette_done.elapsed(),
+            },
         }
     }
 }

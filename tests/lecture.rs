@@ -21,6 +21,21 @@ use shadow_volume::volume::{Extrusion, VolumeBuffers};
 use shadow_volume::{Light, verify::run::VerifyOutcome};
 
 const W: u32 = 128;
+
+/// A camera outside every volume of the hanging-box scenes, looking at the scene centre.
+fn outside_camera() -> View {
+    View::look_at(
+        Vec3::new(6.0, 5.0, 6.0),
+        Vec3::new(0.0, 0.5, 0.0),
+        Vec3::Y,
+        0.9,
+        0.05,
+        100.0,
+        ProjectionKind::ReverseZ,
+        W,
+        H,
+    )
+}
 const H: u32 = 96;
 
 /// Clip-space triangles of `mesh` drawn through `model` and `view`.
@@ -360,17 +375,7 @@ fn auto_method_takes_zpass_only_from_outside_every_volume() {
     let (caster, ground, light) = hanging_box();
     let rays = RayScene::from_mesh(&scene_mesh(&caster, Some(&ground)));
     let lamp = light.homogeneous().truncate();
-    let outside = View::look_at(
-        Vec3::new(6.0, 5.0, 6.0),
-        Vec3::new(0.0, 0.5, 0.0),
-        Vec3::Y,
-        0.9,
-        0.05,
-        100.0,
-        ProjectionKind::ReverseZ,
-        W,
-        H,
-    );
+    let outside = outside_camera();
     assert_eq!(auto_method(caster.mesh(), &rays, &light, &outside), Method::ZPass);
     let zpass = verify(&caster, Some(&ground), &light, &outside, Method::ZPass, Casting::Auto).unwrap();
     assert_eq!(check(&zpass).figures.gross, 0, "{:?}", zpass.figures);
@@ -489,17 +494,7 @@ fn shadow_map_errors(size: u32, bias: f32) -> (usize, usize) {
     let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
     shadow_volume::verify::compare::depth_pass(&mut map, &light_view, scene.positions(), &indices).unwrap();
 
-    let camera = View::look_at(
-        Vec3::new(6.0, 5.0, 6.0),
-        Vec3::new(0.0, 0.5, 0.0),
-        Vec3::Y,
-        0.9,
-        0.05,
-        100.0,
-        ProjectionKind::ReverseZ,
-        W,
-        H,
-    );
+    let camera = outside_camera();
     let rays = RayScene::from_mesh(&scene);
     let params = shadow_volume::verify::truth::TruthParams {
         inverse_view_projection: camera.view_projection().inverse(),

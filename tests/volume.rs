@@ -210,15 +210,18 @@ fn clustered_silhouette_equals_linear_on_many_lights() {
     }
 }
 
+/// A triangle's vertices as bits, rotated to start at the smallest (same orientation).
+fn canonical(t: [[u32; 4]; 3]) -> [[u32; 4]; 3] {
+    let first = (0..3).min_by_key(|&k| t[k]).unwrap();
+    [t[first], t[(first + 1) % 3], t[(first + 2) % 3]]
+}
+
+fn canonical_bits(t: [HVertex; 3]) -> [[u32; 4]; 3] {
+    canonical(t.map(|v| v.map(f32::to_bits)))
+}
+
 fn normalized_triangles(volume: &VolumeBuffers) -> Vec<[[u32; 4]; 3]> {
-    let mut out: Vec<[[u32; 4]; 3]> = volume
-        .triangles(volume.ranges().zfail())
-        .map(|t| {
-            let t = t.map(|v| v.map(f32::to_bits));
-            let first = (0..3).min_by_key(|&k| t[k]).unwrap();
-            [t[first], t[(first + 1) % 3], t[(first + 2) % 3]]
-        })
-        .collect();
+    let mut out: Vec<[[u32; 4]; 3]> = volume.triangles(volume.ranges().zfail()).map(canonical_bits).collect();
     out.sort();
     out
 }
@@ -397,20 +400,12 @@ fn coincident_silhouette_edges_of_different_meshes_split_the_same_way() {
             let mut out: Vec<[[u32; 4]; 3]> = volume
                 .triangles(volume.ranges().sides())
                 .filter(|t| t.iter().all(|v| quad.contains(v)))
-                .map(|t| {
-                    let t = t.map(|v| v.map(f32::to_bits));
-                    let first = (0..3).min_by_key(|&k| t[k]).unwrap();
-                    [t[first], t[(first + 1) % 3], t[(first + 2) % 3]]
-                })
+                .map(canonical_bits)
                 .collect();
             out.sort();
             out
         };
-        let reversed = |t: &[[u32; 4]; 3]| {
-            let r = [t[0], t[2], t[1]];
-            let first = (0..3).min_by_key(|&k| r[k]).unwrap();
-            [r[first], r[(first + 1) % 3], r[(first + 2) % 3]]
-        };
+        let reversed = |t: &[[u32; 4]; 3]| canonical([t[0], t[2], t[1]]);
         let ta = on_shared_edge(&build(&ShadowCaster::new(&a), &light, VolumeOptions::default()));
         let tb = on_shared_edge(&build(&ShadowCaster::new(&b), &light, VolumeOptions::default()));
         assert_eq!(ta.len(), 2, "one quad on the shared edge");
