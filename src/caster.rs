@@ -8,7 +8,7 @@ use glam::Vec3;
 use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
 use crate::mesh::Mesh;
-use crate::silhouette::clusters::{CLUSTER_FACES, ClusteredEdges};
+use crate::silhouette::clusters::{CLUSTER_FACES, ClusterScratch, ClusteredEdges};
 use crate::silhouette::{Casting, SilhouetteEdge};
 use crate::topology::{EdgeCounts, Topology};
 use crate::volume::{
@@ -98,6 +98,7 @@ pub struct VolumeStats {
 #[derive(Clone, Debug, Default)]
 pub struct VolumeScratch {
     lit: FaceSet,
+    clusters: ClusterScratch,
     silhouette: Vec<SilhouetteEdge>,
     vertex_map: VertexMap,
 }
@@ -206,7 +207,7 @@ impl ShadowCaster {
         };
         let (lit, out) = (&mut scratch.lit, &mut scratch.silhouette);
         let (fallbacks, facing_done) = if clustered {
-            self.edges.clustered(&self.planes, &self.mesh, light, casting, cull, lit, out)
+            self.edges.clustered(&self.planes, &self.mesh, light, casting, cull, &mut scratch.clusters, lit, out)
         } else {
             self.edges.linear(&self.planes, &self.mesh, light, casting, cull, lit, out)
         };

@@ -73,11 +73,35 @@ pub struct ClusteredEdges {
     records: Vec<Edge>,
     /// `interior_ends[k]` is one past cluster k's last interior record.
     interior_ends: Vec<u32>,
-    /// Border runs: manifold records between clusters, inconsistent, boundary-like.
+    /// Border runs: manifold records between clusters (grouped by cluster pair, see
+    /// `border_runs`), inconsistent, boundary-like.
     border_manifold_end: usize,
+    /// The manifold border records between one pair of clusters end at `end`.
+    border_runs: Vec<BorderRun>,
     inconsistent_end: usize,
     cones: Vec<NormalCone>,
     face_count: usize,
+}
+
+/// Border records between clusters `clusters[0]` and `clusters[1]` end at record `end`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct BorderRun {
+    clusters: [u32; 2],
+    end: u32,
+}
+
+/// Per-light cluster states and the list of mixed clusters, reused across lights.
+#[derive(Clone, Debug, Default)]
+pub struct ClusterScratch {
+    states: Vec<ClusterState>,
+    mixed: Vec<u32>,
+}
+
+/// What one light made of a cluster: every face decided alike (lit or not casting alike), or not.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ClusterState {
+    Uniform(bool),
+    Mixed,
 }
 
 impl ClusteredEdges {
@@ -110,6 +134,21 @@ impl ClusteredEdges {
                 cursor[k] += 1;
             }
         }
+        // Border records grouped by cluster pair (stable, so the order within a pair is kept):
+        // a pair of uniform clusters that agree can then be skipped as a whole.
+        let pair = |e: &Edge| {
+            let (a, b) = (cluster(e.faces[0]) as u32, cluster(e.faces[1]) as u32);
+            [a.min(b), a.max(b)]
+        };
+        border.sort_by_key(pair);
+        let mut border_runs: Vec<BorderRun> = Vec::new();
+        for (i, e) in border.iter().enumerate() {
+            let end = (records.len() + i + 1) as u32;
+            match border_runs.last_mut() {
+                Some(run) if run.clusters == pair(e) => run.end = end,
+                _ => border_runs.push(BorderRun { clusters: pair(e), end }),
+            }
+        }
         records.extend_from_slice(&border);
         let border_manifold_end = records.len();
         records.extend_from_slice(topology.inconsistent_edges());
@@ -118,7 +157,7 @@ impl ClusteredEdges {
         let cones = (0..cluster_count)
             .map(|k| cone_of(mesh, k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(face_count)))
             .collect();
-        ClusteredEdges { records, interior_ends, border_manifold_end, inconsistent_end, cones, face_count }
+        ClusteredEdges { records, interior_ends, border_manifold_end, border_runs, inconsistent_end, cones, face_count }
     }
 
     /// Every record, in scan order.
@@ -139,9 +178,29 @@ impl ClusteredEdges {
         &self.records[start..self.interior_ends[k] as usize]
     }
 
-    fn scan_border(&self, lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+    /// Scans the border; with `states`, runs between two uniform clusters that agree are
+    /// skipped (no record there can be a silhouette).
+    fn scan_border(
+        &self,
+        states: Option<&[ClusterState]>,
+        lit: &FaceSet,
+        casting: Casting,
+        out: &mut Vec<SilhouetteEdge>,
+    ) {
         let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
-        scan_manifold(&self.records[interior_end..self.border_manifold_end], lit, casting, out);
+        match states {
+            None => scan_manifold(&self.records[interior_end..self.border_manifold_end], lit, casting, out),
+            Some(states) => {
+                let mut start = interior_end;
+                for run in &self.border_runs {
+                    let [a, b] = run.clusters.map(|k| states[k as usize]);
+                    if a == ClusterState::Mixed || a != b {
+                        scan_manifold(&self.records[start..run.end as usize], lit, casting, out);
+                    }
+                    start = run.end as usize;
+                }
+            }
+        }
         scan_paired(&self.records[self.border_manifold_end..self.inconsistent_end], lit, casting, out);
         scan_single(&self.records[self.inconsistent_end..], lit, casting, out);
     }
@@ -168,13 +227,13 @@ impl ClusteredEdges {
         // Every cluster's interior in one run: the same records, in the same order.
         let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
         scan_manifold(&self.records[..interior_end], lit, casting, out);
-        self.scan_border(lit, casting, out);
+        self.scan_border(None, lit, casting, out);
         (fallbacks, facing_done)
     }
 
     /// Cluster-accelerated scan: same output as [`ClusteredEdges::linear`]. Faces of uniform
     /// clusters get their bits without a per-face test; only mixed clusters' interiors and the
-    /// border are scanned. Returns the exact-path count and when facing ended.
+    /// border runs next to a mixed cluster or between clusters that disagree are scanned. Returns the exact-path count and when facing ended.
     #[allow(clippy::too_many_arguments)]
     pub fn clustered(
         &self,
@@ -183,6 +242,7 @@ impl ClusteredEdges {
         light: &Light,
         casting: Casting,
         cull: Option<RangeCull>,
+        scratch: &mut ClusterScratch,
         lit: &mut FaceSet,
         out: &mut Vec<SilhouetteEdge>,
     ) -> (usize, std::time::Instant) {
@@ -190,7 +250,9 @@ impl ClusteredEdges {
         lit.resize(self.face_count);
         let l = light.homogeneous();
         let mut fallbacks = 0;
-        let mut mixed = Vec::new();
+        let ClusterScratch { states, mixed } = scratch;
+        states.clear();
+        mixed.clear();
         for (k, cone) in self.cones.iter().enumerate() {
             let faces = k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(self.face_count);
             // A cluster wholly beyond the range casts nothing; one straddling it is culled per
@@ -198,6 +260,7 @@ impl ClusteredEdges {
             let range = cull.map(|c| (c, c.sphere(cone.center, cone.radius)));
             if let Some((c, Some(true))) = range {
                 lit.fill_range(faces, c.mark_as_lit);
+                states.push(ClusterState::Uniform(c.mark_as_lit));
                 continue;
             }
             let facing = cone.facing(l);
@@ -211,14 +274,17 @@ impl ClusteredEdges {
                 c.apply(mesh, faces, lit);
             }
             if straddles || facing == ClusterFacing::Mixed {
-                mixed.push(k);
+                mixed.push(k as u32);
+                states.push(ClusterState::Mixed);
+            } else {
+                states.push(ClusterState::Uniform(facing == ClusterFacing::AllLit));
             }
         }
         let facing_done = std::time::Instant::now();
-        for k in mixed {
-            scan_manifold(self.interior(k), lit, casting, out);
+        for &k in mixed.iter() {
+            scan_manifold(self.interior(k as usize), lit, casting, out);
         }
-        self.scan_border(lit, casting, out);
+        self.scan_border(Some(states), lit, casting, out);
         (fallbacks, facing_done)
     }
 }
