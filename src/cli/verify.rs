@@ -163,6 +163,18 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             (eye, target, Vec3::Y, 45.0, radius * 0.05)
         }
     };
+    let forward = target - eye;
+    if forward.length_squared() == 0.0 {
+        return Err(CliError("--camera: eye and target coincide; move the eye away from the target".into()));
+    }
+    let up = if forward.cross(up).length_squared() <= 1e-12 * forward.length_squared() * up.length_squared() {
+        // Looking along `up`: any perpendicular up frames the same view, up to a roll.
+        let fallback = if forward.normalize().z.abs() < 0.9 { Vec3::Z } else { Vec3::X };
+        eprintln!("warning: --camera: up {up:?} is parallel to the view direction; using up {fallback:?}");
+        fallback
+    } else {
+        up
+    };
     let kind = match args.projection {
         ProjectionArg::ReverseZ => ProjectionKind::ReverseZ,
         ProjectionArg::GlInfinite => ProjectionKind::GlInfinite,
