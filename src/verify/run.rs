@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 use super::compare::{Figures, Method, PixelClass, View, compare, depth_pass, volume_pass};
 use super::raster::{Framebuffer, RasterError};
@@ -191,5 +191,99 @@ pub fn verify_with(
         volume,
         stats,
         timings: VerifyTimings { depth_pass: depth_time, volume_pass: volume_time, truth: truth_time },
+    })
+}
+
+/// Picks the counting method for a camera, conservatively: z-pass only when no point of the
+/// near-plane rectangle can lie inside any shadow volume of `caster`, z-fail otherwise.
+///
+/// The rule (z-pass needs every near-plane point outside every volume, because it counts
+/// crossings from the near plane on):
+/// 1. The eye and the four near-plane corners must each see the light unoccluded, ray-traced
+///    in `scene` (the whole scene, receivers included, so it errs towards z-fail).
+/// 2. The near-clip volume, the convex hull of the near rectangle and a point light (or the
+///    rectangle swept towards a directional light), must touch no caster triangle. A triangle
+///    counts as clear only if its three vertices lie strictly outside one face plane of that
+///    hull (the frustum-culling test, which can only err towards "touching"). Any point in a
+///    volume has its segment to the light crossing a casting face, so with no triangle in the
+///    hull no near-plane point is in a volume, for every casting rule and extrusion.
+///
+/// Step 1 is implied by step 2 for the corners; it is kept as a cheap, independent check.
+/// Degenerate hulls (a light on the near plane, a directional light parallel to it) give
+/// z-fail. Light ranges are ignored, which is conservative.
+pub fn auto_method(caster: &Mesh, scene: &RayScene, light: &Light, view: &View) -> Method {
+    let l = light.homogeneous();
+    let corners = view.near_corners();
+    let sees_light = |p: Vec3| {
+        if !p.is_finite() {
+            return false;
+        }
+        if l.w == 0.0 {
+            !scene.occluded(p, l.truncate(), 0.0, f32::INFINITY)
+        } else {
+            !scene.occluded(p, l.truncate() - p, 0.0, 1.0)
+        }
+    };
+    if !std::iter::once(view.eye()).chain(corners).all(sees_light) {
+        return Method::ZFail;
+    }
+    match near_clip_planes(&corners, l) {
+        Some(planes)
+            if !caster.triangles().iter().any(|t| touches(&planes, t.map(|i| caster.positions()[i as usize]))) =>
+        {
+            Method::ZPass
+        }
+        _ => Method::ZFail,
+    }
+}
+
+/// [`auto_method`] for the scene [`verify`] would render.
+pub fn choose_method(
+    caster: &ShadowCaster,
+    ground: Option<&Mesh>,
+    light: &Light,
+    view: &View,
+) -> Result<Method, VerifyError> {
+    let scene = scene_mesh(caster, ground);
+    let rays = RayScene::new(scene.positions(), scene.triangles())?;
+    Ok(auto_method(caster.mesh(), &rays, light, view))
+}
+
+/// Outward face planes `(n, q)` (point `p` is outside when `n · (p − q) > 0`) of the near-clip
+/// volume, or `None` when it is degenerate.
+fn near_clip_planes(corners: &[Vec3; 4], light: Vec4) -> Option<Vec<(Vec3, Vec3)>> {
+    if !corners.iter().all(|c| c.is_finite()) {
+        return None;
+    }
+    let centre = corners.iter().sum::<Vec3>() / 4.0;
+    let size = (corners[2] - corners[0]).length();
+    let to_light = |p: Vec3| if light.w == 0.0 { light.truncate().normalize_or_zero() } else { light.truncate() - p };
+    // A point strictly inside the hull, to orient the planes.
+    let inside = if light.w == 0.0 { centre + to_light(centre) * size } else { (centre + light.truncate()) * 0.5 };
+    let mut planes = Vec::with_capacity(5);
+    let mut push = |n: Vec3, q: Vec3| {
+        let n = n.normalize_or_zero();
+        let side = n.dot(inside - q);
+        // The inside point must be clearly off every face, else the hull is flat.
+        let clear = side.abs() > 1e-6 * size.max(f32::MIN_POSITIVE);
+        if n == Vec3::ZERO || !clear {
+            return false;
+        }
+        planes.push((if side > 0.0 { -n } else { n }, q));
+        true
+    };
+    let mut ok = push((corners[1] - corners[0]).cross(corners[3] - corners[0]), corners[0]);
+    for i in 0..4 {
+        let (a, b) = (corners[i], corners[(i + 1) % 4]);
+        ok &= push((b - a).cross(to_light(a)), a);
+    }
+    ok.then_some(planes)
+}
+
+/// Whether a triangle may touch the hull: false only if one plane has it wholly outside.
+fn touches(planes: &[(Vec3, Vec3)], triangle: [Vec3; 3]) -> bool {
+    !planes.iter().any(|&(n, q)| {
+        let margin = 1e-6 * (q.abs().max_element() + 1.0);
+        triangle.iter().all(|&v| n.dot(v - q) > margin)
     })
 }
