@@ -13,7 +13,7 @@ use crate::silhouette::{Casting, SilhouetteEdge};
 use crate::topology::{EdgeCounts, Topology};
 use crate::volume::{
     Caps, CpuNumbering, Extrusion, ExtrusionVertices, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer,
-    VolumeRanges, emit, far_vertex, finite_reach,
+    VolumeRanges, emit, finite_reach,
 };
 
 /// How the silhouette is found.
@@ -65,7 +65,7 @@ pub enum VolumeBuildError {
         "finite extrusion is impossible: the light touches a casting face, so no finite far cap clears its range; extrude to infinity instead"
     )]
     FiniteExtrusionImpossible,
-    #[error("the volume would need {0} indices, more than u32 can count")]
+    #[error("the volume would need {0} vertices or indices, more than u32 can count; split the mesh")]
     TooLarge(usize),
 }
 
@@ -222,12 +222,13 @@ impl ShadowCaster {
         scratch: &mut VolumeScratch,
         out: &mut VolumeBuffers,
     ) -> Result<VolumeStats, VolumeBuildError> {
+        self.check_vertex_count()?;
         let pass = self.silhouette(light, options, scratch)?;
         let casting = pass.casting;
         out.clear();
         let directional = light.is_directional();
         let apex = directional.then(|| {
-            out.vertices.push(far_vertex(Vec3::ZERO, light, Extrusion::Infinite));
+            out.vertices.push(light.extrude(Vec3::ZERO).to_array());
             0
         });
         scratch.vertex_map.begin(self.mesh.positions().len());
@@ -267,6 +268,10 @@ impl ShadowCaster {
             &mut numbering,
             &mut out.indices,
         );
+        if let Err(error) = check_index_count(out.indices.len()) {
+            out.clear();
+            return Err(error);
+        }
         Ok(pass.stats(&scratch.silhouette, out.ranges))
     }
 
@@ -280,6 +285,7 @@ impl ShadowCaster {
         out: &mut VolumeIndexBuffer,
     ) -> Result<VolumeStats, VolumeBuildError> {
         let options = VolumeOptions { extrusion: Extrusion::Infinite, ..*options };
+        self.check_vertex_count()?;
         let pass = self.silhouette(light, &options, scratch)?;
         out.indices.clear();
         let mut numbering = GpuNumbering { vertex_count: self.mesh.positions().len() as u32 };
@@ -293,7 +299,18 @@ impl ShadowCaster {
             &mut numbering,
             &mut out.indices,
         );
+        if let Err(error) = check_index_count(out.indices.len()) {
+            out.indices.clear();
+            out.ranges = VolumeRanges::default();
+            return Err(error);
+        }
         Ok(pass.stats(&scratch.silhouette, out.ranges))
+    }
+
+    /// Both layouts number up to 2N + 1 vertices (near and far copies, and an apex) in u32.
+    fn check_vertex_count(&self) -> Result<(), VolumeBuildError> {
+        let needed = 2 * self.mesh.positions().len() + 1;
+        if needed > u32::MAX as usize { Err(VolumeBuildError::TooLarge(needed)) } else { Ok(()) }
     }
 
     /// Builds one volume per light in parallel (rayon), into `outputs` (resized to the light
@@ -313,6 +330,11 @@ impl ShadowCaster {
             .map_init(VolumeScratch::new, |scratch, (light, out)| self.build(light, options, scratch, out))
             .collect()
     }
+}
+
+/// Index counts (and the ranges over them) are stored as u32.
+fn check_index_count(indices: usize) -> Result<(), VolumeBuildError> {
+    if indices > u32::MAX as usize { Err(VolumeBuildError::TooLarge(indices)) } else { Ok(()) }
 }
 
 /// What the facing and silhouette stages decided, and when they ended.
@@ -373,4 +395,15 @@ fn morton3(mut x: u64) -> u64 {
     x = (x | x << 8) & 0x100f00f00f00f00f;
     x = (x | x << 4) & 0x10c30c30c30c30c3;
     (x | x << 2) & 0x1249249249249249
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn index_counts_beyond_u32_are_refused() {
+        assert!(check_index_count(u32::MAX as usize).is_ok());
+        assert_eq!(check_index_count(u32::MAX as usize + 1), Err(VolumeBuildError::TooLarge(u32::MAX as usize + 1)));
+    }
 }

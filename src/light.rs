@@ -87,12 +87,6 @@ impl Light {
         self.range
     }
 
-    /// The direction light travels, for a directional light; for a point light the direction
-    /// from the light to `point`. Not normalized.
-    pub fn travel_direction(&self, point: Vec3) -> Vec3 {
-        if self.is_directional() { -self.position.truncate() } else { point - self.position.truncate() }
-    }
-
     /// Where `point` goes when extruded to infinity: (v - L, 0) for a point light, the single
     /// apex (d, 0) for a directional light. This is the lecture's worked example:
     ///
@@ -107,7 +101,8 @@ impl Light {
     /// ```
     #[inline]
     pub fn extrude(&self, point: Vec3) -> Vec4 {
-        // One formula for both kinds, the same one a GPU extrusion shader uses.
-        (point * self.position.w - self.position.truncate()).extend(0.0)
+        // One formula for both kinds, the same one a GPU extrusion shader uses. Adding +0.0
+        // turns -0.0 into 0.0, so equal inputs give bit-identical outputs in every layout.
+        (point * self.position.w - self.position.truncate() + Vec3::ZERO).extend(0.0)
     }
 }

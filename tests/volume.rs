@@ -308,7 +308,7 @@ proptest! {
 fn lecture_example_extrusion() {
     // The lecture's light at (1,3,1) sends (-3,-1,1) to (-4,-4,0) and (2,-2,1) to (1,-5,0).
     let light = Light::point(Vec3::new(1.0, 3.0, 1.0)).unwrap();
-    let p = shadow_volume::volume::far_vertex(Vec3::new(-3.0, -1.0, 1.0), &light, Default::default());
+    let p = light.extrude(Vec3::new(-3.0, -1.0, 1.0)).to_array();
     assert_eq!(p, [-4.0, -4.0, 0.0, 0.0]);
 }
 
@@ -392,10 +392,8 @@ fn coincident_silhouette_edges_of_different_meshes_split_the_same_way() {
     // Lights in the plane x = 1 leave both touching faces unlit, so the edge is on both outlines.
     for light in [Light::point(Vec3::new(1.0, 4.0, 0.4)).unwrap(), Light::point(Vec3::new(1.0, 3.0, 0.8)).unwrap()] {
         let ends = [Vec3::new(1.0, 1.0, 0.0), Vec3::new(1.0, 1.0, 1.0)];
-        let quad: Vec<HVertex> = ends
-            .iter()
-            .flat_map(|&p| [p.extend(1.0).to_array(), shadow_volume::volume::far_vertex(p, &light, Default::default())])
-            .collect();
+        let quad: Vec<HVertex> =
+            ends.iter().flat_map(|&p| [p.extend(1.0).to_array(), light.extrude(p).to_array()]).collect();
         let on_shared_edge = |volume: &VolumeBuffers| -> Vec<[[u32; 4]; 3]> {
             let mut out: Vec<[[u32; 4]; 3]> = volume
                 .triangles(volume.ranges().sides())

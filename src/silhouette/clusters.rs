@@ -173,6 +173,11 @@ impl ClusteredEdges {
         self.cones.len()
     }
 
+    /// The faces of cluster `k`.
+    fn faces(&self, k: usize) -> std::ops::Range<usize> {
+        k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(self.face_count)
+    }
+
     fn interior(&self, k: usize) -> &[Edge] {
         let start = if k == 0 { 0 } else { self.interior_ends[k - 1] as usize };
         &self.records[start..self.interior_ends[k] as usize]
@@ -221,7 +226,14 @@ impl ClusteredEdges {
         out.clear();
         let fallbacks = planes.classify(mesh, light, lit);
         if let Some(cull) = cull {
-            cull.apply(mesh, 0..self.face_count, lit);
+            // Cluster spheres settle most clusters; only those straddling the range go face by face.
+            for (k, cone) in self.cones.iter().enumerate() {
+                match cull.sphere(cone.center, cone.radius) {
+                    Some(true) => lit.fill_range(self.faces(k), cull.mark_as_lit),
+                    Some(false) => {}
+                    None => cull.apply(mesh, self.faces(k), lit),
+                }
+            }
         }
         let facing_done = std::time::Instant::now();
         // Every cluster's interior in one run: the same records, in the same order.
@@ -254,7 +266,7 @@ impl ClusteredEdges {
         states.clear();
         mixed.clear();
         for (k, cone) in self.cones.iter().enumerate() {
-            let faces = k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(self.face_count);
+            let faces = self.faces(k);
             // A cluster wholly beyond the range casts nothing; one straddling it is culled per
             // face and may then hold silhouettes in its interior.
             let range = cull.map(|c| (c, c.sphere(cone.center, cone.radius)));

@@ -57,18 +57,6 @@ pub enum Caps {
     ZFail,
 }
 
-/// The far copy of `p`: the single formula both layouts use (the GPU layout's vertex shader
-/// applies the same one). Infinite: `(p·L.w − L.xyz, 0)`, so a point light gives `(p − L, 0)`
-/// and a directional light the apex `(d, 0)`.
-#[inline]
-pub fn far_vertex(p: Vec3, light: &Light, extrusion: Extrusion) -> HVertex {
-    let l = light.homogeneous();
-    // Adding +0.0 turns -0.0 into 0.0, so equal inputs give bit-identical outputs.
-    match extrusion {
-        Extrusion::Infinite | Extrusion::ToRange => (p * l.w - l.truncate() + Vec3::ZERO).extend(0.0).to_array(),
-    }
-}
-
 /// The far copy of `p` under finite extrusion to distance `reach` from a point light at `light`.
 #[inline]
 pub fn finite_far_vertex(p: Vec3, light: Vec3, reach: f32) -> HVertex {
@@ -231,7 +219,7 @@ impl CpuNumbering<'_> {
             if self.apex.is_none() {
                 self.vertices.push(match self.finite_reach {
                     Some(reach) => finite_far_vertex(p, self.light.homogeneous().truncate(), reach),
-                    None => far_vertex(p, self.light, Extrusion::Infinite),
+                    None => self.light.extrude(p).to_array(),
                 });
             }
         }

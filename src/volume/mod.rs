@@ -124,7 +124,7 @@ pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRange
 
 mod build;
 
-pub use build::{Caps, Extrusion, VertexMap, far_vertex, finite_far_vertex, finite_reach};
+pub use build::{Caps, Extrusion, VertexMap, finite_far_vertex, finite_reach};
 pub(crate) use build::{CpuNumbering, GpuNumbering, emit};
 
 use crate::light::Light;
@@ -133,7 +133,7 @@ use crate::mesh::Mesh;
 /// The light-independent half of the GPU-extrusion layout (Doom 3's shadow cache): `2N`
 /// vertices, `(x, y, z, 1)` for every mesh vertex, then `(x, y, z, 0)` for every mesh vertex.
 /// Built once per mesh. A vertex shader makes the far copies per light with the same formula
-/// as [`far_vertex`], written in GLSL as:
+/// as [`Light::extrude`], written in GLSL as:
 ///
 /// ```glsl
 /// vec4 p = v.w == 1.0 ? v : vec4(v.xyz * light.w - light.xyz, 0.0);
@@ -157,7 +157,7 @@ impl ExtrusionVertices {
     /// What the vertex shader outputs for vertex `index` under `light` (a CPU reference).
     pub fn shade(&self, index: u32, light: &Light) -> HVertex {
         let v = self.vertices[index as usize];
-        if v[3] == 1.0 { v } else { far_vertex(glam::Vec3::new(v[0], v[1], v[2]), light, Extrusion::Infinite) }
+        if v[3] == 1.0 { v } else { light.extrude(glam::Vec3::new(v[0], v[1], v[2])).to_array() }
     }
 }
 
