@@ -236,12 +236,8 @@ impl ShadowCaster {
             (Extrusion::ToRange, Some(range)) => {
                 let positions = self.mesh.positions();
                 let lit = &scratch.lit;
-                let casting_faces = self
-                    .mesh
-                    .triangles()
-                    .iter()
-                    .enumerate()
-                    .filter(|&(f, _)| casting.sign(lit.contains(f as u32)) != 0);
+                let casting_faces =
+                    self.mesh.triangles().iter().enumerate().filter(|&(f, _)| casting.sign(lit.facing(f as u32)) != 0);
                 let faces = casting_faces.map(|(_, t)| t.map(|i| positions[i as usize]));
                 Some(
                     finite_reach(light.homogeneous().truncate(), range, faces)

@@ -3,7 +3,10 @@
 
 use glam::{DVec3, Vec3};
 use proptest::prelude::*;
+use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, VolumeScratch};
 use shadow_volume::facing::{FacePlanes, FaceSet, directional_facing_sign};
+use shadow_volume::silhouette::Casting;
+use shadow_volume::volume::VolumeBuffers;
 use shadow_volume::{Light, Mesh, mesh::shapes};
 
 fn exact_point_lit(a: Vec3, b: Vec3, c: Vec3, l: Vec3) -> bool {
@@ -125,4 +128,130 @@ fn exact_fallbacks_are_rare_for_generic_lights_and_counted_for_coplanar_ones() {
     let planes = FacePlanes::new(&cube);
     let fallbacks = planes.classify(&cube, &Light::point(Vec3::new(0.5, 3.0, 2.0)).unwrap(), &mut lit);
     assert!(fallbacks >= 2, "the +x face's two triangles are coplanar with the light");
+}
+
+/// Issue 8, item 4: with L = (ε, ε, ε, 0), ε = 2⁻¹⁴⁹, every product of the f32 dot product
+/// underflows to a multiple of ε and the old bound `t·scale` rounded to 0, so the fast path said
+/// lit (0 fallbacks) while the exact sign is −1. The normal is about (0.561, 0.561, −1.21).
+#[test]
+fn tiny_directional_light_gets_the_exact_sign() {
+    let (a, b, c) = (Vec3::ZERO, Vec3::new(1.21, 0.0, 0.561), Vec3::new(1.0, -1.0, 0.0));
+    let n = (b - a).cross(c - a);
+    assert!((n - Vec3::new(0.561, 0.561, -1.21)).length() < 1e-6, "{n}");
+    let mesh = Mesh::new(vec![a, b, c], vec![[0, 1, 2]]).unwrap();
+    let planes = FacePlanes::new(&mesh);
+    let mut lit = FaceSet::new();
+    let epsilon = f32::from_bits(1);
+    let l = Vec3::splat(epsilon);
+    assert_eq!(directional_facing_sign(a.to_array(), b.to_array(), c.to_array(), l.to_array()), -1);
+    planes.classify(&mesh, &Light::directional(-l).unwrap(), &mut lit);
+    assert!(!lit.contains(0), "the exact sign is -1");
+    // The same light scaled up by any power of two that f32 holds has the same sign.
+    for k in [1, 20, 100, 149, 200, 276] {
+        let l = Vec3::splat(2f64.powi(k - 149) as f32);
+        planes.classify(&mesh, &Light::directional(-l).unwrap(), &mut lit);
+        assert!(!lit.contains(0), "2^{} scale", k - 149);
+    }
+}
+
+/// A random f32 with a random exponent over the whole range (subnormals included).
+fn wide_f32() -> impl Strategy<Value = f32> {
+    (any::<bool>(), 1u32..(254 << 23)).prop_map(|(negative, bits)| {
+        let x = f32::from_bits(bits);
+        if negative { -x } else { x }
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    /// Directional lights of any magnitude, from subnormal to near f32::MAX, and point lights at
+    /// huge or tiny coordinates: the fast path never disagrees with the exact predicate.
+    #[test]
+    fn tiny_and_huge_lights_agree_with_exact(
+        corners in prop::collection::vec(-4i32..5, 9),
+        jitter in -1.0f32..1.0,
+        direction in (-8i32..9, -8i32..9, -8i32..9),
+        exponent in -160i32..128,
+        point in (wide_f32(), wide_f32(), wide_f32()),
+        mesh_scale in prop_oneof![Just(1.0f32), Just(1e-30), Just(1e30), Just(1e-38)],
+    ) {
+        let v = |k: usize| Vec3::new(corners[k] as f32, corners[k + 1] as f32 + jitter, corners[k + 2] as f32) * mesh_scale;
+        let (a, b, c) = (v(0), v(3), v(6));
+        let mesh = Mesh::new(vec![a, b, c, -a], vec![[0, 1, 2], [3, 2, 1]]).unwrap();
+        let planes = FacePlanes::new(&mesh);
+        let mut lit = FaceSet::new();
+        let scale = 2f64.powi(exponent);
+        let d = Vec3::new(
+            (direction.0 as f64 * scale) as f32, (direction.1 as f64 * scale) as f32, (direction.2 as f64 * scale) as f32,
+        );
+        if let Ok(light) = Light::from_homogeneous(d.extend(0.0)) {
+            planes.classify(&mesh, &light, &mut lit);
+            for (f, t) in mesh.triangles().iter().enumerate() {
+                let [p, q, r] = t.map(|i| mesh.positions()[i as usize].to_array());
+                prop_assert_eq!(lit.contains(f as u32), directional_facing_sign(p, q, r, d.to_array()) > 0, "face {} {:?}", f, d);
+            }
+        }
+        let l = Vec3::new(point.0, point.1, point.2);
+        let light = Light::point(l).unwrap();
+        planes.classify(&mesh, &light, &mut lit);
+        for (f, t) in mesh.triangles().iter().enumerate() {
+            let [p, q, r] = t.map(|i| mesh.positions()[i as usize]);
+            prop_assert_eq!(lit.contains(f as u32), exact_point_lit(p, q, r, l), "face {} {:?}", f, l);
+        }
+    }
+}
+
+fn clustered_and_linear(mesh: &Mesh, light: &Light) -> [(shadow_volume::facing::FaceSet, VolumeBuffers); 2] {
+    let caster = ShadowCaster::new(mesh);
+    [SilhouetteMethod::Linear, SilhouetteMethod::Clustered].map(|silhouette| {
+        let options = VolumeOptions { casting: Casting::TwoSided, silhouette, ..VolumeOptions::default() };
+        let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
+        caster.build(light, &options, &mut scratch, &mut volume).unwrap();
+        (scratch.lit_faces().clone(), volume)
+    })
+}
+
+/// Issue 8, item 3: two faces, one tilted 1e-8 rad, and a sun grazing both. `acos` near 1 made
+/// the tilt vanish, the cone said "all lit", and clustered and linear volumes differed.
+#[test]
+fn grazing_sun_two_faces_clustered_equals_linear() {
+    let positions = vec![
+        Vec3::ZERO,
+        Vec3::X,
+        Vec3::Z,
+        Vec3::new(2.0, 0.0, 0.0),
+        Vec3::new(3.0, 1e-8, 0.0),
+        Vec3::new(2.0, 0.0, 1.0),
+    ];
+    let mesh = Mesh::new(positions, vec![[0, 1, 2], [3, 4, 5]]).unwrap();
+    let sun = Light::from_homogeneous(glam::Vec4::new(-1.0, -8e-9, 0.0, 0.0)).unwrap();
+    let [(linear_lit, linear), (clustered_lit, clustered)] = clustered_and_linear(&mesh, &sun);
+    assert_eq!(linear_lit.count(), 1, "one face lit, one not");
+    assert_eq!(clustered_lit, linear_lit);
+    assert_eq!(clustered, linear);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Nearly flat sheets (normals within ~1e-8 rad of +y) under suns within ~1e-7 rad of
+    /// grazing: the cluster cones must never claim a uniform facing that a face contradicts.
+    #[test]
+    fn grazing_suns_clustered_equals_linear(
+        seed in any::<u64>(), bumps in prop_oneof![Just(1e-9f32), Just(1e-8), Just(1e-7)],
+        azimuth in 0.0f32..6.3, elevation in -3e-8f32..3e-8,
+    ) {
+        let (mut positions, triangles) = shapes::grid(24, 2.0, 0.0).into_parts();
+        let mut state = seed | 1;
+        for p in &mut positions {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            p.y = bumps * ((state >> 40) as f32 / (1u64 << 24) as f32 - 0.5);
+        }
+        let mesh = Mesh::new(positions, triangles).unwrap();
+        let sun = Light::from_homogeneous(glam::Vec4::new(azimuth.cos(), elevation, azimuth.sin(), 0.0)).unwrap();
+        let [(linear_lit, linear), (clustered_lit, clustered)] = clustered_and_linear(&mesh, &sun);
+        prop_assert_eq!(clustered_lit, linear_lit);
+        prop_assert_eq!(clustered, linear);
+    }
 }

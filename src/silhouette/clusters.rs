@@ -39,33 +39,48 @@ pub struct NormalCone {
 
 impl NormalCone {
     /// Decides a whole cluster if the geometry allows, else [`ClusterFacing::Mixed`].
+    ///
+    /// With `v` from the sphere's centre to the light (the light's direction when it is
+    /// directional), `α` the half-angle and `β` the angle between the axis and `v`, every unit
+    /// normal `n` in the cone has `n·v ∈ |v|·[cos(β + α), cos(β − α)]`, and a face's own vertex is
+    /// within `r` of the centre, so the cluster is all lit when `|v| cos(β + α) > r` and all back
+    /// when `|v| cos(β − α) < −r`. The terms come from `c = axis·v = |v| cos β` and
+    /// `s = |axis × v| = |v| sin β`, both well-conditioned (no `√(1 − cos²)`): `|v| cos(β ± α) =
+    /// c·cos α ∓ s·sin α`. When `β + α > π` that formula overstates the minimum, but it is then
+    /// negative and so never claims "all lit"; when `β < α` the maximum formula is positive and
+    /// so never claims "all back".
+    ///
+    /// Rounding, with `u = 2⁻⁵³` and `V = |v|`: `v = L − centre` errs by `≤ 2uV` (one
+    /// subtraction a component), the unit axis by `3u` in length, `c` by `γ₃V + 3uV ≤ 7uV`,
+    /// the cross product's norm by `≤ 2γ₂V + 3uV ≤ 8uV`, the stored `cos α` and `sin α` by one
+    /// ulp each (`2u`, so `4uV` over both products), and the two products and their difference by
+    /// `γ₂·2V`. The total is under `30uV`; the margin `64u(V + r) + r` covers it, and the radius's
+    /// own rounding is inside the `1 + 10⁻¹²` it was widened by.
     pub fn facing(&self, light: Vec4) -> ClusterFacing {
         if self.cos_half_angle <= 0.0 {
             return ClusterFacing::Mixed;
         }
         let l = light.as_dvec4();
-        // Directional: v is the direction towards the light; point: from the sphere's centre.
         let (v, r) = if l.w == 0.0 { (l.truncate(), 0.0) } else { (l.truncate() - self.center, self.radius) };
         let length = v.length();
         if length == 0.0 || !length.is_finite() {
             return ClusterFacing::Mixed;
         }
-        let cos_b = (self.axis.dot(v) / length).clamp(-1.0, 1.0);
-        let sin_b = (1.0 - cos_b * cos_b).max(0.0).sqrt();
-        // Over the cone: n·v ranges within |v|·[cos(min(β+α, π)), cos(max(β−α, 0))].
+        let (c, s) = (self.axis.dot(v), self.axis.cross(v).length());
         let (ca, sa) = (self.cos_half_angle, self.sin_half_angle);
-        let lowest = if cos_b * ca - sin_b * sa < -1.0 { -1.0 } else { cos_b * ca - sin_b * sa };
-        let highest = if cos_b >= ca { 1.0 } else { cos_b * ca + sin_b * sa };
-        let margin = 1e-9 * (length + r) + r;
-        if length * lowest > margin {
+        let margin = 64.0 * U * (length + r) + r;
+        if c * ca - s * sa > margin {
             ClusterFacing::AllLit
-        } else if length * highest < -margin {
+        } else if c * ca + s * sa < -margin {
             ClusterFacing::AllUnlit
         } else {
             ClusterFacing::Mixed
         }
     }
 }
+
+/// The f64 unit roundoff.
+const U: f64 = f64::EPSILON / 2.0;
 
 /// Edge records in cluster order: each cluster's interior manifold records, then the border.
 #[derive(Clone, Debug, PartialEq)]
@@ -301,9 +316,19 @@ impl ClusteredEdges {
     }
 }
 
-/// Manifold records: one-sided casting gives m = lit(f1) − lit(f0), two-sided twice that.
+/// Manifold records: `m = sign(f0) − sign(f1)`, since `f1` traverses the edge backwards. With no
+/// in-plane face that is `lit(f1) − lit(f0)` for one-sided casting and twice that for two-sided.
 #[inline]
 fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+    if lit.in_plane_count() != 0 {
+        for e in records {
+            let m = casting.sign(lit.facing(e.faces[0])) - casting.sign(lit.facing(e.faces[1]));
+            if m != 0 {
+                out.push(SilhouetteEdge { v: e.v, multiplicity: m });
+            }
+        }
+        return;
+    }
     let factor = if casting == Casting::TwoSided { 2 } else { 1 };
     let words = lit.words();
     let bit = |face: u32| (words[face as usize >> 6] >> (face & 63)) & 1;
@@ -319,7 +344,7 @@ fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Ve
 /// Inconsistent records: both faces traverse v0 → v1.
 fn scan_paired(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
     for e in records {
-        let m = casting.sign(lit.contains(e.faces[0])) + casting.sign(lit.contains(e.faces[1]));
+        let m = casting.sign(lit.facing(e.faces[0])) + casting.sign(lit.facing(e.faces[1]));
         if m != 0 {
             out.push(SilhouetteEdge { v: e.v, multiplicity: m });
         }
@@ -329,14 +354,15 @@ fn scan_paired(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<
 /// Boundary-like records: one face.
 fn scan_single(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
     for e in records {
-        let m = casting.sign(lit.contains(e.faces[0]));
+        let m = casting.sign(lit.facing(e.faces[0]));
         if m != 0 {
             out.push(SilhouetteEdge { v: e.v, multiplicity: m });
         }
     }
 }
 
-/// The bounding sphere and normal cone of faces `faces`, widened for rounding (see module docs).
+/// The bounding sphere and normal cone of faces `faces`, widened for rounding so that every
+/// face's exact normal lies inside it.
 fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
     let positions = mesh.positions();
     let triangles = &mesh.triangles()[faces];
@@ -347,7 +373,10 @@ fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
     let useless = NormalCone { center, radius, axis: DVec3::Z, cos_half_angle: -1.0, sin_half_angle: 0.0 };
 
     // Unit normals with their direction error: for a sliver the rounded cross product is
-    // imprecise relative to its length, so such faces widen the cone (or disable it).
+    // imprecise relative to its length, so such faces widen the cone (or disable it). The f64
+    // edges of f32 vertices err by u|e| each and the cross product adds γ₂ per component, so
+    // |n − N| ≤ 8u|e1||e2| ≤ `error`; with |N| ≥ length − error ≥ 0.999·length, N's direction
+    // is within arcsin(error / |N|) < 2·error/length of n's.
     let mut normals = Vec::with_capacity(triangles.len());
     for t in triangles {
         let [a, b, c] = t.map(|i| positions[i as usize].as_dvec3());
@@ -364,8 +393,18 @@ fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
     if axis == DVec3::ZERO {
         return useless;
     }
-    let half_angle =
-        normals.iter().map(|(n, err)| n.dot(axis).clamp(-1.0, 1.0).acos() + err * 2.0).fold(0.0, f64::max) + 1e-9;
+    // The angle from the axis by atan2(|n × axis|, n·axis), well-conditioned everywhere (acos
+    // near 1 loses half the digits: a 1e-8 rad tilt came out as 0). Both arguments are within
+    // about 4u of their exact values for the stored unit vectors (lengths within 3u of 1), which
+    // moves the angle by at most √2·4u/(1 − 8u); atan2 adds an ulp of a value below π (2πu), and
+    // normalizing n turns it by at most 2u: under 12u in all, and the slack is 32u. The face's
+    // true normal is then within 2·err more (err: its direction error, bounded above), and the
+    // maximum is widened by 4u for the additions themselves.
+    let half_angle = normals
+        .iter()
+        .map(|(n, err)| n.cross(axis).length().atan2(n.dot(axis)) + err * 2.0 + 32.0 * U)
+        .fold(0.0, f64::max)
+        * (1.0 + 4.0 * U);
     if half_angle >= std::f64::consts::FRAC_PI_2 {
         return useless;
     }

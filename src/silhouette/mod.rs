@@ -15,8 +15,14 @@
 //! - [`Casting::TwoSided`]: every face casts, flipped as needed. A point is then in shadow
 //!   exactly when its segment to the light crosses any triangle, on any mesh, open or not
 //!   (GPU Gems 3, chapter 11).
+//!
+//! Under every rule, a face whose plane holds the light ([`Facing::InPlane`]) casts nothing: its
+//! prism is flat. That keeps the light off every silhouette edge and every cap, so no vertex at
+//! the light is extruded (see [`crate::facing`] for the proof).
 
 pub mod clusters;
+
+use crate::facing::Facing;
 
 /// Which faces sweep prisms away from the light.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -43,12 +49,13 @@ impl Casting {
     }
 
     /// The prism orientation of a face: +1 swept as a back face, −1 as a lit face, 0 if it does
-    /// not cast. Edge contributions are this sign for the face's own traversal direction.
+    /// not cast (in-plane faces never do). Edge contributions are this sign for the face's own
+    /// traversal direction.
     #[inline]
-    pub fn sign(self, lit: bool) -> i32 {
-        match (self, lit) {
-            (Casting::BackFaces | Casting::Auto, false) | (Casting::TwoSided, false) => 1,
-            (Casting::LitFaces, true) | (Casting::TwoSided, true) => -1,
+    pub fn sign(self, facing: Facing) -> i32 {
+        match (self, facing) {
+            (Casting::BackFaces | Casting::Auto | Casting::TwoSided, Facing::Back) => 1,
+            (Casting::LitFaces | Casting::TwoSided, Facing::Lit) => -1,
             _ => 0,
         }
     }

@@ -3,7 +3,7 @@
 use glam::Vec3;
 
 use super::{HVertex, VolumeRanges};
-use crate::facing::FaceSet;
+use crate::facing::{FaceSet, Facing};
 use crate::light::Light;
 use crate::mesh::Mesh;
 use crate::silhouette::{Casting, SilhouetteEdge};
@@ -114,12 +114,13 @@ pub(crate) fn emit<N: VertexNumbering>(
     let mut near_cap_indices = 0;
     if caps == Caps::ZFail {
         // One pass over the casting faces, by whole bitset words: back faces are the clear bits,
-        // lit faces the set bits, two-sided casting takes every face with its own sign. Both
-        // caps are sized up front from the popcount and filled together.
+        // lit faces the set bits, two-sided casting takes every face with its own sign; in-plane
+        // faces never cast. Both caps are sized up front from the popcount and filled together.
         let triangles = mesh.triangles();
         let casting_mask = |w: usize, word: u64| {
             let valid = if (w + 1) * 64 <= triangles.len() { u64::MAX } else { (1u64 << (triangles.len() % 64)) - 1 };
             valid
+                & !lit.in_plane_words()[w]
                 & match casting {
                     Casting::LitFaces => word,
                     Casting::TwoSided => u64::MAX,
@@ -141,7 +142,7 @@ pub(crate) fn emit<N: VertexNumbering>(
                 mask &= mask - 1;
                 let [a, b, c] = triangles[w * 64 + bit];
                 let [(na, fa), (nb, fb), (nc, fc)] = [a, b, c].map(|v| numbering.pair(v));
-                let back = casting.sign(word >> bit & 1 == 1) > 0;
+                let back = casting.sign(if word >> bit & 1 == 1 { Facing::Lit } else { Facing::Back }) > 0;
                 near[k..k + 3].copy_from_slice(&if back { [na, nc, nb] } else { [na, nb, nc] });
                 if !directional {
                     far[k..k + 3].copy_from_slice(&if back { [fa, fb, fc] } else { [fa, fc, fb] });
