@@ -163,7 +163,7 @@ fn wide_f32() -> impl Strategy<Value = f32> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(400))]
+    #![proptest_config(ProptestConfig::with_cases(1000))]
 
     /// Directional lights of any magnitude, from subnormal to near f32::MAX, and point lights at
     /// huge or tiny coordinates: the fast path never disagrees with the exact predicate.
@@ -175,16 +175,19 @@ proptest! {
         exponent in -160i32..128,
         point in (wide_f32(), wide_f32(), wide_f32()),
         mesh_scale in prop_oneof![Just(1.0f32), Just(1e-30), Just(1e30), Just(1e-38)],
+        near_plane in any::<bool>(),
     ) {
         let v = |k: usize| Vec3::new(corners[k] as f32, corners[k + 1] as f32 + jitter, corners[k + 2] as f32) * mesh_scale;
         let (a, b, c) = (v(0), v(3), v(6));
         let mesh = Mesh::new(vec![a, b, c, -a], vec![[0, 1, 2], [3, 2, 1]]).unwrap();
         let planes = FacePlanes::new(&mesh);
         let mut lit = FaceSet::new();
+        // Half the time nearly in the face's plane, where the sign rests on the last bits.
         let scale = 2f64.powi(exponent);
-        let d = Vec3::new(
-            (direction.0 as f64 * scale) as f32, (direction.1 as f64 * scale) as f32, (direction.2 as f64 * scale) as f32,
-        );
+        let (e1, e2) = ((b - a).as_dvec3(), (c - a).as_dvec3());
+        let integer = DVec3::new(direction.0 as f64, direction.1 as f64, direction.2 as f64);
+        let raw = if near_plane { (e1 * integer.x + e2 * integer.y) / mesh_scale as f64 + integer * 1e-7 } else { integer };
+        let d = (raw * scale).as_vec3();
         if let Ok(light) = Light::from_homogeneous(d.extend(0.0)) {
             planes.classify(&mesh, &light, &mut lit);
             for (f, t) in mesh.triangles().iter().enumerate() {

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use glam::{Mat4, Vec3};
 use proptest::prelude::*;
 use shadow_volume::mesh::{Mesh, shapes};
-use shadow_volume::topology::{EdgeCounts, MeshDiagnostics, NO_FACE, Topology};
+use shadow_volume::topology::{EdgeCounts, MeshDiagnostics, NO_FACE, Topology, TopologyError, check_face_count};
 
 fn diagnose(mesh: &Mesh) -> MeshDiagnostics {
     MeshDiagnostics::compute(mesh, &Topology::build(mesh), mesh.positions().len(), 0)
@@ -284,8 +284,23 @@ proptest! {
         raw in prop::collection::vec((0u32..12, 0u32..12, 0u32..12), 1..60),
     ) {
         let triangles: Vec<[u32; 3]> = raw.iter().map(|&(a, b, c)| [a % vertex_count, b % vertex_count, c % vertex_count]).collect();
-        let topology = Topology::from_triangles(vertex_count as usize, &triangles);
+        let topology = Topology::from_triangles(vertex_count as usize, &triangles).unwrap();
         prop_assert_eq!(topology.counts(), brute_force_counts(&triangles));
         check_records(&triangles, &topology);
     }
+}
+
+/// Issue 8, item 10: star offsets are u32 and hold three half-edges per face, so they wrapped
+/// from about 1.43e9 faces while the assert allowed 2³¹. The real limit is the largest face count
+/// whose half-edges (and so edge records) fit in u32; past it the error is typed.
+#[test]
+fn face_count_limit_is_the_u32_half_edge_limit() {
+    let max = Mesh::MAX_TRIANGLES;
+    assert!(3 * max as u64 <= u32::MAX as u64, "every half-edge offset fits in u32");
+    assert!(3 * (max as u64 + 1) > u32::MAX as u64, "one more face would not fit");
+    assert!((max as u64) < 1 << 31, "face ids fit in the 31 bits a star entry keeps");
+    assert_eq!(check_face_count(max), Ok(()));
+    assert_eq!(check_face_count(max + 1), Err(TopologyError::TooLarge { faces: max + 1 }));
+    assert_eq!(check_face_count(1 << 31), Err(TopologyError::TooLarge { faces: 1 << 31 }));
+    assert!(Topology::from_triangles(3, &[[0, 1, 2]]).is_ok());
 }

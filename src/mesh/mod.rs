@@ -38,6 +38,10 @@ pub enum MeshError {
     /// More vertices than `u32` indices can address.
     #[error("{count} vertices is more than u32 indices can address ({max})", max = u32::MAX)]
     TooManyVertices { count: usize },
+    /// More triangles than the pipeline's `u32` half-edge counts can hold
+    /// ([`Mesh::MAX_TRIANGLES`]).
+    #[error("{count} triangles is more than the pipeline can count in u32 ({max}); split the mesh", max = Mesh::MAX_TRIANGLES)]
+    TooManyTriangles { count: usize },
     /// The file could not be read.
     #[error("cannot read {path}: {source}")]
     Io {
@@ -115,6 +119,11 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    /// The most triangles a mesh may have: `⌊(2³² − 1) / 3⌋`, so that the three half-edges of
+    /// every triangle, and so every edge record, can be counted and offset in `u32` (the
+    /// topology's vertex stars and the silhouette's cluster runs do).
+    pub const MAX_TRIANGLES: usize = u32::MAX as usize / 3;
+
     /// Validates and takes ownership of positions and triangles.
     ///
     /// ```
@@ -131,6 +140,9 @@ impl Mesh {
     pub fn new(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Result<Mesh, MeshError> {
         if positions.len() > u32::MAX as usize {
             return Err(MeshError::TooManyVertices { count: positions.len() });
+        }
+        if triangles.len() > Mesh::MAX_TRIANGLES {
+            return Err(MeshError::TooManyTriangles { count: triangles.len() });
         }
         if positions.is_empty() || triangles.is_empty() {
             return Err(MeshError::Empty { vertices: positions.len(), triangles: triangles.len() });

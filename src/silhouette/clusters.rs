@@ -121,6 +121,10 @@ enum ClusterState {
 
 impl ClusteredEdges {
     /// Regroups `topology`'s records by cluster and builds each cluster's normal cone.
+    ///
+    /// Record ends are stored in `u32`: there are at most three records per face (each takes at
+    /// least one of its three half-edges), and a [`Mesh`] has at most [`Mesh::MAX_TRIANGLES`]
+    /// `= ⌊(2³² − 1) / 3⌋` faces, so every end is at most `u32::MAX`.
     pub fn new(mesh: &Mesh, topology: &Topology) -> ClusteredEdges {
         let face_count = mesh.triangles().len();
         let cluster_count = face_count.div_ceil(CLUSTER_FACES);
@@ -158,7 +162,7 @@ impl ClusteredEdges {
         border.sort_by_key(pair);
         let mut border_runs: Vec<BorderRun> = Vec::new();
         for (i, e) in border.iter().enumerate() {
-            let end = (records.len() + i + 1) as u32;
+            let end = u32::try_from(records.len() + i + 1).expect("at most 3 × Mesh::MAX_TRIANGLES records");
             match border_runs.last_mut() {
                 Some(run) if run.clusters == pair(e) => run.end = end,
                 _ => border_runs.push(BorderRun { clusters: pair(e), end }),

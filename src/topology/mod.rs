@@ -22,6 +22,31 @@ pub use diagnostics::MeshDiagnostics;
 
 use crate::mesh::Mesh;
 
+/// A topology cannot be built.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TopologyError {
+    /// More faces than `u32` half-edge offsets can hold.
+    #[error("{faces} triangles is more than the topology can count in u32 ({max}); split the mesh", max = Mesh::MAX_TRIANGLES)]
+    TooLarge { faces: usize },
+}
+
+/// Checks that `faces` triangles fit the topology's `u32` counts: at most
+/// [`Mesh::MAX_TRIANGLES`] `= ⌊(2³² − 1) / 3⌋`. Star offsets count half-edges, three per face,
+/// and every edge record consumes at least one half-edge, so both stay within `u32::MAX`; face
+/// ids then fit the 31 bits a star entry keeps for them, and never reach [`NO_FACE`].
+///
+/// ```
+/// use shadow_volume::{mesh::Mesh, topology::{TopologyError, check_face_count}};
+///
+/// assert!(check_face_count(Mesh::MAX_TRIANGLES).is_ok());
+/// let faces = Mesh::MAX_TRIANGLES + 1;
+/// assert_eq!(check_face_count(faces), Err(TopologyError::TooLarge { faces }));
+/// ```
+pub fn check_face_count(faces: usize) -> Result<(), TopologyError> {
+    if faces > Mesh::MAX_TRIANGLES { Err(TopologyError::TooLarge { faces }) } else { Ok(()) }
+}
+
 /// Marks the missing second face of a boundary-like record.
 pub const NO_FACE: u32 = u32::MAX;
 
@@ -78,12 +103,14 @@ impl Topology {
     /// ```
     pub fn build(mesh: &Mesh) -> Topology {
         Topology::from_triangles(mesh.positions().len(), mesh.triangles())
+            .expect("a Mesh holds at most Mesh::MAX_TRIANGLES triangles")
     }
 
     /// Builds the topology of raw triangles over `vertex_count` vertices. Every index must be
-    /// below `vertex_count` (a [`Mesh`] guarantees it).
-    pub fn from_triangles(vertex_count: usize, triangles: &[[u32; 3]]) -> Topology {
-        assert!(triangles.len() < (u32::MAX >> 1) as usize, "face ids must fit in 31 bits");
+    /// below `vertex_count` (a [`Mesh`] guarantees it); more than [`Mesh::MAX_TRIANGLES`]
+    /// triangles is [`TopologyError::TooLarge`] (see [`check_face_count`]).
+    pub fn from_triangles(vertex_count: usize, triangles: &[[u32; 3]]) -> Result<Topology, TopologyError> {
+        check_face_count(triangles.len())?;
         // Star offsets: half-edges filed under their smaller vertex.
         let mut offsets = vec![0u32; vertex_count + 1];
         let mut index_degenerate_faces = 0;
@@ -170,7 +197,7 @@ impl Topology {
         edges.append(&mut inconsistent);
         let inconsistent_end = edges.len();
         edges.append(&mut boundary);
-        Topology {
+        Ok(Topology {
             edges,
             manifold_end,
             inconsistent_end,
@@ -178,7 +205,7 @@ impl Topology {
             face_count: triangles.len(),
             vertex_count,
             index_degenerate_faces,
-        }
+        })
     }
 
     /// Every record: manifold, then inconsistent, then boundary-like.
