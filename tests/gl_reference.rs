@@ -342,6 +342,60 @@ fn torus_volumes_match_llvmpipe() {
     compare_cases("torus", &cases("torus", &shapes::torus(1.0, 0.35, 48, 24), 160, 120));
 }
 
+/// Issue 10's lights at awkward places: exactly on an edge and at a vertex of the cube [0, 1]³.
+/// Faces whose plane holds the light cast nothing, so no far vertex is `(0, 0, 0, 0)` (which real
+/// GL cannot clip), GL draws what the CPU does, and GL's shadow matches ray-traced truth. (Before,
+/// GL agreed with the CPU on a wrong stencil: the agreement alone cannot catch this.)
+#[test]
+fn degenerate_light_volumes_match_llvmpipe_and_truth() {
+    use shadow_volume::verify::compare::compare;
+    use shadow_volume::verify::raster::ClipControl;
+    use shadow_volume::verify::truth::{DepthRange, RayScene, TruthParams, shadow_truth};
+
+    let cube = shapes::cuboid(Vec3::ZERO, Vec3::ONE);
+    let mut out = Vec::new();
+    let mut truths = Vec::new();
+    for (name, light) in [("light on an edge", Vec3::new(0.5, 1.0, 1.0)), ("light at a vertex", Vec3::ONE)] {
+        let caster = ShadowCaster::new(&cube);
+        let bounds = cube.bounds();
+        let ground = ground_quad(bounds.center(), 60.0, default_ground_y(&bounds));
+        let light = Light::point(light).unwrap();
+        let (eye, target) = default_camera(&bounds);
+        for kind in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp] {
+            let view = View::look_at(eye, target, Vec3::Y, 0.8, 0.05, 400.0, kind, 160, 120);
+            for method in [Method::ZPass, Method::ZFail] {
+                let (scene, scene_mesh, volume) = volume_scene(&caster, &ground, &light, &view, method);
+                assert!(volume.vertices().iter().all(|v| *v != [0.0; 4]), "{name}: a (0, 0, 0, 0) vertex");
+                let rays = RayScene::new(scene_mesh.positions(), scene_mesh.triangles()).unwrap();
+                let depth_range = if view.clip_control() == ClipControl::NegOneToOne {
+                    DepthRange::NegOneToOne
+                } else {
+                    DepthRange::ZeroToOne
+                };
+                let params = TruthParams {
+                    inverse_view_projection: view.view_projection().inverse(),
+                    depth_range,
+                    width: view.width,
+                    height: view.height,
+                    light: light.homogeneous(),
+                };
+                truths.push(shadow_truth(&rays, &params).unwrap());
+                out.push(Case { name: format!("cube, {name}, {kind:?} {method:?}"), view, scene });
+            }
+        }
+    }
+    compare_cases("degenerate lights", &out);
+    let Some(exe) = gl() else { return };
+    let scenes: Vec<&Scene> = out.iter().map(|c| &c.scene).collect();
+    for ((case, truth), gl) in out.iter().zip(&truths).zip(&run_gl(exe, &scenes).unwrap()) {
+        let pixels = truth.pixels();
+        let mask: Vec<bool> = gl.stencil.iter().zip(pixels).map(|(&s, p)| s != 0 || p.back_facing_light).collect();
+        let truth_mask: Vec<Option<bool>> = pixels.iter().map(|p| p.covered.then_some(p.shadowed)).collect();
+        let (figures, _, _) = compare(case.view.width, case.view.height, &mask, &truth_mask);
+        assert_eq!(figures.gross, 0, "{}: GL's shadow against truth: {figures:?}", case.name);
+    }
+}
+
 /// The scenes above are what `verify` draws: the same stencil from the crate's own passes.
 #[test]
 fn scenes_are_what_the_verify_passes_draw() {
