@@ -7,13 +7,13 @@ use glam::Vec3;
 
 use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
-use crate::mesh::Mesh;
+use crate::mesh::{Bounds, Mesh};
 use crate::silhouette::clusters::{CLUSTER_FACES, ClusterScratch, ClusteredEdges};
 use crate::silhouette::{Casting, SilhouetteEdge};
 use crate::topology::{EdgeCounts, Topology};
 use crate::volume::{
     Caps, CpuNumbering, Extrusion, ExtrusionVertices, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer,
-    VolumeRanges, emit, finite_reach,
+    VolumeRanges, emit, finite_reach_f64,
 };
 
 /// How the silhouette is found.
@@ -67,6 +67,24 @@ pub enum VolumeBuildError {
     FiniteExtrusionImpossible,
     #[error("the volume would need {0} vertices or indices, more than u32 can count; split the mesh")]
     TooLarge(usize),
+    /// The GPU layout extrudes to infinity only: its far vertices are light-independent, so a
+    /// per-light distance cannot be expressed. Returned by [`ShadowCaster::build_indices`] for
+    /// [`Extrusion::ToRange`], whatever the light.
+    #[error(
+        "finite extrusion needs the CPU layout (ShadowCaster::build): the GPU layout's light-independent vertices only extrude to infinity"
+    )]
+    FiniteExtrusionNeedsCpuLayout,
+    /// Finite extrusion would put mesh vertex `vertex`'s far copy beyond the range of f32.
+    #[error(
+        "finite extrusion puts vertex {vertex}'s far copy beyond the range of f32 (about 3.4e38); extrude to infinity or bring the light and mesh nearer the origin"
+    )]
+    FiniteFarVertexOverflow { vertex: u32 },
+    /// In the GPU layout, the shader's `v - L` overflows f32 at mesh vertex `vertex` and would
+    /// output infinity. The CPU layout ([`ShadowCaster::build`]) rescales such far vertices exactly.
+    #[error(
+        "the GPU layout's extrusion v - L overflows f32 at vertex {vertex}, so a shader would output infinity; use the CPU layout (ShadowCaster::build), which rescales it exactly"
+    )]
+    GpuExtrusionOverflow { vertex: u32 },
 }
 
 /// Per-stage wall times of one build.
@@ -138,6 +156,7 @@ pub struct ShadowCaster {
     planes: FacePlanes,
     edges: ClusteredEdges,
     clusters_pay: bool,
+    bounds: Bounds,
 }
 
 impl ShadowCaster {
@@ -151,7 +170,8 @@ impl ShadowCaster {
         let edges = ClusteredEdges::new(&mesh, &topology);
         let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
         let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
-        ShadowCaster { mesh, topology, planes, edges, clusters_pay }
+        let bounds = mesh.bounds();
+        ShadowCaster { mesh, topology, planes, edges, clusters_pay, bounds }
     }
 
     /// The mesh as renumbered for casting.
@@ -244,7 +264,7 @@ impl ShadowCaster {
                     .filter(|&(f, _)| casting.sign(lit.contains(f as u32)) != 0);
                 let faces = casting_faces.map(|(_, t)| t.map(|i| positions[i as usize]));
                 Some(
-                    finite_reach(light.homogeneous().truncate(), range, faces)
+                    finite_reach_f64(light.homogeneous().truncate(), range, faces)
                         .ok_or(VolumeBuildError::FiniteExtrusionImpossible)?,
                 )
             }
@@ -257,6 +277,7 @@ impl ShadowCaster {
             light,
             finite_reach,
             apex,
+            overflow: None,
         };
         out.ranges = emit(
             &self.mesh,
@@ -268,7 +289,8 @@ impl ShadowCaster {
             &mut numbering,
             &mut out.indices,
         );
-        if let Err(error) = check_index_count(out.indices.len()) {
+        let overflow = numbering.overflow.map(|vertex| VolumeBuildError::FiniteFarVertexOverflow { vertex });
+        if let Some(error) = overflow.or(check_index_count(out.indices.len()).err()) {
             out.clear();
             return Err(error);
         }
@@ -276,7 +298,14 @@ impl ShadowCaster {
     }
 
     /// Builds the per-light indices of the GPU layout into `out` (cleared first, storage
-    /// reused). Only infinite extrusion: finite extrusion needs the CPU layout.
+    /// reused).
+    ///
+    /// Infinite extrusion only: [`Extrusion::ToRange`] gives
+    /// [`VolumeBuildError::FiniteExtrusionNeedsCpuLayout`] whatever the light, since the shared
+    /// far vertices cannot carry a per-light distance (an infinite volume would be clipped by
+    /// the finite far plane that finite extrusion is for). A light for which the shader's f32
+    /// `v - L` overflows at a vertex the volume uses gives
+    /// [`VolumeBuildError::GpuExtrusionOverflow`]; [`build`](Self::build) handles it.
     pub fn build_indices(
         &self,
         light: &Light,
@@ -284,9 +313,11 @@ impl ShadowCaster {
         scratch: &mut VolumeScratch,
         out: &mut VolumeIndexBuffer,
     ) -> Result<VolumeStats, VolumeBuildError> {
-        let options = VolumeOptions { extrusion: Extrusion::Infinite, ..*options };
+        if options.extrusion == Extrusion::ToRange {
+            return Err(VolumeBuildError::FiniteExtrusionNeedsCpuLayout);
+        }
         self.check_vertex_count()?;
-        let pass = self.silhouette(light, &options, scratch)?;
+        let pass = self.silhouette(light, options, scratch)?;
         out.indices.clear();
         let mut numbering = GpuNumbering { vertex_count: self.mesh.positions().len() as u32 };
         out.ranges = emit(
@@ -299,12 +330,27 @@ impl ShadowCaster {
             &mut numbering,
             &mut out.indices,
         );
-        if let Err(error) = check_index_count(out.indices.len()) {
+        let overflow =
+            self.shader_overflow(light, &out.indices).map(|vertex| VolumeBuildError::GpuExtrusionOverflow { vertex });
+        if let Some(error) = overflow.or(check_index_count(out.indices.len()).err()) {
             out.indices.clear();
             out.ranges = VolumeRanges::default();
             return Err(error);
         }
         Ok(pass.stats(&scratch.silhouette, out.ranges))
+    }
+
+    /// The first mesh vertex whose far copy in `indices` (GPU layout) a shader cannot extrude
+    /// from a point light in f32. None overflows when the bounds' corners do not: f32
+    /// subtraction is monotonic.
+    fn shader_overflow(&self, light: &Light, indices: &[u32]) -> Option<u32> {
+        let l = light.homogeneous().truncate();
+        if light.is_directional() || ((self.bounds.min - l).is_finite() && (self.bounds.max - l).is_finite()) {
+            return None;
+        }
+        let positions = self.mesh.positions();
+        let n = positions.len() as u32;
+        indices.iter().filter(|&&i| i >= n).map(|&i| i - n).find(|&v| !(positions[v as usize] - l).is_finite())
     }
 
     /// Both layouts number up to 2N + 1 vertices (near and far copies, and an apex) in u32.

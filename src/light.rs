@@ -88,7 +88,9 @@ impl Light {
     }
 
     /// Where `point` goes when extruded to infinity: (v - L, 0) for a point light, the single
-    /// apex (d, 0) for a directional light. This is the lecture's worked example:
+    /// apex (d, 0) for a directional light. The result is always finite: where `v - L`
+    /// overflows f32 (coordinates near ±3.4e38), it is computed in f64 and halved, which denotes
+    /// the same point at infinity. This is the lecture's worked example:
     ///
     /// ```
     /// use glam::{Vec3, Vec4};
@@ -103,6 +105,15 @@ impl Light {
     pub fn extrude(&self, point: Vec3) -> Vec4 {
         // One formula for both kinds, the same one a GPU extrusion shader uses. Adding +0.0
         // turns -0.0 into 0.0, so equal inputs give bit-identical outputs in every layout.
-        (point * self.position.w - self.position.truncate() + Vec3::ZERO).extend(0.0)
+        let far = point * self.position.w - self.position.truncate() + Vec3::ZERO;
+        if far.is_finite() { far.extend(0.0) } else { self.extrude_halved(point) }
+    }
+
+    /// `(v - L) / 2` in f64: each coordinate of `v - L` is below 2 × f32::MAX in magnitude, so
+    /// the half rounds to a finite f32, and scaling a w = 0 point keeps the point it denotes.
+    #[cold]
+    fn extrude_halved(&self, point: Vec3) -> Vec4 {
+        let far = (point.as_dvec3() * self.position.w as f64 - self.position.truncate().as_dvec3()) * 0.5;
+        (far.as_vec3() + Vec3::ZERO).extend(0.0)
     }
 }

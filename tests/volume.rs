@@ -412,3 +412,156 @@ fn coincident_silhouette_edges_of_different_meshes_split_the_same_way() {
         assert_eq!(ta, tb_reversed);
     }
 }
+
+/// Far vertices of a finite extrusion, with the mesh vertex each one extrudes: in the CPU layout
+/// every near copy `(p, 1)` is followed by its far copy.
+fn finite_far_vertices(volume: &VolumeBuffers) -> Vec<(DVec3, DVec3)> {
+    let as_point = |v: HVertex| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+    volume.vertices().chunks_exact(2).map(|pair| (as_point(pair[0]), as_point(pair[1]))).collect()
+}
+
+#[test]
+fn finite_extrusion_far_from_the_light_keeps_far_vertices_beyond_the_range() {
+    // A face at x = 2e19: |p - L| overflows f32 when squared, which once sent every far vertex
+    // onto the light and turned the volume around.
+    let face = Mesh::new(
+        vec![Vec3::new(2e19, 0.0, 0.0), Vec3::new(2e19, 1e19, 0.0), Vec3::new(2e19, 0.0, 1e19)],
+        vec![[0, 1, 2]],
+    )
+    .unwrap();
+    let caster = ShadowCaster::new(&face);
+    let light = Light::point(Vec3::ZERO).unwrap().with_range(1.0).unwrap();
+    let options = VolumeOptions { casting: Casting::TwoSided, extrusion: Extrusion::ToRange, ..Default::default() };
+    let volume = build(&caster, &light, options);
+    assert_closed(&volume);
+    let pairs = finite_far_vertices(&volume);
+    assert_eq!(pairs.len(), 3);
+    for (near, far) in pairs {
+        // On the ray from the light through the near vertex, and beyond it.
+        assert!(far.length() > near.length() && far.length() > 1.0, "far {far:?} for near {near:?}");
+        assert!(near.normalize().dot(far.normalize()) > 1.0 - 1e-6, "far {far:?} off the ray through {near:?}");
+    }
+    // Nothing within the range is shadowed: the face is far beyond it.
+    for p in [DVec3::new(0.5, 0.0, 0.0), DVec3::new(0.9, 0.1, 0.1), DVec3::new(-0.5, 0.2, 0.0)] {
+        assert_eq!(volume_winding(&volume, &light, p).round(), 0.0, "point {p:?}");
+    }
+}
+
+/// A closed box whose far corner is near 3e38, and a point light at z = -1e38: v - L overflows
+/// f32 (4e38) for every vertex.
+fn box_near_f32_max() -> (Mesh, Light) {
+    let mesh = shapes::cuboid(Vec3::new(0.0, 0.0, 2e38), Vec3::new(1e37, 1e37, 3e38));
+    (mesh, Light::point(Vec3::new(1.0, 1.0, -1e38)).unwrap())
+}
+
+#[test]
+fn infinite_extrusion_past_f32_max_is_rescaled_exactly() {
+    let (mesh, light) = box_near_f32_max();
+    let caster = ShadowCaster::new(&mesh);
+    for caps in [Caps::ZPass, Caps::ZFail] {
+        let volume = build(&caster, &light, VolumeOptions { caps, ..Default::default() });
+        assert!(volume.ranges().side_indices > 0);
+        if caps == Caps::ZFail {
+            assert_closed(&volume);
+        }
+        let l = light.homogeneous().truncate().as_dvec3();
+        for pair in volume.vertices().chunks_exact(2) {
+            let [near, far] = [pair[0], pair[1]];
+            assert!(far.iter().all(|c| c.is_finite()), "non-finite far vertex {far:?}");
+            assert_eq!((near[3], far[3]), (1.0, 0.0));
+            // The far copy is the point at infinity in the direction v - L (any positive scale).
+            let v = DVec3::new(near[0] as f64, near[1] as f64, near[2] as f64);
+            let direction = DVec3::new(far[0] as f64, far[1] as f64, far[2] as f64);
+            let expected = (v - l).normalize();
+            assert!(direction.normalize().dot(expected) > 1.0 - 1e-12, "{far:?} is not along {expected:?}");
+        }
+    }
+}
+
+#[test]
+fn finite_extrusion_past_f32_max_is_a_typed_error_naming_the_vertex() {
+    // Light at -3.4e38, faces up to 3.4e38: every far copy lies beyond f32::MAX.
+    let mesh = shapes::cuboid(Vec3::new(0.0, 0.0, 3.3e38), Vec3::new(1e37, 1e37, 3.4e38));
+    let caster = ShadowCaster::new(&mesh);
+    let light = Light::point(Vec3::new(0.0, 0.0, -3.4e38)).unwrap().with_range(1.0).unwrap();
+    let options = VolumeOptions { casting: Casting::TwoSided, extrusion: Extrusion::ToRange, ..Default::default() };
+    let mut volume = VolumeBuffers::new();
+    let err = caster.build(&light, &options, &mut VolumeScratch::new(), &mut volume).unwrap_err();
+    let VolumeBuildError::FiniteFarVertexOverflow { vertex } = err else { panic!("{err:?}") };
+    assert!((vertex as usize) < mesh.positions().len());
+    assert!(volume.vertices().is_empty(), "no partial volume is left behind");
+}
+
+#[test]
+fn gpu_layout_refuses_extrusions_its_f32_shader_would_overflow() {
+    let (mesh, light) = box_near_f32_max();
+    let caster = ShadowCaster::new(&mesh);
+    let mut indices = VolumeIndexBuffer::new();
+    let err =
+        caster.build_indices(&light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut indices).unwrap_err();
+    let VolumeBuildError::GpuExtrusionOverflow { vertex } = err else { panic!("{err:?}") };
+    let p = mesh.positions()[vertex as usize];
+    assert!(!(p - light.homogeneous().truncate()).is_finite(), "vertex {vertex} at {p:?} does not overflow");
+    assert!(indices.indices().is_empty());
+    // The same mesh under a light the shader can extrude is accepted.
+    let near = Light::point(Vec3::new(1.0, 1.0, 1e38)).unwrap();
+    caster.build_indices(&near, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut indices).unwrap();
+}
+
+#[test]
+fn finite_extrusion_errors_are_typed_in_both_layouts() {
+    let caster = ShadowCaster::new(&shapes::cuboid(Vec3::ZERO, Vec3::ONE));
+    let unranged = Light::point(Vec3::new(0.5, 3.0, 0.5)).unwrap();
+    let ranged = unranged.with_range(5.0).unwrap();
+    // Inside, 2^-24 below the top face: no finite far cap of that face clears the range.
+    let touching = Light::point(Vec3::new(0.5, 0.4, 1.0 - f32::EPSILON / 2.0)).unwrap().with_range(5.0).unwrap();
+    let finite = VolumeOptions { extrusion: Extrusion::ToRange, ..Default::default() };
+    let cpu = |light: &Light| caster.build(light, &finite, &mut VolumeScratch::new(), &mut VolumeBuffers::new());
+    let gpu =
+        |light: &Light| caster.build_indices(light, &finite, &mut VolumeScratch::new(), &mut VolumeIndexBuffer::new());
+    assert_eq!(cpu(&unranged).unwrap_err(), VolumeBuildError::ExtrusionNeedsRange);
+    assert_eq!(cpu(&touching).unwrap_err(), VolumeBuildError::FiniteExtrusionImpossible);
+    cpu(&ranged).unwrap();
+    // The GPU layout's far vertices are light-independent and extrude to infinity: it never
+    // returns a volume for finite extrusion, whatever the light.
+    for light in [unranged, ranged, touching] {
+        assert_eq!(gpu(&light).unwrap_err(), VolumeBuildError::FiniteExtrusionNeedsCpuLayout, "{light:?}");
+    }
+    let infinite = VolumeOptions::default();
+    caster.build_indices(&ranged, &infinite, &mut VolumeScratch::new(), &mut VolumeIndexBuffer::new()).unwrap();
+}
+
+/// `bake` on the box near f32::MAX writes finite vertices in every format.
+#[cfg(feature = "cli")]
+#[test]
+fn bake_writes_no_non_finite_vertex() {
+    use std::fmt::Write as _;
+    let (mesh, light) = box_near_f32_max();
+    let dir = std::env::temp_dir().join(format!("shadow-volume-h3-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut obj = String::new();
+    for p in mesh.positions() {
+        writeln!(obj, "v {:e} {:e} {:e}", p.x, p.y, p.z).unwrap();
+    }
+    for t in mesh.triangles() {
+        writeln!(obj, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1).unwrap();
+    }
+    let (input, svol, out_obj) = (dir.join("box.obj"), dir.join("box.svol"), dir.join("volume.obj"));
+    std::fs::write(&input, obj).unwrap();
+    let l = light.homogeneous();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_shadow-volume"))
+        .args(["bake", input.to_str().unwrap(), "--quiet", "--light", &format!("point:{},{},{}", l.x, l.y, l.z)])
+        .args(["-o", svol.to_str().unwrap(), "--obj", out_obj.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "bake failed: {}", String::from_utf8_lossy(&out.stderr));
+    let written = std::fs::read_to_string(&out_obj).unwrap();
+    let vertex_lines: Vec<&str> = written.lines().filter(|l| l.starts_with("v ")).collect();
+    assert!(!vertex_lines.is_empty());
+    for line in vertex_lines {
+        assert!(line.split_whitespace().skip(1).all(|c| c.parse::<f32>().unwrap().is_finite()), "{line}");
+    }
+    let file = shadow_volume::bake::svol::SvolFile::open(&svol).unwrap();
+    assert_eq!(file.len(), 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -23,15 +23,27 @@ pub enum Extrusion {
 
 /// The far distance for finite extrusion: the least `D` such that, for every casting face,
 /// the flat triangle through its vertices pushed to distance `D` from the light lies outside
-/// the sphere of `range`, and `D` is beyond every vertex. With `g` the distance from the light
-/// to the triangle through the face's unit directions, that is `D = range / min g`. `None` when
-/// some face's directions surround the light (`g = 0`: the light touches the face), where no
-/// finite volume exists.
+/// the sphere of `range`, and `D` is beyond every vertex, even once the far vertices are rounded
+/// to f32. With `g` the distance from the light to the triangle through the face's unit
+/// directions, that is about `D = range / min g`. `None` when some face's directions surround the
+/// light (`g = 0`: the light touches the face), where no finite volume exists, or when `D` is
+/// beyond f32.
 pub fn finite_reach(light: Vec3, range: f32, faces: impl Iterator<Item = [Vec3; 3]>) -> Option<f32> {
+    let reach = finite_reach_f64(light, range, faces)?;
+    // Rounded up, so that the margins below survive the conversion.
+    let rounded = reach as f32;
+    let rounded = if (rounded as f64) < reach { rounded.next_up() } else { rounded };
+    rounded.is_finite().then_some(rounded)
+}
+
+/// [`finite_reach`] in f64, unrounded and unbounded: `None` only when the light touches a face.
+pub(crate) fn finite_reach_f64(light: Vec3, range: f32, faces: impl Iterator<Item = [Vec3; 3]>) -> Option<f64> {
+    let light = light.as_dvec3();
     let mut least = 1.0f64;
     let mut farthest = 0.0f64;
     for face in faces {
-        let offsets = face.map(|v| (v - light).as_dvec3());
+        // In f64: the f32 difference overflows for coordinates past about 1.7e38.
+        let offsets = face.map(|v| v.as_dvec3() - light);
         let lengths = offsets.map(|o| o.length());
         if lengths.contains(&0.0) {
             return None;
@@ -43,8 +55,19 @@ pub fn finite_reach(light: Vec3, range: f32, faces: impl Iterator<Item = [Vec3; 
     if least < 1e-6 {
         return None;
     }
-    let reach = (range as f64 * (1.0 + 1e-4) / least).max(farthest * (1.0 + 1.0 / 1024.0));
-    (reach < f32::MAX as f64).then_some(reach as f32)
+    // A far vertex L + u D (|u| = 1) is computed in f64 and rounded to f32, which moves each
+    // coordinate by at most 2^-24 (|L_k| + |u_k| D), so the vertex, and any point of a far cap
+    // triangle, by at most δ = c (|L| + D), c = 2^-24. Ask the clearances of the exact far cap
+    // (slack 1e-4 of the range) and of the far vertices beyond their near copies (slack 1/1024)
+    // after that move:
+    //   D g - δ ≥ range (1 + 1e-4)       ⇔  D ≥ (range (1 + 1e-4) + c |L|) / (g - c),
+    //   D - δ ≥ farthest (1 + 1/1024)    ⇔  D ≥ (farthest (1 + 1/1024) + c |L|) / (1 - c),
+    // where g ≥ 1e-6 > c.
+    let c = f32::EPSILON as f64 / 2.0;
+    let drift = c * light.length();
+    let clear_of_range = (range as f64 * (1.0 + 1e-4) + drift) / (least - c);
+    let beyond_vertices = (farthest * (1.0 + 1.0 / 1024.0) + drift) / (1.0 - c);
+    Some(clear_of_range.max(beyond_vertices))
 }
 
 /// Which parts a volume has.
@@ -57,15 +80,22 @@ pub enum Caps {
     ZFail,
 }
 
-/// The far copy of `p` under finite extrusion to distance `reach` from a point light at `light`.
+/// The far copy of `p` under finite extrusion to distance `reach` from a point light at `light`,
+/// computed in f64. A coordinate beyond f32 comes out infinite.
 #[inline]
 pub fn finite_far_vertex(p: Vec3, light: Vec3, reach: f32) -> HVertex {
-    let offset = p - light;
+    far_vertex_f64(p, light, reach as f64)
+}
+
+#[inline]
+fn far_vertex_f64(p: Vec3, light: Vec3, reach: f64) -> HVertex {
+    let light = light.as_dvec3();
+    let offset = p.as_dvec3() - light;
     let length = offset.length();
     if length == 0.0 {
         return p.extend(1.0).to_array();
     }
-    (light + offset * (reach / length)).extend(1.0).to_array()
+    (light + offset * (reach / length)).as_vec3().extend(1.0).to_array()
 }
 
 /// Numbers the near and far copies of mesh vertices in an output layout.
@@ -201,9 +231,11 @@ pub(crate) struct CpuNumbering<'a> {
     pub positions: &'a [Vec3],
     pub light: &'a Light,
     /// `Some(reach)` for finite extrusion (see [`finite_reach`]).
-    pub finite_reach: Option<f32>,
+    pub finite_reach: Option<f64>,
     /// Index of the shared apex of a directional light.
     pub apex: Option<u32>,
+    /// The first mesh vertex whose finite far copy is beyond f32: the volume is then unusable.
+    pub overflow: Option<u32>,
 }
 
 impl CpuNumbering<'_> {
@@ -217,10 +249,17 @@ impl CpuNumbering<'_> {
             let p = self.positions[v];
             self.vertices.push(p.extend(1.0).to_array());
             if self.apex.is_none() {
-                self.vertices.push(match self.finite_reach {
-                    Some(reach) => finite_far_vertex(p, self.light.homogeneous().truncate(), reach),
+                let far = match self.finite_reach {
+                    Some(reach) => {
+                        let far = far_vertex_f64(p, self.light.homogeneous().truncate(), reach);
+                        if !far.iter().all(|c| c.is_finite()) {
+                            self.overflow.get_or_insert(vertex);
+                        }
+                        far
+                    }
                     None => self.light.extrude(p).to_array(),
-                });
+                };
+                self.vertices.push(far);
             }
         }
         self.map.entries[v][1]

@@ -125,7 +125,7 @@ pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRange
 mod build;
 
 pub use build::{Caps, Extrusion, VertexMap, finite_far_vertex, finite_reach};
-pub(crate) use build::{CpuNumbering, GpuNumbering, emit};
+pub(crate) use build::{CpuNumbering, GpuNumbering, emit, finite_reach_f64};
 
 use crate::light::Light;
 use crate::mesh::Mesh;
@@ -154,7 +154,8 @@ impl ExtrusionVertices {
         &self.vertices
     }
 
-    /// What the vertex shader outputs for vertex `index` under `light` (a CPU reference).
+    /// What the vertex shader outputs for vertex `index` under `light` (a CPU reference, exact
+    /// for every volume [`build_indices`](crate::caster::ShadowCaster::build_indices) accepts).
     pub fn shade(&self, index: u32, light: &Light) -> HVertex {
         let v = self.vertices[index as usize];
         if v[3] == 1.0 { v } else { light.extrude(glam::Vec3::new(v[0], v[1], v[2])).to_array() }
