@@ -565,3 +565,40 @@ fn bake_writes_no_non_finite_vertex() {
     assert_eq!(file.len(), 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Distance from `q` to the closed triangle `t`.
+fn distance_to_triangle(t: [DVec3; 3], q: DVec3) -> f64 {
+    let n = (t[1] - t[0]).cross(t[2] - t[0]);
+    let over_face = (0..3).all(|k| (t[(k + 1) % 3] - t[k]).cross(q - t[k]).dot(n) >= 0.0);
+    if over_face && n.length_squared() > 0.0 {
+        return (q - t[0]).dot(n).abs() / n.length();
+    }
+    (0..3)
+        .map(|k| {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let s = ((q - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+            (q - (a + (b - a) * s)).length()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn finite_far_caps_clear_the_range_after_rounding_to_f32() {
+    // Far from the origin, the f32 rounding of far vertices (about 2^-24 of their coordinates)
+    // dwarfs a slack relative to the range: the reach must cover it.
+    for offset in [1e3f32, 1e5, 1e6, 3e7] {
+        let light = Light::point(Vec3::new(offset, -offset, 0.5 * offset)).unwrap().with_range(4.0).unwrap();
+        let l = light.homogeneous().truncate();
+        let sphere = shapes::icosphere(l + Vec3::new(2.5, 0.3, -0.2), 1.0, 2);
+        let caster = ShadowCaster::new(&sphere);
+        let options =
+            VolumeOptions { extrusion: Extrusion::ToRange, range_cull: RangeCulling::Off, ..Default::default() };
+        let volume = build(&caster, &light, options);
+        assert!(volume.ranges().far_cap_indices > 0);
+        for t in volume.triangles(volume.ranges().far_cap()) {
+            let t = t.map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64));
+            let d = distance_to_triangle(t, l.as_dvec3());
+            assert!(d > 4.0, "offset {offset}: a far cap triangle is {d} from the light, inside its range 4");
+        }
+    }
+}

@@ -18,7 +18,7 @@ use serde_json::json;
 use shadow_volume::Light;
 use shadow_volume::bake::glb::{FiniteReach, save_glb_atomic};
 use shadow_volume::bake::lights::load_lights;
-use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, mesh_hash, save_svol_atomic};
+use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, WriteError, mesh_hash, save_svol_atomic};
 use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, VolumeStats};
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::silhouette::Casting;
@@ -210,7 +210,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
                 volume,
             })
             .collect();
-        save_svol_atomic(path, &entries)?;
+        save_svol_atomic(path, &entries).map_err(|e| svol_write_error(path, &selected, e))?;
         svol_json = json!({
             "path": path.display().to_string(),
             "entries": entries.len(),
@@ -365,6 +365,18 @@ fn describe_light(light: &Light) -> String {
     }
 }
 
+/// A `.svol` write error that names the file and, for a problem in one entry, the light (by its
+/// index in the full list) whose volume it holds.
+fn svol_write_error(path: &Path, selected: &[(usize, Light)], error: WriteError) -> CliError {
+    let entry = match error {
+        WriteError::Io { .. } => return error.into(), // names the path already
+        WriteError::BadVolume { entry, .. } | WriteError::ExtrusionNeedsRange { entry } => selected.get(entry),
+        _ => None,
+    };
+    let light = entry.map(|(k, light)| format!("light {k} ({}): ", describe_light(light))).unwrap_or_default();
+    CliError(format!("cannot write {}: {light}{}", path.display(), CliError::from(error)))
+}
+
 fn file_len(path: &Path) -> Option<u64> {
     std::fs::metadata(path).ok().map(|m| m.len())
 }
@@ -385,4 +397,22 @@ pub fn write_obj(out: &mut dyn Write, volumes: &[VolumeBuffers]) -> std::io::Res
         base += volume.vertices().len();
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+    use shadow_volume::volume::VolumeError;
+
+    use super::*;
+
+    #[test]
+    fn svol_errors_name_the_file_and_the_light() {
+        let light = Light::point(Vec3::new(1.0, 1.0, -1e38)).unwrap();
+        let error = WriteError::BadVolume { entry: 1, source: VolumeError::NonFiniteVertex { vertex: 7 } };
+        let message = svol_write_error(Path::new("out/scene.svol"), &[(0, light), (5, light)], error).0;
+        assert!(message.contains("out/scene.svol"), "{message}");
+        assert!(message.contains("light 5 (point:1,1,"), "{message}");
+        assert!(message.contains("vertex 7 is not finite"), "{message}");
+    }
 }

@@ -17,7 +17,8 @@ pub enum Extrusion {
     /// Finite (w = 1), just past the light's range sphere: the lecture's far-plane remedy for
     /// attenuated lights. Every far vertex goes to one distance `D` from the light, chosen per
     /// light from the casting faces so that each far cap triangle (and so each side's far
-    /// edge) lies wholly outside the range sphere: see [`finite_reach`].
+    /// edge) lies wholly outside the range sphere: see [`finite_reach`]. CPU layout only: the
+    /// GPU layout's light-independent far vertices can only go to infinity.
     ToRange,
 }
 
