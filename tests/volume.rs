@@ -384,13 +384,14 @@ fn range_culling_skips_far_faces_and_matches_in_both_scan_orders() {
 
 #[test]
 fn coincident_silhouette_edges_of_different_meshes_split_the_same_way() {
-    // Two boxes touching along x = 1: under a light above, both outlines contain the edge
-    // (1,1,0)-(1,1,1), traversed in opposite directions. Their side quads on it must be split by
-    // the same diagonal, so each mesh's triangles there are exactly the other's, reversed.
+    // Two boxes touching along the edge (1,1,0)-(1,1,1): under a light above and towards -x,
+    // both outlines contain it (a's top lit and +x side back, b's -x side lit and bottom back),
+    // traversed in opposite directions. Their side quads on it must be split by the same
+    // diagonal, so each mesh's triangles there are exactly the other's, reversed. (Boxes sharing
+    // the face x = 1 would need the light in that plane, where those faces cast nothing.)
     let a = shapes::cuboid(Vec3::ZERO, Vec3::ONE);
-    let b = shapes::cuboid(Vec3::new(1.0, 0.0, 0.0), Vec3::new(2.0, 1.0, 1.0));
-    // Lights in the plane x = 1 leave both touching faces unlit, so the edge is on both outlines.
-    for light in [Light::point(Vec3::new(1.0, 4.0, 0.4)).unwrap(), Light::point(Vec3::new(1.0, 3.0, 0.8)).unwrap()] {
+    let b = shapes::cuboid(Vec3::new(1.0, 1.0, 0.0), Vec3::new(2.0, 2.0, 1.0));
+    for light in [Light::point(Vec3::new(0.4, 4.0, 0.4)).unwrap(), Light::point(Vec3::new(0.2, 3.0, 0.8)).unwrap()] {
         let ends = [Vec3::new(1.0, 1.0, 0.0), Vec3::new(1.0, 1.0, 1.0)];
         let quad: Vec<HVertex> =
             ends.iter().flat_map(|&p| [p.extend(1.0).to_array(), light.extrude(p).to_array()]).collect();
