@@ -3,8 +3,10 @@
 
 pub mod compare;
 pub mod planar;
+pub mod projective;
 pub mod raster;
 #[cfg(feature = "truth")]
 pub mod run;
+pub mod shadow_map;
 #[cfg(feature = "truth")]
 pub mod truth;

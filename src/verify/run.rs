@@ -153,34 +153,7 @@ pub fn verify_with(
     let stencil = fb.stencil().to_vec();
     let pixels = truth.pixels();
     let mask: Vec<bool> = stencil.iter().zip(pixels).map(|(&s, p)| s != 0 || p.back_facing_light).collect();
-    let truth_mask: Vec<Option<bool>> = pixels.iter().map(|p| p.covered.then_some(p.shadowed)).collect();
-    let (mut figures, classes, mut gross) = compare(view.width, view.height, &mask, &truth_mask);
-    // Pixel centres 1 px apart cannot see a truth boundary around a sliver narrower than a
-    // pixel. Before calling a candidate gross, sample truth over the square within 1 px of it
-    // at GROSS_SAMPLE_STEP. Only a handful of candidates are refined: a run with more is
-    // failing anyway, and its count is then an upper bound.
-    let w = view.width as usize;
-    let steps = (1.0 / GROSS_SAMPLE_STEP) as i32;
-    let refine = figures.gross <= MAX_REFINED_CANDIDATES;
-    for (i, is_gross) in gross.iter_mut().enumerate().filter(|(_, g)| **g && refine) {
-        let (cx, cy) = ((i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
-        let center = truth_mask[i];
-        let near_boundary = (-steps..=steps).any(|dy| {
-            (-steps..=steps).any(|dx| {
-                let p = shade_sample(
-                    &rays,
-                    &params,
-                    cx + dx as f32 * GROSS_SAMPLE_STEP,
-                    cy + dy as f32 * GROSS_SAMPLE_STEP,
-                );
-                p.covered.then_some(p.shadowed) != center
-            })
-        });
-        if near_boundary {
-            *is_gross = false;
-            figures.gross -= 1;
-        }
-    }
+    let (figures, classes, gross) = figures_against_truth(&rays, &params, &truth, &mask);
     Ok(VerifyOutcome {
         figures,
         classes,
@@ -192,6 +165,44 @@ pub fn verify_with(
         stats,
         timings: VerifyTimings { depth_pass: depth_time, volume_pass: volume_time, truth: truth_time },
     })
+}
+
+/// Compares a shadow `mask` (row 0 at the top) with `truth`, rendered from `rays` with
+/// `params`. A candidate gross mismatch is refined by sampling truth within 1 px of it at
+/// [`GROSS_SAMPLE_STEP`] (for up to [`MAX_REFINED_CANDIDATES`] candidates; with more, the gross
+/// count is an upper bound).
+pub fn figures_against_truth(
+    rays: &RayScene,
+    params: &TruthParams,
+    truth: &TruthImage,
+    mask: &[bool],
+) -> (Figures, Vec<PixelClass>, Vec<bool>) {
+    let pixels = truth.pixels();
+    let truth_mask: Vec<Option<bool>> = pixels.iter().map(|p| p.covered.then_some(p.shadowed)).collect();
+    let (mut figures, classes, mut gross) = compare(params.width, params.height, mask, &truth_mask);
+    // Pixel centres 1 px apart cannot see a truth boundary around a sliver narrower than a
+    // pixel. Before calling a candidate gross, sample truth over the square within 1 px of it
+    // at GROSS_SAMPLE_STEP. Only a handful of candidates are refined: a run with more is
+    // failing anyway, and its count is then an upper bound.
+    let w = params.width as usize;
+    let steps = (1.0 / GROSS_SAMPLE_STEP) as i32;
+    let refine = figures.gross <= MAX_REFINED_CANDIDATES;
+    for (i, is_gross) in gross.iter_mut().enumerate().filter(|(_, g)| **g && refine) {
+        let (cx, cy) = ((i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
+        let center = truth_mask[i];
+        let near_boundary = (-steps..=steps).any(|dy| {
+            (-steps..=steps).any(|dx| {
+                let p =
+                    shade_sample(rays, params, cx + dx as f32 * GROSS_SAMPLE_STEP, cy + dy as f32 * GROSS_SAMPLE_STEP);
+                p.covered.then_some(p.shadowed) != center
+            })
+        });
+        if near_boundary {
+            *is_gross = false;
+            figures.gross -= 1;
+        }
+    }
+    (figures, classes, gross)
 }
 
 /// Picks the counting method for a camera, conservatively: z-pass only when no point of the

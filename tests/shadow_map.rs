@@ -1,0 +1,310 @@
+//! Shadow maps drawn with the CPU rasterizer, checked against ray-traced truth: resolution,
+//! bias (acne), PCF, cube maps, cascades, and the projective texture matrix they look up with.
+#![cfg(feature = "truth")]
+
+use glam::{Vec3, Vec4};
+use shadow_volume::Light;
+use shadow_volume::caster::ShadowCaster;
+use shadow_volume::mesh::{Mesh, shapes};
+use shadow_volume::verify::compare::{Figures, ProjectionKind, View};
+use shadow_volume::verify::projective::{projective_texture_matrix, texture_bias};
+use shadow_volume::verify::raster::Framebuffer;
+use shadow_volume::verify::run::{figures_against_truth, ground_quad, scene_mesh};
+use shadow_volume::verify::shadow_map::{
+    Bias, DEFAULT_CASCADES, Filter, Layout, MAX_RESOLUTION, PRACTICAL_SPLIT_LAMBDA, Pcf, ShadowMap, ShadowMapError,
+    practical_splits,
+};
+use shadow_volume::verify::truth::{DepthRange, RayScene, TruthParams, shadow_truth};
+
+const W: u32 = 160;
+const H: u32 = 120;
+
+struct Scene {
+    caster: Mesh,
+    scene: Mesh,
+    indices: Vec<u32>,
+    view: View,
+}
+
+/// A box hanging over a wide ground, seen obliquely from outside.
+fn hanging_box() -> Scene {
+    let caster = shapes::cuboid(Vec3::new(-1.0, 1.5, -1.0), Vec3::new(1.0, 2.5, 1.0));
+    let scene = scene_mesh(&ShadowCaster::new(&caster), Some(&ground_quad(Vec3::ZERO, 40.0, 0.0)));
+    let indices = scene.triangles().iter().flatten().copied().collect();
+    let view = View::look_at(
+        Vec3::new(6.0, 5.0, 6.0),
+        Vec3::new(0.0, 0.5, 0.0),
+        Vec3::Y,
+        0.9,
+        0.05,
+        100.0,
+        ProjectionKind::ReverseZ,
+        W,
+        H,
+    );
+    Scene { caster, scene, indices, view }
+}
+
+/// Renders the map with `render`, shadows the camera image with `filter`, and compares with
+/// truth.
+fn errors(s: &Scene, light: &Light, filter: Filter, render: impl FnOnce(&mut ShadowMap)) -> (Figures, ShadowMap) {
+    let mut map = ShadowMap::new();
+    render(&mut map);
+    let (mut fb, mut mask) = (None, Vec::new());
+    map.shadow_view(&s.view, s.scene.positions(), &s.indices, &filter, &mut fb, &mut mask).unwrap();
+    let rays = RayScene::from_mesh(&s.scene);
+    let params = TruthParams {
+        inverse_view_projection: s.view.view_projection().inverse(),
+        depth_range: DepthRange::ZeroToOne,
+        width: W,
+        height: H,
+        light: light.homogeneous(),
+    };
+    let truth = shadow_truth(&rays, &params).unwrap();
+    let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask);
+    assert!(figures.covered > (W * H) as usize / 2, "the scene fills the view");
+    assert!(figures.truth_shadowed > 500, "the view sees shadow: {figures:?}");
+    (figures, map)
+}
+
+fn point_map(s: &Scene, light: &Light, resolution: u32, filter: Filter) -> (Figures, ShadowMap) {
+    errors(s, light, filter, |map| {
+        map.render(light, &s.caster.bounds(), s.scene.positions(), &s.indices, resolution).unwrap()
+    })
+}
+
+fn mismatches(f: &Figures) -> usize {
+    f.false_shadow + f.leak
+}
+
+fn oblique_light() -> Light {
+    Light::point(Vec3::new(-3.0, 6.0, -2.0)).unwrap()
+}
+
+#[test]
+fn the_texture_matrix_gives_the_direct_coordinates() {
+    let eye_view = glam::camera::rh::view::look_at_mat4(Vec3::new(4.0, 3.0, 5.0), Vec3::ZERO, Vec3::Y);
+    let light_view = glam::camera::rh::view::look_at_mat4(Vec3::new(-2.0, 7.0, 1.0), Vec3::ZERO, Vec3::Z);
+    let light_projection = glam::camera::rh::proj::directx::perspective_infinite_reverse(1.2, 1.0, 0.3);
+    let texture = projective_texture_matrix(light_projection, light_view, eye_view);
+    let mut state = 7u64;
+    let mut next = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 40) as f32 / (1u64 << 24) as f32 * 6.0 - 3.0
+    };
+    for _ in 0..200 {
+        let world = Vec3::new(next(), next(), next());
+        // Direct: world to light clip space, divide, then NDC to texture coordinates.
+        let clip = light_projection * light_view * world.extend(1.0);
+        let ndc = clip.truncate() / clip.w;
+        let direct = Vec3::new(ndc.x * 0.5 + 0.5, ndc.y * 0.5 + 0.5, ndc.z);
+        let through = texture * (eye_view * world.extend(1.0));
+        let through = through.truncate() / through.w;
+        assert!((through - direct).abs().max_element() < 1e-4, "{world}: {through} vs {direct}");
+    }
+    assert_eq!(texture_bias() * Vec4::new(1.0, -1.0, 0.5, 1.0), Vec4::new(1.0, 0.0, 0.5, 1.0));
+    // A wrong matrix order would not agree: the eye view left out.
+    let without_eye = texture_bias() * light_projection * light_view;
+    let p = eye_view * Vec4::new(1.0, 0.5, -0.5, 1.0);
+    assert!(((without_eye * p) / (without_eye * p).w - (texture * p) / (texture * p).w).length() > 0.01);
+}
+
+#[test]
+fn lookups_go_through_the_texture_matrix_of_the_eye() {
+    // The same world point, given in two eye spaces, gets the same answer.
+    let s = hanging_box();
+    let light = oblique_light();
+    let mut map = ShadowMap::new();
+    map.render(&light, &s.caster.bounds(), s.scene.positions(), &s.indices, 512).unwrap();
+    let filter = Filter::default();
+    let points = [Vec3::new(1.5, 0.0, 1.5), Vec3::new(6.0, 0.0, -4.0), Vec3::new(0.0, 2.5, 0.0)];
+    let world: Vec<f32> = points.iter().map(|&p| map.shadow_at(p, Vec3::Y, &filter)).collect();
+    assert_eq!(world, [1.0, 0.0, 0.0], "under the box, far away, on its lit top");
+    map.set_eye(s.view.view);
+    let eye: Vec<f32> =
+        points.iter().map(|&p| map.shadow_at(s.view.view.transform_point3(p), Vec3::Y, &filter)).collect();
+    assert_eq!(eye, world);
+}
+
+#[test]
+fn mismatch_decreases_with_resolution() {
+    let s = hanging_box();
+    let light = oblique_light();
+    let figures: Vec<Figures> =
+        [64, 256, 1024].iter().map(|&r| point_map(&s, &light, r, Filter::default()).0).collect();
+    let m: Vec<usize> = figures.iter().map(mismatches).collect();
+    assert!(m[0] > m[1] && m[1] > m[2], "mismatches {m:?}");
+    assert!(m[0] > 3 * m[2], "mismatches {m:?}");
+    // A fine map is close to truth: its errors are boundary pixels, never gross.
+    assert!(figures[2].gross == 0 && m[2] < figures[2].truth_shadowed / 20, "{:?}", figures[2]);
+}
+
+#[test]
+fn ignoring_the_bias_gives_acne() {
+    let s = hanging_box();
+    let light = oblique_light();
+    let none = Filter { bias: Bias::NONE, pcf: Pcf::Off };
+    let (acne, _) = point_map(&s, &light, 512, none);
+    let (biased, _) = point_map(&s, &light, 512, Filter::default());
+    // Without bias lit ground shadows itself wherever its depth rises inside a texel.
+    assert!(acne.false_shadow > 20 * (biased.false_shadow + 1), "acne {acne:?} vs biased {biased:?}");
+    assert!(acne.gross > 100, "{acne:?}");
+    // Under a low light the ground is grazing: the slope term does work a constant one alone
+    // does not.
+    let low = Light::point(Vec3::new(-6.0, 2.2, -4.0)).unwrap();
+    let constant_only = Filter { bias: Bias { constant: 1.0, slope: 0.0 }, pcf: Pcf::Off };
+    let (flat, _) = point_map(&s, &low, 512, constant_only);
+    let (biased, _) = point_map(&s, &low, 512, Filter::default());
+    assert!(flat.false_shadow > 2 * (biased.false_shadow + 1), "{flat:?} vs {biased:?}");
+}
+
+#[test]
+fn pcf_filters_the_edge_and_stays_close_to_truth() {
+    let s = hanging_box();
+    let light = oblique_light();
+    let mut map = ShadowMap::new();
+    map.render(&light, &s.caster.bounds(), s.scene.positions(), &s.indices, 64).unwrap();
+    // Walk across the shadow's edge on the ground: without PCF only 0 and 1, with PCF the
+    // fractions k/9 and k/25 in between.
+    let fractions = |pcf| -> Vec<f32> {
+        let filter = Filter { bias: Bias { constant: 1.0, slope: 3.0 }, pcf };
+        (0..200).map(|i| map.shadow_at(Vec3::new(-1.0 + i as f32 * 0.03, 0.0, 0.5), Vec3::Y, &filter)).collect()
+    };
+    let soft = |v: &[f32]| v.iter().filter(|&&f| f > 0.0 && f < 1.0).count();
+    let (off, box3, box5) = (fractions(Pcf::Off), fractions(Pcf::Box3), fractions(Pcf::Box5));
+    assert!(off.contains(&1.0) && off.contains(&0.0));
+    assert_eq!(soft(&off), 0);
+    assert!(soft(&box3) >= 2 && soft(&box5) > soft(&box3), "{} {}", soft(&box3), soft(&box5));
+    assert!(box3.iter().all(|&f| (f * 9.0 - (f * 9.0).round()).abs() < 1e-5));
+
+    for pcf in [Pcf::Box3, Pcf::Box5] {
+        let filter = Filter { bias: Bias { constant: 1.0, slope: 3.0 }, pcf };
+        let (f, _) = point_map(&s, &light, 1024, filter);
+        assert!(f.gross == 0 && mismatches(&f) < f.truth_shadowed / 20, "{pcf:?}: {f:?}");
+    }
+}
+
+#[test]
+fn a_light_among_the_occluders_gets_a_cube_map() {
+    let s = hanging_box();
+    // Low beside the box: the box fills more than a 120° cone, and the ground receives long
+    // shadows in every direction but up.
+    let light = Light::point(Vec3::new(1.2, 1.6, 0.3)).unwrap();
+    let (f, map) = point_map(&s, &light, 1024, Filter::default());
+    assert_eq!(map.layout(), Layout::Cube);
+    assert_eq!(map.faces(), 6);
+    assert!(f.gross == 0 && mismatches(&f) < f.truth_shadowed / 20, "{f:?}");
+    // From above, the same box fits one frustum.
+    let (f, map) = point_map(&s, &oblique_light(), 1024, Filter::default());
+    assert_eq!((map.layout(), map.faces()), (Layout::Single, 1));
+    assert!(f.gross == 0, "{f:?}");
+}
+
+#[test]
+fn memory_is_reported_for_every_buffer() {
+    let s = hanging_box();
+    let mut map = ShadowMap::new();
+    map.render(&oblique_light(), &s.caster.bounds(), s.scene.positions(), &s.indices, 512).unwrap();
+    // One depth image, and the depth and stencil of the framebuffer it is drawn in.
+    assert_eq!(map.memory_bytes(), 512 * 512 * 4 + 512 * 512 * 5);
+    let near = Light::point(Vec3::new(1.2, 1.6, 0.3)).unwrap();
+    map.render(&near, &s.caster.bounds(), s.scene.positions(), &s.indices, 512).unwrap();
+    assert_eq!(map.memory_bytes(), 6 * 512 * 512 * 4 + 512 * 512 * 5);
+    // Rendering again reuses the buffers.
+    map.render(&near, &s.caster.bounds(), s.scene.positions(), &s.indices, 512).unwrap();
+    assert_eq!(map.memory_bytes(), 6 * 512 * 512 * 4 + 512 * 512 * 5);
+}
+
+#[test]
+fn bad_input_gets_typed_errors() {
+    let s = hanging_box();
+    let mut map = ShadowMap::new();
+    let b = s.caster.bounds();
+    let (p, i) = (s.scene.positions(), &s.indices);
+    let light = oblique_light();
+    assert_eq!(map.render(&light, &b, p, i, 0), Err(ShadowMapError::Resolution(0)));
+    assert_eq!(map.render(&light, &b, p, i, MAX_RESOLUTION + 1), Err(ShadowMapError::Resolution(MAX_RESOLUTION + 1)));
+    let mut nan = b;
+    nan.min.x = f32::NAN;
+    assert_eq!(map.render(&light, &nan, p, i, 64), Err(ShadowMapError::Occluders));
+    let cascades = map.render_cascades(&light, &s.view, 30.0, 4, 0.5, &b, p, i, 64);
+    assert_eq!(cascades, Err(ShadowMapError::CascadesNeedDirectional));
+    let sun = Light::directional(Vec3::new(0.3, -1.0, 0.2)).unwrap();
+    assert_eq!(map.render_cascades(&sun, &s.view, 0.01, 4, 0.5, &b, p, i, 64), Err(ShadowMapError::Cascades));
+    assert_eq!(map.render_cascades(&sun, &s.view, 30.0, 0, 0.5, &b, p, i, 64), Err(ShadowMapError::Cascades));
+    assert_eq!(map.layout(), Layout::Empty, "nothing was rendered");
+    // A lookup into an empty map is lit.
+    assert_eq!(map.shadow_at(Vec3::ZERO, Vec3::Y, &Filter::default()), 0.0);
+}
+
+#[test]
+fn practical_splits_blend_uniform_and_logarithmic() {
+    let uniform = practical_splits(1.0, 9.0, 4, 0.0);
+    assert_eq!(uniform, [1.0, 3.0, 5.0, 7.0, 9.0]);
+    let log = practical_splits(1.0, 16.0, 4, 1.0);
+    for (a, b) in log.iter().zip([1.0, 2.0, 4.0, 8.0, 16.0]) {
+        assert!((a - b).abs() < 1e-4, "{log:?}");
+    }
+    let practical = practical_splits(1.0, 16.0, 4, 0.5);
+    assert!(practical.windows(2).all(|w| w[0] < w[1]));
+    assert!((practical[1] - (2.0 + 4.75) * 0.5).abs() < 1e-4, "{practical:?}");
+}
+
+#[test]
+fn cascades_cover_the_view_and_beat_one_map_at_the_same_resolution() {
+    let s = hanging_box();
+    let sun = Light::directional(Vec3::new(0.8, -1.0, 0.5)).unwrap();
+    let distance = 40.0;
+    let (cascaded, map) = errors(&s, &sun, Filter::default(), |map| {
+        map.render_cascades(
+            &sun,
+            &s.view,
+            distance,
+            DEFAULT_CASCADES,
+            PRACTICAL_SPLIT_LAMBDA,
+            &s.caster.bounds(),
+            s.scene.positions(),
+            &s.indices,
+            256,
+        )
+        .unwrap()
+    });
+    assert_eq!((map.layout(), map.faces(), map.splits().len()), (Layout::Cascades, 4, 5));
+    assert!((map.splits()[0] - 0.05).abs() < 1e-4 && map.splits()[4] == distance);
+    assert!(cascaded.gross == 0 && mismatches(&cascaded) < cascaded.truth_shadowed / 10, "{cascaded:?}");
+
+    // A shadow distance that stops short of the box's shadow leaves it lit: the cascades
+    // are what covers the view.
+    let (short, _) = errors(&s, &sun, Filter::default(), |map| {
+        map.render_cascades(&sun, &s.view, 1.0, 4, 0.5, &s.caster.bounds(), s.scene.positions(), &s.indices, 256)
+            .unwrap()
+    });
+    assert!(short.leak > cascaded.truth_shadowed / 2, "{short:?}");
+
+    // One orthographic map fitted to the scene is right too, and at this size even finer
+    // (the box is small); the cascades spend texels where the camera looks.
+    let (single, map) = errors(&s, &sun, Filter::default(), |map| {
+        map.render(&sun, &s.caster.bounds(), s.scene.positions(), &s.indices, 256).unwrap()
+    });
+    assert_eq!(map.layout(), Layout::Orthographic);
+    assert!(single.gross == 0, "{single:?}");
+}
+
+#[test]
+fn buffers_are_reused_across_frames() {
+    let s = hanging_box();
+    let light = oblique_light();
+    let mut map = ShadowMap::new();
+    let (mut fb, mut mask) = (None::<Framebuffer>, Vec::new());
+    let mut masks = Vec::new();
+    for frame in 0..3 {
+        let moved = Light::point(Vec3::new(-3.0 + frame as f32 * 0.5, 6.0, -2.0)).unwrap();
+        let l = if frame == 2 { &light } else { &moved };
+        map.render(l, &s.caster.bounds(), s.scene.positions(), &s.indices, 256).unwrap();
+        map.shadow_view(&s.view, s.scene.positions(), &s.indices, &Filter::default(), &mut fb, &mut mask).unwrap();
+        masks.push(mask.clone());
+    }
+    // Frame 2 uses the first frame's light: the reused buffers give the same image.
+    assert_eq!(masks[0], masks[2]);
+    assert_ne!(masks[0], masks[1]);
+}
