@@ -308,3 +308,33 @@ fn buffers_are_reused_across_frames() {
     assert_eq!(masks[0], masks[2]);
     assert_ne!(masks[0], masks[1]);
 }
+
+#[cfg(feature = "cli")]
+#[test]
+fn the_compare_command_reports_rows_json_and_a_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let plot = dir.path().join("plot.svg");
+    let mesh = format!("{}/fixtures/bunny.obj", env!("CARGO_MANIFEST_DIR"));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_shadow-volume"))
+        .args(["compare", &mesh, "--size", "128x96", "--resolutions", "512,1024", "--json"])
+        .args(["--light", "dir:0.4,-1,0.3", "--plot", plot.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(value["covered"].as_u64().unwrap() > 5000 && value["truth_shadowed"].as_u64().unwrap() > 100);
+    let rows = value["rows"].as_array().unwrap();
+    // Three volume rows, then maps and cascades at two resolutions, each without and with PCF.
+    assert_eq!(rows.len(), 3 + 2 * 2 * 2);
+    for row in rows {
+        for key in ["time_ms", "mismatch_percent", "gross_percent", "leak_percent", "false_shadow_percent"] {
+            assert!(row[key].as_f64().unwrap() >= 0.0, "{key} in {row}");
+        }
+        assert!(row["memory_bytes"].as_u64().unwrap() > 0);
+        assert_eq!(row["resolution"].is_null(), row["method"].as_str().unwrap().starts_with("volume"));
+    }
+    assert!(rows.iter().any(|r| r["method"].as_str().unwrap().starts_with("cascaded")));
+    assert!(rows.iter().take(3).all(|r| r["gross_percent"].as_f64().unwrap() == 0.0), "volumes: {rows:?}");
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("shadow volumes") && svg.matches("<circle").count() >= rows.len());
+}

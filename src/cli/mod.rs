@@ -1,6 +1,7 @@
 //! Subcommands and what they share: typed errors, light parsing, mesh loading with timings.
 
 mod bake;
+mod compare;
 mod demo;
 mod inspect;
 mod merge;
@@ -35,6 +36,8 @@ enum Command {
     Merge(merge::MergeArgs),
     /// Render a volume with the CPU stencil rasterizer and compare it with ray-traced truth.
     Verify(verify::VerifyArgs),
+    /// Time against error: shadow volumes and shadow maps against ray-traced truth, as a table, JSON or a plot.
+    Compare(compare::CompareArgs),
     /// Bake and verify an embedded scene (the bunny on a ground plane), write demo.png.
     Demo(demo::DemoArgs),
 }
@@ -45,6 +48,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Bake(args) => bake::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Verify(args) => verify::run(args),
+        Command::Compare(args) => compare::run(args),
         Command::Demo(args) => demo::run(args),
     }
 }

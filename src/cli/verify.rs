@@ -40,14 +40,14 @@ pub enum ProjectionArg {
 /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]`
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraArg {
-    eye: Vec3,
-    target: Vec3,
-    up: Vec3,
-    fov_degrees: f32,
-    near: Option<f32>,
+    pub(super) eye: Vec3,
+    pub(super) target: Vec3,
+    pub(super) up: Vec3,
+    pub(super) fov_degrees: f32,
+    pub(super) near: Option<f32>,
 }
 
-fn parse_camera(text: &str) -> Result<CameraArg, String> {
+pub(super) fn parse_camera(text: &str) -> Result<CameraArg, String> {
     let mut camera = CameraArg { eye: Vec3::NAN, target: Vec3::NAN, up: Vec3::Y, fov_degrees: 45.0, near: None };
     // Values are comma-separated too, so split at the known keys.
     let mut rest = text;
@@ -87,7 +87,7 @@ fn parse_positive(text: &str) -> Result<f32, String> {
     }
 }
 
-fn parse_size(text: &str) -> Result<(u32, u32), String> {
+pub(super) fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text.split_once(['x', 'X']).ok_or_else(|| format!("size {text:?}: expected WxH"))?;
     let (w, h): (u32, u32) =
         (w.parse().map_err(|_| format!("bad width {w:?}"))?, h.parse().map_err(|_| format!("bad height {h:?}"))?);
