@@ -55,12 +55,14 @@ fn check_round_trip(mesh: &Path, light_args: &[&str], expected_casting: Casting)
 
     let welded = weld(&load_path(mesh).unwrap(), Weld::Exact).unwrap().mesh;
     let caster = ShadowCaster::new(&welded);
-    let hash = mesh_hash(caster.mesh());
+    // The hash of the mesh a user holds after loading and welding it, not of the caster's copy.
+    let hash = mesh_hash(&welded);
     assert!(!file.is_empty());
     let mut scratch = VolumeScratch::new();
     for entry in file.entries() {
-        assert_eq!(entry.mesh_hash(), hash, "{}: the hash is of the caster's (renumbered) welded mesh", mesh.display());
+        assert_eq!(entry.mesh_hash(), hash, "{}: the hash is of the welded mesh", mesh.display());
         let light = entry.light();
+        assert_eq!(file.find(hash, &light).map(|e| e.index()), Some(entry.index()));
         let extrusion = if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite };
         let o = entry.options();
         assert_eq!((o.caps, o.casting, o.extrusion), (Caps::ZFail, expected_casting, extrusion));
@@ -217,7 +219,7 @@ fn inspect_exit_codes() {
     // A .svol under another name is recognised by its magic; meshes still inspect as before.
     let renamed = dir.path().join("bake.bin");
     std::fs::copy(&path, &renamed).unwrap();
-    assert!(String::from_utf8_lossy(&ok(&["inspect", s(&renamed)]).stdout).contains("svol version 1"));
+    assert!(String::from_utf8_lossy(&ok(&["inspect", s(&renamed)]).stdout).contains("svol version 2"));
     let out = ok(&["inspect", s(&fixture("bunny.obj")), "--json"]);
     let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!((value["triangles"].clone(), value["closed"].clone()), (3674.into(), true.into()));

@@ -161,7 +161,7 @@ fn describe_lists_header_and_sections() {
     let bytes = every_kind().bytes();
     let file = SvolFile::from_bytes(&bytes).unwrap();
     let report = file.describe();
-    assert_eq!((report.version, report.entry_count, report.section_count), (1, 6, 12));
+    assert_eq!((report.version, report.entry_count, report.section_count), (2, 6, 12));
     assert_eq!(report.file_size, bytes.len() as u64);
     assert_eq!(report.header_checksum, u64::from_le_bytes(bytes[56..64].try_into().unwrap()));
     for (e, r) in file.entries().zip(&report.entries) {
@@ -206,6 +206,12 @@ fn mesh_hash_covers_positions_and_triangles() {
     let c = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[1, 2, 0]]).unwrap();
     let (ha, hb, hc) = (mesh_hash(&a), mesh_hash(&b), mesh_hash(&c));
     assert!(ha != hb && ha != hc && hb != hc);
+    // The order of whole triangles does not count; their content and the vertex order do.
+    let quad = |triangles| Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::ONE], triangles).unwrap();
+    let q = mesh_hash(&quad(vec![[0, 1, 2], [1, 3, 2]]));
+    assert_eq!(q, mesh_hash(&quad(vec![[1, 3, 2], [0, 1, 2]])));
+    assert_ne!(q, mesh_hash(&quad(vec![[0, 1, 2], [1, 2, 3]])));
+    assert_ne!(q, mesh_hash(&quad(vec![[0, 1, 2], [0, 1, 2]])));
     // Independent recomputation from the documented byte layout.
     let mut bytes = Vec::new();
     bytes.extend(3u64.to_le_bytes());
@@ -213,7 +219,8 @@ fn mesh_hash_covers_positions_and_triangles() {
     for p in a.positions() {
         p.to_array().iter().for_each(|c| bytes.extend(c.to_le_bytes()));
     }
-    [0u32, 1, 2].iter().for_each(|i| bytes.extend(i.to_le_bytes()));
+    let triangle: Vec<u8> = [0u32, 1, 2].iter().flat_map(|i| i.to_le_bytes()).collect();
+    bytes.extend(xxhash_rust::xxh3::xxh3_128(&triangle).to_le_bytes());
     assert_eq!(ha, xxhash_rust::xxh3::xxh3_64(&bytes));
 }
 
@@ -434,4 +441,41 @@ fn soak_mutated_files() {
         }
     }
     eprintln!("soak: {iterations} mutated files, {accepted} accepted, {rejected} rejected");
+}
+
+/// A library user's bake, step by step: load, weld, prepare, build, save; later the same user
+/// checks the bake against the welded mesh they hold (not the caster's renumbered copy).
+#[cfg(feature = "obj")]
+#[test]
+fn bake_is_fresh_for_the_mesh_the_user_welded() {
+    use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
+    use shadow_volume::mesh::load_path;
+    use shadow_volume::mesh::weld::{Weld, weld};
+
+    let bunny = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bunny.obj");
+    let welded = weld(&load_path(&bunny).unwrap(), Weld::Exact).unwrap().mesh;
+    let caster = ShadowCaster::new(&welded);
+    // The caster renumbers faces, so its copy differs from the user's mesh in face order only.
+    assert_ne!(caster.mesh().triangles(), welded.triangles());
+    let light = Light::point(Vec3::new(0.1, 0.4, 0.05)).unwrap();
+    let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
+    caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();
+
+    // Whichever mesh the baker had at hand, the stored hash is the same.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bunny.svol");
+    let options = BakeOptions::default();
+    let entry = EntryToWrite { mesh_hash: mesh_hash(caster.mesh()), light, options, volume: &volume };
+    save_svol_atomic(&path, &[entry]).unwrap();
+
+    let file = SvolFile::open(&path).unwrap();
+    let user_hash = mesh_hash(&welded);
+    assert_eq!(file.entry(0).unwrap().check_fresh(user_hash, &light), Ok(()));
+    assert_eq!(file.find(user_hash, &light).map(|e| e.index()), Some(0));
+
+    // A real change to the mesh still reads as stale: one face turned over.
+    let mut triangles = welded.triangles().to_vec();
+    triangles[7].swap(1, 2);
+    let edited = Mesh::new(welded.positions().to_vec(), triangles).unwrap();
+    assert!(matches!(file.entry(0).unwrap().check_fresh(mesh_hash(&edited), &light), Err(Stale::Mesh { .. })));
 }

@@ -196,7 +196,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
     let bake_time = bake_start.elapsed();
 
     let write_start = Instant::now();
-    let hash = mesh_hash(caster.mesh());
+    let hash = mesh_hash(&loaded.mesh);
     let mut svol_json = serde_json::Value::Null;
     if let Some(path) = &args.output {
         let entries: Vec<EntryToWrite<'_>> = lights

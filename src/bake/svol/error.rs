@@ -43,7 +43,10 @@ pub enum SvolError {
     #[error("byte 0: not a .svol file (magic {found:02x?}){hint}", hint = magic_hint(found))]
     BadMagic { found: [u8; 8] },
     /// A version this build does not read.
-    #[error("byte 8: format version {found} is not supported (this build reads version {supported}); re-bake it")]
+    #[error(
+        "byte 8: format version {found} is not supported (this build reads version {supported}){why}; re-bake it",
+        why = version_hint(*found)
+    )]
     UnsupportedVersion { found: u32, supported: u32 },
     /// The byte-order mark does not read back as `0x01020304`.
     #[error(
@@ -189,6 +192,14 @@ impl SvolError {
 
 fn entry_at(entry: Option<usize>) -> String {
     entry.map(|e| format!(" (entry {e})")).unwrap_or_default()
+}
+
+fn version_hint(found: u32) -> &'static str {
+    if found == 1 {
+        ": version 1 stored the hash of the caster's renumbered mesh, which no loaded mesh matches, so its bakes cannot be checked for staleness"
+    } else {
+        ""
+    }
 }
 
 fn magic_hint(found: &[u8; 8]) -> &'static str {

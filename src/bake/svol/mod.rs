@@ -27,7 +27,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! # Format, version 1
+//! # Format, version 2
 //!
 //! All integers and floats are little-endian. Offsets are bytes from the start of the file.
 //! Checksums are XXH3-64 (seed 0). The spec is also in `docs/svol.md`.
@@ -37,7 +37,7 @@
 //! | offset | size | field | value |
 //! |---|---|---|---|
 //! | 0 | 8 | magic | `b"SVOL\r\n\x1a\n"` |
-//! | 8 | 4 | version | 1 |
+//! | 8 | 4 | version | 2 |
 //! | 12 | 4 | byte-order mark | `0x01020304` (bytes `04 03 02 01`) |
 //! | 16 | 4 | header size | 64 |
 //! | 20 | 4 | flags | 0 (reserved) |
@@ -102,8 +102,9 @@ use crate::mesh::Mesh;
 
 /// The 8 bytes every `.svol` file starts with. The CR LF, ^Z and LF catch text-mode transfers.
 pub const MAGIC: [u8; 8] = *b"SVOL\r\n\x1a\n";
-/// The format version this build reads and writes.
-pub const VERSION: u32 = 1;
+/// The format version this build reads and writes. Version 1 had the same layout, but its mesh
+/// hashes were of the caster's renumbered mesh, so they match no mesh and v1 files are refused.
+pub const VERSION: u32 = 2;
 /// Stored little-endian; reads back as this value only with the right byte order.
 pub const BYTE_ORDER_MARK: u32 = 0x0102_0304;
 /// Bytes in the header.
@@ -131,21 +132,32 @@ impl Default for BakeOptions {
     }
 }
 
-/// The content hash a bake records for its mesh, to detect stale bakes.
+/// The content hash a bake records for its mesh, to detect stale bakes: the hash of the mesh
+/// you hold, the one given to [`ShadowCaster::new`](crate::caster::ShadowCaster::new) (after
+/// loading and welding). It ignores the order of the triangles, so the caster's renumbered copy
+/// ([`ShadowCaster::mesh`](crate::caster::ShadowCaster::mesh)) hashes the same, and no change to
+/// the caster's face order can make a bake read as stale.
 ///
-/// XXH3-64 (seed 0) over, in order: the vertex count and triangle count as `u64`, then every
-/// position as three `f32`, then every triangle as three `u32`, all little-endian. Any change to
-/// a position bit, an index, or the order of either changes the hash (with overwhelming odds).
+/// XXH3-64 (seed 0) over, in order: the vertex count and triangle count as `u64`, every position
+/// as three `f32`, then the triangle digest as a `u128`, all little-endian. The triangle digest
+/// is the wrapping sum, over the triangles, of XXH3-128 (seed 0) of the triangle's three `u32`
+/// indices. Any change to a position bit, the order of the positions, an index or a triangle's
+/// winding changes the hash (with overwhelming odds); reordering whole triangles does not.
 ///
 /// ```
 /// use glam::Vec3;
 /// use shadow_volume::Mesh;
 /// use shadow_volume::bake::svol::mesh_hash;
+/// use shadow_volume::caster::ShadowCaster;
+/// use shadow_volume::mesh::shapes;
 ///
 /// let a = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]])?;
 /// let b = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 2, 1]])?;
 /// assert_eq!(mesh_hash(&a), mesh_hash(&a.clone()));
 /// assert_ne!(mesh_hash(&a), mesh_hash(&b));
+///
+/// let sphere = shapes::icosphere(Vec3::ZERO, 1.0, 3);
+/// assert_eq!(mesh_hash(ShadowCaster::new(&sphere).mesh()), mesh_hash(&sphere));
 /// # Ok::<(), shadow_volume::MeshError>(())
 /// ```
 pub fn mesh_hash(mesh: &Mesh) -> u64 {
@@ -153,10 +165,20 @@ pub fn mesh_hash(mesh: &Mesh) -> u64 {
     hasher.update(&(mesh.positions().len() as u64).to_le_bytes());
     hasher.update(&(mesh.triangles().len() as u64).to_le_bytes());
     let positions: &[f32] = bytemuck::cast_slice(mesh.positions());
-    let triangles: &[u32] = bytemuck::cast_slice(mesh.triangles());
     hash_words(&mut hasher, bytemuck::cast_slice(positions));
-    hash_words(&mut hasher, triangles);
+    hasher.update(&triangle_digest(mesh.triangles()).to_le_bytes());
     hasher.digest()
+}
+
+/// A hash of the triangles as a multiset: equal for any order of the same triangles.
+fn triangle_digest(triangles: &[[u32; 3]]) -> u128 {
+    triangles.iter().fold(0u128, |sum, t| {
+        let mut bytes = [0u8; 12];
+        for (k, index) in t.iter().enumerate() {
+            bytes[4 * k..4 * k + 4].copy_from_slice(&index.to_le_bytes());
+        }
+        sum.wrapping_add(xxhash_rust::xxh3::xxh3_128(&bytes))
+    })
 }
 
 /// Feeds 32-bit words to `hasher` as little-endian bytes.

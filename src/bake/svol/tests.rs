@@ -135,8 +135,12 @@ fn bad_magic() {
 
 #[test]
 fn unsupported_version() {
-    let err = corrupt(|b| put_u32(b, 8, 2), false);
-    assert!(matches!(err, SvolError::UnsupportedVersion { found: 2, supported: 1 }), "{err}");
+    let err = corrupt(|b| put_u32(b, 8, 3), false);
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 3, supported: 2 }), "{err}");
+    // Version 1 had the same layout but hashed the caster's renumbered mesh: refused, saying why.
+    let err = corrupt(|b| put_u32(b, 8, 1), false);
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 1, supported: 2 }), "{err}");
+    assert!(err.to_string().contains("renumbered mesh"), "{err}");
 }
 
 #[test]
