@@ -9,7 +9,7 @@ use glam::Vec3;
 use proptest::prelude::*;
 use shadow_volume::bake::atomic::{is_temp_name, stray_temp_files};
 use shadow_volume::bake::svol::{
-    BakeOptions, Caps, Casting, Entry, EntryToWrite, Extrusion, Stale, SvolError, SvolFile, mesh_hash,
+    BakeOptions, Caps, Casting, Entry, EntryToWrite, Extrusion, Stale, SvolError, SvolFile, SvolWriter, mesh_hash,
     save_svol_atomic, write_svol,
 };
 use shadow_volume::volume::{VolumeBuffers, VolumeRanges};
@@ -278,6 +278,59 @@ proptest! {
         let file = SvolFile::from_bytes(&bytes).unwrap();
         assert_entry_eq(&file.entry(0).unwrap(), &entry);
     }
+
+    /// Streaming entry by entry (header and table written last, over reserved space) gives the
+    /// bytes the all-in-memory writer gives.
+    #[test]
+    fn streaming_writes_the_same_bytes(
+        sizes in proptest::collection::vec((0u32..40, any::<bool>(), -10.0f32..10.0), 0..6),
+    ) {
+        let bake = Bake {
+            volumes: sizes.iter().map(|&(n, caps, seed)| if n == 0 { VolumeBuffers::new() } else { volume(n, caps, seed) }).collect(),
+            lights: (0..sizes.len()).map(|k| lights()[k % 2]).collect(),
+            options: vec![BakeOptions::default(); sizes.len()],
+        };
+        let mut writer = SvolWriter::new(std::io::Cursor::new(Vec::new()), sizes.len()).unwrap();
+        for e in bake.entries() {
+            writer.push(&e).unwrap();
+        }
+        let streamed = writer.finish().unwrap().into_inner();
+        prop_assert_eq!(streamed, bake.bytes());
+    }
+}
+
+#[test]
+fn streaming_writer_checks_the_declared_count_and_commits_atomically() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.svol");
+    std::fs::write(&path, small_bake()).unwrap();
+    let v = volume(3, true, 0.0);
+    let entry = EntryToWrite { mesh_hash: 1, light: lights()[0], options: BakeOptions::default(), volume: &v };
+
+    // Too few: refused, nothing replaced, no temporary file left.
+    let mut writer = SvolWriter::create(&path, 2).unwrap();
+    writer.push(&entry).unwrap();
+    let err = writer.commit().unwrap_err();
+    assert!(matches!(err, shadow_volume::bake::svol::WriteError::EntryCount { declared: 2, written: 1 }), "{err}");
+    assert_eq!(std::fs::read(&path).unwrap(), small_bake());
+    assert!(stray_temp_files(&path).unwrap().is_empty());
+
+    // Too many: the extra push is refused.
+    let mut writer = SvolWriter::create(&path, 1).unwrap();
+    writer.push(&entry).unwrap();
+    assert!(writer.push(&entry).is_err());
+    drop(writer);
+    // A bad volume is refused before anything is written; the writer stays usable.
+    let ranged = EntryToWrite { options: BakeOptions { extrusion: Extrusion::ToRange, ..entry.options }, ..entry };
+    let mut writer = SvolWriter::create(&path, 1).unwrap();
+    assert!(writer.push(&ranged).is_err());
+    writer.push(&entry).unwrap();
+    assert!(std::fs::read(&path).unwrap() == small_bake(), "not replaced before the commit");
+    writer.commit().unwrap();
+    let mut expected = Vec::new();
+    write_svol(&mut expected, &[entry]).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), expected);
+    assert!(stray_temp_files(&path).unwrap().is_empty());
 }
 
 fn small_bake() -> Vec<u8> {

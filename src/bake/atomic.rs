@@ -37,20 +37,87 @@ where
     E: From<io::Error>,
     F: FnOnce(&mut File) -> Result<(), E>,
 {
-    let (dir, name) = split(path)?;
-    let (temp, mut file) = create_temp(&dir, name)?;
-    let result = write(&mut file).and_then(|()| {
-        file.sync_all()?;
-        drop(file);
-        fs::rename(&temp, path)?;
-        sync_dir(&dir)?;
-        Ok(())
-    });
-    if result.is_err() {
-        // The rename may or may not have happened; removing a missing temp file is harmless.
-        let _ = fs::remove_file(&temp);
+    let mut file = AtomicFile::create(path)?;
+    write(&mut file.file)?;
+    Ok(file.commit()?)
+}
+
+/// A file being written in place of `target`: a fresh temporary file in the same directory that
+/// [`AtomicFile::commit`] fsyncs and renames over the target. Dropped without a commit (an error,
+/// a panic), it removes the temporary file and the target keeps its old content. For writers that
+/// stream (and seek) rather than fill the file in one closure, as [`write_atomic`] does.
+///
+/// ```
+/// use std::io::Write;
+/// use shadow_volume::bake::atomic::AtomicFile;
+///
+/// let dir = tempfile::tempdir()?;
+/// let path = dir.path().join("hello.txt");
+/// let mut file = AtomicFile::create(&path)?;
+/// file.write_all(b"hello")?;
+/// assert!(!path.exists()); // nothing is visible before the commit
+/// file.commit()?;
+/// assert_eq!(std::fs::read(&path)?, b"hello");
+/// # Ok::<(), std::io::Error>(())
+/// ```
+#[derive(Debug)]
+pub struct AtomicFile {
+    file: File,
+    temp: PathBuf,
+    target: PathBuf,
+    dir: PathBuf,
+    committed: bool,
+}
+
+impl AtomicFile {
+    /// Creates the temporary file for `path` (named `.<name>.tmp.<pid>.<n>`, next to it).
+    pub fn create(path: impl AsRef<Path>) -> io::Result<AtomicFile> {
+        let target = path.as_ref().to_path_buf();
+        let (dir, name) = split(&target)?;
+        let (temp, file) = create_temp(&dir, name)?;
+        Ok(AtomicFile { file, temp, target, dir, committed: false })
     }
-    result
+
+    /// The file this one will replace.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Fsyncs the content, renames it over the target and fsyncs the directory, so that the
+    /// rename survives a crash. On error the temporary file is removed.
+    pub fn commit(mut self) -> io::Result<()> {
+        self.file.sync_all()?;
+        fs::rename(&self.temp, &self.target)?;
+        self.committed = true;
+        sync_dir(&self.dir)
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            // Removing a temp file that a failed rename left (or never made) is harmless.
+            let _ = fs::remove_file(&self.temp);
+        }
+    }
+}
+
+impl io::Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.file.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
+        self.file.write_all(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl io::Seek for AtomicFile {
+    fn seek(&mut self, pos: io::SeekFrom) -> io::Result<u64> {
+        self.file.seek(pos)
+    }
 }
 
 /// Whether `file_name` is a temporary file that [`write_atomic`] made for a target named `target`.
@@ -167,6 +234,19 @@ mod tests {
         fs::write(&stray, b"junk").unwrap();
         fs::write(dir.path().join("other"), b"x").unwrap();
         assert_eq!(stray_temp_files(&path).unwrap(), vec![stray]);
+    }
+
+    #[test]
+    fn dropped_atomic_file_leaves_the_old_content_and_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.svol");
+        fs::write(&path, b"old").unwrap();
+        let mut file = AtomicFile::create(&path).unwrap();
+        file.write_all(b"half").unwrap();
+        assert_eq!(stray_temp_files(&path).unwrap().len(), 1);
+        drop(file);
+        assert_eq!(fs::read(&path).unwrap(), b"old");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
     #[test]

@@ -234,6 +234,9 @@ pub enum WriteError {
         "entry {entry}: extrusion to the light's range needs a light with a range; give the light one or extrude to infinity"
     )]
     ExtrusionNeedsRange { entry: usize },
+    /// A [`SvolWriter`](super::SvolWriter) was given more or fewer entries than it declared.
+    #[error("{written} entries written to a .svol writer declared for {declared}")]
+    EntryCount { declared: usize, written: usize },
     /// More entries, or a bigger file, than the format can describe.
     #[error("{what} is too large for the .svol format")]
     TooLarge { what: &'static str },

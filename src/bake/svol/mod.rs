@@ -96,7 +96,7 @@ mod tests;
 
 pub use error::{SectionKind, Stale, SvolError, WriteError};
 pub use read::{AlignedBytes, Entry, EntryReport, Report, SectionReport, SvolFile};
-pub use write::{EntryToWrite, save_svol_atomic, write_svol};
+pub use write::{EntryToWrite, SvolWriter, save_svol_atomic, write_svol};
 
 use crate::mesh::Mesh;
 

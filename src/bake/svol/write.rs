@@ -1,7 +1,7 @@
 //! Writing: deterministic bytes (equal input, identical file), atomic replacement on disk.
 
-use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use xxhash_rust::xxh3::Xxh3Default;
@@ -11,7 +11,7 @@ use super::{
     ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, Casting, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
     hash_words,
 };
-use crate::bake::atomic::write_atomic;
+use crate::bake::atomic::AtomicFile;
 use crate::light::Light;
 use crate::mesh::Bounds;
 use crate::volume::{VolumeBuffers, VolumeError};
@@ -27,11 +27,10 @@ pub struct EntryToWrite<'a> {
 }
 
 /// Writes a `.svol` file holding `entries`, in order. The output depends only on the input.
-/// Volumes are checked first, so a file this writes always loads.
+/// Volumes are checked first, so a file this writes always loads. This needs every volume in
+/// memory at once; [`SvolWriter`] streams them instead.
 pub fn write_svol<W: Write>(writer: W, entries: &[EntryToWrite<'_>]) -> Result<(), WriteError> {
-    if entries.len() > (u32::MAX / 2) as usize {
-        return Err(WriteError::TooLarge { what: "the number of entries" });
-    }
+    check_entry_count(entries.len())?;
     for (entry, e) in entries.iter().enumerate() {
         check_entry(entry, e)?;
     }
@@ -46,33 +45,13 @@ pub fn write_svol<W: Write>(writer: W, entries: &[EntryToWrite<'_>]) -> Result<(
     }
     let file_size = cursor.next_multiple_of(ALIGNMENT as u64);
 
-    let mut header = [0u8; HEADER_SIZE];
-    header[0..8].copy_from_slice(&MAGIC);
-    header[8..12].copy_from_slice(&VERSION.to_le_bytes());
-    header[12..16].copy_from_slice(&BYTE_ORDER_MARK.to_le_bytes());
-    header[16..20].copy_from_slice(&(HEADER_SIZE as u32).to_le_bytes());
-    // 20..24: flags, 0.
-    header[24..28].copy_from_slice(&(ALIGNMENT as u32).to_le_bytes());
-    header[28..32].copy_from_slice(&(entries.len() as u32).to_le_bytes());
-    header[32..36].copy_from_slice(&(2 * entries.len() as u32).to_le_bytes());
-    header[36..40].copy_from_slice(&(ENTRY_SIZE as u32).to_le_bytes());
-    header[40..48].copy_from_slice(&file_size.to_le_bytes());
-    header[48..56].copy_from_slice(&xxhash_rust::xxh3::xxh3_64(&table).to_le_bytes());
-    let checksum = xxhash_rust::xxh3::xxh3_64(&header[..56]);
-    header[56..64].copy_from_slice(&checksum.to_le_bytes());
-
     // Large sections bypass the buffer; it only gathers the small writes.
     let mut out = BufWriter::with_capacity(64 * 1024, writer);
-    out.write_all(&header)?;
+    out.write_all(&header(entries.len(), file_size, &table))?;
     out.write_all(&table)?;
     let mut written = table_end as u64;
     for e in entries {
-        let vertices: &[u32] = bytemuck::cast_slice(e.volume.vertices());
-        for words in [vertices, e.volume.indices()] {
-            written = pad(&mut out, written)?;
-            write_words(&mut out, words)?;
-            written += 4 * words.len() as u64;
-        }
+        written = write_sections(&mut out, written, e)?;
     }
     pad(&mut out, written)?;
     out.flush()?;
@@ -82,11 +61,192 @@ pub fn write_svol<W: Write>(writer: W, entries: &[EntryToWrite<'_>]) -> Result<(
 /// Writes a `.svol` file atomically: `path` holds either its old content or the complete new
 /// file, even if the process dies mid-write. See [`crate::bake::atomic`] for stray temporary files.
 pub fn save_svol_atomic(path: impl AsRef<Path>, entries: &[EntryToWrite<'_>]) -> Result<(), WriteError> {
-    let path = path.as_ref();
-    write_atomic(path, |file| write_svol(&mut *file, entries)).map_err(|e| match e {
+    let mut writer = SvolWriter::create(path, entries.len())?;
+    for e in entries {
+        writer.push(e)?;
+    }
+    writer.commit()
+}
+
+/// Writes a `.svol` file entry by entry, so that only one volume need be in memory at a time:
+/// build a volume, [`push`](SvolWriter::push) it, reuse its buffers for the next. The number of
+/// entries is declared up front; the header and entry table are reserved, then written last by
+/// seeking back, so the bytes are exactly those [`write_svol`] writes for the same entries.
+///
+/// [`SvolWriter::create`] writes to a temporary file that [`SvolWriter::commit`] renames over the
+/// target: until then (and if the process dies, or the writer is dropped) the target keeps its
+/// old content.
+///
+/// ```
+/// use glam::Vec3;
+/// use shadow_volume::Light;
+/// use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolFile, SvolWriter, mesh_hash};
+/// use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
+/// use shadow_volume::mesh::shapes;
+/// use shadow_volume::volume::VolumeBuffers;
+///
+/// let mesh = shapes::icosphere(Vec3::ZERO, 1.0, 3);
+/// let caster = ShadowCaster::new(&mesh);
+/// let lights = [Light::point(Vec3::new(0.0, 4.0, 0.0))?, Light::directional(Vec3::NEG_Y)?];
+/// let dir = tempfile::tempdir()?;
+/// let path = dir.path().join("sphere.svol");
+///
+/// let mut writer = SvolWriter::create(&path, lights.len())?;
+/// let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
+/// for light in lights {
+///     let stats = caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume)?;
+///     let options = BakeOptions { casting: stats.casting, ..BakeOptions::default() };
+///     writer.push(&EntryToWrite { mesh_hash: mesh_hash(&mesh), light, options, volume: &volume })?;
+/// }
+/// writer.commit()?;
+/// assert_eq!(SvolFile::open(&path)?.len(), 2);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug)]
+pub struct SvolWriter<W: Write + Seek = AtomicFile> {
+    out: BufWriter<W>,
+    declared: usize,
+    table: Vec<u8>,
+    /// Bytes written so far: the end of the last section.
+    written: u64,
+    /// Named in I/O errors.
+    path: Option<PathBuf>,
+}
+
+impl SvolWriter<AtomicFile> {
+    /// Starts writing `entry_count` entries to a temporary file next to `path`.
+    pub fn create(path: impl AsRef<Path>, entry_count: usize) -> Result<SvolWriter<AtomicFile>, WriteError> {
+        let path = path.as_ref();
+        let named = |e: WriteError| name_path(e, path);
+        check_entry_count(entry_count).map_err(named)?;
+        let file = AtomicFile::create(path).map_err(|e| named(e.into()))?;
+        let mut writer = SvolWriter::new(file, entry_count).map_err(named)?;
+        writer.path = Some(path.to_path_buf());
+        Ok(writer)
+    }
+
+    /// Completes the file, fsyncs it and renames it over the target. Fails, leaving the target
+    /// untouched, if fewer entries were pushed than declared.
+    pub fn commit(self) -> Result<(), WriteError> {
+        let path = self.path.clone();
+        let file = self.finish()?;
+        file.commit().map_err(|e| WriteError::Io { path, source: e })
+    }
+}
+
+impl<W: Write + Seek> SvolWriter<W> {
+    /// Starts a file of `entry_count` entries at the writer's current position 0, reserving the
+    /// header and entry table.
+    pub fn new(out: W, entry_count: usize) -> Result<SvolWriter<W>, WriteError> {
+        check_entry_count(entry_count)?;
+        let table_end = HEADER_SIZE + entry_count * ENTRY_SIZE;
+        let mut out = BufWriter::with_capacity(64 * 1024, out);
+        out.seek(SeekFrom::Start(0))?;
+        // Zeros until the end: a file cut short here never loads (its magic is missing).
+        for _ in 0..table_end / ALIGNMENT {
+            out.write_all(&[0u8; ALIGNMENT])?;
+        }
+        Ok(SvolWriter {
+            out,
+            declared: entry_count,
+            table: Vec::with_capacity(entry_count * ENTRY_SIZE),
+            written: table_end as u64,
+            path: None,
+        })
+    }
+
+    /// Entries pushed so far.
+    pub fn len(&self) -> usize {
+        self.table.len() / ENTRY_SIZE
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.table.is_empty()
+    }
+
+    /// Checks and writes the next entry. The volume is not kept: its buffers can be reused.
+    pub fn push(&mut self, e: &EntryToWrite<'_>) -> Result<(), WriteError> {
+        let entry = self.len();
+        if entry == self.declared {
+            return Err(WriteError::EntryCount { declared: self.declared, written: entry + 1 });
+        }
+        check_entry(entry, e)?;
+        let mut cursor = self.written;
+        let vertex_section = place(&mut cursor, bytemuck::cast_slice(e.volume.vertices()));
+        let index_section = place(&mut cursor, e.volume.indices());
+        self.written = write_sections(&mut self.out, self.written, e).map_err(|e| self.io(e))?;
+        debug_assert_eq!(self.written, cursor);
+        self.table.extend_from_slice(&record(e, vertex_section, index_section));
+        Ok(())
+    }
+
+    /// Writes the final padding, then the header and entry table over their reserved space, and
+    /// flushes. Fails if fewer entries were pushed than declared.
+    pub fn finish(mut self) -> Result<W, WriteError> {
+        if self.len() != self.declared {
+            return Err(WriteError::EntryCount { declared: self.declared, written: self.len() });
+        }
+        let file_size = pad(&mut self.out, self.written).map_err(|e| self.io(e))?;
+        let head = header(self.declared, file_size, &self.table);
+        let result = (|| {
+            self.out.seek(SeekFrom::Start(0))?;
+            self.out.write_all(&head)?;
+            self.out.write_all(&self.table)?;
+            self.out.flush()
+        })();
+        result.map_err(|e| self.io(e))?;
+        let path = self.path.take();
+        self.out.into_inner().map_err(|e| WriteError::Io { path, source: e.into_error() })
+    }
+
+    fn io(&self, source: std::io::Error) -> WriteError {
+        WriteError::Io { path: self.path.clone(), source }
+    }
+}
+
+fn name_path(e: WriteError, path: &Path) -> WriteError {
+    match e {
         WriteError::Io { path: None, source } => WriteError::Io { path: Some(path.to_path_buf()), source },
         other => other,
-    })
+    }
+}
+
+fn check_entry_count(count: usize) -> Result<(), WriteError> {
+    if count > (u32::MAX / 2) as usize {
+        return Err(WriteError::TooLarge { what: "the number of entries" });
+    }
+    Ok(())
+}
+
+/// The header of a file of `entry_count` entries, `file_size` bytes, whose entry table is `table`.
+fn header(entry_count: usize, file_size: u64, table: &[u8]) -> [u8; HEADER_SIZE] {
+    let mut header = [0u8; HEADER_SIZE];
+    header[0..8].copy_from_slice(&MAGIC);
+    header[8..12].copy_from_slice(&VERSION.to_le_bytes());
+    header[12..16].copy_from_slice(&BYTE_ORDER_MARK.to_le_bytes());
+    header[16..20].copy_from_slice(&(HEADER_SIZE as u32).to_le_bytes());
+    // 20..24: flags, 0.
+    header[24..28].copy_from_slice(&(ALIGNMENT as u32).to_le_bytes());
+    header[28..32].copy_from_slice(&(entry_count as u32).to_le_bytes());
+    header[32..36].copy_from_slice(&(2 * entry_count as u32).to_le_bytes());
+    header[36..40].copy_from_slice(&(ENTRY_SIZE as u32).to_le_bytes());
+    header[40..48].copy_from_slice(&file_size.to_le_bytes());
+    header[48..56].copy_from_slice(&xxhash_rust::xxh3::xxh3_64(table).to_le_bytes());
+    let checksum = xxhash_rust::xxh3::xxh3_64(&header[..56]);
+    header[56..64].copy_from_slice(&checksum.to_le_bytes());
+    header
+}
+
+/// Writes an entry's vertex then index section, each after padding to the alignment, starting
+/// at file offset `written`; returns the offset after them.
+fn write_sections<W: Write>(out: &mut W, mut written: u64, e: &EntryToWrite<'_>) -> std::io::Result<u64> {
+    let vertices: &[u32] = bytemuck::cast_slice(e.volume.vertices());
+    for words in [vertices, e.volume.indices()] {
+        written = pad(out, written)?;
+        write_words(out, words)?;
+        written += 4 * words.len() as u64;
+    }
+    Ok(written)
 }
 
 fn check_entry(entry: usize, e: &EntryToWrite<'_>) -> Result<(), WriteError> {
