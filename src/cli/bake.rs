@@ -2,9 +2,11 @@
 //! [--caps zfail|zpass] [--two-sided] [--silhouette linear|clustered] [-o OUT.svol] [--glb OUT.glb]
 //! [--obj OUT.obj] [--shard I/N] [--quiet] [--json]`
 //!
-//! Lights bake in parallel on all cores ([`ShadowCaster::build_many`]). Every volume is held in
-//! memory until the end, because the `.svol` writer lays out its entry table before the data:
-//! peak memory is about the size of the output file (plus the caster).
+//! Lights bake in parallel, one batch of one light per core at a time, in light order, and each
+//! batch goes straight to the `.svol` writer ([`SvolWriter`]), which streams: peak memory is the
+//! caster plus one volume per core, whatever the number of lights. `--glb` and `--obj` still
+//! gather every volume first (the GLB layout needs them all), so with them peak memory is about
+//! the size of the output.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -18,8 +20,10 @@ use serde_json::json;
 use shadow_volume::Light;
 use shadow_volume::bake::glb::{FiniteReach, save_glb_atomic};
 use shadow_volume::bake::lights::load_lights;
-use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, mesh_hash, save_svol_atomic};
-use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, VolumeStats};
+use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolWriter, mesh_hash};
+use shadow_volume::caster::{
+    ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats,
+};
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::silhouette::Casting;
 use shadow_volume::topology::MeshDiagnostics;
@@ -113,12 +117,6 @@ pub struct BakeArgs {
     json: bool,
 }
 
-/// What the bake of each light produced, in the order of the selected lights.
-struct Baked {
-    volumes: Vec<VolumeBuffers>,
-    stats: Vec<VolumeStats>,
-}
-
 pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
     let loaded = load_and_weld(&args.mesh, args.weld)?;
     let start = Instant::now();
@@ -187,52 +185,64 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
 
     let bake_start = Instant::now();
     let progress = progress_bar(&args, caster.mesh().triangles().len(), lights.len());
-    let baked = bake_lights(&caster, &lights, options, progress.as_ref()).map_err(|(k, light, e)| {
-        CliError(format!("{}: light {} ({}): {e}", args.mesh.display(), selected[k].0, describe_light(&light)))
-    })?;
+    let hash = mesh_hash(&loaded.mesh);
+    let mut svol = args.output.as_ref().map(|path| SvolWriter::create(path, lights.len())).transpose()?;
+    let gather = args.glb.is_some() || args.obj.is_some();
+    let mut gathered = Vec::new();
+    let mut write_time = Duration::ZERO;
+    let stats = bake_lights(
+        &caster,
+        &lights,
+        options,
+        progress.as_ref(),
+        |k, e| {
+            CliError(format!("{}: light {} ({}): {e}", args.mesh.display(), selected[k].0, describe_light(&lights[k])))
+        },
+        |k, volume, s| {
+            let write_start = Instant::now();
+            if let Some(writer) = &mut svol {
+                let light = lights[k];
+                let options = BakeOptions { caps: options.caps, casting: s.casting, extrusion: extrusion_for(&light) };
+                writer.push(&EntryToWrite { mesh_hash: hash, light, options, volume })?;
+            }
+            if gather {
+                gathered.push(volume.clone());
+            }
+            write_time += write_start.elapsed();
+            Ok(())
+        },
+    )?;
     if let Some(bar) = &progress {
         bar.finish_and_clear();
     }
-    let bake_time = bake_start.elapsed();
 
     let write_start = Instant::now();
-    let hash = mesh_hash(&loaded.mesh);
     let mut svol_json = serde_json::Value::Null;
-    if let Some(path) = &args.output {
-        let entries: Vec<EntryToWrite<'_>> = lights
-            .iter()
-            .zip(&baked.volumes)
-            .zip(&baked.stats)
-            .map(|((light, volume), s)| EntryToWrite {
-                mesh_hash: hash,
-                light: *light,
-                options: BakeOptions { caps: options.caps, casting: s.casting, extrusion: extrusion_for(light) },
-                volume,
-            })
-            .collect();
-        save_svol_atomic(path, &entries)?;
+    if let (Some(path), Some(writer)) = (&args.output, svol) {
+        writer.commit()?;
         svol_json = json!({
             "path": path.display().to_string(),
-            "entries": entries.len(),
+            "entries": lights.len(),
             "bytes": file_len(path),
             "mesh_hash": format!("{hash:#018x}"),
         });
     }
     let mut glb_json = serde_json::Value::Null;
     if let Some(path) = &args.glb {
-        let volumes: Vec<(Light, &VolumeBuffers)> = lights.iter().copied().zip(&baked.volumes).collect();
+        let volumes: Vec<(Light, &VolumeBuffers)> = lights.iter().copied().zip(&gathered).collect();
         save_glb_atomic(path, &volumes, FiniteReach::of_bounds(&caster.mesh().bounds()))?;
         glb_json = json!({ "path": path.display().to_string(), "nodes": volumes.len(), "bytes": file_len(path) });
     }
     if let Some(path) = &args.obj {
-        write_output(path, |out| write_obj(out, &baked.volumes))?;
+        write_output(path, |out| write_obj(out, &gathered))?;
     }
-    let write_time = write_start.elapsed();
+    write_time += write_start.elapsed();
+    let bake_time = bake_start.elapsed().saturating_sub(write_time);
 
     if args.json {
         let lights_json: Vec<_> = selected
             .iter()
-            .zip(&baked.stats)
+            .zip(&stats)
             .map(|((k, light), s)| {
                 json!({
                     "index": k,
@@ -277,7 +287,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
         println!("{value}");
     } else if !args.quiet {
         println!("{}: {} triangles, {}", args.mesh.display(), d.triangles, if d.closed { "closed" } else { "open" });
-        for ((k, light), s) in selected.iter().zip(&baked.stats) {
+        for ((k, light), s) in selected.iter().zip(&stats) {
             println!(
                 "  light {k} {:?}: {} silhouette edges, {} side + {} far cap + {} near cap triangles, {} exact facing tests, {:.3} ms",
                 light.homogeneous().to_array(),
@@ -305,35 +315,42 @@ fn extrusion_for(light: &Light) -> Extrusion {
     if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite }
 }
 
-/// Bakes every light with [`ShadowCaster::build_many`], one call per extrusion (the options are
-/// shared by a call) and, when a progress bar shows, per chunk of lights so it can advance.
-/// On failure: (position in `lights`, the light, why).
+/// Bakes the lights in order, in batches of one light per thread built in parallel, and hands
+/// each volume to `sink` (in light order) before the next batch reuses its buffers. Returns each
+/// light's statistics; `fail` turns a failed build (position in `lights`) into the error.
 fn bake_lights(
     caster: &ShadowCaster,
     lights: &[Light],
     options: VolumeOptions,
     progress: Option<&ProgressBar>,
-) -> Result<Baked, (usize, Light, shadow_volume::caster::VolumeBuildError)> {
-    let mut volumes: Vec<VolumeBuffers> = std::iter::repeat_with(VolumeBuffers::new).take(lights.len()).collect();
-    let mut stats = vec![VolumeStats::default(); lights.len()];
-    let chunk = if progress.is_some() { 4 * rayon::current_num_threads().max(1) } else { usize::MAX };
-    for extrusion in [Extrusion::Infinite, Extrusion::ToRange] {
-        let group: Vec<usize> = (0..lights.len()).filter(|&k| extrusion_for(&lights[k]) == extrusion).collect();
-        let options = VolumeOptions { extrusion, ..options };
-        for part in group.chunks(chunk.min(group.len().max(1))) {
-            let part_lights: Vec<Light> = part.iter().map(|&k| lights[k]).collect();
-            let mut outputs = Vec::new();
-            let results = caster.build_many(&part_lights, &options, &mut outputs);
-            for ((&k, result), volume) in part.iter().zip(results).zip(outputs) {
-                stats[k] = result.map_err(|e| (k, lights[k], e))?;
-                volumes[k] = volume;
-            }
-            if let Some(bar) = progress {
-                bar.inc(part.len() as u64);
-            }
+    fail: impl Fn(usize, VolumeBuildError) -> CliError,
+    mut sink: impl FnMut(usize, &VolumeBuffers, &VolumeStats) -> Result<(), CliError>,
+) -> Result<Vec<VolumeStats>, CliError> {
+    use rayon::prelude::*;
+    let batch = rayon::current_num_threads().clamp(1, lights.len().max(1));
+    let mut slots: Vec<(VolumeScratch, VolumeBuffers)> =
+        std::iter::repeat_with(|| (VolumeScratch::new(), VolumeBuffers::new())).take(batch).collect();
+    let mut stats = Vec::with_capacity(lights.len());
+    for (b, part) in lights.chunks(batch).enumerate() {
+        let results: Vec<_> = part
+            .par_iter()
+            .zip(slots.par_iter_mut())
+            .map(|(light, (scratch, volume))| {
+                let options = VolumeOptions { extrusion: extrusion_for(light), ..options };
+                caster.build(light, &options, scratch, volume)
+            })
+            .collect();
+        for (j, (result, (_, volume))) in results.into_iter().zip(&slots).enumerate() {
+            let k = b * batch + j;
+            let s = result.map_err(|e| fail(k, e))?;
+            sink(k, volume, &s)?;
+            stats.push(s);
+        }
+        if let Some(bar) = progress {
+            bar.inc(part.len() as u64);
         }
     }
-    Ok(Baked { volumes, stats })
+    Ok(stats)
 }
 
 /// A bar over lights on a terminal, unless quiet, and only for bakes long enough to watch: more
