@@ -142,7 +142,7 @@ fn shards_merge_to_the_unsharded_bake() {
     for i in 0..3 {
         let shard = dir.path().join(format!("shard{i}.svol"));
         ok(&["bake", s(&bunny), "--lights", s(&lights), "--shard", &format!("{i}/3"), "-o", s(&shard), "--quiet"]);
-        // Light k goes to shard k % 3: 7 lights split 3, 2, 2.
+        // Contiguous blocks: 7 lights split 3, 2, 2.
         assert_eq!(SvolFile::open(&shard).unwrap().len(), [3, 2, 2][i]);
         shards.push(shard);
     }
@@ -152,6 +152,8 @@ fn shards_merge_to_the_unsharded_bake() {
     let b = entry_set(&merged);
     assert_eq!(b.len(), 7);
     assert_eq!(a, b.into_iter().collect::<BTreeSet<_>>());
+    // The shards merged in order are the unsharded bake, byte for byte.
+    assert!(std::fs::read(&merged).unwrap() == std::fs::read(&whole).unwrap(), "merge differs from the whole bake");
 
     // The same shard twice is refused, naming both inputs, and writes nothing.
     let again = dir.path().join("again.svol");
@@ -169,10 +171,119 @@ fn shards_merge_to_the_unsharded_bake() {
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("shard2.svol: invalid"), "{}", stderr(&out));
 
-    for bad in ["3/3", "0/0", "1", "a/2"] {
+    for bad in ["3/3", "0/0", "1", "a/2", "auto/0", "auto/x"] {
         let out = run(&["bake", s(&bunny), "--lights", s(&lights), "--shard", bad]);
         assert_eq!(out.status.code(), Some(2), "--shard {bad}");
     }
+}
+
+/// Every variable `--shard auto` reads, cleared in the children so the test's own environment
+/// (a CI job inside a scheduler) cannot leak in.
+const SCHEDULER_VARS: [&str; 7] = [
+    "JOB_COMPLETION_INDEX",
+    "SHADOW_VOLUME_SHARD_COUNT",
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_COUNT",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_MAX",
+    "SLURM_ARRAY_TASK_STEP",
+];
+
+/// Environment variables for a child.
+type Vars = Vec<(&'static str, String)>;
+
+fn command(args: &[&str], vars: &[(&str, String)]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_shadow-volume"));
+    command.args(args);
+    for var in SCHEDULER_VARS {
+        command.env_remove(var);
+    }
+    command.envs(vars.iter().map(|(k, v)| (k, v)));
+    command
+}
+
+/// A job array run locally: N bakes side by side, each with only its scheduler's variables and
+/// the same command line, writing `-o shard-{shard}.svol`; merged in index order, the shards
+/// are the unsharded bake byte for byte.
+#[test]
+fn job_array_shards_merge_to_the_unsharded_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let lights = seven_lights(dir.path());
+    let bunny = fixture("bunny.obj");
+    let whole = dir.path().join("whole.svol");
+    ok(&["bake", s(&bunny), "--lights", s(&lights), "-o", s(&whole), "--quiet"]);
+    let whole = std::fs::read(&whole).unwrap();
+    const N: usize = 3;
+    // Kubernetes: JOB_COMPLETION_INDEX 0..N, the count given; Slurm: --array=5-7 (ids from MIN).
+    type Scheduler = (&'static str, &'static str, fn(usize) -> Vars);
+    let schedulers: [Scheduler; 3] = [
+        ("k8s", "auto/3", |i| vec![("JOB_COMPLETION_INDEX", i.to_string())]),
+        ("k8s-env", "auto", |i| {
+            vec![("JOB_COMPLETION_INDEX", i.to_string()), ("SHADOW_VOLUME_SHARD_COUNT", N.to_string())]
+        }),
+        ("slurm", "auto", |i| {
+            vec![
+                ("SLURM_ARRAY_TASK_ID", (5 + i).to_string()),
+                ("SLURM_ARRAY_TASK_COUNT", N.to_string()),
+                ("SLURM_ARRAY_TASK_MIN", "5".into()),
+                ("SLURM_ARRAY_TASK_MAX", "7".into()),
+            ]
+        }),
+    ];
+    for (name, shard, vars) in schedulers {
+        let pattern = dir.path().join(format!("{name}-{{shard}}.svol"));
+        let args = ["bake", s(&bunny), "--lights", s(&lights), "--shard", shard, "-o", s(&pattern), "--json"];
+        let children: Vec<_> =
+            (0..N).map(|i| command(&args, &vars(i)).stdout(Stdio::piped()).spawn().unwrap()).collect();
+        let mut shards = Vec::new();
+        for (i, child) in children.into_iter().enumerate() {
+            let out = child.wait_with_output().unwrap();
+            assert!(out.status.success(), "{name} task {i}: {}", stderr(&out));
+            let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            assert_eq!(summary["shard"]["index"], i, "{name}");
+            assert_eq!(summary["shard"]["count"], N, "{name}");
+            shards.push(dir.path().join(format!("{name}-{i}.svol")));
+        }
+        let merged = dir.path().join(format!("{name}-merged.svol"));
+        let mut merge = vec!["merge", s(&merged)];
+        merge.extend(shards.iter().map(|p| s(p)));
+        ok(&merge);
+        assert!(std::fs::read(&merged).unwrap() == whole, "{name}: the merge differs from the unsharded bake");
+    }
+
+    // Missing or invalid variables: exit 2, one line naming the variable, nothing written.
+    let out = dir.path().join("x-{shard}.svol");
+    let cases: [(&str, Vars, &str); 6] = [
+        ("auto/3", vec![], "JOB_COMPLETION_INDEX"),
+        ("auto", vec![("JOB_COMPLETION_INDEX", "1".into())], "SHADOW_VOLUME_SHARD_COUNT"),
+        ("auto/3", vec![("JOB_COMPLETION_INDEX", "one".into())], "\"one\""),
+        ("auto/3", vec![("JOB_COMPLETION_INDEX", "3".into())], "shard 3 of 3"),
+        (
+            "auto",
+            vec![("SLURM_ARRAY_TASK_ID", "2".into()), ("SLURM_ARRAY_TASK_MIN", "1".into())],
+            "SLURM_ARRAY_TASK_COUNT",
+        ),
+        ("auto", vec![("SLURM_ARRAY_TASK_ID", "0".into()), ("JOB_COMPLETION_INDEX", "0".into())], "both"),
+    ];
+    for (shard, vars, expect) in cases {
+        let result = command(&["bake", s(&bunny), "--lights", s(&lights), "--shard", shard, "-o", s(&out)], &vars)
+            .output()
+            .unwrap();
+        assert_eq!(result.status.code(), Some(2), "{shard} {vars:?}");
+        let err = stderr(&result);
+        assert!(err.contains(expect) && err.lines().count() == 1, "{shard} {vars:?}: {err}");
+    }
+    // {shard} without --shard is refused rather than written literally.
+    let result = command(&["bake", s(&bunny), "--lights", s(&lights), "-o", s(&out)], &[]).output().unwrap();
+    assert_eq!(result.status.code(), Some(2));
+    assert!(stderr(&result).contains("{shard}"), "{}", stderr(&result));
+    assert_eq!(
+        std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("x-"))
+            .count(),
+        0
+    );
 }
 
 #[test]

@@ -11,7 +11,6 @@
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::str::FromStr;
 use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
@@ -31,6 +30,9 @@ use shadow_volume::volume::{Caps, Extrusion, VolumeBuffers};
 
 use super::{CliError, load_and_weld, milliseconds, parse_light, write_output};
 
+mod shard;
+use shard::{ShardArg, Source};
+
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum CapsArg {
     Zfail,
@@ -41,32 +43,6 @@ enum CapsArg {
 enum SilhouetteArg {
     Linear,
     Clustered,
-}
-
-/// `I/N`: this run bakes the lights whose index k (in the full list) has k % N == I.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    pub index: usize,
-    pub count: usize,
-}
-
-impl FromStr for Shard {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Shard, String> {
-        let (i, n) = text.split_once('/').ok_or_else(|| format!("shard {text:?}: expected I/N, e.g. 0/4"))?;
-        let number =
-            |s: &str| s.trim().parse::<usize>().map_err(|_| format!("shard {text:?}: {s:?} is not a whole number"));
-        let (index, count) = (number(i)?, number(n)?);
-        if count == 0 || index >= count {
-            return Err(format!(
-                "shard {text:?}: needs 0 <= I < N, e.g. 0/{} .. {}/{}",
-                count.max(1),
-                count.max(1) - 1,
-                count.max(1)
-            ));
-        }
-        Ok(Shard { index, count })
-    }
 }
 
 #[derive(Debug, Args)]
@@ -106,9 +82,12 @@ pub struct BakeArgs {
     /// Write the volumes as Wavefront OBJ with homogeneous `v x y z w` lines.
     #[arg(long)]
     obj: Option<PathBuf>,
-    /// Bake only shard I of N: the lights whose index k has k % N == I. `merge` joins the shards.
-    #[arg(long, value_name = "I/N")]
-    shard: Option<Shard>,
+    /// Bake only shard I of N: the I-th of N contiguous blocks of the lights (`merge` of the
+    /// shards in order gives the unsharded bake). `auto` takes I and N from a Slurm job array;
+    /// `auto/N` takes I from a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX`) or a Slurm array.
+    /// Output paths may hold `{shard}`, replaced by I. See docs/cluster.md.
+    #[arg(long, value_name = "I/N|auto|auto/N")]
+    shard: Option<ShardArg>,
     /// No progress bar, warnings or summary (errors still go to stderr; --json still prints).
     #[arg(long, short = 'q')]
     quiet: bool,
@@ -117,7 +96,24 @@ pub struct BakeArgs {
     json: bool,
 }
 
-pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
+pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
+    let shard = args.shard.map(|s| s.resolve(|name| std::env::var(name).ok())).transpose()?;
+    // Every task of a job array runs the same command line: one -o path would be overwritten.
+    let shared_output = matches!(shard, Some((s, Source::Kubernetes | Source::Slurm)) if s.count > 1)
+        && args.output.as_deref().is_some_and(|path| !shard::has_placeholder(path));
+    for path in [&mut args.output, &mut args.glb, &mut args.obj].into_iter().flatten() {
+        match shard {
+            Some((s, _)) => *path = s.path(path),
+            None if shard::has_placeholder(path) => {
+                return Err(CliError(format!(
+                    "{}: {} stands for the shard index, but no --shard was given",
+                    path.display(),
+                    shard::PLACEHOLDER
+                )));
+            }
+            None => {}
+        }
+    }
     let loaded = load_and_weld(&args.mesh, args.weld)?;
     let start = Instant::now();
     let caster = ShadowCaster::new(&loaded.mesh);
@@ -178,9 +174,18 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
         .collect::<Result<_, _>>()
         .map_err(|e| CliError(format!("--range: {e}")))?;
     let total_lights = all_lights.len();
+    if let (true, Some(path)) = (shared_output, &args.output) {
+        warn(format!(
+            "-o {} holds no {}: every shard of the job array writes the same file; use e.g. -o bake-{}.svol",
+            path.display(),
+            shard::PLACEHOLDER,
+            shard::PLACEHOLDER
+        ));
+    }
     // (index in the full list, light) for this shard.
+    let range = shard.map_or(0..total_lights, |(s, _)| s.lights(total_lights));
     let selected: Vec<(usize, Light)> =
-        all_lights.into_iter().enumerate().filter(|(k, _)| args.shard.is_none_or(|s| k % s.count == s.index)).collect();
+        all_lights.into_iter().enumerate().skip(range.start).take(range.len()).collect();
     let lights: Vec<Light> = selected.iter().map(|(_, l)| *l).collect();
 
     let bake_start = Instant::now();
@@ -276,7 +281,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
                 "write": milliseconds(write_time),
             },
             "lights_total": total_lights,
-            "shard": args.shard.map(|s| json!({ "index": s.index, "count": s.count })),
+            "shard": shard.map(|(s, from)| json!({ "index": s.index, "count": s.count, "from": from.name() })),
             "lights": lights_json,
             "output": {
                 "svol": svol_json,
@@ -299,7 +304,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
                 milliseconds(s.timings.facing + s.timings.silhouette + s.timings.extrude)
             );
         }
-        if let Some(s) = args.shard {
+        if let Some((s, _)) = shard {
             println!("  shard {}/{}: {} of {} lights", s.index, s.count, lights.len(), total_lights);
         }
         println!("  baked in {:.1} ms, written in {:.1} ms", milliseconds(bake_time), milliseconds(write_time));
