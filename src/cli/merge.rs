@@ -9,8 +9,7 @@ use std::process::ExitCode;
 use clap::Args;
 use serde_json::json;
 use shadow_volume::Light;
-use shadow_volume::bake::svol::{EntryToWrite, SvolFile, save_svol_atomic};
-use shadow_volume::volume::VolumeBuffers;
+use shadow_volume::bake::svol::{EntryToWrite, SvolFile, SvolWriter};
 
 use super::CliError;
 
@@ -47,7 +46,6 @@ pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
         })
         .collect::<Result<_, _>>()?;
     let mut seen = HashMap::new();
-    let mut volumes: Vec<(u64, Light, shadow_volume::bake::svol::BakeOptions, VolumeBuffers)> = Vec::new();
     for (f, file) in files.iter().enumerate() {
         for entry in file.entries() {
             let light = entry.light();
@@ -68,24 +66,26 @@ pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
                     light.range().map(|r| format!(" range {r}")).unwrap_or_default(),
                 )));
             }
-            volumes.push((entry.mesh_hash(), light, entry.options(), entry.to_volume_buffers()));
         }
     }
-    let entries: Vec<EntryToWrite<'_>> = volumes
-        .iter()
-        .map(|(mesh_hash, light, options, volume)| EntryToWrite {
-            mesh_hash: *mesh_hash,
-            light: *light,
-            options: *options,
-            volume,
-        })
-        .collect();
-    save_svol_atomic(&args.output, &entries)?;
+    // Streamed: one entry's copy at a time, not a second copy of every input.
+    let total = seen.len();
+    let mut writer = SvolWriter::create(&args.output, total)?;
+    for entry in files.iter().flat_map(|file| file.entries()) {
+        let volume = entry.to_volume_buffers();
+        writer.push(&EntryToWrite {
+            mesh_hash: entry.mesh_hash(),
+            light: entry.light(),
+            options: entry.options(),
+            volume: &volume,
+        })?;
+    }
+    writer.commit()?;
     let bytes = std::fs::metadata(&args.output).map(|m| m.len()).ok();
     if args.json {
         let value = json!({
             "output": args.output.display().to_string(),
-            "entries": entries.len(),
+            "entries": total,
             "bytes": bytes,
             "inputs": args.inputs.iter().zip(&files).map(|(p, f)| json!({
                 "path": p.display().to_string(),
@@ -94,7 +94,7 @@ pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
         });
         println!("{value}");
     } else {
-        println!("wrote {}: {} entries from {} files", args.output.display(), entries.len(), files.len());
+        println!("wrote {}: {} entries from {} files", args.output.display(), total, files.len());
     }
     Ok(ExitCode::SUCCESS)
 }
