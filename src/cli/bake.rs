@@ -1,15 +1,16 @@
 //! `shadow-volume bake <MESH> [--light point:X,Y,Z | dir:X,Y,Z ...] [--lights FILE] [--range R]
 //! [--caps zfail|zpass] [--two-sided] [--silhouette linear|clustered] [-o OUT.svol] [--glb OUT.glb]
-//! [--obj OUT.obj] [--shard I/N] [--quiet] [--json]`
+//! [--obj OUT.obj] [--shard I/N|auto|auto/N] [--quiet] [--json]`
 //!
-//! Lights bake in parallel on all cores ([`ShadowCaster::build_many`]). Every volume is held in
-//! memory until the end, because the `.svol` writer lays out its entry table before the data:
-//! peak memory is about the size of the output file (plus the caster).
+//! Lights bake in parallel, one batch of one light per core at a time, in light order, and each
+//! batch goes straight to the `.svol` writer ([`SvolWriter`]), which streams: peak memory is the
+//! caster plus one volume per core, whatever the number of lights. `--glb` and `--obj` still
+//! gather every volume first (the GLB layout needs them all), so with them peak memory is about
+//! the size of the output.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::str::FromStr;
 use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
@@ -18,14 +19,19 @@ use serde_json::json;
 use shadow_volume::Light;
 use shadow_volume::bake::glb::{FiniteReach, save_glb_atomic};
 use shadow_volume::bake::lights::load_lights;
-use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, WriteError, mesh_hash, save_svol_atomic};
-use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, VolumeStats};
+use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolWriter, WriteError, mesh_hash};
+use shadow_volume::caster::{
+    ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats,
+};
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::silhouette::Casting;
 use shadow_volume::topology::MeshDiagnostics;
 use shadow_volume::volume::{Caps, Extrusion, VolumeBuffers};
 
 use super::{CliError, load_and_weld, milliseconds, parse_light, write_output};
+
+mod shard;
+use shard::{ShardArg, Source};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum CapsArg {
@@ -37,32 +43,6 @@ enum CapsArg {
 enum SilhouetteArg {
     Linear,
     Clustered,
-}
-
-/// `I/N`: this run bakes the lights whose index k (in the full list) has k % N == I.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    pub index: usize,
-    pub count: usize,
-}
-
-impl FromStr for Shard {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Shard, String> {
-        let (i, n) = text.split_once('/').ok_or_else(|| format!("shard {text:?}: expected I/N, e.g. 0/4"))?;
-        let number =
-            |s: &str| s.trim().parse::<usize>().map_err(|_| format!("shard {text:?}: {s:?} is not a whole number"));
-        let (index, count) = (number(i)?, number(n)?);
-        if count == 0 || index >= count {
-            return Err(format!(
-                "shard {text:?}: needs 0 <= I < N, e.g. 0/{} .. {}/{}",
-                count.max(1),
-                count.max(1) - 1,
-                count.max(1)
-            ));
-        }
-        Ok(Shard { index, count })
-    }
 }
 
 #[derive(Debug, Args)]
@@ -102,9 +82,12 @@ pub struct BakeArgs {
     /// Write the volumes as Wavefront OBJ with homogeneous `v x y z w` lines.
     #[arg(long)]
     obj: Option<PathBuf>,
-    /// Bake only shard I of N: the lights whose index k has k % N == I. `merge` joins the shards.
-    #[arg(long, value_name = "I/N")]
-    shard: Option<Shard>,
+    /// Bake only shard I of N: the I-th of N contiguous blocks of the lights (`merge` of the
+    /// shards in order gives the unsharded bake). `auto` takes I and N from a Slurm job array;
+    /// `auto/N` takes I from a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX`) or a Slurm array.
+    /// Output paths may hold `{shard}`, replaced by I. See docs/cluster.md.
+    #[arg(long, value_name = "I/N|auto|auto/N")]
+    shard: Option<ShardArg>,
     /// No progress bar, warnings or summary (errors still go to stderr; --json still prints).
     #[arg(long, short = 'q')]
     quiet: bool,
@@ -113,13 +96,24 @@ pub struct BakeArgs {
     json: bool,
 }
 
-/// What the bake of each light produced, in the order of the selected lights.
-struct Baked {
-    volumes: Vec<VolumeBuffers>,
-    stats: Vec<VolumeStats>,
-}
-
-pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
+pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
+    let shard = args.shard.map(|s| s.resolve(|name| std::env::var(name).ok())).transpose()?;
+    // Every task of a job array runs the same command line: one -o path would be overwritten.
+    let shared_output = matches!(shard, Some((s, Source::Kubernetes | Source::Slurm)) if s.count > 1)
+        && args.output.as_deref().is_some_and(|path| !shard::has_placeholder(path));
+    for path in [&mut args.output, &mut args.glb, &mut args.obj].into_iter().flatten() {
+        match shard {
+            Some((s, _)) => *path = s.path(path),
+            None if shard::has_placeholder(path) => {
+                return Err(CliError(format!(
+                    "{}: {} stands for the shard index, but no --shard was given",
+                    path.display(),
+                    shard::PLACEHOLDER
+                )));
+            }
+            None => {}
+        }
+    }
     let loaded = load_and_weld(&args.mesh, args.weld)?;
     let start = Instant::now();
     let caster = ShadowCaster::new(&loaded.mesh);
@@ -180,59 +174,82 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
         .collect::<Result<_, _>>()
         .map_err(|e| CliError(format!("--range: {e}")))?;
     let total_lights = all_lights.len();
+    if let (true, Some(path)) = (shared_output, &args.output) {
+        warn(format!(
+            "-o {} holds no {}: every shard of the job array writes the same file; use e.g. -o bake-{}.svol",
+            path.display(),
+            shard::PLACEHOLDER,
+            shard::PLACEHOLDER
+        ));
+    }
     // (index in the full list, light) for this shard.
+    let range = shard.map_or(0..total_lights, |(s, _)| s.lights(total_lights));
     let selected: Vec<(usize, Light)> =
-        all_lights.into_iter().enumerate().filter(|(k, _)| args.shard.is_none_or(|s| k % s.count == s.index)).collect();
+        all_lights.into_iter().enumerate().skip(range.start).take(range.len()).collect();
     let lights: Vec<Light> = selected.iter().map(|(_, l)| *l).collect();
 
     let bake_start = Instant::now();
     let progress = progress_bar(&args, caster.mesh().triangles().len(), lights.len());
-    let baked = bake_lights(&caster, &lights, options, progress.as_ref()).map_err(|(k, light, e)| {
-        CliError(format!("{}: light {} ({}): {e}", args.mesh.display(), selected[k].0, describe_light(&light)))
-    })?;
+    let hash = mesh_hash(&loaded.mesh);
+    let mut svol = args.output.as_ref().map(|path| SvolWriter::create(path, lights.len())).transpose()?;
+    let gather = args.glb.is_some() || args.obj.is_some();
+    let mut gathered = Vec::new();
+    let mut write_time = Duration::ZERO;
+    let stats = bake_lights(
+        &caster,
+        &lights,
+        options,
+        progress.as_ref(),
+        |k, e| {
+            CliError(format!("{}: light {} ({}): {e}", args.mesh.display(), selected[k].0, describe_light(&lights[k])))
+        },
+        |k, volume, s| {
+            let write_start = Instant::now();
+            if let (Some(writer), Some(path)) = (&mut svol, &args.output) {
+                let light = lights[k];
+                let options = BakeOptions { caps: options.caps, casting: s.casting, extrusion: extrusion_for(&light) };
+                writer
+                    .push(&EntryToWrite { mesh_hash: hash, light, options, volume })
+                    .map_err(|e| svol_write_error(path, &selected, e))?;
+            }
+            if gather {
+                gathered.push(volume.clone());
+            }
+            write_time += write_start.elapsed();
+            Ok(())
+        },
+    )?;
     if let Some(bar) = &progress {
         bar.finish_and_clear();
     }
-    let bake_time = bake_start.elapsed();
 
     let write_start = Instant::now();
-    let hash = mesh_hash(caster.mesh());
     let mut svol_json = serde_json::Value::Null;
-    if let Some(path) = &args.output {
-        let entries: Vec<EntryToWrite<'_>> = lights
-            .iter()
-            .zip(&baked.volumes)
-            .zip(&baked.stats)
-            .map(|((light, volume), s)| EntryToWrite {
-                mesh_hash: hash,
-                light: *light,
-                options: BakeOptions { caps: options.caps, casting: s.casting, extrusion: extrusion_for(light) },
-                volume,
-            })
-            .collect();
-        save_svol_atomic(path, &entries).map_err(|e| svol_write_error(path, &selected, e))?;
+    if let (Some(path), Some(writer)) = (&args.output, svol) {
+        writer.commit()?;
         svol_json = json!({
             "path": path.display().to_string(),
-            "entries": entries.len(),
+            "entries": lights.len(),
             "bytes": file_len(path),
             "mesh_hash": format!("{hash:#018x}"),
         });
     }
     let mut glb_json = serde_json::Value::Null;
     if let Some(path) = &args.glb {
-        let volumes: Vec<(Light, &VolumeBuffers)> = lights.iter().copied().zip(&baked.volumes).collect();
+        let volumes: Vec<(Light, &VolumeBuffers)> = lights.iter().copied().zip(&gathered).collect();
         save_glb_atomic(path, &volumes, FiniteReach::of_bounds(&caster.mesh().bounds()))?;
         glb_json = json!({ "path": path.display().to_string(), "nodes": volumes.len(), "bytes": file_len(path) });
     }
     if let Some(path) = &args.obj {
-        write_output(path, |out| write_obj(out, &baked.volumes))?;
+        write_output(path, |out| write_obj(out, &gathered))?;
     }
-    let write_time = write_start.elapsed();
+    write_time += write_start.elapsed();
+    let bake_time = bake_start.elapsed().saturating_sub(write_time);
 
     if args.json {
         let lights_json: Vec<_> = selected
             .iter()
-            .zip(&baked.stats)
+            .zip(&stats)
             .map(|((k, light), s)| {
                 json!({
                     "index": k,
@@ -266,7 +283,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
                 "write": milliseconds(write_time),
             },
             "lights_total": total_lights,
-            "shard": args.shard.map(|s| json!({ "index": s.index, "count": s.count })),
+            "shard": shard.map(|(s, from)| json!({ "index": s.index, "count": s.count, "from": from.name() })),
             "lights": lights_json,
             "output": {
                 "svol": svol_json,
@@ -277,7 +294,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
         println!("{value}");
     } else if !args.quiet {
         println!("{}: {} triangles, {}", args.mesh.display(), d.triangles, if d.closed { "closed" } else { "open" });
-        for ((k, light), s) in selected.iter().zip(&baked.stats) {
+        for ((k, light), s) in selected.iter().zip(&stats) {
             println!(
                 "  light {k} {:?}: {} silhouette edges, {} side + {} far cap + {} near cap triangles, {} exact facing tests, {:.3} ms",
                 light.homogeneous().to_array(),
@@ -289,7 +306,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
                 milliseconds(s.timings.facing + s.timings.silhouette + s.timings.extrude)
             );
         }
-        if let Some(s) = args.shard {
+        if let Some((s, _)) = shard {
             println!("  shard {}/{}: {} of {} lights", s.index, s.count, lights.len(), total_lights);
         }
         println!("  baked in {:.1} ms, written in {:.1} ms", milliseconds(bake_time), milliseconds(write_time));
@@ -305,35 +322,42 @@ fn extrusion_for(light: &Light) -> Extrusion {
     if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite }
 }
 
-/// Bakes every light with [`ShadowCaster::build_many`], one call per extrusion (the options are
-/// shared by a call) and, when a progress bar shows, per chunk of lights so it can advance.
-/// On failure: (position in `lights`, the light, why).
+/// Bakes the lights in order, in batches of one light per thread built in parallel, and hands
+/// each volume to `sink` (in light order) before the next batch reuses its buffers. Returns each
+/// light's statistics; `fail` turns a failed build (position in `lights`) into the error.
 fn bake_lights(
     caster: &ShadowCaster,
     lights: &[Light],
     options: VolumeOptions,
     progress: Option<&ProgressBar>,
-) -> Result<Baked, (usize, Light, shadow_volume::caster::VolumeBuildError)> {
-    let mut volumes: Vec<VolumeBuffers> = std::iter::repeat_with(VolumeBuffers::new).take(lights.len()).collect();
-    let mut stats = vec![VolumeStats::default(); lights.len()];
-    let chunk = if progress.is_some() { 4 * rayon::current_num_threads().max(1) } else { usize::MAX };
-    for extrusion in [Extrusion::Infinite, Extrusion::ToRange] {
-        let group: Vec<usize> = (0..lights.len()).filter(|&k| extrusion_for(&lights[k]) == extrusion).collect();
-        let options = VolumeOptions { extrusion, ..options };
-        for part in group.chunks(chunk.min(group.len().max(1))) {
-            let part_lights: Vec<Light> = part.iter().map(|&k| lights[k]).collect();
-            let mut outputs = Vec::new();
-            let results = caster.build_many(&part_lights, &options, &mut outputs);
-            for ((&k, result), volume) in part.iter().zip(results).zip(outputs) {
-                stats[k] = result.map_err(|e| (k, lights[k], e))?;
-                volumes[k] = volume;
-            }
-            if let Some(bar) = progress {
-                bar.inc(part.len() as u64);
-            }
+    fail: impl Fn(usize, VolumeBuildError) -> CliError,
+    mut sink: impl FnMut(usize, &VolumeBuffers, &VolumeStats) -> Result<(), CliError>,
+) -> Result<Vec<VolumeStats>, CliError> {
+    use rayon::prelude::*;
+    let batch = rayon::current_num_threads().clamp(1, lights.len().max(1));
+    let mut slots: Vec<(VolumeScratch, VolumeBuffers)> =
+        std::iter::repeat_with(|| (VolumeScratch::new(), VolumeBuffers::new())).take(batch).collect();
+    let mut stats = Vec::with_capacity(lights.len());
+    for (b, part) in lights.chunks(batch).enumerate() {
+        let results: Vec<_> = part
+            .par_iter()
+            .zip(slots.par_iter_mut())
+            .map(|(light, (scratch, volume))| {
+                let options = VolumeOptions { extrusion: extrusion_for(light), ..options };
+                caster.build(light, &options, scratch, volume)
+            })
+            .collect();
+        for (j, (result, (_, volume))) in results.into_iter().zip(&slots).enumerate() {
+            let k = b * batch + j;
+            let s = result.map_err(|e| fail(k, e))?;
+            sink(k, volume, &s)?;
+            stats.push(s);
+        }
+        if let Some(bar) = progress {
+            bar.inc(part.len() as u64);
         }
     }
-    Ok(Baked { volumes, stats })
+    Ok(stats)
 }
 
 /// A bar over lights on a terminal, unless quiet, and only for bakes long enough to watch: more

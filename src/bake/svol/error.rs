@@ -43,7 +43,10 @@ pub enum SvolError {
     #[error("byte 0: not a .svol file (magic {found:02x?}){hint}", hint = magic_hint(found))]
     BadMagic { found: [u8; 8] },
     /// A version this build does not read.
-    #[error("byte 8: format version {found} is not supported (this build reads version {supported}); re-bake it")]
+    #[error(
+        "byte 8: format version {found} is not supported (this build reads version {supported}){why}; re-bake it",
+        why = version_hint(*found)
+    )]
     UnsupportedVersion { found: u32, supported: u32 },
     /// The byte-order mark does not read back as `0x01020304`.
     #[error(
@@ -191,6 +194,14 @@ fn entry_at(entry: Option<usize>) -> String {
     entry.map(|e| format!(" (entry {e})")).unwrap_or_default()
 }
 
+fn version_hint(found: u32) -> &'static str {
+    if found == 1 {
+        ": version 1 stored the hash of the caster's renumbered mesh, which no loaded mesh matches, so its bakes cannot be checked for staleness"
+    } else {
+        ""
+    }
+}
+
 fn magic_hint(found: &[u8; 8]) -> &'static str {
     // A text-mode copy turns CR LF into LF, shifting the rest of the magic.
     if found.starts_with(b"SVOL\n") || found.starts_with(b"SVOL\r\r\n") {
@@ -223,6 +234,9 @@ pub enum WriteError {
         "entry {entry}: extrusion to the light's range needs a light with a range; give the light one or extrude to infinity"
     )]
     ExtrusionNeedsRange { entry: usize },
+    /// A [`SvolWriter`](super::SvolWriter) was given more or fewer entries than it declared.
+    #[error("{written} entries written to a .svol writer declared for {declared}")]
+    EntryCount { declared: usize, written: usize },
     /// More entries, or a bigger file, than the format can describe.
     #[error("{what} is too large for the .svol format")]
     TooLarge { what: &'static str },
