@@ -447,16 +447,6 @@ mod gltf {
             ("no position", Box::new(|s| s.replace(r#""POSITION": 0"#, r#""NORMAL": 0"#))),
             ("bad accessor index", Box::new(|s| s.replace(r#""POSITION": 0"#, r#""POSITION": 9"#))),
             ("bad mode", Box::new(|s| s.replace(r#""mode": 4"#, r#""mode": 9"#))),
-            (
-                "no view, huge count",
-                Box::new(|s| {
-                    s.replacen(
-                        r#""bufferView": 0, "componentType": 5126, "count": 4"#,
-                        r#""componentType": 5126, "count": 3000000000"#,
-                        1,
-                    )
-                }),
-            ),
             ("not base64", Box::new(|s| s.replace("base64,", "base64,*"))),
             (
                 "unsupported extension",
@@ -479,6 +469,53 @@ mod gltf {
             let err = kind_of(quad(|_| {}, edit));
             assert!(matches!(err.kind(), MeshError::Malformed { .. }), "{what}: {err}");
         }
+    }
+
+    /// The bomb of issue 8: one accessor without a buffer view (zeros and a 1-element sparse
+    /// block), used by many primitives of one mesh or by many nodes. Each is refused by a budget
+    /// check that runs before any accessor is decoded.
+    #[test]
+    fn decompression_bombs_are_refused_before_decoding() {
+        let zeros = |count: u64| {
+            move |s: String| {
+                s.replacen(
+                    r#""bufferView": 0, "componentType": 5126, "count": 4"#,
+                    &format!(
+                        r#""componentType": 5126, "count": {count}, "sparse": {{"count": 1, "indices": {{"bufferView": 1, "componentType": 5125}}, "values": {{"bufferView": 0}}}}"#
+                    ),
+                    1,
+                )
+            }
+        };
+        let m = quad(|_| {}, zeros(4)).unwrap();
+        assert_eq!(m.positions(), &[Vec3::ZERO; 4], "zeros, and the sparse value for vertex 0 is (0, 0, 0)");
+        // More zeros than the input has bytes to describe them: refused whatever the count.
+        for count in [3000, 3_000_000_000] {
+            let err = kind_of(quad(|_| {}, zeros(count)));
+            assert!(matches!(err.kind(), MeshError::OverBudget { .. }), "{count}: {err}");
+        }
+        let err = kind_of(quad(|_| {}, zeros(u64::from(u32::MAX) * 3)));
+        assert!(matches!(err.kind(), MeshError::TooManyVertices { .. }), "{err}");
+        // The same accessor shared by primitives: a few are fine; but 200 primitives using 300
+        // zeros (what 7 KB of input can claim) would decode to 200 copies, 960 KB.
+        let prim = r#"{"attributes": {"POSITION": 0}, "indices": 1, "mode": 4}"#;
+        let primitives = |n: usize, p: &'static str| move |s: String| s.replace(prim, &vec![p; n].join(", "));
+        let m = quad(|_| {}, primitives(3, prim)).unwrap();
+        assert_eq!(m.triangles().len(), 6, "three primitives sharing two accessors");
+        let unindexed = r#"{"attributes": {"POSITION": 0}}"#;
+        let err = kind_of(quad(|_| {}, |s| primitives(200, unindexed)(zeros(300)(s))));
+        let MeshError::OverBudget { needed, budget, .. } = err.kind() else { panic!("{err}") };
+        assert!(needed > budget && *budget < 64 * 8000, "{err}");
+        // And 400 nodes instancing that mesh once each.
+        let nodes = |s: String| {
+            let list: Vec<String> = (0..400).map(|i| i.to_string()).collect();
+            s.replace(r#""nodes": [0]"#, &format!(r#""nodes": [{}]"#, list.join(","))).replace(
+                r#""nodes": [{"mesh": 0}]"#,
+                &format!(r#""nodes": [{}]"#, vec![r#"{"mesh": 0}"#; 400].join(",")),
+            )
+        };
+        let err = kind_of(quad(|_| {}, |s| nodes(primitives(1, unindexed)(zeros(300)(s)))));
+        assert!(matches!(err.kind(), MeshError::OverBudget { .. }), "{err}");
     }
 
     #[test]

@@ -15,13 +15,26 @@
 //! - Buffers from the GLB `BIN` chunk, `data:` URIs (base64) and external files relative to the
 //!   `.gltf` file. Images are never loaded.
 //!
+//! # Limits
+//!
 //! Every offset, length, stride and count is checked against the bytes actually present, so a
-//! lying file gets [`MeshError::Malformed`] rather than a panic or a huge allocation. The one
-//! allocation not backed by file bytes, an accessor without a buffer view (all zeros), is
-//! limited to as many elements as the input has bytes, and instancing may not expand the file
-//! beyond [`MAX_EXPANSION`] times its size (at least [`MIN_OUTPUT_BUDGET`]). Elements are named by index
-//! (`"node 3 mesh 0 primitive 1"`): the `gltf` crate's `names` feature is off in this build.
+//! lying file gets [`MeshError::Malformed`] rather than a panic or a huge allocation. Before
+//! anything is decoded, the reader plans the whole scene and refuses it with
+//! [`MeshError::OverBudget`] if:
+//! - the accessors without a buffer view (zeros, perhaps with a few `sparse` substitutions)
+//!   claim more bytes, at their stored element size, than the input really has, or
+//! - the decoded geometry — each accessor used, decoded once however many primitives and nodes
+//!   share it, plus the instanced output mesh (12 bytes per vertex and per triangle) — would
+//!   take more than [`MAX_EXPANSION`] times the input, or more than [`MAX_DECODED_BYTES`].
+//!
+//! The input is the file's real size plus the external buffer files it uses (each counted and
+//! loaded once, at most its declared length, and together at most [`MAX_DECODED_BYTES`]).
+//! Memory therefore stays within a small multiple of the mesh the file really describes.
+//! Elements are named by index (`"node 3 mesh 0 primitive 1"`): the `gltf` crate's `names`
+//! feature is off in this build.
 
+use std::borrow::Cow;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use glam::{Mat4, Quat, Vec3, Vec4};
@@ -44,6 +57,9 @@ pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh, MeshError> {
 /// Parses glTF JSON or GLB bytes (told apart by the `glTF` magic). External buffer files are
 /// resolved against `base_dir`; with `None` they are refused, so GLB or self-contained JSON
 /// (data URIs) can be parsed without touching the file system. `name` is used in errors.
+///
+/// A scene that would decode to more than the budget (see the [module docs](self#limits)) is
+/// refused with [`MeshError::OverBudget`] before any accessor is decoded.
 pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>) -> Result<Mesh, MeshError> {
     let path = name.as_ref();
     let malformed = |message: String| MeshError::Malformed { path: path.to_path_buf(), message };
@@ -61,56 +77,93 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
         gltf::json::deserialize::from_slice(&json).map_err(|e| malformed(format!("invalid glTF JSON: {e}")))?;
     check_position_indices(&root).map_err(malformed)?;
     let doc = gltf::Document::from_json(root).map_err(invalid)?;
+    let doc = &doc;
+
+    let instances = collect_instances(doc).map_err(malformed)?;
+    let plan = Plan::new(doc, &instances, path)?;
     let mut reader = Reader {
         path,
         base_dir,
         blob: blob.as_deref(),
         buffers: vec![None; doc.buffers().len()],
-        zero_limit: bytes.len(),
+        sources: Vec::new(),
+        source_ids: HashMap::new(),
+        external_bytes: 0,
     };
-    let doc = &doc;
+    for &(index, _) in &plan.accessors {
+        let acc = doc.accessors().nth(index).expect("planned accessor");
+        reader.load_buffers_for(&acc)?;
+    }
+    // The file and the external buffers it uses: bytes that really exist.
+    let input = (bytes.len() as u64).saturating_add(reader.external_bytes);
+    plan.check_budget(input, path)?;
 
-    let instances = collect_instances(doc).map_err(malformed)?;
+    // Each accessor is decoded once, however many primitives and nodes use it.
+    let mut decoded: Vec<Option<Decoded>> = vec![None; doc.accessors().len()];
+    for &(index, use_) in &plan.accessors {
+        let acc = doc.accessors().nth(index).expect("planned accessor");
+        let fail = |m: String| reader.malformed(format!("accessor {index}: {m}"));
+        decoded[index] = Some(match use_ {
+            AccessorUse::Positions => Decoded::Positions(
+                reader.read(&acc, |b| Vec3::new(f32_at(b, 0), f32_at(b, 4), f32_at(b, 8))).map_err(fail)?,
+            ),
+            AccessorUse::Indices(decode) => Decoded::Indices(reader.read(&acc, decode).map_err(fail)?),
+        });
+    }
+    let positions_of = |a: usize| match &decoded[a] {
+        Some(Decoded::Positions(p)) => p.as_slice(),
+        _ => unreachable!("accessor {a} was planned and decoded as positions"),
+    };
+    let indices_of = |a: usize| match &decoded[a] {
+        Some(Decoded::Indices(i)) => i.as_slice(),
+        _ => unreachable!("accessor {a} was planned and decoded as indices"),
+    };
+    let corners = |prim: &PlannedPrimitive| match prim.indices {
+        Some(a) => Corners::Listed(indices_of(a)),
+        None => Corners::Implicit(prim.vertices as u32), // vertices <= u32::MAX was checked
+    };
 
-    // Each primitive is read once, however many nodes instance its mesh.
-    let mut cache: Vec<Option<Vec<(usize, Mesh)>>> = vec![None; doc.meshes().len()];
-    let mut total_vertices = 0usize;
-    let mut total_triangles = 0usize;
+    // Local-space checks, once per primitive.
+    for prim in &plan.primitives {
+        let element = || format!("mesh {} primitive {}", prim.mesh, prim.index);
+        let points = positions_of(prim.positions);
+        if let Some(vertex) = points.iter().position(|p| !p.is_finite()) {
+            let err = MeshError::NonFinite { vertex, position: points[vertex].to_array() };
+            return Err(err.in_file(path, element()));
+        }
+        let vertex_count = points.len();
+        let bad = triangles_of(prim.mode, &corners(prim))
+            .enumerate()
+            .find_map(|(triangle, t)| t.into_iter().find(|&i| i as usize >= vertex_count).map(|i| (triangle, i)));
+        if let Some((triangle, index)) = bad {
+            let err = MeshError::IndexOutOfRange { triangle, index: index.into(), vertex_count };
+            return Err(err.in_file(path, element()));
+        }
+    }
+
+    // The output, appended one instance at a time straight from the decoded accessors.
+    let mut positions: Vec<Vec3> = Vec::with_capacity(plan.output_vertices);
+    let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(plan.output_triangles);
     for inst in &instances {
-        if cache[inst.mesh].is_none() {
-            let mesh = doc.meshes().nth(inst.mesh).expect("validated mesh index");
-            let mut prims = Vec::new();
-            for prim in mesh.primitives() {
-                if let Some(m) = reader.primitive(&mesh, &prim)? {
-                    prims.push((prim.index(), m));
-                }
+        let mirror = inst.world.determinant() < 0.0;
+        for prim in plan.primitives_of(inst.mesh) {
+            if prim.triangles == 0 {
+                continue;
             }
-            cache[inst.mesh] = Some(prims);
-        }
-        for (_, m) in cache[inst.mesh].as_deref().unwrap_or_default() {
-            total_vertices = total_vertices.saturating_add(m.positions().len());
-            total_triangles = total_triangles.saturating_add(m.triangles().len());
-        }
-    }
-    // Instancing can multiply a small file into a huge mesh: check before building it.
-    if total_vertices > u32::MAX as usize {
-        return Err(MeshError::TooManyVertices { count: total_vertices }.in_file(path, "all instances"));
-    }
-    let input = bytes.len() + reader.buffers.iter().flatten().map(Vec::len).sum::<usize>();
-    check_expansion(total_vertices, total_triangles, input).map_err(malformed)?;
-
-    // Appended one instance at a time, so the peak is the result plus one instance.
-    let mut positions: Vec<Vec3> = Vec::with_capacity(total_vertices);
-    let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(total_triangles);
-    for inst in &instances {
-        for (p, m) in cache[inst.mesh].as_deref().unwrap_or_default() {
-            let part = m
-                .transformed(inst.world)
-                .map_err(|e| e.in_file(path, format!("node {} mesh {} primitive {p}", inst.node, inst.mesh)))?;
-            let base = positions.len() as u32; // total_vertices <= u32::MAX was checked above
-            let (part_positions, part_triangles) = part.into_parts();
-            positions.extend(part_positions);
-            triangles.extend(part_triangles.into_iter().map(|t| t.map(|i| i + base)));
+            let base = positions.len() as u32; // the total was checked against u32::MAX
+            for (vertex, &p) in positions_of(prim.positions).iter().enumerate() {
+                let world = inst.world.transform_point3(p);
+                if !world.is_finite() {
+                    let err = MeshError::NonFinite { vertex, position: world.to_array() };
+                    let element = format!("node {} mesh {} primitive {}", inst.node, inst.mesh, prim.index);
+                    return Err(err.in_file(path, element));
+                }
+                positions.push(world);
+            }
+            triangles.extend(triangles_of(prim.mode, &corners(prim)).map(|[a, b, c]| {
+                let t = if mirror { [a, c, b] } else { [a, b, c] };
+                t.map(|i| i + base)
+            }));
         }
     }
     if triangles.is_empty() {
@@ -120,24 +173,280 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
     Mesh::new(positions, triangles).map_err(|e| e.in_file(path, "all instances"))
 }
 
-/// The most bytes of output geometry a file may expand to by instancing, as a multiple of its
-/// own size (the floor is [`MIN_OUTPUT_BUDGET`]).
-pub const MAX_EXPANSION: usize = 256;
+/// The most bytes of decoded geometry (accessors plus the instanced output mesh) a file may
+/// take per byte of input; see the [module docs](self#limits).
+pub const MAX_EXPANSION: u64 = 64;
 
-/// Output geometry any file may expand to by instancing: 1 GiB.
-pub const MIN_OUTPUT_BUDGET: usize = 1 << 30;
+/// The most bytes of decoded geometry any file may take, and the most bytes of external
+/// buffer files one file may load: 4 GiB.
+pub const MAX_DECODED_BYTES: u64 = 4 << 30;
 
-/// Refuses scenes whose instanced vertices and triangles (12 bytes each) would take more than
-/// `max(MIN_OUTPUT_BUDGET, MAX_EXPANSION × input bytes)`, so a small file cannot make a huge
-/// allocation by instancing one mesh from many nodes.
-fn check_expansion(vertices: usize, triangles: usize, input: usize) -> Result<(), String> {
-    let output = vertices.saturating_add(triangles).saturating_mul(12);
-    let budget = MIN_OUTPUT_BUDGET.max(input.saturating_mul(MAX_EXPANSION));
-    if output > budget {
-        return Err(format!(
-            "instancing expands {input} bytes of input into {vertices} vertices and {triangles} triangles \
-             ({output} bytes), more than the {budget}-byte budget"
-        ));
+/// What an accessor is decoded as.
+#[derive(Clone, Copy)]
+enum AccessorUse {
+    /// Float `VEC3` positions.
+    Positions,
+    /// Unsigned scalar indices, with the decoder for their component type.
+    Indices(fn(&[u8]) -> u32),
+}
+
+impl AccessorUse {
+    fn decoded_size(self) -> u64 {
+        match self {
+            AccessorUse::Positions => 12,
+            AccessorUse::Indices(_) => 4,
+        }
+    }
+}
+
+#[derive(Clone)]
+enum Decoded {
+    Positions(Vec<Vec3>),
+    Indices(Vec<u32>),
+}
+
+/// One primitive of an instanced mesh, checked but not decoded.
+struct PlannedPrimitive {
+    mesh: usize,
+    index: usize,
+    mode: Mode,
+    positions: usize,
+    indices: Option<usize>,
+    vertices: usize,
+    triangles: usize,
+}
+
+/// Everything the scene will decode and build, counted before any of it is.
+struct Plan {
+    primitives: Vec<PlannedPrimitive>,
+    /// Per mesh, its primitives' range in `primitives` (for instanced meshes only).
+    mesh_primitives: Vec<Option<std::ops::Range<usize>>>,
+    /// The accessors used, each once, in first-use order.
+    accessors: Vec<(usize, AccessorUse)>,
+    /// Bytes of the decoded accessors.
+    decoded_bytes: u64,
+    /// Bytes the accessors without a buffer view claim at their stored element size.
+    unbacked_bytes: u64,
+    output_vertices: usize,
+    output_triangles: usize,
+}
+
+impl Plan {
+    fn new(doc: &gltf::Document, instances: &[Instance], path: &Path) -> Result<Plan, MeshError> {
+        let malformed = |message: String| MeshError::Malformed { path: path.to_path_buf(), message };
+        let mut plan = Plan {
+            primitives: Vec::new(),
+            mesh_primitives: vec![None; doc.meshes().len()],
+            accessors: Vec::new(),
+            decoded_bytes: 0,
+            unbacked_bytes: 0,
+            output_vertices: 0,
+            output_triangles: 0,
+        };
+        let mut seen = vec![false; doc.accessors().len()];
+        let (mut vertices, mut triangles) = (0u64, 0u64);
+        for inst in instances {
+            if plan.mesh_primitives[inst.mesh].is_none() {
+                let mesh = doc.meshes().nth(inst.mesh).expect("validated mesh index");
+                let first = plan.primitives.len();
+                for prim in mesh.primitives() {
+                    let planned = plan_primitive(&mesh, &prim, path)?;
+                    let positions = prim.get(&gltf::Semantic::Positions).expect("checked by plan_primitive");
+                    let mut uses = vec![(positions, AccessorUse::Positions)];
+                    if let (Some(acc), Some(decode)) = (prim.indices(), index_decoder(&prim)) {
+                        uses.push((acc, AccessorUse::Indices(decode)));
+                    }
+                    for (acc, use_) in uses {
+                        if std::mem::replace(&mut seen[acc.index()], true) {
+                            continue;
+                        }
+                        let element =
+                            format!("mesh {} primitive {}: accessor {}", mesh.index(), prim.index(), acc.index());
+                        storage_fits(&acc).map_err(|m| malformed(format!("{element}: {m}")))?;
+                        let count = acc.count() as u64;
+                        plan.decoded_bytes =
+                            plan.decoded_bytes.saturating_add(count.saturating_mul(use_.decoded_size()));
+                        if acc.view().is_none() {
+                            let stored = (component_size(acc.data_type()) * acc.dimensions().multiplicity()) as u64;
+                            plan.unbacked_bytes = plan.unbacked_bytes.saturating_add(count.saturating_mul(stored));
+                        }
+                        plan.accessors.push((acc.index(), use_));
+                    }
+                    plan.primitives.push(planned);
+                }
+                plan.mesh_primitives[inst.mesh] = Some(first..plan.primitives.len());
+            }
+            for prim in plan.primitives_of(inst.mesh) {
+                if prim.triangles > 0 {
+                    vertices = vertices.saturating_add(prim.vertices as u64);
+                    triangles = triangles.saturating_add(prim.triangles as u64);
+                }
+            }
+        }
+        // Instancing can multiply a small file into a huge mesh: checked before building it.
+        if vertices > u64::from(u32::MAX) {
+            return Err(MeshError::TooManyVertices { count: vertices.try_into().unwrap_or(usize::MAX) }
+                .in_file(path, "all instances"));
+        }
+        // Both fit in memory once the budget check passes; saturate on 32-bit targets meanwhile.
+        plan.output_vertices = vertices.try_into().unwrap_or(usize::MAX);
+        plan.output_triangles = triangles.try_into().unwrap_or(usize::MAX);
+        Ok(plan)
+    }
+
+    fn primitives_of(&self, mesh: usize) -> &[PlannedPrimitive] {
+        self.mesh_primitives[mesh].clone().map_or(&[], |r| &self.primitives[r])
+    }
+
+    /// Refuses a plan that would decode more than the budget for `input` real bytes.
+    fn check_budget(&self, input: u64, path: &Path) -> Result<(), MeshError> {
+        let over = |needed: u64, budget: u64, message: String| {
+            Err(MeshError::OverBudget { path: path.to_path_buf(), needed, budget, message })
+        };
+        if self.unbacked_bytes > input {
+            let message = "accessors without a buffer view claim more elements than the input could hold".to_string();
+            return over(self.unbacked_bytes, input, message);
+        }
+        let output = (self.output_vertices as u64).saturating_add(self.output_triangles as u64).saturating_mul(12);
+        let needed = self.decoded_bytes.saturating_add(output);
+        let budget = input.saturating_mul(MAX_EXPANSION).min(MAX_DECODED_BYTES);
+        if needed > budget {
+            let message = format!(
+                "{input} bytes of input decode to {} bytes of accessors and {} vertices and {} triangles",
+                self.decoded_bytes, self.output_vertices, self.output_triangles
+            );
+            return over(needed, budget, message);
+        }
+        Ok(())
+    }
+}
+
+/// Checks a primitive's mode and accessor types and counts what it will make.
+fn plan_primitive(mesh: &gltf::Mesh, prim: &gltf::Primitive, path: &Path) -> Result<PlannedPrimitive, MeshError> {
+    let element = format!("mesh {} primitive {}", mesh.index(), prim.index());
+    let malformed = |message: String| MeshError::Malformed { path: path.to_path_buf(), message };
+    let mode = prim.mode();
+    if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+        return Err(MeshError::UnsupportedPrimitive {
+            path: path.to_path_buf(),
+            mesh: format!("mesh {}", mesh.index()),
+            primitive: prim.index(),
+            mode: format!("{mode:?}"),
+        });
+    }
+    let positions = prim
+        .get(&gltf::Semantic::Positions)
+        .ok_or_else(|| malformed(format!("{element} has no POSITION attribute")))?;
+    if positions.data_type() != DataType::F32 || positions.dimensions() != Dimensions::Vec3 || positions.normalized() {
+        return Err(malformed(format!(
+            "{element}: POSITION accessor {} is {:?} {:?}; only float VEC3 positions are supported",
+            positions.index(),
+            positions.data_type(),
+            positions.dimensions()
+        )));
+    }
+    let corners = match prim.indices() {
+        None => positions.count(),
+        Some(acc) => {
+            if index_decoder(prim).is_none() {
+                return Err(malformed(format!(
+                    "{element}: index accessor {} is {:?} {:?}, not an unsigned scalar",
+                    acc.index(),
+                    acc.data_type(),
+                    acc.dimensions()
+                )));
+            }
+            acc.count()
+        }
+    };
+    let triangles = match mode {
+        Mode::Triangles if !corners.is_multiple_of(3) => {
+            return Err(MeshError::PartialTriangle { len: corners }.in_file(path, element));
+        }
+        Mode::Triangles => corners / 3,
+        _ => corners.saturating_sub(2),
+    };
+    Ok(PlannedPrimitive {
+        mesh: mesh.index(),
+        index: prim.index(),
+        mode,
+        positions: positions.index(),
+        indices: prim.indices().map(|a| a.index()),
+        vertices: positions.count(),
+        triangles,
+    })
+}
+
+/// The decoder of a primitive's index accessor; `None` without one or if it is not an
+/// unsigned scalar.
+fn index_decoder(prim: &gltf::Primitive) -> Option<fn(&[u8]) -> u32> {
+    let acc = prim.indices()?;
+    match (acc.data_type(), acc.dimensions()) {
+        (DataType::U8, Dimensions::Scalar) => Some(|b| u32::from(b[0])),
+        (DataType::U16, Dimensions::Scalar) => Some(|b| u32::from(u16::from_le_bytes([b[0], b[1]]))),
+        (DataType::U32, Dimensions::Scalar) => Some(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+        _ => None,
+    }
+}
+
+/// A primitive's corner list: decoded indices, or `0..n` without an index accessor.
+enum Corners<'a> {
+    Listed(&'a [u32]),
+    Implicit(u32),
+}
+
+impl Corners<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Corners::Listed(i) => i.len(),
+            Corners::Implicit(n) => *n as usize,
+        }
+    }
+
+    fn get(&self, k: usize) -> u32 {
+        match self {
+            Corners::Listed(i) => i[k],
+            Corners::Implicit(_) => k as u32,
+        }
+    }
+}
+
+/// The triangles a primitive's corners make in its mode, in local vertex indices.
+fn triangles_of<'a>(mode: Mode, corners: &'a Corners<'a>) -> impl Iterator<Item = [u32; 3]> + 'a {
+    let n = corners.len();
+    let c = |k: usize| corners.get(k);
+    let count = if mode == Mode::Triangles { n / 3 } else { n.saturating_sub(2) };
+    (0..count).map(move |i| match mode {
+        Mode::Triangles => [c(3 * i), c(3 * i + 1), c(3 * i + 2)],
+        // glTF 2.0 §3.7.2.1: strip triangle i is (v[i], v[i + 1 + i % 2], v[i + 2 - i % 2]).
+        Mode::TriangleStrip => [c(i), c(i + 1 + i % 2), c(i + 2 - i % 2)],
+        // Fan triangle i is (v[i + 1], v[i + 2], v[0]).
+        _ => [c(i + 1), c(i + 2), c(0)],
+    })
+}
+
+/// Checks that an accessor's elements fit its buffer view's declared length (the view itself
+/// is checked against its buffer when loaded).
+fn storage_fits(acc: &gltf::Accessor) -> Result<(), String> {
+    let Some(view) = acc.view() else { return Ok(()) };
+    let elem = component_size(acc.data_type()) * acc.dimensions().multiplicity();
+    let (count, offset, length) = (acc.count(), acc.offset(), view.length());
+    let stride = view.stride().unwrap_or(elem);
+    if stride < elem {
+        return Err(format!("buffer view {} has stride {stride}, less than the {elem}-byte element", view.index()));
+    }
+    if count > 0 {
+        (count - 1)
+            .checked_mul(stride)
+            .and_then(|n| n.checked_add(offset))
+            .and_then(|n| n.checked_add(elem))
+            .filter(|&end| end <= length)
+            .ok_or_else(|| {
+                format!(
+                    "{count} elements of {elem} bytes at offset {offset} with stride {stride} do not fit buffer view {} ({length} bytes)",
+                    view.index()
+                )
+            })?;
     }
     Ok(())
 }
@@ -249,86 +558,26 @@ struct Reader<'a> {
     path: &'a Path,
     base_dir: Option<&'a Path>,
     blob: Option<&'a [u8]>,
-    /// Buffers loaded so far, each cut to its declared length.
-    buffers: Vec<Option<Vec<u8>>>,
-    /// Most elements an accessor without a buffer view may have (the input's byte count).
-    zero_limit: usize,
+    /// Per buffer, once loaded: its source in `sources` and its declared length.
+    buffers: Vec<Option<(usize, usize)>>,
+    /// The distinct sources' bytes, each held once: the BIN chunk (borrowed), a data URI, or
+    /// an external file (several buffers may name the same one).
+    sources: Vec<Cow<'a, [u8]>>,
+    source_ids: HashMap<SourceKey, usize>,
+    /// Bytes read from external files so far.
+    external_bytes: u64,
+}
+
+#[derive(Clone, PartialEq, Eq, Hash)]
+enum SourceKey {
+    Bin,
+    DataUri(String),
+    File(PathBuf),
 }
 
 impl Reader<'_> {
     fn malformed(&self, message: String) -> MeshError {
         MeshError::Malformed { path: self.path.to_path_buf(), message }
-    }
-
-    /// One primitive as a local-space mesh; `None` if it has no triangles.
-    fn primitive(&mut self, mesh: &gltf::Mesh, prim: &gltf::Primitive) -> Result<Option<Mesh>, MeshError> {
-        let element = format!("mesh {} primitive {}", mesh.index(), prim.index());
-        let mode = prim.mode();
-        if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
-            return Err(MeshError::UnsupportedPrimitive {
-                path: self.path.to_path_buf(),
-                mesh: format!("mesh {}", mesh.index()),
-                primitive: prim.index(),
-                mode: format!("{mode:?}"),
-            });
-        }
-        let positions = prim
-            .get(&gltf::Semantic::Positions)
-            .ok_or_else(|| self.malformed(format!("{element} has no POSITION attribute")))?;
-        if positions.data_type() != DataType::F32
-            || positions.dimensions() != Dimensions::Vec3
-            || positions.normalized()
-        {
-            let message = format!(
-                "{element}: POSITION accessor {} is {:?} {:?}; only float VEC3 positions are supported",
-                positions.index(),
-                positions.data_type(),
-                positions.dimensions()
-            );
-            return Err(self.malformed(message));
-        }
-        self.load_buffers_for(&positions)?;
-        let points = self
-            .read(&positions, |b| Vec3::new(f32_at(b, 0), f32_at(b, 4), f32_at(b, 8)))
-            .map_err(|m| self.malformed(format!("{element}: POSITION accessor {}: {m}", positions.index())))?;
-
-        let indices: Vec<u32> = match prim.indices() {
-            None => (0..points.len() as u32).collect(),
-            Some(acc) => {
-                let decode: fn(&[u8]) -> u32 = match (acc.data_type(), acc.dimensions()) {
-                    (DataType::U8, Dimensions::Scalar) => |b| u32::from(b[0]),
-                    (DataType::U16, Dimensions::Scalar) => |b| u32::from(u16::from_le_bytes([b[0], b[1]])),
-                    (DataType::U32, Dimensions::Scalar) => |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
-                    (t, d) => {
-                        let message =
-                            format!("{element}: index accessor {} is {t:?} {d:?}, not an unsigned scalar", acc.index());
-                        return Err(self.malformed(message));
-                    }
-                };
-                self.load_buffers_for(&acc)?;
-                self.read(&acc, decode)
-                    .map_err(|m| self.malformed(format!("{element}: index accessor {}: {m}", acc.index())))?
-            }
-        };
-
-        let triangles: Vec<[u32; 3]> = match mode {
-            Mode::Triangles => {
-                if !indices.len().is_multiple_of(3) {
-                    return Err(MeshError::PartialTriangle { len: indices.len() }.in_file(self.path, element));
-                }
-                indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect()
-            }
-            // glTF 2.0 §3.7.2.1: strip triangle i is (v[i], v[i + 1 + i % 2], v[i + 2 - i % 2]).
-            Mode::TriangleStrip => (0..indices.len().saturating_sub(2))
-                .map(|i| [indices[i], indices[i + 1 + i % 2], indices[i + 2 - i % 2]])
-                .collect(),
-            // Fan triangle i is (v[i + 1], v[i + 2], v[0]).
-            _ => (0..indices.len().saturating_sub(2)).map(|i| [indices[i + 1], indices[i + 2], indices[0]]).collect(),
-        };
-        if triangles.is_empty() {
-            return Ok(None);
-        }
-        Mesh::new(points, triangles).map(Some).map_err(|e| e.in_file(self.path, element))
     }
 
     /// Reads every element of an accessor (sparse substitutions applied) with `decode`, which
@@ -339,37 +588,14 @@ impl Reader<'_> {
         let zeros = [0u8; 64];
         let mut out = match acc.view() {
             Some(view) => {
+                storage_fits(acc)?;
                 let data = self.view(&view)?;
                 let stride = view.stride().unwrap_or(elem);
-                if stride < elem {
-                    return Err(format!(
-                        "buffer view {} has stride {stride}, less than the {elem}-byte element",
-                        view.index()
-                    ));
-                }
                 let offset = acc.offset();
-                if count > 0 {
-                    (count - 1)
-                        .checked_mul(stride)
-                        .and_then(|n| n.checked_add(offset))
-                        .and_then(|n| n.checked_add(elem))
-                        .filter(|&end| end <= data.len())
-                        .ok_or_else(|| {
-                            format!(
-                                "{count} elements of {elem} bytes at offset {offset} with stride {stride} do not fit buffer view {} ({} bytes)",
-                                view.index(),
-                                data.len()
-                            )
-                        })?;
-                }
                 (0..count).map(|i| decode(&data[offset + i * stride..][..elem])).collect()
             }
-            None => {
-                if count > self.zero_limit {
-                    return Err(format!("{count} elements with no buffer view is more than the file could describe"));
-                }
-                vec![decode(&zeros[..elem]); count]
-            }
+            // Zeros; the plan bounded `count` by the input's size.
+            None => vec![decode(&zeros[..elem]); count],
         };
         if let Some(sparse) = acc.sparse() {
             let n = sparse.count();
@@ -413,8 +639,8 @@ impl Reader<'_> {
             let buffer = view.buffer();
             let index = buffer.index();
             if self.buffers[index].is_none() {
-                let data = self.load_buffer(&buffer)?;
-                self.buffers[index] = Some(data);
+                let source = self.load_buffer(&buffer)?;
+                self.buffers[index] = Some((source, buffer.length()));
             }
         }
         Ok(())
@@ -423,7 +649,8 @@ impl Reader<'_> {
     /// The bytes of a buffer view whose buffer [`Self::load_buffers_for`] loaded.
     fn view(&self, view: &gltf::buffer::View) -> Result<&[u8], String> {
         let index = view.buffer().index();
-        let data = self.buffers[index].as_deref().ok_or_else(|| format!("buffer {index} was not loaded"))?;
+        let (source, length) = self.buffers[index].ok_or_else(|| format!("buffer {index} was not loaded"))?;
+        let data = &self.sources[source][..length]; // load_buffer checked the length
         let (offset, length) = (view.offset(), view.length());
         offset.checked_add(length).filter(|&end| end <= data.len()).map(|end| &data[offset..end]).ok_or_else(|| {
             format!(
@@ -434,29 +661,61 @@ impl Reader<'_> {
         })
     }
 
-    fn load_buffer(&self, buffer: &gltf::Buffer) -> Result<Vec<u8>, MeshError> {
+    /// Loads a buffer's source (once per distinct source) and returns its index in `sources`.
+    fn load_buffer(&mut self, buffer: &gltf::Buffer) -> Result<usize, MeshError> {
         let index = buffer.index();
-        let element = || format!("buffer {index}");
-        let malformed = |m: String| self.malformed(format!("buffer {index}: {m}"));
-        let mut data = match buffer.source() {
-            gltf::buffer::Source::Bin => {
-                self.blob.ok_or_else(|| malformed("refers to a GLB BIN chunk, but there is none".into()))?.to_vec()
-            }
-            gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => decode_data_uri(uri).map_err(malformed)?,
+        let length = buffer.length();
+        let path = self.path;
+        let malformed =
+            |m: String| MeshError::Malformed { path: path.to_path_buf(), message: format!("buffer {index}: {m}") };
+        let key = match buffer.source() {
+            gltf::buffer::Source::Bin => SourceKey::Bin,
+            gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => SourceKey::DataUri(uri.to_string()),
             gltf::buffer::Source::Uri(uri) => {
                 let relative = relative_path(uri).map_err(malformed)?;
                 let dir = self
                     .base_dir
                     .ok_or_else(|| malformed(format!("is the external file {uri:?}, but no directory was given")))?;
-                super::load::read_file(&dir.join(relative)).map_err(|e| e.in_file(self.path, element()))?
+                let file = dir.join(relative);
+                SourceKey::File(std::fs::canonicalize(&file).unwrap_or(file))
             }
         };
-        let length = buffer.length();
-        if data.len() < length {
-            return Err(malformed(format!("declares {length} bytes, but only {} are present", data.len())));
+        let source = match self.source_ids.get(&key) {
+            Some(&source) => source,
+            None => {
+                let data: Cow<'_, [u8]> = match &key {
+                    SourceKey::Bin => Cow::Borrowed(
+                        self.blob.ok_or_else(|| malformed("refers to a GLB BIN chunk, but there is none".into()))?,
+                    ),
+                    SourceKey::DataUri(uri) => Cow::Owned(decode_data_uri(uri).map_err(malformed)?),
+                    SourceKey::File(file) => {
+                        // At most the declared length is read, and all external files together
+                        // stay within the cap, so a device or a huge file cannot be a bomb.
+                        let budget = MAX_DECODED_BYTES.saturating_sub(self.external_bytes);
+                        if length as u64 > budget {
+                            return Err(MeshError::OverBudget {
+                                path: path.to_path_buf(),
+                                needed: self.external_bytes.saturating_add(length as u64),
+                                budget: MAX_DECODED_BYTES,
+                                message: format!("buffer {index} declares {length} bytes of external files"),
+                            });
+                        }
+                        let data = super::load::read_file_prefix(file, length as u64)
+                            .map_err(|e| e.in_file(path, format!("buffer {index}")))?;
+                        self.external_bytes += data.len() as u64;
+                        Cow::Owned(data)
+                    }
+                };
+                self.sources.push(data);
+                self.source_ids.insert(key, self.sources.len() - 1);
+                self.sources.len() - 1
+            }
+        };
+        let present = self.sources[source].len();
+        if present < length {
+            return Err(malformed(format!("declares {length} bytes, but only {present} are present")));
         }
-        data.truncate(length);
-        Ok(data)
+        Ok(source)
     }
 }
 
@@ -581,15 +840,6 @@ mod tests {
         for bad in ["http://example.com/a.bin", "file:///etc/passwd", "/etc/passwd", "a%2.bin", "c:x.bin"] {
             assert!(relative_path(bad).is_err(), "{bad}");
         }
-    }
-
-    #[test]
-    fn expansion_budget() {
-        assert!(check_expansion(1000, 1000, 100).is_ok());
-        assert!(check_expansion(MIN_OUTPUT_BUDGET / 24, MIN_OUTPUT_BUDGET / 24, 10).is_ok());
-        assert!(check_expansion(MIN_OUTPUT_BUDGET / 12, 1, 10).is_err());
-        assert!(check_expansion(MIN_OUTPUT_BUDGET / 12, 1, 1 << 30).is_ok(), "a big file may be big");
-        assert!(check_expansion(usize::MAX, usize::MAX, 10).is_err(), "saturating sums");
     }
 
     #[test]

@@ -2,7 +2,8 @@
 //!
 //! [`load_path`] picks the reader from the extension (case-insensitive): `.obj` (feature `obj`),
 //! `.gltf` / `.glb` (feature `gltf`) and `.off` (always). Every reader takes the whole file into
-//! memory through [`read_file`], which refuses files over [`MAX_FILE_BYTES`].
+//! memory through [`read_file`], which refuses files over [`MAX_FILE_BYTES`]; glTF external
+//! buffers are read with [`read_file_prefix`], up to their declared length.
 
 use std::io::Read;
 use std::path::Path;
@@ -83,22 +84,32 @@ pub fn load_path(path: impl AsRef<Path>) -> Result<Mesh, MeshError> {
 /// Reads a whole file, refusing anything larger than [`MAX_FILE_BYTES`] (checked before and
 /// while reading, so a file that grows meanwhile is caught too).
 pub fn read_file(path: &Path) -> Result<Vec<u8>, MeshError> {
-    let io = |source| MeshError::Io { path: path.to_path_buf(), source };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let len = file.metadata().map_err(io)?.len();
-    let too_large = || {
-        io(std::io::Error::new(
+    let too_large = || MeshError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(
             std::io::ErrorKind::FileTooLarge,
             format!("the file is larger than the {MAX_FILE_BYTES}-byte limit for mesh files"),
-        ))
+        ),
     };
+    let len = std::fs::metadata(path).map_err(|source| MeshError::Io { path: path.to_path_buf(), source })?.len();
     if len > MAX_FILE_BYTES {
         return Err(too_large());
     }
-    let mut bytes = Vec::with_capacity(len as usize);
-    file.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    let bytes = read_file_prefix(path, MAX_FILE_BYTES + 1)?;
     if bytes.len() as u64 > MAX_FILE_BYTES {
         return Err(too_large());
     }
+    Ok(bytes)
+}
+
+/// Reads at most the first `limit` bytes of a file (all of it if shorter). Nothing larger is
+/// ever allocated, whatever the file claims to be or grows to, so a device such as
+/// `/dev/zero` reads `limit` bytes too.
+pub fn read_file_prefix(path: &Path, limit: u64) -> Result<Vec<u8>, MeshError> {
+    let io = |source| MeshError::Io { path: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    let mut bytes = Vec::with_capacity(len.min(limit) as usize);
+    file.take(limit).read_to_end(&mut bytes).map_err(io)?;
     Ok(bytes)
 }

@@ -53,6 +53,11 @@ pub enum MeshError {
         "{path}: mesh {mesh:?} primitive {primitive} has mode {mode}, which is not a triangle list; re-export it as triangles"
     )]
     UnsupportedPrimitive { path: PathBuf, mesh: String, primitive: usize, mode: String },
+    /// The file describes more geometry than the intake budget allows (a decompression bomb, or
+    /// instancing far beyond the file's own size); refused before it is decoded. The glTF
+    /// module's docs state the limits.
+    #[error("{path} is over the intake budget: {message} ({needed} bytes needed, {budget} allowed)")]
+    OverBudget { path: PathBuf, needed: u64, budget: u64, message: String },
     /// The file extension names no format this build can read.
     #[error(
         "{path}: unknown mesh format (expected .obj, .gltf, .glb or .off, with the matching crate feature enabled)"
