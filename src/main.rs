@@ -1,6 +1,7 @@
 //! The `shadow-volume` command-line tool: inspect meshes, bake volumes, verify them against
 //! ray-traced truth, and run the demo.
 
+#[macro_use]
 mod cli;
 
 use std::process::ExitCode;
@@ -9,11 +10,18 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
-    match cli::run(args) {
+    let code = match cli::run(args) {
         Ok(code) => code,
         Err(error) => {
-            eprintln!("shadow-volume: {error}");
+            errln!("shadow-volume: {error}");
             ExitCode::from(2)
         }
+    };
+    match cli::stdout_failure() {
+        Some(message) => {
+            errln!("shadow-volume: {message}");
+            ExitCode::from(2)
+        }
+        None => code,
     }
 }

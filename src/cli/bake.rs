@@ -132,7 +132,7 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
     );
     let warn = |message: String| {
         if !args.quiet {
-            eprintln!("warning: {message}");
+            errln!("warning: {message}");
         }
     };
     let mut casting = if args.two_sided { Casting::TwoSided } else { Casting::Auto };
@@ -274,11 +274,11 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
                 "obj": args.obj.as_ref().map(|p| p.display().to_string()),
             },
         });
-        println!("{value}");
+        outln!("{value}");
     } else if !args.quiet {
-        println!("{}: {} triangles, {}", args.mesh.display(), d.triangles, if d.closed { "closed" } else { "open" });
+        outln!("{}: {} triangles, {}", args.mesh.display(), d.triangles, if d.closed { "closed" } else { "open" });
         for ((k, light), s) in selected.iter().zip(&baked.stats) {
-            println!(
+            outln!(
                 "  light {k} {:?}: {} silhouette edges, {} side + {} far cap + {} near cap triangles, {} exact facing tests, {:.3} ms",
                 light.homogeneous().to_array(),
                 s.silhouette_edges,
@@ -290,11 +290,11 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
             );
         }
         if let Some(s) = args.shard {
-            println!("  shard {}/{}: {} of {} lights", s.index, s.count, lights.len(), total_lights);
+            outln!("  shard {}/{}: {} of {} lights", s.index, s.count, lights.len(), total_lights);
         }
-        println!("  baked in {:.1} ms, written in {:.1} ms", milliseconds(bake_time), milliseconds(write_time));
+        outln!("  baked in {:.1} ms, written in {:.1} ms", milliseconds(bake_time), milliseconds(write_time));
         for path in [&args.output, &args.glb, &args.obj].into_iter().flatten() {
-            println!("  wrote {}", path.display());
+            outln!("  wrote {}", path.display());
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -52,8 +52,8 @@ pub fn run(args: DemoArgs) -> Result<ExitCode, CliError> {
         ("point", Light::point(bounds.center() + Vec3::new(-0.6, 2.2, 0.4) * radius)?),
         ("directional", Light::directional(Vec3::new(0.5, -1.0, -0.3))?),
     ];
-    println!("bunny: {} triangles, closed: {}", mesh.triangles().len(), caster.is_closed());
-    println!(
+    outln!("bunny: {} triangles, closed: {}", mesh.triangles().len(), caster.is_closed());
+    outln!(
         "{:<12} {:<6} {:>9} {:>9} {:>9} {:>7} {:>7} {:>6} {:>9} {:>9} {:>9}",
         "light",
         "method",
@@ -75,7 +75,7 @@ pub fn run(args: DemoArgs) -> Result<ExitCode, CliError> {
                 .map_err(|e| CliError(e.to_string()))?;
             let f = o.figures;
             gross_total += f.gross;
-            println!(
+            outln!(
                 "{:<12} {:<6} {:>10} {:>9} {:>9} {:>7.3} {:>7.3} {:>6} {:>9.2} {:>9.2} {:>9.2}",
                 name,
                 if method == Method::ZFail { "zfail" } else { "zpass" },
@@ -97,10 +97,10 @@ pub fn run(args: DemoArgs) -> Result<ExitCode, CliError> {
     // One row per light: shaded scene and diff side by side.
     let (w, h) = (args.width, args.height);
     write_png(&args.out, &rows.concat(), w, h * rows.len() as u32)?;
-    println!(
+    outln!(
         "wrote {} (left: shaded with the stencil shadow mask; right: diff, leaks red, false shadows blue)",
         args.out.display()
     );
-    println!("gross mismatches in all runs: {gross_total}");
+    outln!("gross mismatches in all runs: {gross_total}");
     Ok(ExitCode::SUCCESS)
 }

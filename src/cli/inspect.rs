@@ -58,9 +58,9 @@ pub fn run(args: InspectArgs) -> Result<ExitCode, CliError> {
                 "topology": milliseconds(topology_time),
             },
         });
-        println!("{value}");
+        outln!("{value}");
     } else {
-        println!("{}", args.mesh.display());
+        outln!("{}", args.mesh.display());
         let rows: [(&str, String); 13] = [
             ("vertices", d.vertices.to_string()),
             ("welded vertices", d.welded_vertices.to_string()),
@@ -77,9 +77,9 @@ pub fn run(args: InspectArgs) -> Result<ExitCode, CliError> {
             ("signed volume", format!("{:.6}", d.signed_volume)),
         ];
         for (name, value) in rows {
-            println!("  {name:<22} {value}");
+            outln!("  {name:<22} {value}");
         }
-        println!(
+        outln!(
             "  timings                load {:.2} ms, weld {:.2} ms, topology {:.2} ms",
             milliseconds(loaded.load),
             milliseconds(loaded.weld),
@@ -109,7 +109,7 @@ fn inspect_svol(path: &Path, as_json: bool) -> ExitCode {
         Err(error) => {
             let unreadable = matches!(error, SvolError::Io { .. });
             let message = if unreadable { error.to_string() } else { format!("{shown}: invalid: {error}") };
-            eprintln!("shadow-volume: {message}");
+            errln!("shadow-volume: {message}");
             if as_json {
                 let value = json!({
                     "file": shown,
@@ -119,7 +119,7 @@ fn inspect_svol(path: &Path, as_json: bool) -> ExitCode {
                     "offset": error.offset(),
                     "entry": error.entry(),
                 });
-                println!("{value}");
+                outln!("{value}");
             }
             return ExitCode::from(if unreadable { 2 } else { 1 });
         }
@@ -168,11 +168,11 @@ fn inspect_svol(path: &Path, as_json: bool) -> ExitCode {
             "section_count": report.section_count,
             "entries": entries,
         });
-        println!("{value}");
+        outln!("{value}");
     } else {
-        println!("{shown}");
-        print!("{report}");
-        println!("valid: every checksum, field, padding byte, vertex and index checked");
+        outln!("{shown}");
+        out!("{report}");
+        outln!("valid: every checksum, field, padding byte, vertex and index checked");
     }
     ExitCode::SUCCESS
 }

@@ -92,9 +92,9 @@ pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
                 "entries": f.len(),
             })).collect::<Vec<_>>(),
         });
-        println!("{value}");
+        outln!("{value}");
     } else {
-        println!("wrote {}: {} entries from {} files", args.output.display(), entries.len(), files.len());
+        outln!("wrote {}: {} entries from {} files", args.output.display(), entries.len(), files.len());
     }
     Ok(ExitCode::SUCCESS)
 }

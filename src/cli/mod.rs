@@ -1,4 +1,21 @@
-//! Subcommands and what they share: typed errors, light parsing, mesh loading with timings.
+//! Subcommands and what they share: typed errors, light parsing, mesh loading with timings,
+//! and the one path all terminal output takes.
+
+/// `println!` for the commands: everything printed to stdout goes through [`print_stdout`], so
+/// a closed pipe (`shadow-volume inspect x.svol | head -1`) never panics.
+macro_rules! outln {
+    ($($arg:tt)*) => { $crate::cli::print_stdout(format_args!("{}\n", format_args!($($arg)*))) };
+}
+
+/// `print!` through [`print_stdout`].
+macro_rules! out {
+    ($($arg:tt)*) => { $crate::cli::print_stdout(format_args!($($arg)*)) };
+}
+
+/// `eprintln!` through [`print_stderr`], which never panics either.
+macro_rules! errln {
+    ($($arg:tt)*) => { $crate::cli::print_stderr(format_args!("{}\n", format_args!($($arg)*))) };
+}
 
 mod bake;
 mod demo;
@@ -10,6 +27,7 @@ use std::fmt;
 use std::io::Write;
 use std::path::Path;
 use std::process::ExitCode;
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand};
@@ -139,4 +157,36 @@ pub fn write_output(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::R
         writer.flush()
     })
     .map_err(|e: std::io::Error| CliError(format!("cannot write {}: {e}", path.display())))
+}
+
+/// The first error writing to stdout, after which further output is dropped. A reader that
+/// goes away (`BrokenPipe`, as with `| head`) is no failure: the command runs on and keeps its
+/// exit code. Any other error is reported by [`stdout_failure`].
+static STDOUT_ERROR: Mutex<Option<std::io::Error>> = Mutex::new(None);
+
+/// Writes to stdout (flushed, so errors surface at once) without ever panicking.
+pub fn print_stdout(text: fmt::Arguments<'_>) {
+    let mut error = STDOUT_ERROR.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    if error.is_some() {
+        return;
+    }
+    let mut stdout = std::io::stdout().lock();
+    if let Err(e) = stdout.write_fmt(text).and_then(|()| stdout.flush()) {
+        *error = Some(e);
+    }
+}
+
+/// Writes to stderr, ignoring errors: there is nowhere left to report them.
+pub fn print_stderr(text: fmt::Arguments<'_>) {
+    let _ = std::io::stderr().lock().write_fmt(text);
+}
+
+/// A stdout error other than a closed pipe, which the command must not pass over in silence
+/// (for instance a full disk behind `> file`).
+pub fn stdout_failure() -> Option<String> {
+    let error = STDOUT_ERROR.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    error
+        .as_ref()
+        .filter(|e| e.kind() != std::io::ErrorKind::BrokenPipe)
+        .map(|e| format!("cannot write to stdout: {e}"))
 }

@@ -170,7 +170,7 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
     let up = if forward.cross(up).length_squared() <= 1e-12 * forward.length_squared() * up.length_squared() {
         // Looking along `up`: any perpendicular up frames the same view, up to a roll.
         let fallback = if forward.normalize().z.abs() < 0.9 { Vec3::Z } else { Vec3::X };
-        eprintln!("warning: --camera: up {up:?} is parallel to the view direction; using up {fallback:?}");
+        errln!("warning: --camera: up {up:?} is parallel to the view direction; using up {fallback:?}");
         fallback
     } else {
         up
@@ -240,7 +240,7 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
                 "truth": milliseconds(outcome.timings.truth),
             },
         });
-        println!("{value}");
+        outln!("{value}");
     } else {
         print_figures(&args.mesh.display().to_string(), method, &outcome);
     }
@@ -252,7 +252,7 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
 
 pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
     let f = o.figures;
-    println!(
+    outln!(
         "{name} {:?}: covered {} px, shadowed {} (truth {}), false shadow {} ({:.3}%), leak {} ({:.3}%), gross {}; depth {:.1} ms, volume {:.1} ms, truth {:.1} ms",
         method,
         f.covered,
