@@ -174,6 +174,25 @@ p 3
         assert!(matches!(parse_obj(b"v 0 0 \xff\n", "t.obj").unwrap_err().kind(), MeshError::Malformed { .. }));
     }
 
+    /// Issue 8: a file cut off inside its last face (`f 1 4`) was loaded without it, and the
+    /// mesh silently turned open. Every syntax error names its line, as OFF errors do.
+    #[test]
+    fn a_face_cut_short_is_an_error_naming_its_line() {
+        let err = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4\n").unwrap_err();
+        let MeshError::Malformed { message, .. } = err.kind() else { panic!("{err}") };
+        assert!(message.starts_with("line 7: invalid polygon"), "{message}");
+        assert!(err.to_string().starts_with("t.obj is malformed: line 7"), "{err}");
+        for (text, line) in [
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "line 4: face vertex index out of bounds"),
+            ("v 0 0 0\nv 1 0 0\n\nv 0 1 0\nf 1 2 x\n", "line 5: face parse error"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1\nf 1 2 3\n", "line 3: position parse error"),
+            ("v 0 0 0\nf 1 2 3\no B\nv 1 0 0\nv 0 1 0\n", "line 2: face vertex index out of bounds"),
+        ] {
+            let err = parse(text).unwrap_err();
+            assert!(err.to_string().contains(line), "{text:?}: {err}");
+        }
+    }
+
     #[test]
     fn truncated_bunny_never_panics() {
         let bytes = std::fs::read(fixture("bunny.obj")).unwrap();
