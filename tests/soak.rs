@@ -133,7 +133,28 @@ fn seeds_load() {
             "off_intake" => shadow_volume::mesh::off::parse_off(std::str::from_utf8(&bytes).unwrap(), &name).is_ok(),
             other => panic!("unknown target {other}"),
         };
-        assert_eq!(ok, name != "hierarchy.gltf", "{target}/{name}");
+        let refused = name == "hierarchy.gltf" || name.starts_with("bomb");
+        assert_eq!(ok, !refused, "{target}/{name}");
+    }
+}
+
+/// The bomb seeds are refused by the budget check, which runs before anything is decoded; a
+/// scaled-down one that fits the budget still loads, so the check is no blanket refusal.
+#[test]
+fn gltf_bombs_are_over_budget() {
+    use shadow_volume::MeshError;
+    use shadow_volume::mesh::gltf::parse_gltf;
+    for (primitives, nodes, size) in [(100, 1, 16 * 1024), (1, 300, 16 * 1024), (1000, 1, 120_000), (3, 3, 16 * 1024)] {
+        let bytes = checks::gltf_bomb(primitives, nodes, size);
+        assert_eq!(bytes.len(), size);
+        let result = parse_gltf(&bytes, None, "bomb.gltf");
+        if primitives * nodes > 9 {
+            let err = result.unwrap_err();
+            assert!(matches!(err.kind(), MeshError::OverBudget { .. }), "{primitives} x {nodes}: {err}");
+        } else {
+            let mesh = result.unwrap();
+            assert_eq!(mesh.triangles().len(), primitives * nodes * (size / 12 / 3));
+        }
     }
 }
 

@@ -181,12 +181,35 @@ pub fn seeds(fixtures: &Path) -> Vec<(&'static str, String, Vec<u8>)> {
         gltf.replace("\"hierarchy.bin\"", &format!("\"data:application/octet-stream;base64,{}\"", base64(&bin)));
     add("gltf_intake", "hierarchy_embedded.gltf", embedded.into_bytes());
     add("gltf_intake", "hierarchy.gltf", gltf.into_bytes());
+    add("gltf_intake", "bomb_primitives.gltf", gltf_bomb(100, 1, 16 * 1024));
+    add("gltf_intake", "bomb_nodes.gltf", gltf_bomb(1, 300, 16 * 1024));
 
     let elephant = read("elephant.off");
     add("off_intake", "tetra.off", TETRA_OFF.as_bytes().to_vec());
     add("off_intake", "elephant_head.off", off_head(&elephant, 40));
     add("off_intake", "elephant.off", elephant);
     out
+}
+
+/// The glTF decompression bomb of issue 8: one accessor without a buffer view (zeros and a
+/// 1-element `sparse` block) claiming as many vertices as `size` bytes can describe, used by
+/// `primitives` primitives of one mesh that `nodes` nodes instance, padded with spaces to
+/// `size` bytes. Before the budget was checked ahead of decoding, 1000 primitives in 120 KB made
+/// `inspect` reach 1.9 GB; it must now be refused with `MeshError::OverBudget` at once.
+pub fn gltf_bomb(primitives: usize, nodes: usize, size: usize) -> Vec<u8> {
+    let count = size / 12 / 3 * 3;
+    // Sparse index 0 (u8) and the value (0, 1, 0), 16 bytes in base64.
+    let data = "AAAAAAAAAAAAAIA/AAAAAA==";
+    let prims = vec![r#"{"attributes":{"POSITION":0}}"#; primitives].join(",");
+    let node_list: Vec<String> = (0..nodes).map(|i| i.to_string()).collect();
+    let mut json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[{}]}}],"nodes":[{}],"meshes":[{{"primitives":[{prims}]}}],"accessors":[{{"componentType":5126,"count":{count},"type":"VEC3","min":[0,0,0],"max":[0,1,0],"sparse":{{"count":1,"indices":{{"bufferView":0,"componentType":5121}},"values":{{"bufferView":1}}}}}}],"bufferViews":[{{"buffer":0,"byteLength":1}},{{"buffer":0,"byteOffset":4,"byteLength":12}}],"buffers":[{{"byteLength":16,"uri":"data:application/octet-stream;base64,{data}"}}]}}"#,
+        node_list.join(","),
+        vec![r#"{"mesh":0}"#; nodes].join(","),
+    );
+    let padding = size.saturating_sub(json.len());
+    json.extend(std::iter::repeat_n(' ', padding));
+    json.into_bytes()
 }
 
 /// Small valid `.svol` files: one entry, several entries with caps and ranges, and none.
