@@ -66,7 +66,7 @@ fn head_one_line_of_an_svol_report() {
     let bake = binary().args(["bake", &bunny, "--light", "point:0,2,0", "-o", svol.to_str().unwrap()]).output();
     assert!(bake.unwrap().status.success());
     let (reader, writer) = std::io::pipe().unwrap();
-    let mut child =
+    let child =
         binary().args(["inspect", svol.to_str().unwrap()]).stdout(writer).stderr(Stdio::piped()).spawn().unwrap();
     let mut line = String::new();
     std::io::BufRead::read_line(&mut std::io::BufReader::new(reader), &mut line).unwrap();
