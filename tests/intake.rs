@@ -174,6 +174,25 @@ p 3
         assert!(matches!(parse_obj(b"v 0 0 \xff\n", "t.obj").unwrap_err().kind(), MeshError::Malformed { .. }));
     }
 
+    /// Issue 8: a file cut off inside its last face (`f 1 4`) was loaded without it, and the
+    /// mesh silently turned open. Every syntax error names its line, as OFF errors do.
+    #[test]
+    fn a_face_cut_short_is_an_error_naming_its_line() {
+        let err = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4\n").unwrap_err();
+        let MeshError::Malformed { message, .. } = err.kind() else { panic!("{err}") };
+        assert!(message.starts_with("line 7: invalid polygon"), "{message}");
+        assert!(err.to_string().starts_with("t.obj is malformed: line 7"), "{err}");
+        for (text, line) in [
+            ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "line 4: face vertex index out of bounds"),
+            ("v 0 0 0\nv 1 0 0\n\nv 0 1 0\nf 1 2 x\n", "line 5: face parse error"),
+            ("v 0 0 0\nv 1 0 0\nv 0 1\nf 1 2 3\n", "line 3: position parse error"),
+            ("v 0 0 0\nf 1 2 3\no B\nv 1 0 0\nv 0 1 0\n", "line 2: face vertex index out of bounds"),
+        ] {
+            let err = parse(text).unwrap_err();
+            assert!(err.to_string().contains(line), "{text:?}: {err}");
+        }
+    }
+
     #[test]
     fn truncated_bunny_never_panics() {
         let bytes = std::fs::read(fixture("bunny.obj")).unwrap();
@@ -447,16 +466,6 @@ mod gltf {
             ("no position", Box::new(|s| s.replace(r#""POSITION": 0"#, r#""NORMAL": 0"#))),
             ("bad accessor index", Box::new(|s| s.replace(r#""POSITION": 0"#, r#""POSITION": 9"#))),
             ("bad mode", Box::new(|s| s.replace(r#""mode": 4"#, r#""mode": 9"#))),
-            (
-                "no view, huge count",
-                Box::new(|s| {
-                    s.replacen(
-                        r#""bufferView": 0, "componentType": 5126, "count": 4"#,
-                        r#""componentType": 5126, "count": 3000000000"#,
-                        1,
-                    )
-                }),
-            ),
             ("not base64", Box::new(|s| s.replace("base64,", "base64,*"))),
             (
                 "unsupported extension",
@@ -479,6 +488,53 @@ mod gltf {
             let err = kind_of(quad(|_| {}, edit));
             assert!(matches!(err.kind(), MeshError::Malformed { .. }), "{what}: {err}");
         }
+    }
+
+    /// The bomb of issue 8: one accessor without a buffer view (zeros and a 1-element sparse
+    /// block), used by many primitives of one mesh or by many nodes. Each is refused by a budget
+    /// check that runs before any accessor is decoded.
+    #[test]
+    fn decompression_bombs_are_refused_before_decoding() {
+        let zeros = |count: u64| {
+            move |s: String| {
+                s.replacen(
+                    r#""bufferView": 0, "componentType": 5126, "count": 4"#,
+                    &format!(
+                        r#""componentType": 5126, "count": {count}, "sparse": {{"count": 1, "indices": {{"bufferView": 1, "componentType": 5125}}, "values": {{"bufferView": 0}}}}"#
+                    ),
+                    1,
+                )
+            }
+        };
+        let m = quad(|_| {}, zeros(4)).unwrap();
+        assert_eq!(m.positions(), &[Vec3::ZERO; 4], "zeros, and the sparse value for vertex 0 is (0, 0, 0)");
+        // More zeros than the input has bytes to describe them: refused whatever the count.
+        for count in [3000, 3_000_000_000] {
+            let err = kind_of(quad(|_| {}, zeros(count)));
+            assert!(matches!(err.kind(), MeshError::OverBudget { .. }), "{count}: {err}");
+        }
+        let err = kind_of(quad(|_| {}, zeros(u64::from(u32::MAX) * 3)));
+        assert!(matches!(err.kind(), MeshError::TooManyVertices { .. }), "{err}");
+        // The same accessor shared by primitives: a few are fine; but 200 primitives using 300
+        // zeros (what 7 KB of input can claim) would decode to 200 copies, 960 KB.
+        let prim = r#"{"attributes": {"POSITION": 0}, "indices": 1, "mode": 4}"#;
+        let primitives = |n: usize, p: &'static str| move |s: String| s.replace(prim, &vec![p; n].join(", "));
+        let m = quad(|_| {}, primitives(3, prim)).unwrap();
+        assert_eq!(m.triangles().len(), 6, "three primitives sharing two accessors");
+        let unindexed = r#"{"attributes": {"POSITION": 0}}"#;
+        let err = kind_of(quad(|_| {}, |s| primitives(200, unindexed)(zeros(300)(s))));
+        let MeshError::OverBudget { needed, budget, .. } = err.kind() else { panic!("{err}") };
+        assert!(needed > budget && *budget < 64 * 8000, "{err}");
+        // And 400 nodes instancing that mesh once each.
+        let nodes = |s: String| {
+            let list: Vec<String> = (0..400).map(|i| i.to_string()).collect();
+            s.replace(r#""nodes": [0]"#, &format!(r#""nodes": [{}]"#, list.join(","))).replace(
+                r#""nodes": [{"mesh": 0}]"#,
+                &format!(r#""nodes": [{}]"#, vec![r#"{"mesh": 0}"#; 400].join(",")),
+            )
+        };
+        let err = kind_of(quad(|_| {}, |s| nodes(primitives(1, unindexed)(zeros(300)(s)))));
+        assert!(matches!(err.kind(), MeshError::OverBudget { .. }), "{err}");
     }
 
     #[test]
