@@ -3,6 +3,9 @@
 //! A [`Mesh`] is plain data: glam positions and `u32` triangle indices, counter-clockwise seen
 //! from outside. Construction validates everything the later stages rely on, so they never have
 //! to check again: positions are finite, indices are in range, and the mesh is not empty.
+//!
+//! Preparation: [`weld`] joins duplicated positions, and `repair` (feature `repair`) fills holes
+//! and fixes the winding, so that real scans can cast one-sided as closed meshes.
 
 #[cfg(feature = "gltf")]
 pub mod gltf;
@@ -10,6 +13,8 @@ pub mod load;
 #[cfg(feature = "obj")]
 pub mod obj;
 pub mod off;
+#[cfg(feature = "repair")]
+pub mod repair;
 pub mod shapes;
 pub mod weld;
 
