@@ -214,3 +214,108 @@ fn repaired_scan_casts_one_sided_and_matches_truth() {
         }
     }
 }
+
+/// The closed elephant made into a broken scan: simple holes where the faces around a few
+/// vertices were, wound inward, with scattered faces the other way.
+#[cfg(feature = "cli")]
+fn broken_elephant_file(dir: &std::path::Path) -> std::path::PathBuf {
+    let (positions, triangles) = fixture("elephant.off").into_parts();
+    let holes = [100, 900, 1700, 2500];
+    let mut triangles: Vec<[u32; 3]> =
+        triangles.into_iter().filter(|t| !t.iter().any(|v| holes.contains(v))).map(|[a, b, c]| [a, c, b]).collect();
+    triangles.iter_mut().step_by(13).for_each(|t| t.swap(1, 2));
+    let path = dir.join("broken-elephant.obj");
+    let mut bytes = Vec::new();
+    shadow_volume::mesh::write::write_obj(&mut bytes, &Mesh::new(positions, triangles).unwrap()).unwrap();
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+#[cfg(feature = "cli")]
+fn run_cli(args: &[&str]) -> (std::process::ExitStatus, serde_json::Value, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_shadow-volume")).args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let json = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (out.status, json, stderr)
+}
+
+#[cfg(feature = "cli")]
+#[test]
+fn cli_repair_reports_fills_refusals_and_the_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = format!("{}/fixtures/elephant-with-holes.off", env!("CARGO_MANIFEST_DIR"));
+    let out = dir.path().join("repaired.obj");
+    let (status, json, stderr) = run_cli(&["repair", &input, "-o", out.to_str().unwrap(), "--json"]);
+    assert!(status.success(), "{stderr}");
+    let (library, report) = repair(&fixture("elephant-with-holes.off"), &RepairOptions::default());
+    assert_eq!(json["holes_filled"], report.holes_filled);
+    assert_eq!(json["triangles_added"], report.triangles_added);
+    assert_eq!(json["faces_flipped"], report.faces_flipped);
+    let refused = json["holes_refused"].as_array().unwrap();
+    assert_eq!(refused.len(), report.holes_refused.len());
+    for (got, want) in refused.iter().zip(&report.holes_refused) {
+        assert_eq!(got["index"], want.index);
+        assert_eq!(got["reason"], want.reason.to_string());
+    }
+    // The inspect keys describe the written file.
+    let written = weld::weld(&load_path(&out).unwrap(), weld::Weld::Exact).unwrap().mesh;
+    let d = diagnose(&written);
+    assert_eq!(written.triangles().len(), library.triangles().len());
+    assert_eq!(json["triangles"], d.triangles);
+    assert_eq!(json["boundary_edges"], d.boundary_edges);
+    assert_eq!(json["closed"], d.closed);
+    for key in ["vertices", "welded_vertices", "edges", "components", "genus", "signed_volume", "inconsistent_edges"] {
+        assert!(json.get(key).is_some(), "{key} missing: {json}");
+    }
+}
+
+#[cfg(feature = "cli")]
+#[test]
+fn cli_repair_writes_an_outward_glb() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("inward.obj");
+    let inward = shapes::inward_sphere(2);
+    let mut bytes = Vec::new();
+    shadow_volume::mesh::write::write_obj(&mut bytes, &inward).unwrap();
+    std::fs::write(&input, bytes).unwrap();
+    let out = dir.path().join("outward.glb");
+    let (status, json, stderr) =
+        run_cli(&["repair", input.to_str().unwrap(), "-o", out.to_str().unwrap(), "--orient", "--json"]);
+    assert!(status.success(), "{stderr}");
+    assert_eq!(json["faces_flipped"], inward.triangles().len());
+    assert_eq!(json["holes_filled"], 0);
+    let d = diagnose(&load_path(&out).unwrap());
+    assert!(d.closed && d.signed_volume > 0.0, "{d:?}");
+
+    let (status, _, stderr) = run_cli(&["repair", input.to_str().unwrap(), "-o", "out.stl"]);
+    assert_eq!(status.code(), Some(2));
+    assert!(stderr.contains(".obj or .glb"), "{stderr}");
+}
+
+#[cfg(feature = "cli")]
+#[test]
+fn cli_bake_and_verify_repair_a_scan_in_one_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = broken_elephant_file(dir.path());
+    let input = input.to_str().unwrap();
+    let bake = |extra: &[&str]| {
+        let mut args = vec!["bake", input, "--light", "point:0.3,1.5,0.2", "--json", "--quiet"];
+        args.extend_from_slice(extra);
+        let (status, json, stderr) = run_cli(&args);
+        assert!(status.success(), "{stderr}");
+        json
+    };
+    let plain = bake(&[]);
+    assert_eq!((plain["closed"].as_bool(), plain["lights"][0]["casting"].as_str()), (Some(false), Some("TwoSided")));
+    let repaired = bake(&["--fill-holes", "--orient"]);
+    assert_eq!(
+        (repaired["closed"].as_bool(), repaired["lights"][0]["casting"].as_str()),
+        (Some(true), Some("BackFaces"))
+    );
+
+    let (status, json, stderr) =
+        run_cli(&["verify", input, "--fill-holes", "--orient", "--size", "160x120", "--json", "--max-gross", "0"]);
+    assert!(status.success(), "{stderr}");
+    assert_eq!(json["casting"], "BackFaces");
+    assert_eq!(json["figures"]["gross"], 0);
+}

@@ -45,7 +45,7 @@ use json::validation::{Checked, USize64};
 
 use crate::bake::atomic::write_atomic;
 use crate::light::Light;
-use crate::mesh::Bounds;
+use crate::mesh::{Bounds, Mesh};
 use crate::volume::VolumeBuffers;
 
 /// How far vertices at infinity are sent: the scene's bounding sphere.
@@ -152,51 +152,79 @@ pub fn finite_volume(volume: &VolumeBuffers, light: &Light, reach: FiniteReach) 
 
 /// Writes a GLB with one node and mesh per `(light, volume)`, named `light<k>`.
 pub fn write_glb<W: Write>(writer: W, volumes: &[(Light, &VolumeBuffers)], reach: FiniteReach) -> Result<(), GlbError> {
-    let mut bin: Vec<u8> = Vec::new();
-    let mut root = json::Root {
-        asset: json::Asset {
-            copyright: None,
-            extensions: None,
-            extras: Default::default(),
-            generator: Some(format!("shadow-volume {}", env!("CARGO_PKG_VERSION"))),
-            min_version: None,
-            version: "2.0".into(),
-        },
-        ..empty_root()
-    };
-    let buffer = json::Index::new(0);
-    let mut nodes = Vec::with_capacity(volumes.len());
+    let mut document = Document::new();
     for (k, (light, volume)) in volumes.iter().enumerate() {
         let finite = finite_volume(volume, light, reach);
-        let name = format!("light{k}");
-        let mesh = if finite.indices.is_empty() {
+        document.push_node(format!("light{k}"), &finite.positions, &finite.indices);
+    }
+    document.write(writer, "shadow volumes")
+}
+
+/// Writes `mesh` as a GLB with one node, named `mesh`: positions and counter-clockwise triangles.
+///
+/// ```
+/// use shadow_volume::bake::glb::write_mesh_glb;
+/// use shadow_volume::mesh::{gltf::parse_gltf, shapes};
+///
+/// let cube = shapes::unit_cube();
+/// let mut bytes = Vec::new();
+/// write_mesh_glb(&mut bytes, &cube)?;
+/// assert_eq!(parse_gltf(&bytes, None, "cube.glb")?, cube);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn write_mesh_glb<W: Write>(writer: W, mesh: &Mesh) -> Result<(), GlbError> {
+    let positions: Vec<[f32; 3]> = mesh.positions().iter().map(|p| p.to_array()).collect();
+    let mut document = Document::new();
+    document.push_node("mesh".into(), &positions, bytemuck::cast_slice(mesh.triangles()));
+    document.write(writer, "mesh")
+}
+
+/// A glTF document being assembled: its JSON root, binary chunk and scene nodes.
+struct Document {
+    root: json::Root,
+    bin: Vec<u8>,
+    nodes: Vec<json::Index<json::Node>>,
+}
+
+impl Document {
+    fn new() -> Document {
+        let root = json::Root {
+            asset: json::Asset {
+                copyright: None,
+                extensions: None,
+                extras: Default::default(),
+                generator: Some(format!("shadow-volume {}", env!("CARGO_PKG_VERSION"))),
+                min_version: None,
+                version: "2.0".into(),
+            },
+            ..empty_root()
+        };
+        Document { root, bin: Vec::new(), nodes: Vec::new() }
+    }
+
+    /// Adds a node with a triangle mesh; a node without a mesh when there are no triangles
+    /// (glTF meshes need at least one primitive).
+    fn push_node(&mut self, name: String, positions: &[[f32; 3]], indices: &[u32]) {
+        let (root, bin) = (&mut self.root, &mut self.bin);
+        let buffer = json::Index::new(0);
+        let mesh = if indices.is_empty() {
             None
         } else {
-            let (min, max) = extent(&finite.positions);
-            let positions = push_view(
-                &mut root,
-                &mut bin,
-                buffer,
-                bytemuck::cast_slice(&finite.positions),
-                json::buffer::Target::ArrayBuffer,
-            );
-            let indices = push_view(
-                &mut root,
-                &mut bin,
-                buffer,
-                bytemuck::cast_slice(&finite.indices),
-                json::buffer::Target::ElementArrayBuffer,
-            );
+            let (min, max) = extent(positions);
+            let positions_view =
+                push_view(root, bin, buffer, bytemuck::cast_slice(positions), json::buffer::Target::ArrayBuffer);
+            let indices_view =
+                push_view(root, bin, buffer, bytemuck::cast_slice(indices), json::buffer::Target::ElementArrayBuffer);
             let position_accessor = root.push(accessor(
-                positions,
-                finite.positions.len(),
+                positions_view,
+                positions.len(),
                 json::accessor::ComponentType::F32,
                 json::accessor::Type::Vec3,
                 Some((min, max)),
             ));
             let index_accessor = root.push(accessor(
-                indices,
-                finite.indices.len(),
+                indices_view,
+                indices.len(),
                 json::accessor::ComponentType::U32,
                 json::accessor::Type::Scalar,
                 None,
@@ -218,7 +246,7 @@ pub fn write_glb<W: Write>(writer: W, volumes: &[(Light, &VolumeBuffers)], reach
                 weights: None,
             }))
         };
-        nodes.push(root.push(json::Node {
+        self.nodes.push(root.push(json::Node {
             camera: None,
             children: None,
             extensions: None,
@@ -233,41 +261,46 @@ pub fn write_glb<W: Write>(writer: W, volumes: &[(Light, &VolumeBuffers)], reach
             weights: None,
         }));
     }
-    if !bin.is_empty() {
-        root.buffers.push(json::Buffer {
-            byte_length: USize64(bin.len() as u64),
-            name: None,
-            uri: None,
+
+    /// Finishes the document as one scene of every node and writes it as GLB.
+    fn write<W: Write>(self, writer: W, scene_name: &str) -> Result<(), GlbError> {
+        let Document { mut root, bin, nodes } = self;
+        if !bin.is_empty() {
+            root.buffers.push(json::Buffer {
+                byte_length: USize64(bin.len() as u64),
+                name: None,
+                uri: None,
+                extensions: None,
+                extras: Default::default(),
+            });
+        }
+        let scene = root.push(json::Scene {
             extensions: None,
             extras: Default::default(),
+            name: Some(scene_name.into()),
+            nodes,
         });
-    }
-    let scene = root.push(json::Scene {
-        extensions: None,
-        extras: Default::default(),
-        name: Some("shadow volumes".into()),
-        nodes,
-    });
-    root.scene = Some(scene);
+        root.scene = Some(scene);
 
-    let text = json::serialize::to_vec(&root).map_err(|e| GlbError::Encode(e.to_string()))?;
-    // 12-byte header, two 8-byte chunk headers, chunks padded to 4 bytes.
-    let total = 28 + text.len().next_multiple_of(4) as u64 + bin.len().next_multiple_of(4) as u64;
-    if total > u64::from(u32::MAX) {
-        return Err(GlbError::TooLarge { bytes: total });
+        let text = json::serialize::to_vec(&root).map_err(|e| GlbError::Encode(e.to_string()))?;
+        // 12-byte header, two 8-byte chunk headers, chunks padded to 4 bytes.
+        let total = 28 + text.len().next_multiple_of(4) as u64 + bin.len().next_multiple_of(4) as u64;
+        if total > u64::from(u32::MAX) {
+            return Err(GlbError::TooLarge { bytes: total });
+        }
+        let glb = gltf::binary::Glb {
+            header: gltf::binary::Header { magic: *b"glTF", version: 2, length: total as u32 },
+            json: text.into(),
+            bin: (!bin.is_empty()).then(|| bin.into()),
+        };
+        let mut out = std::io::BufWriter::new(writer);
+        glb.to_writer(&mut out).map_err(|e| match e {
+            gltf::Error::Io(source) => GlbError::from(source),
+            other => GlbError::Encode(other.to_string()),
+        })?;
+        out.flush()?;
+        Ok(())
     }
-    let glb = gltf::binary::Glb {
-        header: gltf::binary::Header { magic: *b"glTF", version: 2, length: total as u32 },
-        json: text.into(),
-        bin: (!bin.is_empty()).then(|| bin.into()),
-    };
-    let mut out = std::io::BufWriter::new(writer);
-    glb.to_writer(&mut out).map_err(|e| match e {
-        gltf::Error::Io(source) => GlbError::from(source),
-        other => GlbError::Encode(other.to_string()),
-    })?;
-    out.flush()?;
-    Ok(())
 }
 
 /// Writes a GLB atomically (see [`crate::bake::atomic`]).

@@ -25,7 +25,7 @@ use shadow_volume::silhouette::Casting;
 use shadow_volume::topology::MeshDiagnostics;
 use shadow_volume::volume::{Caps, Extrusion, VolumeBuffers};
 
-use super::{CliError, load_and_weld, milliseconds, parse_light, write_output};
+use super::{CliError, milliseconds, parse_light, write_output};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum CapsArg {
@@ -93,6 +93,8 @@ pub struct BakeArgs {
     /// Position welding: `exact`, `off`, or a tolerance relative to the bounding-box diagonal.
     #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
     weld: Weld,
+    #[command(flatten)]
+    repair: super::RepairArgs,
     /// Write the bake as a `.svol` file (atomically): one entry per light.
     #[arg(short = 'o', long = "output", value_name = "OUT.svol")]
     output: Option<PathBuf>,
@@ -120,7 +122,7 @@ struct Baked {
 }
 
 pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
-    let loaded = load_and_weld(&args.mesh, args.weld)?;
+    let loaded = super::load_and_prepare(&args.mesh, args.weld, args.repair)?;
     let start = Instant::now();
     let caster = ShadowCaster::new(&loaded.mesh);
     let prepare = start.elapsed();

@@ -38,25 +38,11 @@ pub fn run(args: InspectArgs) -> Result<ExitCode, CliError> {
     let topology_time = start.elapsed();
     let d = MeshDiagnostics::compute(&loaded.mesh, &topology, loaded.vertices_before_weld, loaded.collapsed_triangles);
     if args.json {
-        let value = json!({
-            "vertices": d.vertices,
-            "welded_vertices": d.welded_vertices,
-            "triangles": d.triangles,
-            "degenerate_triangles": d.degenerate_triangles,
-            "edges": d.edges,
-            "boundary_edges": d.boundary_edges,
-            "non_manifold_edges": d.non_manifold_edges,
-            "inconsistent_edges": d.inconsistent_edges,
-            "components": d.components,
-            "closed": d.closed,
-            "euler_characteristic": d.euler_characteristic,
-            "genus": d.genus,
-            "signed_volume": d.signed_volume,
-            "timings_ms": {
-                "load": milliseconds(loaded.load),
-                "weld": milliseconds(loaded.weld),
-                "topology": milliseconds(topology_time),
-            },
+        let mut value = diagnostics_json(&d);
+        value["timings_ms"] = json!({
+            "load": milliseconds(loaded.load),
+            "weld": milliseconds(loaded.weld),
+            "topology": milliseconds(topology_time),
         });
         println!("{value}");
     } else {
@@ -87,6 +73,25 @@ pub fn run(args: InspectArgs) -> Result<ExitCode, CliError> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The diagnostics as the JSON keys `inspect` prints (and `repair` prints for its result).
+pub fn diagnostics_json(d: &MeshDiagnostics) -> serde_json::Value {
+    json!({
+        "vertices": d.vertices,
+        "welded_vertices": d.welded_vertices,
+        "triangles": d.triangles,
+        "degenerate_triangles": d.degenerate_triangles,
+        "edges": d.edges,
+        "boundary_edges": d.boundary_edges,
+        "non_manifold_edges": d.non_manifold_edges,
+        "inconsistent_edges": d.inconsistent_edges,
+        "components": d.components,
+        "closed": d.closed,
+        "euler_characteristic": d.euler_characteristic,
+        "genus": d.genus,
+        "signed_volume": d.signed_volume,
+    })
 }
 
 /// A `.svol` by extension, or a file of no mesh format that starts with the `.svol` magic.

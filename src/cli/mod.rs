@@ -4,6 +4,7 @@ mod bake;
 mod demo;
 mod inspect;
 mod merge;
+mod repair;
 mod verify;
 
 use std::fmt;
@@ -15,6 +16,7 @@ use std::time::{Duration, Instant};
 use clap::{Parser, Subcommand};
 use glam::Vec3;
 use shadow_volume::Light;
+use shadow_volume::mesh::repair::{RepairOptions, RepairReport, repair};
 use shadow_volume::mesh::weld::{Weld, weld};
 use shadow_volume::mesh::{Mesh, load_path};
 
@@ -35,6 +37,8 @@ enum Command {
     Merge(merge::MergeArgs),
     /// Render a volume with the CPU stencil rasterizer and compare it with ray-traced truth.
     Verify(verify::VerifyArgs),
+    /// Fill a mesh's holes and fix its winding, so that a scan casts one-sided; write OBJ or GLB.
+    Repair(repair::RepairCommandArgs),
     /// Bake and verify an embedded scene (the bunny on a ground plane), write demo.png.
     Demo(demo::DemoArgs),
 }
@@ -45,6 +49,7 @@ pub fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Bake(args) => bake::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Verify(args) => verify::run(args),
+        Command::Repair(args) => repair::run(args),
         Command::Demo(args) => demo::run(args),
     }
 }
@@ -103,13 +108,48 @@ pub fn parse_vec3(text: &str) -> Result<Vec3, String> {
     Ok(Vec3::new(number(x)?, number(y)?, number(z)?))
 }
 
-/// A mesh loaded and welded, with what it took.
+/// A mesh loaded and welded (and repaired, if asked), with what it took.
 pub struct LoadedMesh {
     pub mesh: Mesh,
     pub vertices_before_weld: usize,
     pub collapsed_triangles: usize,
     pub load: Duration,
     pub weld: Duration,
+    /// What [`load_and_prepare`] repaired, if it was asked to.
+    pub repair: Option<RepairReport>,
+    pub repair_time: Duration,
+}
+
+/// `--fill-holes` and `--orient`: mesh repair after welding, for the commands that load a mesh.
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct RepairArgs {
+    /// Fill holes (each boundary loop triangulated on its best-fit plane; loops that are not
+    /// simple there stay open), so that a scan can cast one-sided. See `repair`.
+    #[arg(long)]
+    pub fill_holes: bool,
+    /// Make the winding consistent across each component and turn closed components outward.
+    #[arg(long)]
+    pub orient: bool,
+}
+
+impl RepairArgs {
+    /// The repairs asked for; `None` for none.
+    pub fn options(self) -> Option<RepairOptions> {
+        (self.fill_holes || self.orient).then_some(RepairOptions { fill_holes: self.fill_holes, orient: self.orient })
+    }
+}
+
+/// [`load_and_weld`], then the repairs `steps` asks for.
+pub fn load_and_prepare(path: &Path, mode: Weld, steps: RepairArgs) -> Result<LoadedMesh, CliError> {
+    let mut loaded = load_and_weld(path, mode)?;
+    if let Some(options) = steps.options() {
+        let start = Instant::now();
+        let (mesh, report) = repair(&loaded.mesh, &options);
+        loaded.repair_time = start.elapsed();
+        loaded.mesh = mesh;
+        loaded.repair = Some(report);
+    }
+    Ok(loaded)
 }
 
 pub fn load_and_weld(path: &Path, mode: Weld) -> Result<LoadedMesh, CliError> {
@@ -123,6 +163,8 @@ pub fn load_and_weld(path: &Path, mode: Weld) -> Result<LoadedMesh, CliError> {
         mesh: welded.mesh,
         load: loaded - start,
         weld: loaded.elapsed(),
+        repair: None,
+        repair_time: Duration::ZERO,
     })
 }
 

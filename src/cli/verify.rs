@@ -18,7 +18,7 @@ use shadow_volume::verify::run::{
 };
 use shadow_volume::volume::Extrusion;
 
-use super::{CliError, load_and_weld, milliseconds, parse_light, parse_vec3, write_output};
+use super::{CliError, milliseconds, parse_light, parse_vec3, write_output};
 
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub enum MethodArg {
@@ -144,10 +144,12 @@ pub struct VerifyArgs {
     max_gross: Option<usize>,
     #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
     weld: Weld,
+    #[command(flatten)]
+    repair: super::RepairArgs,
 }
 
 pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
-    let loaded = load_and_weld(&args.mesh, args.weld)?;
+    let loaded = super::load_and_prepare(&args.mesh, args.weld, args.repair)?;
     let caster = ShadowCaster::new(&loaded.mesh);
     let bounds = loaded.mesh.bounds();
     let radius = (bounds.size().length() * 0.5).max(1e-6);

@@ -17,6 +17,7 @@ pub mod off;
 pub mod repair;
 pub mod shapes;
 pub mod weld;
+pub mod write;
 
 pub use load::load_path;
 
