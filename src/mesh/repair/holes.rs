@@ -4,8 +4,10 @@
 //! Boundary edges (one face) are chained into directed loops that run opposite to their faces,
 //! so the fill traverses each boundary edge the other way and continues the surface's winding.
 //! Where several loops meet at one vertex, the chain is cut there, so every loop visits each
-//! vertex once. A loop is projected onto its best-fit plane (Newell's normal, through the
-//! centroid) and triangulated with its edges as constraints; the triangles inside it are the
+//! vertex once. A loop is projected onto its best-fit plane (through the centroid, with
+//! Newell's area-weighted normal; if the projection is not simple there, the least-squares
+//! plane is tried too) and triangulated with its edges as constraints (spade's `try_`
+//! insertion, which refuses crossings instead of panicking); the triangles inside it are the
 //! fill. A loop is refused, with a [`HoleRefusal`] naming why, when that would not give a
 //! correct surface: when its boundary does not close, when its projection is not a simple
 //! polygon (two vertices on one point, edges crossing or touching), or when the fill would add
@@ -310,7 +312,8 @@ fn triangulate_on_plane(
         .filter(|f| inside[f.fix().index()] == Some(true))
         .map(|f| f.vertices().map(|v| v.data().id))
         .collect();
-    // A simple polygon without interior vertices has exactly n − 2 triangles.
+    // A simple polygon without interior vertices has exactly n − 2 triangles; anything else
+    // means the projection was not simple after all.
     if fill.len() != n - 2 {
         return Err(HoleRefusal::Crossing(vertices[0], vertices[1]));
     }
