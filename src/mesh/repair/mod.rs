@@ -2,7 +2,7 @@
 //! real scan takes the closed-mesh path (one-sided casting, about half the fill of two-sided).
 //!
 //! [`repair`] runs the steps the options ask for, in an order that lets each help the next:
-//! 1. orientation ([`orient`]): faces are made to agree with their neighbours across every
+//! 1. orientation ([`orient()`]): faces are made to agree with their neighbours across every
 //!    manifold edge, so that boundaries chain into directed loops;
 //! 2. hole filling ([`holes`]): each boundary loop is triangulated on its best-fit plane with
 //!    spade's constrained Delaunay triangulation, or refused with a reason;
@@ -44,7 +44,7 @@ use super::Mesh;
 pub struct RepairOptions {
     /// Triangulate boundary loops ([`holes`]).
     pub fill_holes: bool,
-    /// Make the winding consistent and closed components outward ([`orient`]).
+    /// Make the winding consistent and closed components outward ([`orient()`]).
     pub orient: bool,
 }
 
