@@ -2,13 +2,17 @@
 //! and procedural meshes, many lights and cameras, every projection remedy.
 #![cfg(all(feature = "truth", feature = "obj"))]
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use shadow_volume::Light;
 use shadow_volume::caster::ShadowCaster;
 use shadow_volume::mesh::{Mesh, load_path, shapes, weld};
 use shadow_volume::silhouette::Casting;
-use shadow_volume::verify::compare::{Method, ProjectionKind, View};
-use shadow_volume::verify::run::{default_camera, default_ground_y, ground_quad, verify};
+use shadow_volume::verify::compare::{Figures, Method, ProjectionKind, View};
+use shadow_volume::verify::run::{
+    VerifyError, bounds_radius, check_view, default_camera, default_ground_y, default_light, ground_quad, refine_gross,
+    verify,
+};
+use shadow_volume::verify::truth::{DepthRange, RayScene, TruthParams, TruthSampler, shadow_truth};
 
 fn fixture(name: &str) -> Mesh {
     let raw = load_path(format!("{}/fixtures/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
@@ -35,7 +39,7 @@ fn run_many(mesh: &Mesh, cases: usize, seed: u64) {
     let caster = ShadowCaster::new(mesh);
     let bounds = mesh.bounds();
     let radius = bounds.size().length() * 0.5;
-    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds)).unwrap();
     let mut rng = Rng(seed);
     for case in 0..cases {
         let up = rng.unit();
@@ -94,4 +98,194 @@ fn zfail_and_zpass_match_truth_on_a_torus_and_a_box() {
 #[test]
 fn two_sided_open_scan_matches_truth() {
     run_many(&fixture("elephant-with-holes.off"), 6, 5);
+}
+
+fn tetrahedron(scale: f32) -> Mesh {
+    let p = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z].map(|v| v * scale);
+    Mesh::new(p.to_vec(), vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]).unwrap()
+}
+
+/// The scene, light and camera `verify` uses by default, for `mesh` at a `width × height` view.
+fn default_setup(mesh: &Mesh, width: u32, height: u32) -> Result<(Mesh, Light, View), VerifyError> {
+    let bounds = mesh.bounds();
+    let radius = bounds_radius(&bounds) as f32;
+    let light = default_light(&bounds)?;
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds))?;
+    let (eye, target) = default_camera(&bounds);
+    let view = View::look_at(
+        eye,
+        target,
+        Vec3::Y,
+        0.8,
+        radius * 0.05,
+        radius * 1000.0,
+        ProjectionKind::ReverseZ,
+        width,
+        height,
+    );
+    Ok((ground, light, view))
+}
+
+/// Issue 8 item 11: the default light, ground and camera, the BVH and the truth's normals all
+/// worked in f32 and broke past about 1e10 (false leaks) and 1e19 (panics). The same
+/// tetrahedron must verify identically at every scale that fits, and be refused past that.
+#[test]
+fn large_coordinates_verify_like_small_ones_or_are_refused() {
+    let mut reference = None;
+    for scale in [1.0, 1e12, 1e13, 1e19, 1e20, 1e30] {
+        let mesh = tetrahedron(scale);
+        let (ground, light, view) = default_setup(&mesh, 128, 96).unwrap();
+        let caster = ShadowCaster::new(&mesh);
+        let o = verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::Auto).unwrap();
+        let f = o.figures;
+        assert!(f.covered > 10_000 && f.truth_shadowed > 0, "scale {scale}: {f:?}");
+        assert_eq!((f.gross, f.gross_upper_bound), (0, 0), "scale {scale}: {f:?}");
+        assert!(f.leak + f.false_shadow <= 4, "scale {scale}: {f:?}");
+        let counts = (f.covered, f.truth_shadowed);
+        assert_eq!(*reference.get_or_insert(counts), counts, "scale {scale}");
+    }
+    // Past f32: the ground quad (60 radii wide) or the light does not fit.
+    for scale in [1e37, 3e38] {
+        let result = default_setup(&tetrahedron(scale), 128, 96);
+        assert!(matches!(result, Err(VerifyError::OutOfRange { .. })), "scale {scale}: {:?}", result.err());
+    }
+}
+
+/// Issue 8 item 12: a run that sees nothing checked nothing, and a far plane in front of the
+/// near plane is no projection: both are errors, not passes.
+#[test]
+fn runs_that_check_nothing_or_cannot_exist_are_errors() {
+    let mesh = shapes::icosphere(Vec3::ZERO, 1.0, 2);
+    let caster = ShadowCaster::new(&mesh);
+    let light = Light::point(Vec3::new(1.0, 5.0, 0.5)).unwrap();
+    let look = |target: Vec3, near: f32, far: f32, kind: ProjectionKind| {
+        View::look_at(Vec3::new(0.0, 2.0, 6.0), target, Vec3::Y, 0.8, near, far, kind, 64, 48)
+    };
+    let run = |view: &View| verify(&caster, None, &light, view, Method::ZFail, Casting::Auto);
+    // Control: the same camera facing the sphere.
+    assert!(run(&look(Vec3::ZERO, 0.1, 100.0, ProjectionKind::ReverseZ)).unwrap().figures.covered > 100);
+    let away = look(Vec3::new(0.0, 2.0, 12.0), 0.1, 100.0, ProjectionKind::ReverseZ);
+    assert!(matches!(run(&away), Err(VerifyError::NothingCovered)), "{:?}", run(&away).err());
+    for kind in [ProjectionKind::FiniteUnclamped, ProjectionKind::DepthClamp] {
+        let inverted = look(Vec3::ZERO, 10.0, 1.0, kind);
+        assert!(
+            matches!(run(&inverted), Err(VerifyError::InvalidProjection(_))),
+            "{kind:?}: {:?}",
+            run(&inverted).err()
+        );
+        assert!(matches!(check_view(&inverted), Err(VerifyError::InvalidProjection(_))));
+        assert!(check_view(&look(Vec3::ZERO, 1.0, 10.0, kind)).is_ok());
+    }
+}
+
+/// Issue 8 item 13: past 16 candidates none were refined, so `gross` was an upper bound
+/// printed as a count. Every candidate is refined now: 40 candidates along a shadow edge (each
+/// within 1 px of it) are all cleared, and the ones far from any edge are proven.
+#[test]
+fn every_gross_candidate_is_refined() {
+    // Top-down orthographic view of a ground square; a slab outside the view shadows its left
+    // part under a 45° sun, up to x = -0.6 (column 12.8 of a 64×64 image).
+    let ground = shapes::grid(4, 2.0, 0.0);
+    let wall = shapes::cuboid(Vec3::new(-3.0, 0.5, -2.0), Vec3::new(-1.2, 0.6, 2.0));
+    let both = Mesh::merge(&[ground.clone(), wall]).unwrap();
+    let scene_with_wall = RayScene::new(both.positions(), both.triangles()).unwrap();
+    let projection = glam::camera::rh::proj::directx::orthographic(-1.0, 1.0, -1.0, 1.0, 0.1, 10.0);
+    let eye_view = glam::camera::rh::view::look_at_mat4(Vec3::new(0.0, 5.0, 0.0), Vec3::ZERO, Vec3::NEG_Z);
+    let params = TruthParams {
+        inverse_view_projection: (projection * eye_view).inverse(),
+        depth_range: DepthRange::ZeroToOne,
+        width: 64,
+        height: 64,
+        light: Vec4::new(-1.0, 1.0, 0.0, 0.0),
+    };
+    let image = shadow_truth(&scene_with_wall, &params).unwrap();
+    let truth_mask: Vec<Option<bool>> = image.pixels().iter().map(|p| p.covered.then_some(p.shadowed)).collect();
+    let boundary_column = (0..64).find(|&x| truth_mask[32 * 64 + x] != truth_mask[32 * 64 + x + 1]).unwrap();
+    let mut gross = vec![false; 64 * 64];
+    for y in 12..52 {
+        gross[y * 64 + boundary_column] = true; // within 1 px of the edge
+    }
+    for y in [20, 40] {
+        gross[y * 64 + 5] = true; // deep in the shadow
+        gross[y * 64 + 58] = true; // far out in the light
+    }
+    let mut figures = Figures::default();
+    let sampler = TruthSampler::new(&scene_with_wall, &params).unwrap();
+    refine_gross(&sampler, 64, &truth_mask, &mut gross, &mut figures);
+    assert_eq!((figures.gross, figures.gross_upper_bound), (4, 4), "{figures:?}");
+    let proven: Vec<usize> = (0..gross.len()).filter(|&i| gross[i]).collect();
+    assert_eq!(proven, vec![20 * 64 + 5, 20 * 64 + 58, 40 * 64 + 5, 40 * 64 + 58]);
+}
+
+/// Issue 8 item 14: primary rays were rebuilt from points a near-plane distance apart in f32,
+/// so a near plane at 1e-5 striped the truth (4338 gross) and 1e-6 ruined it. The truth must
+/// not depend on the near plane.
+#[test]
+fn a_tiny_near_plane_changes_nothing() {
+    let mesh = shapes::icosphere(Vec3::new(0.0, 1.0, 0.0), 1.0, 3);
+    let caster = ShadowCaster::new(&mesh);
+    let ground = ground_quad(Vec3::ZERO, 60.0, 0.0).unwrap();
+    let light = Light::point(Vec3::new(-1.5, 6.0, 1.0)).unwrap();
+    let run = |near: f32| {
+        let view = View::look_at(
+            Vec3::new(0.0, 5.0, 20.0),
+            Vec3::ZERO,
+            Vec3::Y,
+            0.5,
+            near,
+            1e4,
+            ProjectionKind::ReverseZ,
+            160,
+            120,
+        );
+        verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::Auto).unwrap()
+    };
+    let reference = run(0.5);
+    assert!(reference.figures.truth_shadowed > 200, "{:?}", reference.figures);
+    for near in [1e-5, 1e-6, 1e-10] {
+        let o = run(near);
+        assert_eq!(o.figures.gross, 0, "near {near}: {:?}", o.figures);
+        let differ = o
+            .truth
+            .pixels()
+            .iter()
+            .zip(reference.truth.pixels())
+            .filter(|(a, b)| (a.covered, a.shadowed) != (b.covered, b.shadowed))
+            .count();
+        assert!(differ <= 20, "near {near}: {differ} truth pixels differ from near 0.5");
+    }
+}
+
+/// Issue 8 item 15: a light just inside a closed mesh (at a face's centroid, rounded inwards)
+/// shadows everything outside it. The occlusion segment stopped ε short of the light and so
+/// skipped the face it crosses right next to it: 80% of the view came out lit.
+#[test]
+fn a_light_just_inside_the_surface_shadows_everything() {
+    let mesh = shapes::icosphere(Vec3::new(0.0, 1.2, 0.0), 1.0, 2);
+    let p = mesh.positions();
+    let coord = |v: Vec3| robust::Coord3D { x: v.x, y: v.y, z: v.z };
+    // Strictly inside a convex mesh: strictly below every face plane (orient3d > 0), exactly.
+    let inside = |q: Vec3| {
+        mesh.triangles().iter().all(|t| {
+            robust::orient3d(coord(p[t[0] as usize]), coord(p[t[1] as usize]), coord(p[t[2] as usize]), coord(q)) > 0.0
+        })
+    };
+    let light = mesh
+        .triangles()
+        .iter()
+        .map(|t| {
+            let c = t.map(|i| p[i as usize].as_dvec3());
+            ((c[0] + c[1] + c[2]) / 3.0).as_vec3()
+        })
+        .find(|&c| inside(c))
+        .expect("some face's rounded centroid lies inside");
+    let caster = ShadowCaster::new(&mesh);
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
+    let eye = light + (light - Vec3::new(0.0, 1.2, 0.0)).normalize() * 6.0 + Vec3::Y;
+    let view = View::look_at(eye, Vec3::new(0.0, 0.6, 0.0), Vec3::Y, 1.0, 0.05, 1e3, ProjectionKind::ReverseZ, 96, 72);
+    let o = verify(&caster, Some(&ground), &Light::point(light).unwrap(), &view, Method::ZFail, Casting::Auto).unwrap();
+    let f = o.figures;
+    assert!(f.covered > 5000, "{f:?}");
+    assert_eq!(f.truth_shadowed, f.covered, "everything is in shadow: {f:?}");
+    assert_eq!(f.gross, 0, "{f:?}");
 }

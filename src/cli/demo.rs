@@ -12,7 +12,7 @@ use shadow_volume::mesh::obj::parse_obj;
 use shadow_volume::mesh::weld::{Weld, weld};
 use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, ProjectionKind, View};
-use shadow_volume::verify::run::{default_camera, default_ground_y, ground_quad, verify};
+use shadow_volume::verify::run::{bounds_radius, default_camera, default_ground_y, ground_quad, verify};
 
 use super::verify::{render_rgb, write_png};
 use super::{CliError, milliseconds};
@@ -34,8 +34,8 @@ pub fn run(args: DemoArgs) -> Result<ExitCode, CliError> {
     let mesh = weld(&parse_obj(BUNNY, "bunny.obj")?, Weld::Exact)?.mesh;
     let caster = ShadowCaster::new(&mesh);
     let bounds = mesh.bounds();
-    let radius = bounds.size().length() * 0.5;
-    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
+    let radius = bounds_radius(&bounds) as f32;
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds))?;
     let (eye, target) = default_camera(&bounds);
     let view = View::look_at(
         eye,

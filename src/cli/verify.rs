@@ -14,7 +14,8 @@ use shadow_volume::mesh::weld::Weld;
 use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind, View};
 use shadow_volume::verify::run::{
-    VerifyOutcome, choose_method, default_camera, default_ground_y, default_light, ground_quad, verify_with,
+    VerifyOutcome, bounds_radius, choose_method, default_camera, default_ground_y, default_light, ground_quad,
+    verify_with,
 };
 use shadow_volume::volume::Extrusion;
 
@@ -139,7 +140,8 @@ pub struct VerifyArgs {
     stencil_out: Option<PathBuf>,
     #[arg(long)]
     json: bool,
-    /// Exit 1 when gross mismatches exceed N.
+    /// Exit 1 when proven gross mismatches exceed N, or when the refinement budget ran out
+    /// before it could show that they do not.
     #[arg(long)]
     max_gross: Option<usize>,
     #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
@@ -150,8 +152,13 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
     let loaded = load_and_weld(&args.mesh, args.weld)?;
     let caster = ShadowCaster::new(&loaded.mesh);
     let bounds = loaded.mesh.bounds();
-    let radius = (bounds.size().length() * 0.5).max(1e-6);
-    let light = args.light.unwrap_or_else(|| default_light(&bounds));
+    // Finite for any f32 bounds, but it may not fit f32: then the view or ground is refused.
+    let radius = bounds_radius(&bounds) as f32;
+    let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
+    let light = match args.light {
+        Some(light) => light,
+        None => default_light(&bounds).map_err(|e| in_file(&e))?,
+    };
     let light = match args.range {
         Some(range) => light.with_range(range).map_err(|e| CliError(format!("--range: {e}")))?,
         None => light,
@@ -163,11 +170,12 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             (eye, target, Vec3::Y, 45.0, radius * 0.05)
         }
     };
-    let forward = target - eye;
+    // In f64, where these squares cannot overflow.
+    let (forward, up_64) = (target.as_dvec3() - eye.as_dvec3(), up.as_dvec3());
     if forward.length_squared() == 0.0 {
         return Err(CliError("--camera: eye and target coincide; move the eye away from the target".into()));
     }
-    let up = if forward.cross(up).length_squared() <= 1e-12 * forward.length_squared() * up.length_squared() {
+    let up = if forward.cross(up_64).length_squared() <= 1e-12 * forward.length_squared() * up_64.length_squared() {
         // Looking along `up`: any perpendicular up frames the same view, up to a roll.
         let fallback = if forward.normalize().z.abs() < 0.9 { Vec3::Z } else { Vec3::X };
         eprintln!("warning: --camera: up {up:?} is parallel to the view direction; using up {fallback:?}");
@@ -194,8 +202,8 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         height,
     );
     let ground_y = (!args.no_ground).then(|| default_ground_y(&bounds));
-    let ground = ground_y.map(|y| ground_quad(bounds.center(), radius * 60.0, y));
-    let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
+    let ground =
+        ground_y.map(|y| ground_quad(bounds.center(), radius * 60.0, y)).transpose().map_err(|e| in_file(&e))?;
     let method = match args.method {
         MethodArg::Zpass => Method::ZPass,
         MethodArg::Zfail => Method::ZFail,
@@ -232,12 +240,14 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             "figures": {
                 "covered": f.covered, "truth_shadowed": f.truth_shadowed, "shadowed": f.shadowed,
                 "false_shadow": f.false_shadow, "leak": f.leak, "gross": f.gross,
+                "gross_upper_bound": f.gross_upper_bound,
                 "false_shadow_percent": f.false_shadow_percent(), "leak_percent": f.leak_percent(),
             },
             "timings_ms": {
                 "depth_pass": milliseconds(outcome.timings.depth_pass),
                 "volume_pass": milliseconds(outcome.timings.volume_pass),
                 "truth": milliseconds(outcome.timings.truth),
+                "refine": milliseconds(outcome.timings.refine),
             },
         });
         println!("{value}");
@@ -246,6 +256,15 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
     }
     Ok(match args.max_gross {
         Some(limit) if f.gross > limit => ExitCode::from(1),
+        Some(limit) if f.gross_upper_bound > limit => {
+            // Not proven either way: a pass would vouch for unchecked pixels.
+            eprintln!(
+                "{}: {} gross candidates were not refined (budget spent); cannot show gross <= {limit}",
+                args.mesh.display(),
+                f.gross_upper_bound - f.gross
+            );
+            ExitCode::from(1)
+        }
         _ => ExitCode::SUCCESS,
     })
 }
@@ -253,7 +272,7 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
 pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
     let f = o.figures;
     println!(
-        "{name} {:?}: covered {} px, shadowed {} (truth {}), false shadow {} ({:.3}%), leak {} ({:.3}%), gross {}; depth {:.1} ms, volume {:.1} ms, truth {:.1} ms",
+        "{name} {:?}: covered {} px, shadowed {} (truth {}), false shadow {} ({:.3}%), leak {} ({:.3}%), gross {}{}; depth {:.1} ms, volume {:.1} ms, truth {:.1} ms, refine {:.1} ms",
         method,
         f.covered,
         f.shadowed,
@@ -263,9 +282,15 @@ pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
         f.leak,
         f.leak_percent(),
         f.gross,
+        if f.gross_upper_bound > f.gross {
+            format!(" (up to {}: not all refined)", f.gross_upper_bound)
+        } else {
+            String::new()
+        },
         milliseconds(o.timings.depth_pass),
         milliseconds(o.timings.volume_pass),
-        milliseconds(o.timings.truth)
+        milliseconds(o.timings.truth),
+        milliseconds(o.timings.refine)
     );
 }
 

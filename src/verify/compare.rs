@@ -81,7 +81,9 @@ impl View {
                 glam::camera::rh::proj::directx::perspective(fov_y, aspect, near, far)
             }
         };
-        View { view: glam::camera::rh::view::look_at_mat4(eye, target, up), projection, kind, width, height }
+        // In f64: the f32 look-at squares the view vector, which overflows past about 1e19.
+        let view = glam::dcamera::rh::view::look_at_mat4(eye.as_dvec3(), target.as_dvec3(), up.as_dvec3()).as_mat4();
+        View { view, projection, kind, width, height }
     }
 
     pub fn view_projection(&self) -> Mat4 {
@@ -202,8 +204,12 @@ pub struct Figures {
     pub leak: usize,
     /// Mismatches more than 1 px from any truth boundary (of shadow or coverage): no pixel
     /// centre of the 3×3 neighbourhood differs, and (in [`crate::verify::run`]) neither does
-    /// truth sampled every 1/64 px within 1 px.
+    /// truth sampled every 1/64 px within 1 px. [`compare`] alone applies the first test only.
     pub gross: usize,
+    /// `gross` plus the candidates that were not refined by sub-pixel sampling (its budget ran
+    /// out): the true gross count lies in `gross..=gross_upper_bound`. Equal to `gross` when
+    /// every candidate was refined; [`compare`] sets both to its candidate count.
+    pub gross_upper_bound: usize,
 }
 
 impl Figures {
@@ -261,5 +267,6 @@ pub fn compare(
             }
         }
     }
+    figures.gross_upper_bound = figures.gross;
     (figures, classes, gross)
 }

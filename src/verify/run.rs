@@ -3,11 +3,11 @@
 
 use std::time::{Duration, Instant};
 
-use glam::{Vec3, Vec4};
+use glam::{DVec3, Vec3, Vec4};
 
-use super::compare::{Figures, Method, PixelClass, View, compare, depth_pass, volume_pass};
+use super::compare::{Figures, Method, PixelClass, ProjectionKind, View, compare, depth_pass, volume_pass};
 use super::raster::{Framebuffer, RasterError};
-use super::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, shade_sample, shadow_truth};
+use super::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, TruthSampler, shadow_truth};
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats};
 use crate::light::Light;
 use crate::mesh::{Bounds, Mesh};
@@ -24,15 +24,35 @@ pub enum VerifyError {
     Raster(#[from] RasterError),
     #[error(transparent)]
     Truth(#[from] TruthError),
+    /// A point the run needs (the default light, the ground, the camera) does not fit f32:
+    /// the scene is too large to verify.
+    #[error("{what} does not fit f32: the scene is too large to verify")]
+    OutOfRange { what: &'static str },
+    /// The projection has no visible depth range, e.g. a finite far plane closer than the near
+    /// plane, or a near plane that is not in front of the camera.
+    #[error("the projection cannot exist: {0}")]
+    InvalidProjection(String),
+    /// No pixel sees the scene (the camera looks away, or everything is clipped), so nothing
+    /// was checked.
+    #[error("the view covers no pixel of the scene, so nothing was checked")]
+    NothingCovered,
 }
 
 /// The spacing, in pixels, at which truth is sampled within 1 px of a candidate gross
 /// mismatch: four times the rasterizer's sub-pixel step of 1/256 px.
 pub const GROSS_SAMPLE_STEP: f32 = 1.0 / 64.0;
 
-/// At most this many gross candidates are refined by sub-pixel truth sampling; with more, the
-/// reported gross count is an upper bound.
-pub const MAX_REFINED_CANDIDATES: usize = 16;
+/// Sub-pixel refinement of gross candidates takes at most this many truth samples, or as many
+/// as the image has pixels if that is more, so it costs at most about as much as the truth
+/// image itself. Candidates near a boundary stop at the first sample that differs (coarse to
+/// fine, a few dozen samples); only real gross pixels take all (2·64 + 1)² samples. Candidates
+/// left over when the budget runs out are counted in
+/// [`Figures::gross_upper_bound`](super::compare::Figures) and not in `gross`.
+pub const MIN_REFINE_SAMPLES: usize = 1 << 20;
+
+/// Candidates are refined in chunks of this many (in parallel with the `parallel` feature);
+/// the budget is checked between chunks, so which are refined does not depend on threads.
+const REFINE_CHUNK: usize = 256;
 
 /// Per-stage wall times.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -40,6 +60,8 @@ pub struct VerifyTimings {
     pub depth_pass: Duration,
     pub volume_pass: Duration,
     pub truth: Duration,
+    /// Sub-pixel refinement of the gross candidates.
+    pub refine: Duration,
 }
 
 /// The outcome of one run.
@@ -47,6 +69,7 @@ pub struct VerifyTimings {
 pub struct VerifyOutcome {
     pub figures: Figures,
     pub classes: Vec<PixelClass>,
+    /// Proven gross pixels: candidates that sub-pixel refinement confirmed.
     pub gross: Vec<bool>,
     /// The final stencil buffer, row 0 at the top.
     pub stencil: Vec<u8>,
@@ -59,28 +82,81 @@ pub struct VerifyOutcome {
 }
 
 /// A square ground quad at height `y`, facing up, `extent` wide about `center`.
-pub fn ground_quad(center: Vec3, extent: f32, y: f32) -> Mesh {
-    let h = extent * 0.5;
-    let p = |dx: f32, dz: f32| Vec3::new(center.x + dx * h, y, center.z + dz * h);
-    Mesh::new(vec![p(-1.0, -1.0), p(-1.0, 1.0), p(1.0, 1.0), p(1.0, -1.0)], vec![[0, 1, 2], [0, 2, 3]])
-        .expect("a finite quad is a valid mesh")
+///
+/// # Errors
+/// [`VerifyError::OutOfRange`] if a corner does not fit f32 (or an input is not finite).
+pub fn ground_quad(center: Vec3, extent: f32, y: f32) -> Result<Mesh, VerifyError> {
+    let (c, h) = (center.as_dvec3(), f64::from(extent) * 0.5);
+    let p = |dx: f64, dz: f64| DVec3::new(c.x + dx * h, f64::from(y), c.z + dz * h).as_vec3();
+    let corners = vec![p(-1.0, -1.0), p(-1.0, 1.0), p(1.0, 1.0), p(1.0, -1.0)];
+    if !corners.iter().all(|v| v.is_finite()) {
+        return Err(VerifyError::OutOfRange { what: "the ground quad" });
+    }
+    Mesh::new(corners, vec![[0, 1, 2], [0, 2, 3]]).map_err(|_| VerifyError::OutOfRange { what: "the ground quad" })
 }
 
-/// The default ground height: just under the mesh's lowest point.
+/// Half the diagonal of `bounds` (at least 1e-6), in f64 so that it cannot overflow.
+pub fn bounds_radius(bounds: &Bounds) -> f64 {
+    (bounds.max.as_dvec3() - bounds.min.as_dvec3()).length().max(2e-6) * 0.5
+}
+
+/// The default ground height: just under the mesh's lowest point (−∞ if that does not fit
+/// f32, which [`ground_quad`] refuses).
 pub fn default_ground_y(bounds: &Bounds) -> f32 {
-    bounds.min.y - 1e-3 * bounds.size().length().max(f32::MIN_POSITIVE)
+    let size = (bounds.max.as_dvec3() - bounds.min.as_dvec3()).length().max(f64::from(f32::MIN_POSITIVE));
+    (f64::from(bounds.min.y) - 1e-3 * size) as f32
 }
 
-/// A camera that frames `bounds` from above and to the side: (eye, target).
+/// A camera that frames `bounds` from above and to the side: (eye, target). The eye is not
+/// finite if it does not fit f32 ([`verify_with`] refuses such a view).
 pub fn default_camera(bounds: &Bounds) -> (Vec3, Vec3) {
-    let radius = (bounds.size().length() * 0.5).max(1e-6);
-    (bounds.center() + Vec3::new(0.9, 1.1, 1.6).normalize() * radius * 3.2, bounds.center())
+    let offset = DVec3::new(0.9, 1.1, 1.6).normalize() * bounds_radius(bounds) * 3.2;
+    ((bounds.center().as_dvec3() + offset).as_vec3(), bounds.center())
 }
 
 /// A point light above and beside `bounds`.
-pub fn default_light(bounds: &Bounds) -> Light {
-    let radius = (bounds.size().length() * 0.5).max(1e-6);
-    Light::point(bounds.center() + Vec3::new(-0.6, 2.2, 0.4) * radius).expect("finite")
+///
+/// # Errors
+/// [`VerifyError::OutOfRange`] if its position does not fit f32.
+pub fn default_light(bounds: &Bounds) -> Result<Light, VerifyError> {
+    let offset = DVec3::new(-0.6, 2.2, 0.4) * bounds_radius(bounds);
+    Light::point((bounds.center().as_dvec3() + offset).as_vec3())
+        .map_err(|_| VerifyError::OutOfRange { what: "the default light" })
+}
+
+/// Checks that `view` can be rendered: finite matrices, a near plane in front of the camera
+/// and a far plane beyond it (or at infinity).
+///
+/// # Errors
+/// [`VerifyError::OutOfRange`] for a non-finite matrix, [`VerifyError::InvalidProjection`]
+/// for a projection with no visible depth range.
+pub fn check_view(view: &View) -> Result<(), VerifyError> {
+    if !view.view.is_finite() || !view.projection.is_finite() || !view.view_projection().is_finite() {
+        return Err(VerifyError::OutOfRange { what: "the camera" });
+    }
+    let (near_z, far_z) = match view.kind {
+        ProjectionKind::ReverseZ => (1.0, 0.0),
+        ProjectionKind::GlInfinite => (-1.0, 1.0),
+        ProjectionKind::DepthClamp | ProjectionKind::FiniteUnclamped => (0.0, 1.0),
+    };
+    // Eye-space points on the axis at both ends of the depth range, in f64.
+    let inverse = view.projection.as_dmat4().inverse();
+    let (near, far) =
+        (inverse * glam::DVec4::new(0.0, 0.0, near_z, 1.0), inverse * glam::DVec4::new(0.0, 0.0, far_z, 1.0));
+    let near_depth = -near.z / near.w;
+    if !(near_depth > 0.0 && near_depth.is_finite()) {
+        return Err(VerifyError::InvalidProjection(format!(
+            "the near plane is at depth {near_depth}, not in front of the camera"
+        )));
+    }
+    // A far point at or beyond infinity (w = 0, or w of the other sign) leaves depth unbounded.
+    let far_depth = -far.z / far.w;
+    if far.w != 0.0 && far.w.signum() == near.w.signum() && !(far_depth > near_depth) {
+        return Err(VerifyError::InvalidProjection(format!(
+            "the far plane (depth {far_depth}) is not beyond the near plane (depth {near_depth})"
+        )));
+    }
+    Ok(())
 }
 
 /// Renders the caster (on the ground, if any) into depth, draws its volume into the stencil,
@@ -119,6 +195,7 @@ pub fn verify_with(
     method: Method,
     options: &VolumeOptions,
 ) -> Result<VerifyOutcome, VerifyError> {
+    check_view(view)?;
     let scene = scene_mesh(caster, ground);
     let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
     let mut fb = Framebuffer::new(view.width, view.height)?;
@@ -137,7 +214,8 @@ pub fn verify_with(
     let start = Instant::now();
     let rays = RayScene::new(scene.positions(), scene.triangles())?;
     let params = TruthParams {
-        inverse_view_projection: view.view_projection().inverse(),
+        // Inverted in f64, so the only error is the final rounding of each element.
+        inverse_view_projection: view.view_projection().as_dmat4().inverse().as_mat4(),
         depth_range: if view.clip_control() == super::raster::ClipControl::NegOneToOne {
             DepthRange::NegOneToOne
         } else {
@@ -155,32 +233,12 @@ pub fn verify_with(
     let mask: Vec<bool> = stencil.iter().zip(pixels).map(|(&s, p)| s != 0 || p.back_facing_light).collect();
     let truth_mask: Vec<Option<bool>> = pixels.iter().map(|p| p.covered.then_some(p.shadowed)).collect();
     let (mut figures, classes, mut gross) = compare(view.width, view.height, &mask, &truth_mask);
-    // Pixel centres 1 px apart cannot see a truth boundary around a sliver narrower than a
-    // pixel. Before calling a candidate gross, sample truth over the square within 1 px of it
-    // at GROSS_SAMPLE_STEP. Only a handful of candidates are refined: a run with more is
-    // failing anyway, and its count is then an upper bound.
-    let w = view.width as usize;
-    let steps = (1.0 / GROSS_SAMPLE_STEP) as i32;
-    let refine = figures.gross <= MAX_REFINED_CANDIDATES;
-    for (i, is_gross) in gross.iter_mut().enumerate().filter(|(_, g)| **g && refine) {
-        let (cx, cy) = ((i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
-        let center = truth_mask[i];
-        let near_boundary = (-steps..=steps).any(|dy| {
-            (-steps..=steps).any(|dx| {
-                let p = shade_sample(
-                    &rays,
-                    &params,
-                    cx + dx as f32 * GROSS_SAMPLE_STEP,
-                    cy + dy as f32 * GROSS_SAMPLE_STEP,
-                );
-                p.covered.then_some(p.shadowed) != center
-            })
-        });
-        if near_boundary {
-            *is_gross = false;
-            figures.gross -= 1;
-        }
+    if figures.covered == 0 {
+        return Err(VerifyError::NothingCovered);
     }
+    let start = Instant::now();
+    refine_gross(&TruthSampler::new(&rays, &params)?, view.width as usize, &truth_mask, &mut gross, &mut figures);
+    let refine_time = start.elapsed();
     Ok(VerifyOutcome {
         figures,
         classes,
@@ -190,8 +248,84 @@ pub fn verify_with(
         truth,
         volume,
         stats,
-        timings: VerifyTimings { depth_pass: depth_time, volume_pass: volume_time, truth: truth_time },
+        timings: VerifyTimings {
+            depth_pass: depth_time,
+            volume_pass: volume_time,
+            truth: truth_time,
+            refine: refine_time,
+        },
     })
+}
+
+/// Pixel centres 1 px apart cannot see a truth boundary around a sliver narrower than a pixel.
+/// Before a candidate counts as gross, truth is sampled over the square within 1 px of it at
+/// [`GROSS_SAMPLE_STEP`]; any sample that differs from the centre clears it. Every candidate
+/// is refined while the budget ([`MIN_REFINE_SAMPLES`]) lasts; the rest stay unproven.
+///
+/// `gross` holds the candidates on entry (one flag per pixel of a `width`-wide image) and the
+/// proven gross pixels on return; `figures.gross` and `figures.gross_upper_bound` are set.
+/// [`verify_with`] calls it on the candidates of [`compare`].
+pub fn refine_gross(
+    sampler: &TruthSampler,
+    width: usize,
+    truth_mask: &[Option<bool>],
+    gross: &mut [bool],
+    figures: &mut Figures,
+) {
+    let candidates: Vec<usize> = (0..gross.len()).filter(|&i| gross[i]).collect();
+    let offsets = refine_offsets();
+    let budget = gross.len().max(MIN_REFINE_SAMPLES);
+    // (near a boundary, samples taken) for one candidate.
+    let refine = |&i: &usize| -> (bool, usize) {
+        let (cx, cy) = ((i % width) as f32 + 0.5, (i / width) as f32 + 0.5);
+        for (n, &(dx, dy)) in offsets.iter().enumerate() {
+            let p = sampler.sample(cx + f32::from(dx) * GROSS_SAMPLE_STEP, cy + f32::from(dy) * GROSS_SAMPLE_STEP);
+            if p.covered.then_some(p.shadowed) != truth_mask[i] {
+                return (true, n + 1);
+            }
+        }
+        (false, offsets.len())
+    };
+    let (mut spent, mut refined, mut proven) = (0, 0, 0);
+    for chunk in candidates.chunks(REFINE_CHUNK) {
+        if spent >= budget {
+            break;
+        }
+        #[cfg(feature = "parallel")]
+        let results: Vec<(bool, usize)> = {
+            use rayon::prelude::*;
+            chunk.par_iter().map(refine).collect()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let results: Vec<(bool, usize)> = chunk.iter().map(refine).collect();
+        for (&i, (near_boundary, samples)) in chunk.iter().zip(results) {
+            spent += samples;
+            gross[i] = !near_boundary;
+            proven += usize::from(!near_boundary);
+        }
+        refined += chunk.len();
+    }
+    // Unrefined candidates are not proven: they only raise the upper bound.
+    for &i in &candidates[refined..] {
+        gross[i] = false;
+    }
+    figures.gross = proven;
+    figures.gross_upper_bound = proven + (candidates.len() - refined);
+}
+
+/// The sample offsets of [`refine_gross`], in units of [`GROSS_SAMPLE_STEP`] within ±1 px,
+/// coarse to fine (1/2 px, then 1/4, ... then 1/64), nearest first within a level, so a boundary
+/// crossing the square is found within a few dozen samples.
+fn refine_offsets() -> Vec<(i8, i8)> {
+    let steps = (1.0 / GROSS_SAMPLE_STEP) as i8;
+    let level = |d: i8| if d == 0 { 8 } else { d.trailing_zeros() };
+    let mut offsets: Vec<(i8, i8)> =
+        (-steps..=steps).flat_map(|dy| (-steps..=steps).map(move |dx| (dx, dy))).filter(|&o| o != (0, 0)).collect();
+    offsets.sort_by_key(|&(dx, dy)| {
+        let (dx32, dy32) = (i32::from(dx), i32::from(dy));
+        (std::cmp::Reverse(level(dx).min(level(dy))), dx32 * dx32 + dy32 * dy32, dy, dx)
+    });
+    offsets
 }
 
 /// Picks the counting method for a camera, conservatively: z-pass only when no point of the
@@ -244,6 +378,7 @@ pub fn choose_method(
     light: &Light,
     view: &View,
 ) -> Result<Method, VerifyError> {
+    check_view(view)?;
     let scene = scene_mesh(caster, ground);
     let rays = RayScene::new(scene.positions(), scene.triangles())?;
     Ok(auto_method(caster.mesh(), &rays, light, view))

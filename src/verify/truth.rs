@@ -41,7 +41,7 @@
 use std::sync::Mutex;
 use std::time::Duration;
 
-use glam::{Mat4, Vec3, Vec3A, Vec4};
+use glam::{DMat4, DVec3, DVec4, Mat4, Vec3, Vec3A, Vec4};
 use obvhs::BvhBuildParams;
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::CwBvh;
@@ -62,6 +62,31 @@ pub const PADDING_RELATIVE_TO_SIZE: f32 = 1e-6;
 /// The traversal ray starts this far (world units along the unit direction) behind the real
 /// origin: obvhs culls boxes entered before t = 1e-4, which must not cull hits near t = 0.
 const TRAVERSAL_SHIFT: f32 = 2e-4;
+
+/// The power of two that brings `magnitude` to at most 1 (1 if it already is). Computed in f64:
+/// the factor may be as small as 2^-128, a subnormal f32 that is still exact.
+fn scale_for_magnitude(magnitude: f32) -> f32 {
+    if !(magnitude > 1.0) {
+        return 1.0;
+    }
+    scale_for_magnitude_pow2(magnitude)
+}
+
+/// The power of two that brings a positive finite `magnitude` into (0.5, 1] (as an f32, which
+/// is exact for the factors 2^-128..=2^149 this needs; a factor of 2^128 or more, which only
+/// subnormal magnitudes need, saturates at f32::MAX's power of two).
+fn scale_for_magnitude_pow2(magnitude: f32) -> f32 {
+    let exponent = f64::from(magnitude).log2().ceil() as i32;
+    let mut scale = 2f64.powi(-exponent);
+    // `log2` may round: settle the exponent exactly.
+    while f64::from(magnitude) * scale > 1.0 {
+        scale *= 0.5;
+    }
+    while f64::from(magnitude) * scale <= 0.5 {
+        scale *= 2.0;
+    }
+    (scale as f32).min(2f32.powi(127))
+}
 
 /// The scene or the render parameters are invalid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -106,8 +131,13 @@ pub struct RayScene {
     slots: Vec<[Vec3A; 3]>,
     /// Original triangle id of each slot (`bvh.primitive_indices`).
     slot_ids: Vec<u32>,
-    /// Triangle vertices by original id.
+    /// Triangle vertices by original id, in the caller's units.
     by_id: Vec<[Vec3; 3]>,
+    /// The power of two (at most 1) that every coordinate is multiplied by before it meets the
+    /// BVH or the intersection test, so that a scene of any finite size behaves as one whose
+    /// largest coordinate is at most 1: exact, so every sign and barycentric is unchanged.
+    scale: f32,
+    /// Diagonal and largest coordinate magnitude of the scaled scene.
     diagonal: f32,
     magnitude: f32,
 }
@@ -187,37 +217,62 @@ impl Sheared {
 
 /// The pair of rays a query needs: the sheared one for triangles, and a conservative one for
 /// the BVH boxes (unit direction, started [`TRAVERSAL_SHIFT`] early).
+///
+/// The caller's ray is `origin + t · scale · dir` (origin already in the scene's scaled space).
+/// The direction is brought to a largest component in [0.5, 1] by a power of two `m`, so no
+/// direction is too short or too long to use, and the query runs on `t' = t · scale / m`:
+/// exact, as both factors are powers of two.
 struct Query {
     sheared: Sheared,
     traversal: Ray,
-    /// Length of the caller's direction: traversal t = shift + caller t * len.
+    /// Length of the normalised direction: traversal t = shift + t' · len.
     len: f32,
+    /// `scale / m`, converting the caller's t to the query's t'.
+    to_query: f64,
 }
 
 impl Query {
-    fn new(origin: Vec3, dir: Vec3, t_max: f32) -> Option<Query> {
-        if !origin.is_finite() || !dir.is_finite() || t_max.is_nan() {
+    fn new(origin: Vec3, dir: Vec3, scale: f32, t_max: f32) -> Option<Query> {
+        if !origin.is_finite() || !dir.is_finite() || t_max.is_nan() || dir == Vec3::ZERO {
             return None;
         }
+        let m = f64::from(scale_for_magnitude_pow2(dir.abs().max_element()));
+        let dir = (dir.as_dvec3() * m).as_vec3();
+        let to_query = f64::from(scale) / m;
         let len = dir.length();
-        if !(len > 0.0 && len.is_finite()) {
-            return None;
-        }
         // +0.0 turns -0.0 into +0.0: obvhs picks slab sides by `d < 0`, the inverse by sign.
         let unit = Vec3A::from(dir / len) + Vec3A::ZERO;
         let inv = unit.to_array().map(|c| if c.abs() > 1e-20 { 1.0 / c } else { 1e20f32.copysign(c) });
-        let tmax = (t_max * len + TRAVERSAL_SHIFT) * (1.0 + 1e-5);
-        let traversal = Ray {
-            origin: Vec3A::from(origin) - unit * TRAVERSAL_SHIFT,
-            direction: unit,
-            inv_direction: Vec3A::from_array(inv),
-            tmin: 0.0,
-            tmax: if tmax.is_finite() { tmax } else { f32::INFINITY },
+        let query = Query {
+            sheared: Sheared::new(Vec3A::from(origin), Vec3A::from(dir)),
+            traversal: Ray {
+                origin: Vec3A::from(origin) - unit * TRAVERSAL_SHIFT,
+                direction: unit,
+                inv_direction: Vec3A::from_array(inv),
+                tmin: 0.0,
+                tmax: 0.0,
+            },
+            len,
+            to_query,
         };
-        Some(Query { sheared: Sheared::new(Vec3A::from(origin), Vec3A::from(dir)), traversal, len })
+        let tmax = query.traversal_t(query.to_query(t_max));
+        Some(Query {
+            traversal: Ray { tmax: if tmax.is_finite() { tmax } else { f32::INFINITY }, ..query.traversal },
+            ..query
+        })
     }
 
-    /// A traversal-ray t at or beyond a hit at caller-t `t`, to prune boxes behind it.
+    /// The query's t' of the caller's t.
+    fn to_query(&self, t: f32) -> f32 {
+        (f64::from(t) * self.to_query) as f32
+    }
+
+    /// The caller's t of the query's t'.
+    fn to_caller(&self, t: f32) -> f32 {
+        (f64::from(t) / self.to_query) as f32
+    }
+
+    /// A traversal-ray t at or beyond a hit at query-t `t`, to prune boxes behind it.
     fn traversal_t(&self, t: f32) -> f32 {
         (t * self.len + TRAVERSAL_SHIFT) * (1.0 + 1e-5)
     }
@@ -254,12 +309,15 @@ impl RayScene {
             min = min.min(*v);
             max = max.max(*v);
         }
-        let (diagonal, magnitude) =
-            if by_id.is_empty() { (0.0, 0.0) } else { ((max - min).length(), min.abs().max(max.abs()).max_element()) };
+        let magnitude = if by_id.is_empty() { 0.0 } else { min.abs().max(max.abs()).max_element() };
+        let scale = scale_for_magnitude(magnitude);
+        let (min, max, magnitude) = (min * scale, max * scale, magnitude * scale);
+        let diagonal = if by_id.is_empty() { 0.0 } else { (max - min).length() };
         let pad = PADDING_RELATIVE_TO_SIZE * diagonal + OFFSET_RELATIVE_TO_MAGNITUDE * magnitude + 1e-30;
         let aabbs: Vec<Aabb> = by_id
             .iter()
             .map(|t| {
+                let t = t.map(|v| v * scale);
                 let lo = t[0].min(t[1]).min(t[2]) - pad;
                 let hi = t[0].max(t[1]).max(t[2]) + pad;
                 Aabb::new(lo.into(), hi.into())
@@ -272,8 +330,8 @@ impl RayScene {
             build_cwbvh(&aabbs, BvhBuildParams::medium_build(), &mut core_build_time)
         };
         let slot_ids = bvh.primitive_indices.clone();
-        let slots = slot_ids.iter().map(|&id| by_id[id as usize].map(Vec3A::from)).collect();
-        Ok(RayScene { bvh, slots, slot_ids, by_id, diagonal, magnitude })
+        let slots = slot_ids.iter().map(|&id| by_id[id as usize].map(|v| Vec3A::from(v * scale))).collect();
+        Ok(RayScene { bvh, slots, slot_ids, by_id, scale, diagonal, magnitude })
     }
 
     /// A scene of a validated mesh (cannot fail).
@@ -289,6 +347,7 @@ impl RayScene {
             slots: Vec::new(),
             slot_ids: Vec::new(),
             by_id: Vec::new(),
+            scale: 1.0,
             diagonal: 0.0,
             magnitude: 0.0,
         }
@@ -306,36 +365,58 @@ impl RayScene {
 
     /// Unit geometric normal of triangle `id`, wound counter-clockwise (outward on a closed
     /// mesh); `None` for a missing or degenerate triangle.
+    ///
+    /// Computed in f64, where the squared cross product of f32 edges cannot overflow or
+    /// underflow, so triangles of any size have one.
     pub fn normal(&self, id: u32) -> Option<Vec3> {
-        let [a, b, c] = self.triangle(id)?;
-        let n = (b - a).cross(c - a).normalize_or_zero();
-        (n != Vec3::ZERO).then_some(n)
+        let [a, b, c] = self.triangle(id)?.map(|v| v.as_dvec3());
+        let n = (b - a).cross(c - a).normalize_or_zero().as_vec3();
+        (n != Vec3::ZERO && n.is_finite()).then_some(n)
     }
 
     /// The distance occlusion rays start off the surface in [`shadow_truth`]:
-    /// `1e-5 · diagonal + 1e-6 · largest |coordinate|` of the scene.
+    /// `1e-7 · diagonal + 1e-6 · largest |coordinate|` of the scene.
     pub fn offset(&self) -> f32 {
+        (f64::from(self.scaled_offset()) / f64::from(self.scale)) as f32
+    }
+
+    fn scaled_offset(&self) -> f32 {
         OFFSET_RELATIVE_TO_SIZE * self.diagonal + OFFSET_RELATIVE_TO_MAGNITUDE * self.magnitude
     }
 
-    /// Length of the diagonal of the scene's bounding box.
+    /// Length of the diagonal of the scene's bounding box (infinite if that overflows f32).
     pub fn diagonal(&self) -> f32 {
-        self.diagonal
+        (f64::from(self.diagonal) / f64::from(self.scale)) as f32
     }
 
     /// The closest hit with `0 <= t <= t_max` on the ray `origin + t * dir` (`dir` need not be
     /// unit length; `t` is in its units). Both faces of every triangle are hit.
     pub fn first_hit(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<Hit> {
-        self.first_hit_skipping(origin, dir, 0.0, t_max, u32::MAX)
+        self.first_hit_skipping(origin * self.scale, dir, self.scale, 0.0, t_max, u32::MAX)
     }
 
-    fn first_hit_skipping(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32, skip: u32) -> Option<Hit> {
+    /// [`RayScene::triangle`] in the scaled space the queries run in.
+    fn scaled_triangle(&self, id: u32) -> Option<[Vec3; 3]> {
+        Some(self.triangle(id)?.map(|v| v * self.scale))
+    }
+
+    /// The closest hit on `origin + t · scale · dir`, `origin` already scaled.
+    fn first_hit_skipping(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        scale: f32,
+        t_min: f32,
+        t_max: f32,
+        skip: u32,
+    ) -> Option<Hit> {
         if self.slots.is_empty() || t_min.is_nan() {
             return None;
         }
-        let query = Query::new(origin, dir, t_max)?;
+        let query = Query::new(origin, dir, scale, t_max)?;
+        let t_min = query.to_query(t_min);
         let mut best: Option<(f32, Vec3, usize)> = None;
-        let mut best_t = t_max;
+        let mut best_t = query.to_query(t_max);
         self.bvh.ray_traverse(query.traversal, &mut RayHit::none(), |_, slot| {
             match query.sheared.intersect(&self.slots[slot], t_min, best_t) {
                 Some((t, bary)) if self.slot_ids[slot] != skip => {
@@ -346,20 +427,22 @@ impl RayScene {
                 _ => f32::INFINITY,
             }
         });
-        best.map(|(t, barycentrics, slot)| Hit { t, triangle: self.slot_ids[slot], barycentrics })
+        best.map(|(t, barycentrics, slot)| Hit { t: query.to_caller(t), triangle: self.slot_ids[slot], barycentrics })
     }
 
     /// Whether any triangle meets the ray `origin + t * dir` with `t_min <= t <= t_max`. Stops
     /// at the first hit found.
     pub fn occluded(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> bool {
-        self.occluded_skipping(origin, dir, t_min, t_max, u32::MAX)
+        self.occluded_skipping(origin * self.scale, dir, self.scale, t_min, t_max, u32::MAX)
     }
 
-    fn occluded_skipping(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32, skip: u32) -> bool {
+    /// Occlusion of `origin + t · scale · dir`, `origin` already scaled.
+    fn occluded_skipping(&self, origin: Vec3, dir: Vec3, scale: f32, t_min: f32, t_max: f32, skip: u32) -> bool {
         if self.slots.is_empty() || t_min.is_nan() || t_min > t_max {
             return false;
         }
-        let Some(query) = Query::new(origin, dir, t_max) else { return false };
+        let Some(query) = Query::new(origin, dir, scale, t_max) else { return false };
+        let (t_min, t_max) = (query.to_query(t_min), query.to_query(t_max));
         !self.bvh.ray_traverse_miss(query.traversal, |_, slot| {
             match query.sheared.intersect(&self.slots[slot], t_min, t_max) {
                 Some(_) if self.slot_ids[slot] != skip => 0.0,
@@ -432,25 +515,37 @@ impl TruthParams {
     /// The primary ray through image point (`fx`, `fy`) in pixel units, row 0 at the top:
     /// pixel (x, y)'s centre is (x + 0.5, y + 0.5).
     pub fn pixel_ray_at(&self, fx: f32, fy: f32) -> Option<PixelRay> {
-        let nx = 2.0 * fx / self.width as f32 - 1.0;
-        let ny = 1.0 - 2.0 * fy / self.height as f32;
-        let (lo, hi) = self.depth_range.ends();
-        let unproject = |z: f32| self.inverse_view_projection * Vec4::new(nx, ny, z, 1.0);
-        let (h_lo, h_hi, h_mid) = (unproject(lo), unproject(hi), unproject(0.5 * (lo + hi)));
-        let (near, far) = if h_lo.w.abs() >= h_hi.w.abs() { (h_lo, h_hi) } else { (h_hi, h_lo) };
-        let origin = near.truncate() / near.w;
-        let mid = h_mid.truncate() / h_mid.w;
-        let direction = (mid - origin).normalize_or_zero();
-        if !origin.is_finite() || !direction.is_finite() || direction == Vec3::ZERO {
-            return None;
-        }
-        // A far plane at (or numerically near) infinity, or past it, leaves the ray unbounded.
-        let far_point = far.truncate() / far.w;
-        let t_far = (far_point - origin).dot(direction);
-        let same_side = far.w != 0.0 && far.w.signum() == near.w.signum();
-        let t_max = if same_side && t_far.is_finite() && t_far > 0.0 { t_far } else { f32::INFINITY };
-        Some(PixelRay { origin, direction, t_max })
+        pixel_ray(&self.inverse_view_projection.as_dmat4(), self, fx, fy)
     }
+}
+
+/// [`TruthParams::pixel_ray_at`] with the inverse matrix in f64. The points are unprojected and
+/// divided in f64, and the direction is the Plücker direction `P.w · Q.xyz − Q.w · P.xyz` of the
+/// line through the homogeneous near point `P` and mid-depth point `Q`: it needs no difference
+/// of two nearby divided points, so a near plane at 1e-10 loses no precision.
+fn pixel_ray(inverse: &DMat4, params: &TruthParams, fx: f32, fy: f32) -> Option<PixelRay> {
+    let nx = 2.0 * f64::from(fx) / f64::from(params.width) - 1.0;
+    let ny = 1.0 - 2.0 * f64::from(fy) / f64::from(params.height);
+    let (lo, hi) = params.depth_range.ends();
+    let unproject = |z: f32| *inverse * DVec4::new(nx, ny, f64::from(z), 1.0);
+    let (h_lo, h_hi, h_mid) = (unproject(lo), unproject(hi), unproject(0.5 * (lo + hi)));
+    let (near, far) = if h_lo.w.abs() >= h_hi.w.abs() { (h_lo, h_hi) } else { (h_hi, h_lo) };
+    // The mid point must be in front of the near one, on the same side of infinity.
+    if !(near.w * h_mid.w > 0.0) {
+        return None;
+    }
+    let origin = near.truncate() / near.w;
+    let plucker = near.w * h_mid.truncate() - h_mid.w * near.truncate();
+    let direction = (plucker * near.w.signum() * h_mid.w.signum()).normalize_or_zero();
+    if !origin.is_finite() || !direction.is_finite() || direction == DVec3::ZERO {
+        return None;
+    }
+    // A far plane at (or numerically near) infinity, or past it, leaves the ray unbounded.
+    let t_far = (far.truncate() / far.w - origin).dot(direction) as f32;
+    let same_side = far.w != 0.0 && far.w.signum() == near.w.signum();
+    let t_max = if same_side && t_far.is_finite() && t_far > 0.0 { t_far } else { f32::INFINITY };
+    let (origin, direction) = (origin.as_vec3(), direction.as_vec3());
+    (origin.is_finite() && direction != Vec3::ZERO).then_some(PixelRay { origin, direction, t_max })
 }
 
 /// One pixel of a [`TruthImage`].
@@ -543,27 +638,30 @@ pub fn shadow_truth(scene: &RayScene, params: &TruthParams) -> Result<TruthImage
 /// 2. The normal is the hit triangle's geometric normal flipped to the camera's side (a closed
 ///    mesh is seen from outside, but a single sheet such as a ground plane may be seen from
 ///    either side). A degenerate triangle takes the reversed view direction.
-/// 3. With `to_light = L.xyz − p · L.w` (towards a point light, or along L.xyz for a
-///    directional one), the point is **back-facing the light** when `normal · to_light <= 0`:
-///    it is then shadowed, with no occlusion ray. Grazing light counts as back-facing.
+/// 3. The point is **back-facing the light** when the light is not strictly on the camera's
+///    side of the triangle's plane: for a point light decided exactly (orient3d of the
+///    triangle and the light), for a directional one by `normal · L.xyz <= 0`. It is then
+///    shadowed, with no occlusion ray. Grazing light counts as back-facing.
 /// 4. Otherwise the **offset rule**: the occlusion ray starts at `p + normal · ε`, with
-///    ε = [`RayScene::offset`] (1e-5 of the scene diagonal plus 1e-6 of its largest coordinate
+///    ε = [`RayScene::offset`] (1e-7 of the scene diagonal plus 1e-6 of its largest coordinate
 ///    magnitude), i.e. just off the surface on the side that both the camera and the light
 ///    are on, and it ignores the primary triangle (which, being planar, cannot occlude its
 ///    own point). The offset absorbs the rounding of the hit point, so neighbouring triangles
-///    at a crease are still tested. For a point light the ray is the segment from there to
-///    the light, ending ε short of it (a light lying on a surface is not blocked by that
-///    surface); a light closer than ε to the start is unoccluded. For a directional light the
-///    ray runs along L.xyz to infinity. Any hit on it marks the pixel shadowed.
+///    at a crease are still tested. For a directional light the ray runs along L.xyz to
+///    infinity. For a point light the ray is the segment from there to the light, traced up to
+///    ε short of it; the triangles within 2ε of the light are instead tested **exactly**
+///    against the whole segment (orient3d): it is blocked only where it crosses a triangle's
+///    plane strictly between its ends, so a light lying on a surface is not blocked by that
+///    surface, while one just below it is. Any hit marks the pixel shadowed.
+///
+/// All of it runs on the scene scaled by an exact power of two (see [`RayScene::new`]), so
+/// coordinates up to `f32::MAX` neither overflow nor lose any sign.
 pub fn shadow_truth_with_threads(
     scene: &RayScene,
     params: &TruthParams,
     threads: usize,
 ) -> Result<TruthImage, TruthError> {
-    if !params.inverse_view_projection.is_finite() {
-        return Err(TruthError::NonFiniteMatrix);
-    }
-    let light = Light::from_homogeneous(params.light)?.homogeneous();
+    let sampler = TruthSampler::new(scene, params)?;
     let (width, height) = (params.width as usize, params.height as usize);
     let count = width
         .checked_mul(height)
@@ -581,7 +679,7 @@ pub fn shadow_truth_with_threads(
                 };
                 let Some((y, row)) = next else { break };
                 for (x, out) in row.iter_mut().enumerate() {
-                    *out = shade_pixel(scene, params, light, x as u32, y as u32);
+                    *out = sampler.pixel(x as u32, y as u32);
                 }
             }
         };
@@ -600,39 +698,139 @@ pub fn shadow_truth_with_threads(
     Ok(TruthImage { width: params.width, height: params.height, pixels })
 }
 
-fn shade_pixel(scene: &RayScene, params: &TruthParams, light: Vec4, x: u32, y: u32) -> TruthPixel {
-    shade_ray(scene, params.pixel_ray(x, y), light)
-}
-
 /// The truth at any image point (`fx`, `fy`) in pixel units (see [`TruthParams::pixel_ray_at`]),
-/// by the same rules as [`shadow_truth`].
+/// by the same rules as [`shadow_truth`]. It prepares a [`TruthSampler`] per call: use one
+/// directly for many samples. Invalid parameters give an uncovered pixel.
 pub fn shade_sample(scene: &RayScene, params: &TruthParams, fx: f32, fy: f32) -> TruthPixel {
-    shade_ray(scene, params.pixel_ray_at(fx, fy), params.light)
+    TruthSampler::new(scene, params).map_or(TruthPixel::EMPTY, |sampler| sampler.sample(fx, fy))
 }
 
-fn shade_ray(scene: &RayScene, ray: Option<PixelRay>, light: Vec4) -> TruthPixel {
-    let Some(ray) = ray else { return TruthPixel::EMPTY };
-    let Some(hit) = scene.first_hit(ray.origin, ray.direction, ray.t_max) else { return TruthPixel::EMPTY };
-    let Some([a, b, c]) = scene.triangle(hit.triangle) else { return TruthPixel::EMPTY };
-    let w = hit.barycentrics;
-    let position = w.x * a + w.y * b + w.z * c;
-    let mut normal = scene.normal(hit.triangle).unwrap_or(-ray.direction);
-    if normal.dot(ray.direction) > 0.0 {
-        normal = -normal;
-    }
-    let to_light = light.truncate() - position * light.w;
-    let light_side = normal.dot(to_light) > 0.0;
-    let back_facing_light = !light_side;
-    let shadowed = back_facing_light || {
-        let eps = scene.offset();
-        let start = position + normal * eps;
-        if light.w == 0.0 {
-            scene.occluded_skipping(start, to_light, 0.0, f32::INFINITY, hit.triangle)
-        } else {
-            let segment = light.truncate() - start;
-            let length = segment.length();
-            length > eps && scene.occluded_skipping(start, segment, 0.0, 1.0 - eps / length, hit.triangle)
+/// [`shadow_truth`]'s per-pixel rule, prepared once for a scene and its parameters (the f64
+/// inverse matrix, the scaled light and the triangles next to it) so that any image point can
+/// be sampled cheaply, from any number of threads.
+#[derive(Debug)]
+pub struct TruthSampler<'a> {
+    scene: &'a RayScene,
+    params: TruthParams,
+    inverse: DMat4,
+    /// The light in the scene's scaled space.
+    light: Vec4,
+    /// Triangles within 2ε of a point light, tested exactly.
+    near_light: Vec<u32>,
+}
+
+impl<'a> TruthSampler<'a> {
+    /// # Errors
+    /// A non-finite matrix or an invalid light.
+    pub fn new(scene: &'a RayScene, params: &TruthParams) -> Result<TruthSampler<'a>, TruthError> {
+        if !params.inverse_view_projection.is_finite() {
+            return Err(TruthError::NonFiniteMatrix);
         }
+        let light = Light::from_homogeneous(params.light)?.homogeneous();
+        let light = if light.w == 0.0 { light } else { (light.truncate() * scene.scale).extend(1.0) };
+        let near_light = if light.w == 0.0 {
+            Vec::new()
+        } else {
+            // A triangle the traced part can miss is crossed within ε of the light; the box
+            // padding of the BVH and 2ε more cover every rounding of the segment's end.
+            let reach = 2.0 * scene.scaled_offset()
+                + PADDING_RELATIVE_TO_SIZE * scene.diagonal
+                + OFFSET_RELATIVE_TO_MAGNITUDE * scene.magnitude;
+            let (lo, hi) = (light.truncate() - reach, light.truncate() + reach);
+            (0..scene.triangle_count() as u32)
+                .filter(|&id| {
+                    scene.scaled_triangle(id).is_some_and(|t| {
+                        let (t_lo, t_hi) = (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
+                        t_lo.cmple(hi).all() && t_hi.cmpge(lo).all()
+                    })
+                })
+                .collect()
+        };
+        Ok(TruthSampler {
+            scene,
+            params: *params,
+            inverse: params.inverse_view_projection.as_dmat4(),
+            light,
+            near_light,
+        })
+    }
+
+    /// The truth of pixel (`x`, `y`), sampled at its centre.
+    pub fn pixel(&self, x: u32, y: u32) -> TruthPixel {
+        self.sample(x as f32 + 0.5, y as f32 + 0.5)
+    }
+
+    /// The truth at image point (`fx`, `fy`) in pixel units.
+    pub fn sample(&self, fx: f32, fy: f32) -> TruthPixel {
+        self.shade(pixel_ray(&self.inverse, &self.params, fx, fy))
+    }
+
+    fn shade(&self, ray: Option<PixelRay>) -> TruthPixel {
+        let scene = self.scene;
+        let Some(ray) = ray else { return TruthPixel::EMPTY };
+        let Some(hit) = scene.first_hit(ray.origin, ray.direction, ray.t_max) else { return TruthPixel::EMPTY };
+        let Some([a, b, c]) = scene.scaled_triangle(hit.triangle) else { return TruthPixel::EMPTY };
+        let w = hit.barycentrics;
+        let position = w.x * a + w.y * b + w.z * c;
+        let mut normal = scene.normal(hit.triangle).unwrap_or(-ray.direction);
+        let seen_from_behind = normal.dot(ray.direction) > 0.0;
+        if seen_from_behind {
+            normal = -normal;
+        }
+        let light = self.light;
+        let to_light = light.truncate() - position * light.w;
+        let light_side = if light.w == 0.0 {
+            normal.dot(to_light) > 0.0
+        } else {
+            // Exactly: a light a rounding away from the plane must not land on the wrong side.
+            let behind = orient(a, b, c, light.truncate());
+            if seen_from_behind { behind > 0.0 } else { behind < 0.0 }
+        };
+        let back_facing_light = !light_side;
+        let shadowed = back_facing_light || {
+            let eps = scene.scaled_offset();
+            let start = position + normal * eps;
+            if light.w == 0.0 {
+                scene.occluded_skipping(start, to_light, 1.0, 0.0, f32::INFINITY, hit.triangle)
+            } else {
+                let segment = light.truncate() - start;
+                let length = segment.length();
+                (length > eps && scene.occluded_skipping(start, segment, 1.0, 0.0, 1.0 - eps / length, hit.triangle))
+                    || self.near_light.iter().any(|&id| {
+                        id != hit.triangle
+                            && scene.scaled_triangle(id).is_some_and(|t| crosses(start, light.truncate(), t))
+                    })
+            }
+        };
+        TruthPixel {
+            covered: true,
+            shadowed,
+            back_facing_light,
+            triangle: Some(hit.triangle),
+            t: hit.t,
+            position: position / scene.scale,
+            normal,
+        }
+    }
+}
+
+/// Whether the segment `s`–`l` crosses triangle `t` exactly: its ends strictly on opposite
+/// sides of the plane, and the crossing inside the triangle or on its boundary.
+fn crosses(s: Vec3, l: Vec3, [a, b, c]: [Vec3; 3]) -> bool {
+    let sign = |p: Vec3, q: Vec3, r: Vec3, t: Vec3| {
+        let o = orient(p, q, r, t);
+        (o > 0.0) as i8 - (o < 0.0) as i8
     };
-    TruthPixel { covered: true, shadowed, back_facing_light, triangle: Some(hit.triangle), t: hit.t, position, normal }
+    if sign(a, b, c, s) * sign(a, b, c, l) >= 0 {
+        return false;
+    }
+    let edges = [sign(s, l, a, b), sign(s, l, b, c), sign(s, l, c, a)];
+    edges.iter().all(|&e| e >= 0) || edges.iter().all(|&e| e <= 0)
+}
+
+/// robust's orient3d: positive when `d` lies below the plane of the counter-clockwise `a b c`
+/// (behind it), negative above, zero exactly on it.
+fn orient(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> f64 {
+    let coord = |p: Vec3| robust::Coord3D { x: p.x, y: p.y, z: p.z };
+    robust::orient3d(coord(a), coord(b), coord(c), coord(d))
 }
