@@ -26,7 +26,7 @@ fn main() {
     let caster = ShadowCaster::new(&mesh);
     let bounds = mesh.bounds();
     let radius = bounds.size().length() * 0.5;
-    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds)).unwrap();
     let (w, h) = (1024, 1024);
     // A close camera and a low light: the volume covers much of the screen.
     let eye = bounds.center() + Vec3::new(0.6, 0.5, 1.0).normalize() * radius * 1.6;

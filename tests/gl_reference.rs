@@ -227,9 +227,9 @@ fn cases(name: &str, mesh: &Mesh, width: u32, height: u32) -> Vec<Case> {
     let caster = ShadowCaster::new(mesh);
     let bounds = mesh.bounds();
     let radius = bounds.size().length() * 0.5;
-    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds)).unwrap();
     let lights = [
-        ("point", default_light(&bounds)),
+        ("point", default_light(&bounds).unwrap()),
         ("directional", Light::directional(Vec3::new(0.45, -1.0, -0.3)).unwrap()),
         ("inside", Light::point(bounds.center() + Vec3::new(0.013, 0.021, -0.007) * radius).unwrap()),
     ];
@@ -348,12 +348,13 @@ fn scenes_are_what_the_verify_passes_draw() {
     let mesh = shapes::torus(1.0, 0.35, 24, 12);
     let caster = ShadowCaster::new(&mesh);
     let bounds = mesh.bounds();
-    let ground = ground_quad(bounds.center(), 50.0, default_ground_y(&bounds));
+    let ground = ground_quad(bounds.center(), 50.0, default_ground_y(&bounds)).unwrap();
     let (eye, target) = default_camera(&bounds);
     for kind in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp] {
         let view = View::look_at(eye, target, Vec3::Y, 0.8, 0.05, 400.0, kind, 64, 48);
         for method in [Method::ZPass, Method::ZFail] {
-            let (scene, scene_mesh, volume) = volume_scene(&caster, &ground, &default_light(&bounds), &view, method);
+            let (scene, scene_mesh, volume) =
+                volume_scene(&caster, &ground, &default_light(&bounds).unwrap(), &view, method);
             let mut fb = Framebuffer::new(64, 48).unwrap();
             let indices: Vec<u32> = scene_mesh.triangles().iter().flatten().copied().collect();
             depth_pass(&mut fb, &view, scene_mesh.positions(), &indices).unwrap();

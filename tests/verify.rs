@@ -222,16 +222,16 @@ fn every_gross_candidate_is_refined() {
 /// not depend on the near plane.
 #[test]
 fn a_tiny_near_plane_changes_nothing() {
-    let mesh = shapes::icosphere(Vec3::new(0.0, 1.0, 0.0), 1.0, 3);
+    // The reproduction: the bunny on its default ground under its default light.
+    let mesh = fixture("bunny.obj");
     let caster = ShadowCaster::new(&mesh);
-    let ground = ground_quad(Vec3::ZERO, 60.0, 0.0).unwrap();
-    let light = Light::point(Vec3::new(-1.5, 6.0, 1.0)).unwrap();
+    let (ground, light, _) = default_setup(&mesh, 160, 120).unwrap();
     let run = |near: f32| {
         let view = View::look_at(
             Vec3::new(0.0, 5.0, 20.0),
             Vec3::ZERO,
             Vec3::Y,
-            0.5,
+            45f32.to_radians(),
             near,
             1e4,
             ProjectionKind::ReverseZ,
@@ -241,7 +241,7 @@ fn a_tiny_near_plane_changes_nothing() {
         verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::Auto).unwrap()
     };
     let reference = run(0.5);
-    assert!(reference.figures.truth_shadowed > 200, "{:?}", reference.figures);
+    assert!(reference.figures.truth_shadowed > 1000, "{:?}", reference.figures);
     for near in [1e-5, 1e-6, 1e-10] {
         let o = run(near);
         assert_eq!(o.figures.gross, 0, "near {near}: {:?}", o.figures);

@@ -151,7 +151,10 @@ pub fn check_view(view: &View) -> Result<(), VerifyError> {
     }
     // A far point at or beyond infinity (w = 0, or w of the other sign) leaves depth unbounded.
     let far_depth = -far.z / far.w;
-    if far.w != 0.0 && far.w.signum() == near.w.signum() && !(far_depth > near_depth) {
+    if far.w != 0.0
+        && far.w.signum() == near.w.signum()
+        && far_depth.partial_cmp(&near_depth) != Some(std::cmp::Ordering::Greater)
+    {
         return Err(VerifyError::InvalidProjection(format!(
             "the far plane (depth {far_depth}) is not beyond the near plane (depth {near_depth})"
         )));

@@ -66,7 +66,7 @@ const TRAVERSAL_SHIFT: f32 = 2e-4;
 /// The power of two that brings `magnitude` to at most 1 (1 if it already is). Computed in f64:
 /// the factor may be as small as 2^-128, a subnormal f32 that is still exact.
 fn scale_for_magnitude(magnitude: f32) -> f32 {
-    if !(magnitude > 1.0) {
+    if magnitude.is_nan() || magnitude <= 1.0 {
         return 1.0;
     }
     scale_for_magnitude_pow2(magnitude)
@@ -120,10 +120,13 @@ pub struct Hit {
 
 /// Triangles in a BVH for closest-hit and occlusion queries.
 ///
-/// Rays with a non-finite origin, direction or range, or a zero direction (or one too short
-/// for its length to be representable, below about 1e-19), hit nothing: a
+/// Rays with a non-finite origin, direction or range, or a zero direction, hit nothing: a
 /// ground truth must not invent occluders from garbage input, and callers can check their
 /// rays. Degenerate (zero-area) triangles are kept but are never hit.
+///
+/// Queries run on the scene scaled by an exact power of two (largest coordinate at most 1), and
+/// each direction is normalised by another, so any finite f32 scene and any nonzero direction
+/// work without overflow; `t` stays in the caller's units.
 #[derive(Debug)]
 pub struct RayScene {
     bvh: CwBvh,
@@ -531,7 +534,7 @@ fn pixel_ray(inverse: &DMat4, params: &TruthParams, fx: f32, fy: f32) -> Option<
     let (h_lo, h_hi, h_mid) = (unproject(lo), unproject(hi), unproject(0.5 * (lo + hi)));
     let (near, far) = if h_lo.w.abs() >= h_hi.w.abs() { (h_lo, h_hi) } else { (h_hi, h_lo) };
     // The mid point must be in front of the near one, on the same side of infinity.
-    if !(near.w * h_mid.w > 0.0) {
+    if (near.w * h_mid.w).partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let origin = near.truncate() / near.w;
