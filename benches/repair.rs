@@ -44,7 +44,7 @@ fn scans() -> Vec<(String, Mesh)> {
 fn repaired_against_two_sided(c: &mut Criterion) {
     for (name, original) in scans() {
         let (repaired, report) = repair(&original, &RepairOptions::default());
-        let light = default_light(&original.bounds());
+        let light = default_light(&original.bounds()).unwrap();
         let two_sided = VolumeOptions { casting: Casting::TwoSided, caps: Caps::ZFail, ..Default::default() };
         let auto = VolumeOptions { casting: Casting::Auto, ..two_sided };
         let (before, after) = (ShadowCaster::new(&original), ShadowCaster::new(&repaired));

@@ -216,7 +216,7 @@ mod against_truth {
     fn no_gross(mesh: &Mesh, light: Vec3) {
         let caster = ShadowCaster::new(mesh);
         let bounds = mesh.bounds();
-        let ground = ground_quad(bounds.center(), 60.0, default_ground_y(&bounds));
+        let ground = ground_quad(bounds.center(), 60.0, default_ground_y(&bounds)).unwrap();
         let light = Light::point(light).unwrap();
         let (eye, target) = default_camera(&bounds);
         for kind in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp] {

@@ -197,7 +197,7 @@ fn repaired_scan_casts_one_sided_and_matches_truth() {
     let caster = ShadowCaster::new(&mesh);
     let bounds = mesh.bounds();
     let radius = bounds.size().length() * 0.5;
-    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds)).unwrap();
     let (eye, target) = default_camera(&bounds);
     let lights = [
         Light::point(bounds.center() + Vec3::new(-0.6, 2.2, 0.4) * radius).unwrap(),

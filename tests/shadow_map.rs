@@ -29,7 +29,7 @@ struct Scene {
 /// A box hanging over a wide ground, seen obliquely from outside.
 fn hanging_box() -> Scene {
     let caster = shapes::cuboid(Vec3::new(-1.0, 1.5, -1.0), Vec3::new(1.0, 2.5, 1.0));
-    let scene = scene_mesh(&ShadowCaster::new(&caster), Some(&ground_quad(Vec3::ZERO, 40.0, 0.0)));
+    let scene = scene_mesh(&ShadowCaster::new(&caster), Some(&ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap()));
     let indices = scene.triangles().iter().flatten().copied().collect();
     let view = View::look_at(
         Vec3::new(6.0, 5.0, 6.0),
@@ -61,7 +61,7 @@ fn errors(s: &Scene, light: &Light, filter: Filter, render: impl FnOnce(&mut Sha
         light: light.homogeneous(),
     };
     let truth = shadow_truth(&rays, &params).unwrap();
-    let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask);
+    let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask).unwrap();
     assert!(figures.covered > (W * H) as usize / 2, "the scene fills the view");
     assert!(figures.truth_shadowed > 500, "the view sees shadow: {figures:?}");
     (figures, map)

@@ -101,7 +101,11 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
     let caster = ShadowCaster::new(&loaded.mesh);
     let bounds = loaded.mesh.bounds();
     let radius = (bounds.size().length() * 0.5).max(1e-6);
-    let light = args.light.unwrap_or_else(|| default_light(&bounds));
+    let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
+    let light = match args.light {
+        Some(light) => light,
+        None => default_light(&bounds).map_err(|e| in_file(&e))?,
+    };
     let (eye, target, up, fov, near) = match args.camera {
         Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
         None => {
@@ -125,10 +129,9 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
         width,
         height,
     );
-    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds)).map_err(|e| in_file(&e))?;
     let scene = scene_mesh(&caster, Some(&ground));
     let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
-    let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
 
     let rays = RayScene::new(scene.positions(), scene.triangles()).map_err(|e| in_file(&e))?;
     let params = TruthParams {
@@ -191,7 +194,7 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
             Ok(())
         };
         let time = if time { timed(&mut run)? } else { run().map(|_| Duration::ZERO)? };
-        let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask);
+        let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask).map_err(|e| in_file(&e))?;
         Ok::<_, CliError>((time, figures))
     };
     // The bias, tuned once for the scene: the fewest mismatches at 1024² without PCF.
