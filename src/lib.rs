@@ -36,6 +36,8 @@ pub mod volume;
 
 #[cfg(feature = "bake")]
 pub mod bake;
+#[cfg(feature = "proptest")]
+pub mod testing;
 pub mod verify;
 
 pub use light::{Light, LightError};

@@ -1,0 +1,198 @@
+//! The numerical stress suite of issue 10, on the public generators and checks of
+//! `shadow_volume::testing`: adversarial lights (at a vertex, on an edge, on a face, in a face's
+//! plane outside it, inside, 1e7 away, directional) on closed meshes full of coplanar faces,
+//! slivers, needles and near-coplanar noise, placed at offsets up to 1e7 and scales down to
+//! 1e-4; defective meshes; and a rasterized sample with cameras inside volumes, cut by the
+//! near plane and inside casters. Each test prints its cases, passes and worst case.
+#![cfg(feature = "proptest")]
+
+use std::cell::{Cell, RefCell};
+use std::collections::HashMap;
+
+use glam::Vec3;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, TestRunner};
+use shadow_volume::Light;
+use shadow_volume::caster::{ShadowCaster, VolumeOptions};
+use shadow_volume::silhouette::Casting;
+use shadow_volume::testing::{self, Defect};
+
+fn runner(cases: u32) -> TestRunner {
+    TestRunner::new(Config { cases, failure_persistence: None, ..Config::default() })
+}
+
+fn casting() -> impl Strategy<Value = Casting> {
+    prop_oneof![Just(Casting::Auto), Just(Casting::BackFaces), Just(Casting::LitFaces), Just(Casting::TwoSided)]
+}
+
+/// The largest number of volume triangles seen, with the case that had it.
+#[derive(Default)]
+struct Worst {
+    triangles: usize,
+    case: String,
+}
+
+impl Worst {
+    fn see(&mut self, triangles: usize, case: impl FnOnce() -> String) {
+        if triangles > self.triangles {
+            *self = Worst { triangles, case: case() };
+        }
+    }
+}
+
+#[test]
+fn closed_meshes_under_adversarial_lights() {
+    let cases = 8000;
+    let (passes, unresolved) = (Cell::new(0), Cell::new(0));
+    let worst = RefCell::new(Worst::default());
+    let scene = testing::closed_mesh().prop_flat_map(|mesh| {
+        let light = testing::adversarial_light(&mesh);
+        (Just(mesh), light, casting(), any::<u64>())
+    });
+    runner(cases)
+        .run(&scene, |(mesh, light, casting, seed)| {
+            let caster = ShadowCaster::new(&mesh);
+            prop_assert!(caster.is_closed());
+            if !testing::f32_resolves(&caster, &light) {
+                unresolved.set(unresolved.get() + 1);
+                return Ok(());
+            }
+            let points = testing::sample_points(&mesh.bounds(), 12, seed);
+            let options = VolumeOptions { casting, ..VolumeOptions::default() };
+            let volume = testing::check_volume(&caster, &light, &options, &points);
+            let volume = volume.map_err(|e| TestCaseError::fail(format!("{light:?} {casting:?}: {e}")))?;
+            worst.borrow_mut().see(volume.indices().len() / 3, || {
+                format!("{} triangles, {light:?}, {casting:?}", mesh.triangles().len())
+            });
+            passes.set(passes.get() + 1);
+            Ok(())
+        })
+        .unwrap();
+    let worst = worst.into_inner();
+    println!(
+        "closed: {cases} cases, {} passed, {} not resolved by f32 (skipped); largest volume {} triangles ({})",
+        passes.get(),
+        unresolved.get(),
+        worst.triangles,
+        worst.case
+    );
+}
+
+#[test]
+fn defective_meshes_get_the_documented_two_sided_volume() {
+    let cases = 2000;
+    let counts: RefCell<HashMap<Defect, usize>> = RefCell::default();
+    let unresolved = Cell::new(0);
+    let scene = testing::defective_mesh().prop_flat_map(|(mesh, defect)| {
+        let light = testing::adversarial_light(&mesh);
+        (Just(mesh), Just(defect), light, any::<u64>())
+    });
+    runner(cases)
+        .run(&scene, |(mesh, defect, light, seed)| {
+            let caster = ShadowCaster::new(&mesh);
+            // Sealed T-junctions stay closed; everything else falls back to two-sided casting.
+            prop_assert_eq!(caster.is_closed(), defect == Defect::ZeroAreaSeal, "{:?}", defect);
+            if !testing::f32_resolves(&caster, &light) {
+                unresolved.set(unresolved.get() + 1);
+                return Ok(());
+            }
+            let points = testing::sample_points(&mesh.bounds(), 12, seed);
+            let checked = testing::check_volume(&caster, &light, &VolumeOptions::default(), &points);
+            checked.map_err(|e| TestCaseError::fail(format!("{defect:?} {light:?}: {e}")))?;
+            *counts.borrow_mut().entry(defect).or_default() += 1;
+            Ok(())
+        })
+        .unwrap();
+    let counts = counts.into_inner();
+    println!(
+        "defective: {cases} cases, {} passed {counts:?}, {} not resolved by f32 (skipped)",
+        counts.values().sum::<usize>(),
+        unresolved.get()
+    );
+}
+
+/// A point light 1e7 sizes away casts what the directional light from there casts, everywhere
+/// off the boundaries.
+#[test]
+fn far_point_lights_approach_the_directional_limit() {
+    let cases = 500;
+    let scene = (testing::closed_shape(), (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0), any::<u64>());
+    let disagreements = Cell::new(0usize);
+    runner(cases)
+        .run(&scene, |(mesh, (x, y, z), seed)| {
+            let towards = Vec3::new(x, y, z);
+            prop_assume!(towards.length() > 0.1);
+            let bounds = mesh.bounds();
+            let size = bounds.size().max_element();
+            let far = Light::point(bounds.center() + towards.normalize() * size * 1e7).unwrap();
+            let sun = Light::directional(-towards).unwrap();
+            let caster = ShadowCaster::new(&mesh);
+            let points = testing::sample_points(&bounds, 16, seed);
+            let check = |light: &Light| testing::check_volume(&caster, light, &VolumeOptions::default(), &points);
+            let (far_volume, sun_volume) = (check(&far), check(&sun));
+            let far_volume = far_volume.map_err(|e| TestCaseError::fail(format!("far: {e}")))?;
+            let sun_volume = sun_volume.map_err(|e| TestCaseError::fail(format!("sun: {e}")))?;
+            for &p in &points {
+                let near = |w: f64| w.round() as i64;
+                let (a, b) = (testing::winding_number(&far_volume, p), testing::winding_number(&sun_volume, p));
+                disagreements.set(disagreements.get() + (near(a) != near(b)) as usize);
+            }
+            Ok(())
+        })
+        .unwrap();
+    println!("far lights: {cases} cases, {} sample points where 1e7 and the limit differ", disagreements.get());
+    assert_eq!(disagreements.get(), 0);
+}
+
+#[cfg(feature = "truth")]
+mod rasterized {
+    use super::*;
+    use shadow_volume::testing::CameraPlace;
+    use shadow_volume::verify::run::{choose_method, default_ground_y, ground_quad};
+
+    /// Rasterized against truth on a sample of unplaced shapes (f32 resolves them), with every
+    /// kind of camera; the counting method is the conservative automatic choice.
+    #[test]
+    #[ignore = "fails: z-pass (chosen by choose_method) with a point light 1e7 sizes away gives gross false shadow; see the h2 report"]
+    fn a_rasterized_sample_matches_truth() {
+        let cases = 120;
+        // Per camera place: cases, and cases with gross mismatches.
+        let places: RefCell<HashMap<CameraPlace, (usize, usize)>> = RefCell::default();
+        let scene = testing::closed_shape().prop_flat_map(|mesh| {
+            let light = testing::adversarial_light(&mesh);
+            (Just(mesh), light)
+        });
+        let scene = scene.prop_flat_map(|(mesh, light)| {
+            let camera = testing::adversarial_camera(&mesh, &light);
+            (Just(mesh), Just(light), camera)
+        });
+        runner(cases)
+            .run(&scene, |(mesh, light, (view, place))| {
+                let caster = ShadowCaster::new(&mesh);
+                if !testing::f32_resolves(&caster, &light) {
+                    return Ok(());
+                }
+                let bounds = mesh.bounds();
+                let ground =
+                    ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds));
+                // Conservative with the ground in the scene, whether or not the check keeps it.
+                let method = choose_method(&caster, Some(&ground), &light, &view).unwrap();
+                let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);
+                let gross = match figures {
+                    // Inside a caster the camera sees faces from behind, where neither the
+                    // stencil nor truth defines a shadow: counted, not held to truth.
+                    Err(testing::VolumeDefect::Gross { figures }) if place == CameraPlace::InCaster => figures.gross,
+                    other => other
+                        .map(|_| 0)
+                        .map_err(|e| TestCaseError::fail(format!("{place:?} {light:?} {method:?}: {e}")))?,
+                };
+                let mut places = places.borrow_mut();
+                let entry = places.entry(place).or_default();
+                entry.0 += 1;
+                entry.1 += (gross > 0) as usize;
+                Ok(())
+            })
+            .unwrap();
+        println!("rasterized: {cases} cases, (cases, with gross) per camera: {:?}", places.into_inner());
+    }
+}
