@@ -26,7 +26,7 @@ pub fn check_stencil(
     let ground_y = default_ground_y(&bounds);
     let l = light.homogeneous();
     let above = if light.is_directional() { l.y > 0.0 } else { l.y > ground_y };
-    let ground = above.then(|| ground_quad(bounds.center(), extent, ground_y));
+    let ground = above.then(|| ground_quad(bounds.center(), extent, ground_y)).transpose()?;
     let figures = verify(caster, ground.as_ref(), light, view, method, casting)?.figures;
     if figures.gross > 0 {
         return Err(VolumeDefect::Gross { figures });
