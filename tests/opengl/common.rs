@@ -216,3 +216,134 @@ pub struct Buffers {
     pub stencil: Vec<u8>,
     pub depth: Vec<f32>,
 }
+
+// ---------------------------------------------------------------------------------------------
+// Explaining differences between two stencils of one scene (shared with the wgpu example).
+
+/// Per pixel, whether the CPU stencil is sensitive to tiny perturbations (the places where two
+/// correct GL implementations may disagree).
+pub struct Sensitivity {
+    /// Some fragment of a draw that does not write depth changes its depth-test outcome when the
+    /// stored depth moves by ±[`TIE_DEPTH`]: it ties the stored depth within rounding noise.
+    pub tie: Vec<bool>,
+    /// Changes when every vertex moves by [`EDGE_SHIFT`] px along x or y: a pixel centre is
+    /// within snapping distance of an edge.
+    pub edge: Vec<bool>,
+}
+
+/// Window-depth nudge for ties. llvmpipe evaluates depth planes in f32 (set up from the vertices
+/// in its own order), the CPU in f64 rounded once; their depths for one surface differ by a few
+/// 1e-7 here, and 1e-6 already explains every difference seen.
+pub const TIE_DEPTH: f32 = 1e-6;
+/// Vertex shift for edges, in pixels: more than a snapping step (1/256 px) in either direction.
+pub const EDGE_SHIFT: f32 = 2.0 / 256.0;
+
+impl Sensitivity {
+    pub fn of(scene: &Scene, base: &Buffers) -> Sensitivity {
+        let n = base.stencil.len();
+        let mut s = Sensitivity { tie: vec![false; n], edge: vec![false; n] };
+        let scale = if scene.clip_control == ClipControl::NegOneToOne { 2.0 } else { 1.0 };
+        // Move the stored depth (the draws that write depth: finite scene geometry) rather than
+        // the volume, whose points at infinity sit within 2^-20 of the far plane and would be
+        // clipped. Count failed depth tests instead of running the ops: moving every stored depth
+        // one way only turns fails into passes (or back), so counts cannot cancel as +1 and -1 do.
+        let count_fails = StencilFace { dpfail: StencilOp::IncrWrap, ..StencilFace::default() };
+        let fails = |dz: f32| {
+            let mut probe = scene.moved(|d| d.state.depth_write, |p| p + Vec4::new(0.0, 0.0, dz * scale * p.w, 0.0));
+            for d in probe.draws.iter_mut().filter(|d| !d.state.depth_write) {
+                d.state = RasterState {
+                    stencil_test: true,
+                    stencil_front: count_fails,
+                    stencil_back: count_fails,
+                    ..d.state
+                };
+            }
+            probe.cpu().stencil
+        };
+        s.tie = fails(TIE_DEPTH).iter().zip(fails(-TIE_DEPTH)).map(|(a, b)| *a != b).collect();
+        let (sx, sy) = (2.0 * EDGE_SHIFT / scene.width as f32, 2.0 * EDGE_SHIFT / scene.height as f32);
+        for (dx, dy) in [(sx, 0.0), (-sx, 0.0), (0.0, sy), (0.0, -sy)] {
+            let v = scene.moved(|_| true, |p| p + Vec4::new(dx * p.w, dy * p.w, 0.0, 0.0)).cpu();
+            s.edge.iter_mut().zip(&v.stencil).zip(&base.stencil).for_each(|((e, a), b)| *e |= a != b);
+        }
+        s
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Comparison.
+
+/// How a CPU image and a GL image of one scene agree.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Agreement {
+    pub pixels: usize,
+    pub stencil_exact: usize,
+    /// Differing stencils at tie-sensitive pixels (see [`Sensitivity`]).
+    pub differ_tie: usize,
+    /// Differing stencils at edge-sensitive pixels that are not tie-sensitive.
+    pub differ_edge: usize,
+    /// Differing stencils at pixels sensitive to neither.
+    pub differ_unexplained: usize,
+    /// Pixels whose shadow masks (stencil != 0) differ.
+    pub mask_differ: usize,
+    /// Of those, pixels that are not tie-sensitive and lie more than 1 px from a mask boundary
+    /// in both images.
+    pub mask_gross: usize,
+    pub depth_exact: usize,
+    /// Depths within 1e-6 of each other.
+    pub depth_close: usize,
+}
+
+impl Agreement {
+    pub fn of(width: u32, height: u32, cpu: &Buffers, gl: &Buffers, sens: &Sensitivity) -> Agreement {
+        let (w, h) = (width as usize, height as usize);
+        let mask = |b: &Buffers| b.stencil.iter().map(|&s| s != 0).collect::<Vec<_>>();
+        let (mc, mg) = (mask(cpu), mask(gl));
+        // A pixel is near a boundary of `m` when its 3×3 neighbourhood is not uniform.
+        let near_boundary = |m: &[bool], x: usize, y: usize| {
+            (y.saturating_sub(1)..(y + 2).min(h))
+                .any(|ny| (x.saturating_sub(1)..(x + 2).min(w)).any(|nx| m[ny * w + nx] != m[y * w + x]))
+        };
+        let mut a = Agreement { pixels: w * h, ..Agreement::default() };
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                if cpu.stencil[i] == gl.stencil[i] {
+                    a.stencil_exact += 1;
+                } else if sens.tie[i] {
+                    a.differ_tie += 1;
+                } else if sens.edge[i] {
+                    a.differ_edge += 1;
+                } else {
+                    a.differ_unexplained += 1;
+                }
+                if mc[i] != mg[i] {
+                    a.mask_differ += 1;
+                    if !sens.tie[i] && !near_boundary(&mc, x, y) && !near_boundary(&mg, x, y) {
+                        a.mask_gross += 1;
+                    }
+                }
+                let (dc, dg) = (cpu.depth[i], gl.depth[i]);
+                a.depth_exact += usize::from(dc.to_bits() == dg.to_bits());
+                a.depth_close += usize::from((dc - dg).abs() <= 1e-6);
+            }
+        }
+        a
+    }
+
+    pub fn add(&mut self, o: &Agreement) {
+        self.pixels += o.pixels;
+        self.stencil_exact += o.stencil_exact;
+        self.differ_tie += o.differ_tie;
+        self.differ_edge += o.differ_edge;
+        self.differ_unexplained += o.differ_unexplained;
+        self.mask_differ += o.mask_differ;
+        self.mask_gross += o.mask_gross;
+        self.depth_exact += o.depth_exact;
+        self.depth_close += o.depth_close;
+    }
+
+    pub fn differ(&self) -> usize {
+        self.pixels - self.stencil_exact
+    }
+}
