@@ -47,6 +47,9 @@ pub struct Gpu {
     /// `Depth32FloatStencil8` where the adapter has it (f32 depth, as the CPU rasterizer
     /// keeps), else `Depth24PlusStencil8`.
     pub depth_format: wgpu::TextureFormat,
+    /// Whether the stencil can be copied to a buffer (not on wgpu's GL backend); if not, it is
+    /// read back through a colour target, one draw per stencil value.
+    pub stencil_copies: bool,
 }
 
 impl fmt::Debug for Gpu {
@@ -93,7 +96,9 @@ impl Gpu {
         } else {
             wgpu::TextureFormat::Depth24PlusStencil8
         };
-        Ok(Gpu { device, queue, info: adapter.get_info(), depth_format })
+        let stencil_copies =
+            adapter.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::DEPTH_TEXTURE_AND_BUFFER_COPIES);
+        Ok(Gpu { device, queue, info: adapter.get_info(), depth_format, stencil_copies })
     }
 }
 
@@ -139,6 +144,7 @@ impl Frame {
 }
 
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const STENCIL_VALUE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
 
 /// Pipelines for one colour and depth-stencil format.
 #[derive(Debug)]
@@ -149,6 +155,7 @@ pub struct Renderer {
     /// Indexed by [`volume_pipeline_index`].
     volume_passes: [wgpu::RenderPipeline; 4],
     lighting: wgpu::RenderPipeline,
+    stencil_value: wgpu::RenderPipeline,
 }
 
 fn volume_pipeline_index(method: Method, gpu_extruded: bool) -> usize {
@@ -231,7 +238,8 @@ impl Renderer {
                         fragment_entry: &str,
                         blend: Option<wgpu::BlendState>,
                         write_mask: wgpu::ColorWrites,
-                        depth_stencil: wgpu::DepthStencilState| {
+                        depth_stencil: wgpu::DepthStencilState,
+                        color_format: wgpu::TextureFormat| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&pipeline_layout),
@@ -254,7 +262,7 @@ impl Renderer {
                     module: &module,
                     entry_point: Some(fragment_entry),
                     compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState { format: COLOR_FORMAT, blend, write_mask })],
+                    targets: &[Some(wgpu::ColorTargetState { format: color_format, blend, write_mask })],
                 }),
                 multiview_mask: None,
                 cache: None,
@@ -269,6 +277,7 @@ impl Renderer {
             None,
             wgpu::ColorWrites::ALL,
             depth_state(format, true, wgpu::CompareFunction::Greater),
+            COLOR_FORMAT,
         );
         let volume = |method: Method, gpu_extruded: bool| {
             let entry = if gpu_extruded { "vs_extrude" } else { "vs_baked" };
@@ -276,7 +285,16 @@ impl Renderer {
                 stencil: volume_stencil(method),
                 ..depth_state(format, false, wgpu::CompareFunction::Greater)
             };
-            pipeline("volume", entry, &volume_vertex, "fs_volume", None, wgpu::ColorWrites::empty(), state)
+            pipeline(
+                "volume",
+                entry,
+                &volume_vertex,
+                "fs_volume",
+                None,
+                wgpu::ColorWrites::empty(),
+                state,
+                COLOR_FORMAT,
+            )
         };
         let volume_passes =
             [(Method::ZPass, false), (Method::ZPass, true), (Method::ZFail, false), (Method::ZFail, true)].map(
@@ -303,8 +321,26 @@ impl Renderer {
                 stencil: lit_stencil(),
                 ..depth_state(format, false, wgpu::CompareFunction::Equal)
             },
+            COLOR_FORMAT,
         );
-        Renderer { layout, depth_format: format, depth_pre_pass, volume_passes, lighting }
+        let stencil_value = pipeline(
+            "stencil value",
+            "vs_stencil_value",
+            &wgpu::VertexBufferLayout {
+                array_stride: 4,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &wgpu::vertex_attr_array![0 => Float32],
+            },
+            "fs_stencil_value",
+            None,
+            wgpu::ColorWrites::ALL,
+            wgpu::DepthStencilState {
+                stencil: lit_stencil(),
+                ..depth_state(format, false, wgpu::CompareFunction::Always)
+            },
+            STENCIL_VALUE_FORMAT,
+        );
+        Renderer { layout, depth_format: format, depth_pre_pass, volume_passes, lighting, stencil_value }
     }
 
     /// Draws `scene` with `volume` (its z-pass or z-fail index range, as `method` needs) and
@@ -411,9 +447,45 @@ impl Renderer {
             pass.draw_indexed(0..scene.indices.len() as u32, 0, 0..1);
         }
         let color_readback = Readback::copy(device, &mut encoder, &color, wgpu::TextureAspect::All, 4);
-        let stencil_readback =
-            Readback::copy(device, &mut encoder, &depth_stencil, wgpu::TextureAspect::StencilOnly, 1);
-        let depth_readback = (self.depth_format == wgpu::TextureFormat::Depth32FloatStencil8)
+        let stencil_readback = if gpu.stencil_copies {
+            Readback::copy(device, &mut encoder, &depth_stencil, wgpu::TextureAspect::StencilOnly, 1)
+        } else {
+            let values = target("stencil values", STENCIL_VALUE_FORMAT);
+            let values_view = values.create_view(&Default::default());
+            let levels: Vec<f32> = (0..=255u8).map(|k| f32::from(k) / 255.0).collect();
+            let levels = buffer("stencil levels", bytemuck::cast_slice(&levels), wgpu::BufferUsages::VERTEX);
+            {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("stencil values"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &values_view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &depth_view,
+                        depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store }),
+                        stencil_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store }),
+                    }),
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                pass.set_pipeline(&self.stencil_value);
+                pass.set_bind_group(0, &bind_group, &[]);
+                for k in 0..=255u32 {
+                    pass.set_stencil_reference(k);
+                    pass.set_vertex_buffer(0, levels.slice(u64::from(k) * 4..));
+                    pass.draw(0..3, 0..1);
+                }
+            }
+            Readback::copy(device, &mut encoder, &values, wgpu::TextureAspect::All, 1)
+        };
+        let depth_readback = (gpu.stencil_copies && self.depth_format == wgpu::TextureFormat::Depth32FloatStencil8)
             .then(|| Readback::copy(device, &mut encoder, &depth_stencil, wgpu::TextureAspect::DepthOnly, 4));
         gpu.queue.submit([encoder.finish()]);
         if let Some(error) = pollster::block_on(error_scope.pop()) {

@@ -56,3 +56,21 @@ fn fs_lit(in: SceneOut) -> @location(0) vec4<f32> {
     let to_light = normalize(u.light.xyz - in.world * u.light.w);
     return vec4(ALBEDO * (1.0 - AMBIENT) * max(dot(normal, to_light), 0.0), 1.0);
 }
+
+// Stencil readback where depth-stencil copies are unavailable (wgpu's GL backend): one
+// full-screen triangle per stencil value k, stencil test EQUAL k, writes k / 255 into R8Unorm.
+struct StencilValue {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) @interpolate(flat) value: f32,
+}
+
+@vertex
+fn vs_stencil_value(@builtin(vertex_index) i: u32, @location(0) value: f32) -> StencilValue {
+    let xy = vec2(f32((i << 1u) & 2u), f32(i & 2u)) * 2.0 - 1.0;
+    return StencilValue(vec4(xy, 0.0, 1.0), value);
+}
+
+@fragment
+fn fs_stencil_value(in: StencilValue) -> @location(0) vec4<f32> {
+    return vec4(in.value, 0.0, 0.0, 1.0);
+}
