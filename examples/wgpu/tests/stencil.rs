@@ -9,6 +9,11 @@
 //!
 //! Without an adapter (Vulkan, then GL) the tests print a notice and pass on a developer's
 //! machine, but FAIL under CI (`CI` set): run `bash .ci/install-vulkan` first.
+//!
+//! Known: on wgpu's GL fallback (llvmpipe) the z-fail comparison does not hold yet. Its shader
+//! remaps depth (z * 2 - w), which multiplies the near-cap ties, and one case (light inside the
+//! bunny, camera in its shadow) differs by ~12% of pixels for a reason not yet explained. The
+//! match is established on Vulkan (lavapipe), which CI installs.
 
 #[allow(dead_code)]
 #[path = "../../../tests/opengl/common.rs"]
