@@ -15,7 +15,6 @@
 //! bunny, camera in its shadow) differs by ~12% of pixels for a reason not yet explained. The
 //! match is established on Vulkan (lavapipe), which CI installs.
 
-#[allow(dead_code)]
 #[path = "../../../tests/opengl/common.rs"]
 mod common;
 
