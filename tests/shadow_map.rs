@@ -7,6 +7,7 @@ use shadow_volume::Light;
 use shadow_volume::caster::ShadowCaster;
 use shadow_volume::mesh::{Mesh, shapes};
 use shadow_volume::verify::compare::{Figures, ProjectionKind, View};
+use shadow_volume::verify::planar::{PlanarScene, planar_shadow_view};
 use shadow_volume::verify::projective::{projective_texture_matrix, texture_bias};
 use shadow_volume::verify::raster::Framebuffer;
 use shadow_volume::verify::run::{figures_against_truth, ground_quad, scene_mesh};
@@ -14,7 +15,7 @@ use shadow_volume::verify::shadow_map::{
     Bias, DEFAULT_CASCADES, Filter, Layout, MAX_RESOLUTION, PRACTICAL_SPLIT_LAMBDA, Pcf, ShadowMap, ShadowMapError,
     practical_splits,
 };
-use shadow_volume::verify::truth::{DepthRange, RayScene, TruthParams, shadow_truth};
+use shadow_volume::verify::truth::{DepthRange, RayScene, TruthImage, TruthParams, shadow_truth};
 
 const W: u32 = 160;
 const H: u32 = 120;
@@ -52,6 +53,11 @@ fn errors(s: &Scene, light: &Light, filter: Filter, render: impl FnOnce(&mut Sha
     render(&mut map);
     let (mut fb, mut mask) = (None, Vec::new());
     map.shadow_view(&s.view, s.scene.positions(), &s.indices, &filter, &mut fb, &mut mask).unwrap();
+    (against_truth(s, light, |_| mask), map)
+}
+
+/// Compares the mask `make_mask` gives (from the truth image, for facing) with truth.
+fn against_truth(s: &Scene, light: &Light, make_mask: impl FnOnce(&TruthImage) -> Vec<bool>) -> Figures {
     let rays = RayScene::from_mesh(&s.scene);
     let params = TruthParams {
         inverse_view_projection: s.view.view_projection().inverse(),
@@ -61,10 +67,11 @@ fn errors(s: &Scene, light: &Light, filter: Filter, render: impl FnOnce(&mut Sha
         light: light.homogeneous(),
     };
     let truth = shadow_truth(&rays, &params).unwrap();
+    let mask = make_mask(&truth);
     let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask);
     assert!(figures.covered > (W * H) as usize / 2, "the scene fills the view");
     assert!(figures.truth_shadowed > 500, "the view sees shadow: {figures:?}");
-    (figures, map)
+    figures
 }
 
 fn point_map(s: &Scene, light: &Light, resolution: u32, filter: Filter) -> (Figures, ShadowMap) {
@@ -309,6 +316,42 @@ fn buffers_are_reused_across_frames() {
     assert_ne!(masks[0], masks[1]);
 }
 
+/// The hanging box's flattened shadow on its ground, drawn through the stencil.
+fn planar_mask(s: &Scene, light: &Light, plane: Vec4) -> Vec<bool> {
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0);
+    let caster: Vec<u32> = s.caster.triangles().iter().flatten().copied().collect();
+    let receiver: Vec<u32> = ground.triangles().iter().flatten().copied().collect();
+    let scene = PlanarScene {
+        caster_positions: s.caster.positions(),
+        caster_indices: &caster,
+        receiver_positions: ground.positions(),
+        receiver_indices: &receiver,
+        plane,
+    };
+    let (mut fb, mut mask) = (Framebuffer::new(W, H).unwrap(), Vec::new());
+    planar_shadow_view(&mut fb, &s.view, &scene, light.homogeneous(), &mut mask).unwrap();
+    assert!(fb.stencil().iter().all(|&v| v <= 2), "a receiver pixel takes the shadow once");
+    mask
+}
+
+#[test]
+fn planar_shadows_through_the_stencil_match_truth_for_a_convex_caster() {
+    let s = hanging_box();
+    for light in [oblique_light(), Light::directional(Vec3::new(0.4, -1.0, 0.3)).unwrap()] {
+        let floor = Vec4::new(0.0, 1.0, 0.0, 0.0);
+        // The caster's faces turned from the light are dark by shading, as in every method.
+        let with_facing = |mask: Vec<bool>| {
+            move |t: &TruthImage| mask.iter().zip(t.pixels()).map(|(&m, p)| m || p.back_facing_light).collect()
+        };
+        let f = against_truth(&s, &light, with_facing(planar_mask(&s, &light, floor)));
+        assert_eq!(f.gross, 0, "{f:?}");
+        assert!(mismatches(&f) * 100 < f.truth_shadowed * 3, "only boundary pixels differ: {f:?}");
+        // Projected onto a plane a little above the ground, the shadow lands in the wrong place.
+        let raised = against_truth(&s, &light, with_facing(planar_mask(&s, &light, floor - Vec4::W * 0.5)));
+        assert!(raised.gross > 50, "{raised:?}");
+    }
+}
+
 #[cfg(feature = "cli")]
 #[test]
 fn the_compare_command_reports_rows_json_and_a_plot() {
@@ -324,17 +367,50 @@ fn the_compare_command_reports_rows_json_and_a_plot() {
     let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(value["covered"].as_u64().unwrap() > 5000 && value["truth_shadowed"].as_u64().unwrap() > 100);
     let rows = value["rows"].as_array().unwrap();
-    // Three volume rows, then maps and cascades at two resolutions, each without and with PCF.
-    assert_eq!(rows.len(), 3 + 2 * 2 * 2);
+    // Three volume rows, the planar shadow on the ground, then maps and cascades at two
+    // resolutions, each without and with PCF.
+    assert_eq!(rows.len(), 3 + 1 + 2 * 2 * 2);
+    let planar = &rows[3];
+    assert_eq!(planar["method"], "planar projected");
+    // The bunny shadows itself, which a planar shadow cannot show, but its ground shadow is right.
+    assert!(planar["leak_percent"].as_f64().unwrap() > 0.0, "{planar}");
+    assert!(planar["false_shadow_percent"].as_f64().unwrap() < 1.0, "{planar}");
     for row in rows {
         for key in ["time_ms", "mismatch_percent", "gross_percent", "leak_percent", "false_shadow_percent"] {
             assert!(row[key].as_f64().unwrap() >= 0.0, "{key} in {row}");
         }
         assert!(row["memory_bytes"].as_u64().unwrap() > 0);
-        assert_eq!(row["resolution"].is_null(), row["method"].as_str().unwrap().starts_with("volume"));
+        let method = row["method"].as_str().unwrap();
+        assert_eq!(row["resolution"].is_null(), method.starts_with("volume") || method == "planar projected");
     }
     assert!(rows.iter().any(|r| r["method"].as_str().unwrap().starts_with("cascaded")));
     assert!(rows.iter().take(3).all(|r| r["gross_percent"].as_f64().unwrap() == 0.0), "volumes: {rows:?}");
     let svg = std::fs::read_to_string(&plot).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("shadow volumes") && svg.matches("<circle").count() >= rows.len());
+}
+
+#[cfg(feature = "cli")]
+#[test]
+fn compare_with_no_mesh_runs_every_builtin_scene() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_shadow-volume"))
+        .args(["compare", "--size", "96x72", "--resolutions", "512", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let scenes = value["scenes"].as_array().unwrap();
+    let names: Vec<_> = scenes.iter().map(|s| s["scene"].as_str().unwrap()).collect();
+    assert_eq!(names, ["bunny", "fence", "grazing"]);
+    for scene in scenes {
+        assert!(scene["truth_shadowed"].as_u64().unwrap() > 50, "{scene}");
+        let rows = scene["rows"].as_array().unwrap();
+        assert!(rows.iter().any(|r| r["method"] == "planar projected"), "{scene}");
+        let volumes = rows.iter().filter(|r| r["method"].as_str().unwrap().starts_with("volume"));
+        assert!(volumes.clone().count() == 3 && volumes.clone().all(|r| r["gross_percent"] == 0.0), "{scene}");
+    }
+    // The grazing scene's sun is directional, so it gets cascades; the point-lit ones do not.
+    let cascaded = |s: &serde_json::Value| {
+        s["rows"].as_array().unwrap().iter().any(|r| r["method"].as_str().unwrap().starts_with("cascaded"))
+    };
+    assert_eq!(scenes.iter().map(cascaded).collect::<Vec<_>>(), [false, false, true]);
 }

@@ -1,18 +1,22 @@
-//! `shadow-volume compare <MESH> [--light ...] [--camera ...] [--size WxH] [--resolutions ...]
-//! [--json] [--plot OUT.svg]`: run time against error for shadow volumes and shadow maps, all
-//! against one ray-traced truth at the camera's resolution.
+//! `shadow-volume compare [MESH | --scene NAME] [--light ...] [--camera ...] [--size WxH]
+//! [--resolutions ...] [--json] [--plot OUT.svg]`: run time against error for shadow volumes,
+//! planar projected shadows and shadow maps, all against one ray-traced truth at the camera's
+//! resolution. With neither a mesh nor a scene it runs every built-in scene (the README's
+//! table and plot).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use clap::Args;
-use glam::Vec3;
+use clap::{Args, ValueEnum};
+use glam::{Vec3, Vec4};
 use serde_json::json;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
-use shadow_volume::mesh::weld::Weld;
+use shadow_volume::mesh::weld::{Weld, weld};
+use shadow_volume::mesh::{Mesh, obj::parse_obj, shapes};
 use shadow_volume::verify::compare::{Figures, Method, ProjectionKind, View, depth_pass, volume_pass};
+use shadow_volume::verify::planar::{PlanarScene, planar_shadow_view};
 use shadow_volume::verify::raster::Framebuffer;
 use shadow_volume::verify::run::{
     choose_method, default_camera, default_ground_y, default_light, figures_against_truth, ground_quad, scene_mesh,
@@ -40,14 +44,32 @@ fn parse_resolution(text: &str) -> Result<u32, String> {
     }
 }
 
+/// The built-in scenes of the README's table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BuiltinScene {
+    /// The Stanford bunny (a real scan, fixtures/bunny.obj) on a ground, a point light above.
+    Bunny,
+    /// A picket fence of 40 thin boards (thin, high-frequency geometry), a point light in front.
+    Fence,
+    /// Posts and a ball under a low sun (10° up): long grazing shadows over the ground.
+    Grazing,
+}
+
+const BUILTIN_SCENES: [BuiltinScene; 3] = [BuiltinScene::Bunny, BuiltinScene::Fence, BuiltinScene::Grazing];
+
 #[derive(Debug, Args)]
 pub struct CompareArgs {
-    /// The mesh file (.obj, .gltf, .glb or .off), set on a ground plane.
-    mesh: PathBuf,
-    /// `point:X,Y,Z` or `dir:X,Y,Z` (default: a point light above the mesh).
+    /// The mesh file (.obj, .gltf, .glb or .off), set on a ground plane. With neither a mesh
+    /// nor `--scene`, every built-in scene is run.
+    mesh: Option<PathBuf>,
+    /// A built-in scene instead of a mesh file.
+    #[arg(long, value_enum, conflicts_with = "mesh")]
+    scene: Option<BuiltinScene>,
+    /// `point:X,Y,Z` or `dir:X,Y,Z` (default: the scene's, or a point light above the mesh).
     #[arg(long, value_parser = parse_light)]
     light: Option<Light>,
-    /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds).
+    /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: the scene's, or framed
+    /// from the bounds).
     #[arg(long, value_parser = parse_camera)]
     camera: Option<CameraArg>,
     #[arg(long, default_value = "512x384", value_parser = parse_size)]
@@ -57,11 +79,55 @@ pub struct CompareArgs {
     resolutions: Vec<u32>,
     #[arg(long)]
     json: bool,
-    /// Write time against error as an SVG plot (log scales).
+    /// Write time against error as an SVG plot (log scales), one panel per scene.
     #[arg(long)]
     plot: Option<PathBuf>,
     #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
     weld: Weld,
+}
+
+/// A caster with its light and camera (`None`: the defaults framed from its bounds).
+struct SceneSetup {
+    name: String,
+    mesh: Mesh,
+    light: Option<Light>,
+    camera: Option<CameraArg>,
+}
+
+fn camera(eye: Vec3, target: Vec3, fov_degrees: f32) -> Option<CameraArg> {
+    Some(CameraArg { eye, target, up: Vec3::Y, fov_degrees, near: None })
+}
+
+fn builtin(scene: BuiltinScene) -> Result<SceneSetup, CliError> {
+    let fail = |e: &dyn std::fmt::Display| CliError(format!("built-in scene: {e}"));
+    let (name, mesh, light, camera) = match scene {
+        BuiltinScene::Bunny => {
+            let raw = parse_obj(include_bytes!("../../fixtures/bunny.obj"), "bunny.obj").map_err(|e| fail(&e))?;
+            let mesh = weld(&raw, Weld::Exact).map_err(|e| fail(&e))?.mesh;
+            ("bunny", mesh, None, None)
+        }
+        BuiltinScene::Fence => {
+            let fence = shapes::fence(40, 0.015, 0.02, 0.6);
+            let light = Light::point(Vec3::new(0.5, 1.6, -1.2)).map_err(|e| fail(&e))?;
+            ("fence", fence, Some(light), camera(Vec3::new(0.9, 1.5, 2.2), Vec3::new(0.7, 0.0, 0.6), 45.0))
+        }
+        BuiltinScene::Grazing => {
+            let mut parts: Vec<Mesh> = (0..4)
+                .map(|i| {
+                    let (x, h) = (i as f32 * 1.2, 0.6 + 0.4 * i as f32);
+                    shapes::cuboid(Vec3::new(x, 0.0, 0.0), Vec3::new(x + 0.25, h, 0.25))
+                })
+                .collect();
+            parts.push(shapes::icosphere(Vec3::new(2.0, 0.5, 1.5), 0.5, 3));
+            let mesh = Mesh::merge(&parts).map_err(|e| fail(&e))?;
+            // The sun 10° above the horizon, shining along +z and a little +x.
+            let (elevation, azimuth) = (10f32.to_radians(), 20f32.to_radians());
+            let travel = Vec3::new(azimuth.sin() * elevation.cos(), -elevation.sin(), azimuth.cos() * elevation.cos());
+            let light = Light::directional(travel).map_err(|e| fail(&e))?;
+            ("grazing", mesh, Some(light), camera(Vec3::new(9.0, 6.0, -3.0), Vec3::new(2.5, 0.0, 5.0), 50.0))
+        }
+    };
+    Ok(SceneSetup { name: name.to_string(), mesh, light, camera })
 }
 
 struct Row {
@@ -96,13 +162,100 @@ fn gross_percent(f: &Figures) -> f64 {
     100.0 * f.gross as f64 / f.covered.max(1) as f64
 }
 
+/// One scene's measurements.
+struct Report {
+    name: String,
+    covered: usize,
+    truth_shadowed: usize,
+    bias: Bias,
+    rows: Vec<Row>,
+}
+
 pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
-    let loaded = load_and_weld(&args.mesh, args.weld)?;
-    let caster = ShadowCaster::new(&loaded.mesh);
-    let bounds = loaded.mesh.bounds();
+    let setups = match (&args.mesh, args.scene) {
+        (Some(path), _) => {
+            let mesh = load_and_weld(path, args.weld)?.mesh;
+            vec![SceneSetup { name: path.display().to_string(), mesh, light: None, camera: None }]
+        }
+        (None, Some(scene)) => vec![builtin(scene)?],
+        (None, None) => BUILTIN_SCENES.into_iter().map(builtin).collect::<Result<_, _>>()?,
+    };
+    let mut reports = Vec::with_capacity(setups.len());
+    for setup in &setups {
+        reports.push(measure(setup, &args)?);
+    }
+    if let Some(path) = &args.plot {
+        plot(path, &reports)?;
+    }
+    if args.json {
+        let scenes: Vec<_> = reports.iter().map(report_json).collect();
+        match scenes.as_slice() {
+            [one] => println!("{one}"),
+            _ => println!("{}", json!({ "scenes": scenes })),
+        }
+    } else {
+        for report in &reports {
+            print_table(report, &args);
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn report_json(report: &Report) -> serde_json::Value {
+    let rows: Vec<_> = report
+        .rows
+        .iter()
+        .map(|r| {
+            json!({
+                "method": r.method, "resolution": r.resolution, "pcf": r.pcf,
+                "time_ms": milliseconds(r.time), "mismatch_percent": mismatch_percent(&r.figures),
+                "gross_percent": gross_percent(&r.figures), "leak_percent": r.figures.leak_percent(),
+                "false_shadow_percent": r.figures.false_shadow_percent(), "memory_bytes": r.memory,
+            })
+        })
+        .collect();
+    let bias = json!({"constant_texels": report.bias.constant, "slope_texels": report.bias.slope});
+    json!({
+        "scene": report.name, "covered": report.covered, "truth_shadowed": report.truth_shadowed,
+        "bias": bias, "rows": rows,
+    })
+}
+
+fn print_table(report: &Report, args: &CompareArgs) {
+    let (width, height) = args.size;
+    let Report { name, covered, truth_shadowed, bias, .. } = report;
+    println!(
+        "{name}: {width}x{height}, covered {covered} px, truth shadowed {truth_shadowed} px; shadow-map bias {} + {} tan(θ) texels (tuned at 1024², no PCF); times are medians of {RUNS}",
+        bias.constant, bias.slope
+    );
+    println!(
+        "{:<34} {:>6} {:>4} {:>10} {:>10} {:>8} {:>8} {:>8} {:>12}",
+        "method", "res", "pcf", "time ms", "mismatch%", "gross%", "leak%", "false%", "memory B"
+    );
+    for r in &report.rows {
+        println!(
+            "{:<34} {:>6} {:>4} {:>10.2} {:>10.4} {:>8.4} {:>8.4} {:>8.4} {:>12}",
+            r.method,
+            r.resolution.map_or("-".to_string(), |v| v.to_string()),
+            if r.pcf { "3x3" } else { "-" },
+            milliseconds(r.time),
+            mismatch_percent(&r.figures),
+            gross_percent(&r.figures),
+            r.figures.leak_percent(),
+            r.figures.false_shadow_percent(),
+            r.memory
+        );
+    }
+    println!();
+}
+
+/// Every method on one scene.
+fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
+    let caster = ShadowCaster::new(&setup.mesh);
+    let bounds = setup.mesh.bounds();
     let radius = (bounds.size().length() * 0.5).max(1e-6);
-    let light = args.light.unwrap_or_else(|| default_light(&bounds));
-    let (eye, target, up, fov, near) = match args.camera {
+    let light = args.light.or(setup.light).unwrap_or_else(|| default_light(&bounds));
+    let (eye, target, up, fov, near) = match args.camera.or(setup.camera) {
         Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
         None => {
             let (eye, target) = default_camera(&bounds);
@@ -128,7 +281,7 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
     let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds));
     let scene = scene_mesh(&caster, Some(&ground));
     let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
-    let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
+    let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", setup.name));
 
     let rays = RayScene::new(scene.positions(), scene.triangles()).map_err(|e| in_file(&e))?;
     let params = TruthParams {
@@ -161,9 +314,27 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
         rows.push(Row { method: name, resolution: None, pcf: false, time, figures: outcome.figures, memory });
     }
 
+    // Planar projected shadows on the ground plane, through the stencil; the caster's faces
+    // turned from the light count as shadowed, as for the volumes.
+    let caster_indices: Vec<u32> = caster.mesh().triangles().iter().flatten().copied().collect();
+    let ground_indices: Vec<u32> = ground.triangles().iter().flatten().copied().collect();
+    let planar = PlanarScene {
+        caster_positions: caster.mesh().positions(),
+        caster_indices: &caster_indices,
+        receiver_positions: ground.positions(),
+        receiver_indices: &ground_indices,
+        plane: Vec4::new(0.0, 1.0, 0.0, -default_ground_y(&bounds)),
+    };
+    let mut mask = Vec::new();
+    let time = timed(|| Ok(planar_shadow_view(&mut fb, &view, &planar, light.homogeneous(), &mut mask)?))?;
+    mask.iter_mut().zip(truth.pixels()).for_each(|(m, p)| *m |= p.back_facing_light);
+    let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask);
+    let memory = (width * height * 5) as usize;
+    rows.push(Row { method: "planar projected".into(), resolution: None, pcf: false, time, figures, memory });
+
     // Shadow maps: one map object and camera buffer, reused by every row.
     let mut map = ShadowMap::new();
-    let (mut camera_fb, mut mask) = (None, Vec::new());
+    let mut camera_fb = None;
     let occluders = caster.mesh().bounds();
     let shadow_distance = (bounds.center() - eye).length() + radius * 30.0;
     let render = |map: &mut ShadowMap, cascaded: bool, resolution: u32| -> Result<(), ShadowMapError> {
@@ -223,126 +394,91 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
         }
     }
 
-    let covered = rows[0].figures.covered;
-    let truth_shadowed = rows[0].figures.truth_shadowed;
-    if let Some(path) = &args.plot {
-        plot(path, &rows)?;
-    }
-    if args.json {
-        let rows: Vec<_> = rows
-            .iter()
-            .map(|r| {
-                json!({
-                    "method": r.method, "resolution": r.resolution, "pcf": r.pcf,
-                    "time_ms": milliseconds(r.time), "mismatch_percent": mismatch_percent(&r.figures),
-                    "gross_percent": gross_percent(&r.figures), "leak_percent": r.figures.leak_percent(),
-                    "false_shadow_percent": r.figures.false_shadow_percent(), "memory_bytes": r.memory,
-                })
-            })
-            .collect();
-        let bias = json!({"constant_texels": bias.constant, "slope_texels": bias.slope});
-        println!("{}", json!({"covered": covered, "truth_shadowed": truth_shadowed, "bias": bias, "rows": rows}));
-    } else {
-        println!(
-            "{}: {width}x{height}, covered {covered} px, truth shadowed {truth_shadowed} px; shadow-map bias {} + {} tan(θ) texels (tuned at 1024², no PCF); times are medians of {RUNS}",
-            args.mesh.display(),
-            bias.constant,
-            bias.slope
-        );
-        println!(
-            "{:<34} {:>6} {:>4} {:>10} {:>10} {:>8} {:>8} {:>8} {:>12}",
-            "method", "res", "pcf", "time ms", "mismatch%", "gross%", "leak%", "false%", "memory B"
-        );
-        for r in &rows {
-            println!(
-                "{:<34} {:>6} {:>4} {:>10.2} {:>10.4} {:>8.4} {:>8.4} {:>8.4} {:>12}",
-                r.method,
-                r.resolution.map_or("-".to_string(), |v| v.to_string()),
-                if r.pcf { "3x3" } else { "-" },
-                milliseconds(r.time),
-                mismatch_percent(&r.figures),
-                gross_percent(&r.figures),
-                r.figures.leak_percent(),
-                r.figures.false_shadow_percent(),
-                r.memory
-            );
-        }
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(Report {
+        name: setup.name.clone(),
+        covered: rows[0].figures.covered,
+        truth_shadowed: rows[0].figures.truth_shadowed,
+        bias,
+        rows,
+    })
 }
 
-/// Time against mismatch, both on log scales; a zero mismatch is drawn at the floor.
-fn plot(path: &std::path::Path, rows: &[Row]) -> Result<(), CliError> {
+/// Time against mismatch, both on log scales, one panel per scene; a zero mismatch is drawn
+/// at the floor.
+fn plot(path: &std::path::Path, reports: &[Report]) -> Result<(), CliError> {
     use plotters::prelude::*;
     const FLOOR: f64 = 1e-3;
     let point = |r: &Row| (milliseconds(r.time).max(1e-3), mismatch_percent(&r.figures).max(FLOOR));
-    let (mut t_max, mut e_max) = (1.0f64, 1.0f64);
-    let (mut t_min, mut e_min) = (f64::MAX, FLOOR);
-    for r in rows {
-        let (t, e) = point(r);
-        (t_min, t_max, e_max) = (t_min.min(t), t_max.max(t), e_max.max(e));
-        e_min = e_min.min(e);
-    }
+    let fail = |e: &dyn std::fmt::Display| CliError(format!("plot: {e}"));
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
-        let fail = |e: &dyn std::fmt::Display| CliError(format!("plot: {e}"));
+        let panel = (640u32, 480u32);
+        let root = SVGBackend::with_string(&mut svg, (panel.0 * reports.len().max(1) as u32, panel.1 + 40))
+            .into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(&e))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption("Run time against error (vs ray-traced truth)", ("sans-serif", 22))
-            .margin(16)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d((t_min * 0.7..t_max * 1.4).log_scale(), (e_min * 0.7..e_max * 1.4).log_scale())
-            .map_err(|e| fail(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("time per frame (ms, median)")
-            .y_desc("mismatch (% of covered pixels)")
-            .draw()
-            .map_err(|e| fail(&e))?;
-        type Member = fn(&Row) -> bool;
-        let groups: [(&str, RGBColor, Member); 4] = [
-            ("shadow volumes", RGBColor(200, 30, 30), |r| r.resolution.is_none()),
-            ("shadow map", RGBColor(30, 90, 200), |r| {
-                r.resolution.is_some() && !r.pcf && !r.method.starts_with("casc")
-            }),
-            ("shadow map + PCF 3x3", RGBColor(20, 160, 90), |r| {
-                r.resolution.is_some() && r.pcf && !r.method.starts_with("casc")
-            }),
-            ("cascaded (4)", RGBColor(150, 60, 170), |r| r.method.starts_with("casc")),
-        ];
-        for (label, color, member) in groups {
-            let points: Vec<(f64, f64)> = rows.iter().filter(|r| member(r)).map(point).collect();
-            if points.is_empty() {
-                continue;
-            }
-            if label != "shadow volumes" {
-                chart.draw_series(LineSeries::new(points.clone(), color.stroke_width(2))).map_err(|e| fail(&e))?;
-            }
-            chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 5, color.filled())))
-                .map_err(|e| fail(&e))?
-                .label(label)
-                .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
+        let root =
+            root.titled("Run time against error (vs ray-traced truth)", ("sans-serif", 22)).map_err(|e| fail(&e))?;
+        for (area, report) in root.split_evenly((1, reports.len().max(1))).iter().zip(reports) {
+            plot_panel(area, report, point).map_err(|e| fail(&e))?;
         }
-        for r in rows {
-            let text = match r.resolution {
-                Some(v) => v.to_string(),
-                None => r.method.trim_start_matches("volume ").to_string(),
-            };
-            let (t, e) = point(r);
-            chart
-                .draw_series(std::iter::once(Text::new(text, (t * 1.05, e * 1.08), ("sans-serif", 12))))
-                .map_err(|e| fail(&e))?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| fail(&e))?;
         root.present().map_err(|e| fail(&e))?;
     }
     super::write_output(path, |out| out.write_all(svg.as_bytes()))
+}
+
+fn is_single_map(r: &Row) -> bool {
+    r.resolution.is_some() && !r.method.starts_with("casc")
+}
+
+type Panel<'a> = plotters::drawing::DrawingArea<plotters::backend::SVGBackend<'a>, plotters::coord::Shift>;
+type PlotError<'a> = plotters::drawing::DrawingAreaErrorKind<
+    <plotters::backend::SVGBackend<'a> as plotters::backend::DrawingBackend>::ErrorType,
+>;
+
+fn plot_panel<'a>(area: &Panel<'a>, report: &Report, point: impl Fn(&Row) -> (f64, f64)) -> Result<(), PlotError<'a>> {
+    use plotters::prelude::*;
+    let rows = &report.rows;
+    let (mut t_min, mut t_max, mut e_min, mut e_max) = (f64::MAX, 1.0f64, f64::MAX, 1.0f64);
+    for r in rows {
+        let (t, e) = point(r);
+        (t_min, t_max, e_min, e_max) = (t_min.min(t), t_max.max(t), e_min.min(e), e_max.max(e));
+    }
+    let mut chart = ChartBuilder::on(area)
+        .caption(&report.name, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d((t_min * 0.7..t_max * 1.4).log_scale(), (e_min * 0.7..e_max * 1.4).log_scale())?;
+    chart.configure_mesh().x_desc("time per frame (ms, median)").y_desc("mismatch (% of covered pixels)").draw()?;
+    type Member = fn(&Row) -> bool;
+    let groups: [(&str, RGBColor, Member); 5] = [
+        ("shadow volumes", RGBColor(200, 30, 30), |r| r.method.starts_with("volume")),
+        ("planar projected", RGBColor(230, 140, 0), |r| r.method.starts_with("planar")),
+        ("shadow map", RGBColor(30, 90, 200), |r| is_single_map(r) && !r.pcf),
+        ("shadow map + PCF 3x3", RGBColor(20, 160, 90), |r| is_single_map(r) && r.pcf),
+        ("cascaded (4)", RGBColor(150, 60, 170), |r| r.method.starts_with("casc")),
+    ];
+    for (label, color, member) in groups {
+        let points: Vec<(f64, f64)> = rows.iter().filter(|r| member(r)).map(&point).collect();
+        if points.is_empty() {
+            continue;
+        }
+        if points.len() > 1 && label != "shadow volumes" {
+            chart.draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))?;
+        }
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 5, color.filled())))?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
+    }
+    for r in rows {
+        let text = match r.resolution {
+            Some(v) => v.to_string(),
+            None => r.method.trim_start_matches("volume ").to_string(),
+        };
+        let (t, e) = point(r);
+        chart.draw_series(std::iter::once(Text::new(text, (t * 1.05, e * 1.08), ("sans-serif", 11))))?;
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).draw()?;
+    Ok(())
 }

@@ -217,6 +217,24 @@ pub fn grid(n: u32, size: f32, y: f32) -> Mesh {
     build(positions, triangles)
 }
 
+/// A picket fence standing on y = 0: `slats` upright boards `slat_width` square in section
+/// and `height` tall, `gap` apart along +x from the origin, with two rails behind them (in +z,
+/// clear of the boards). All parts are disjoint boxes, so the mesh is closed and manifold:
+/// thin, high-frequency geometry whose shadow is a comb of sub-pixel gaps from afar.
+pub fn fence(slats: u32, slat_width: f32, gap: f32, height: f32) -> Mesh {
+    let w = slat_width;
+    let length = slats.max(1) as f32 * (w + gap) - gap;
+    let boards = (0..slats.max(1)).map(|i| {
+        let x = i as f32 * (w + gap);
+        cuboid(Vec3::new(x, 0.0, 0.0), Vec3::new(x + w, height, w))
+    });
+    let rails = [0.25, 0.75].map(|f| {
+        cuboid(Vec3::new(0.0, f * height - w * 0.5, 1.5 * w), Vec3::new(length, f * height + w * 0.5, 2.5 * w))
+    });
+    let parts: Vec<Mesh> = boards.chain(rails).collect();
+    Mesh::merge(&parts).expect("disjoint boxes merge")
+}
+
 /// The mesh with every triangle given its own three vertex copies, as a loader that splits at
 /// every seam would produce. Welding it gives the original connectivity back.
 pub fn unwelded(mesh: &Mesh) -> Mesh {
@@ -228,4 +246,19 @@ pub fn unwelded(mesh: &Mesh) -> Mesh {
 /// The mesh moved by an affine transform (a convenience over [`Mesh::transformed`]).
 pub fn moved(mesh: &Mesh, matrix: Mat4) -> Mesh {
     mesh.transformed(matrix).expect("a finite transform of a valid mesh")
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::topology::{MeshDiagnostics, Topology};
+
+    #[test]
+    fn a_fence_is_closed_with_one_outward_component_per_board_and_rail() {
+        let fence = super::fence(7, 0.05, 0.1, 1.0);
+        let d = MeshDiagnostics::compute(&fence, &Topology::build(&fence), fence.positions().len(), 0);
+        assert_eq!((d.closed, d.components), (true, 7 + 2));
+        let boards = 7.0 * 0.05 * 0.05 * 1.0;
+        let rails = 2.0 * (7.0 * 0.15 - 0.1) * 0.05 * 0.05;
+        assert!((d.signed_volume - boards - rails).abs() < 1e-6, "{}", d.signed_volume);
+    }
 }

@@ -7,6 +7,13 @@
 
 use glam::{Mat4, Vec3, Vec4};
 
+use super::compare::{View, depth_pass};
+use super::raster::{CompareFunc, Framebuffer, RasterError, RasterState, StencilFace, StencilOp, rasterize_indexed};
+
+/// The stencil value of a visible receiver pixel in [`planar_shadow_view`]; a shadowed one is
+/// one more.
+const RECEIVER: u8 = 1;
+
 /// The matrix that projects points from a homogeneous `light` onto `plane` (flattened shadow).
 ///
 /// With `P` the plane and `L` the light (point `(x, y, z, 1)` or directional `(-d, 0)`) this
@@ -72,4 +79,62 @@ pub fn reflection_matrix(plane: Vec4) -> Option<Mat4> {
 /// negative determinant such as [`reflection_matrix`].
 pub fn rewound(triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
     triangles.iter().map(|&[a, b, c]| [a, c, b]).collect()
+}
+
+/// The mesh whose flattened shadow is drawn, and the planar receiver that takes it.
+#[derive(Clone, Copy, Debug)]
+pub struct PlanarScene<'a> {
+    pub caster_positions: &'a [Vec3],
+    /// Three vertex indices per caster triangle.
+    pub caster_indices: &'a [u32],
+    /// The receiver: triangles lying in `plane`, drawn after the caster.
+    pub receiver_positions: &'a [Vec3],
+    pub receiver_indices: &'a [u32],
+    pub plane: Vec4,
+}
+
+/// A planar projected shadow, the lecture's way, through the rasterizer: the caster's depth,
+/// then the receiver with depth test, setting stencil 1 where it is visible; then the caster
+/// flattened by [`planar_shadow_matrix`] with depth test off and stencil `EQUAL 1`, `INCR` on
+/// pass, so each receiver pixel takes the shadow at most once (no double blending) and none
+/// falls off the receiver. `out` gets one flag per pixel, row 0 at the top: shadowed receiver
+/// pixels.
+///
+/// Only the receiver is shadowed: the caster's shadow on itself (or on anything but the plane)
+/// is outside what planar shadows can do, and counts as lit.
+pub fn planar_shadow_view(
+    fb: &mut Framebuffer,
+    view: &View,
+    scene: &PlanarScene,
+    light: Vec4,
+    out: &mut Vec<bool>,
+) -> Result<(), RasterError> {
+    depth_pass(fb, view, scene.caster_positions, scene.caster_indices)?;
+    let vp = view.view_projection();
+    let clip = |positions: &[Vec3], model: Mat4| -> Vec<Vec4> {
+        let m = vp * model;
+        positions.iter().map(|p| m * p.extend(1.0)).collect()
+    };
+    let both = |face: StencilFace, state: RasterState| RasterState {
+        stencil_test: true,
+        stencil_front: face,
+        stencil_back: face,
+        ..state
+    };
+    let mark = StencilFace { reference: RECEIVER, dppass: StencilOp::Replace, ..StencilFace::default() };
+    let receiver = clip(scene.receiver_positions, Mat4::IDENTITY);
+    rasterize_indexed(fb, &both(mark, view.depth_state()), &receiver, scene.receiver_indices)?;
+
+    let once = StencilFace {
+        func: CompareFunc::Equal,
+        reference: RECEIVER,
+        dppass: StencilOp::Incr,
+        ..StencilFace::default()
+    };
+    let flat = RasterState { depth_test: false, depth_write: false, ..view.depth_state() };
+    let flattened = clip(scene.caster_positions, planar_shadow_matrix(scene.plane, light));
+    rasterize_indexed(fb, &both(once, flat), &flattened, scene.caster_indices)?;
+    out.clear();
+    out.extend(fb.stencil().iter().map(|&s| s == RECEIVER + 1));
+    Ok(())
 }
