@@ -318,7 +318,7 @@ fn buffers_are_reused_across_frames() {
 
 /// The hanging box's flattened shadow on its ground, drawn through the stencil.
 fn planar_mask(s: &Scene, light: &Light, plane: Vec4) -> Vec<bool> {
-    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0);
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
     let caster: Vec<u32> = s.caster.triangles().iter().flatten().copied().collect();
     let receiver: Vec<u32> = ground.triangles().iter().flatten().copied().collect();
     let scene = PlanarScene {
