@@ -10,6 +10,9 @@
 //!   the quad a, b, b + d̂ · 10R, a + d̂ · 10R (R the scene radius), as two triangles. Triangles
 //!   with two or three vertices at infinity span no finite area and are dropped.
 //!
+//! Positions are computed in f64. A light whose finite copy has a vertex beyond f32 is refused
+//! with [`GlbError::FiniteCopyOverflow`], naming it, rather than written with infinities.
+//!
 //! Winding is kept (outward, counter-clockwise). The copy is for looking at, not for stencil
 //! counting: a camera beyond the finite far end sees it as open. A light whose volume is empty
 //! gets a node without a mesh (glTF meshes need at least one primitive).
@@ -39,7 +42,7 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use glam::{Vec3, Vec4};
+use glam::{DVec3, Vec3, Vec4};
 use gltf_json as json;
 use json::validation::{Checked, USize64};
 
@@ -56,10 +59,12 @@ pub struct FiniteReach {
 }
 
 impl FiniteReach {
-    /// The sphere around a box (half its diagonal); a degenerate box counts as radius 1.
+    /// The sphere around a box (half its diagonal, in f64 and at most `f32::MAX`); a degenerate
+    /// box counts as radius 1.
     pub fn of_bounds(bounds: &Bounds) -> FiniteReach {
-        let radius = bounds.size().length() * 0.5;
-        FiniteReach { center: bounds.center(), radius: if radius > 0.0 && radius.is_finite() { radius } else { 1.0 } }
+        let (min, max) = (bounds.min.as_dvec3(), bounds.max.as_dvec3());
+        let radius = ((max - min).length() * 0.5).min(f32::MAX as f64) as f32;
+        FiniteReach { center: ((min + max) * 0.5).as_vec3(), radius: if radius > 0.0 { radius } else { 1.0 } }
     }
 }
 
@@ -79,6 +84,19 @@ pub enum GlbError {
     /// The glTF document could not be encoded.
     #[error("cannot encode the glTF document: {0}")]
     Encode(String),
+    /// The finite copy of a light's volume (see [`finite_volume`]) has a vertex beyond f32.
+    #[error(
+        "light{light} (homogeneous {position:?}): the finite copy of its volume's vertex {vertex} lies beyond the range of f32 (about 3.4e38); give the light a smaller range, or bring the scene nearer the origin"
+    )]
+    FiniteCopyOverflow { light: usize, position: [f32; 4], vertex: usize },
+}
+
+/// A vertex of a volume's finite copy lies beyond the range of f32.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the finite copy of volume vertex {vertex} lies beyond the range of f32")]
+pub struct FiniteCopyOverflow {
+    /// The volume vertex (an index into [`VolumeBuffers::vertices`]) whose copy overflows.
+    pub vertex: usize,
 }
 
 impl From<std::io::Error> for GlbError {
@@ -96,40 +114,56 @@ pub struct FiniteVolume {
 
 /// `volume` (baked for `light`) with its vertices at infinity brought to a finite distance, as
 /// the module docs describe.
-pub fn finite_volume(volume: &VolumeBuffers, light: &Light, reach: FiniteReach) -> FiniteVolume {
+pub fn finite_volume(
+    volume: &VolumeBuffers,
+    light: &Light,
+    reach: FiniteReach,
+) -> Result<FiniteVolume, FiniteCopyOverflow> {
+    // In f64: |d|² overflows f32 for |d| past about 1.8e19, and `dist + 10 R` near 3e38.
     let vertices = volume.vertices();
-    let l = light.homogeneous();
+    let l = light.homogeneous().as_dvec4();
+    let (center, radius) = (reach.center.as_dvec3(), reach.radius as f64);
     let mut out = FiniteVolume::default();
+    let overflow = |vertex: usize| FiniteCopyOverflow { vertex };
+    let single = |p: DVec3, vertex: usize| {
+        let p = p.as_vec3();
+        if p.is_finite() { Ok(p.to_array()) } else { Err(overflow(vertex)) }
+    };
+    let at_w = |v: [f32; 4]| Vec4::from_array(v).as_dvec4();
     if !light.is_directional() {
-        let far = light.range().unwrap_or_else(|| (l.truncate() - reach.center).length() + 10.0 * reach.radius);
+        let far = light.range().map_or_else(|| (l.truncate() - center).length() + 10.0 * radius, f64::from);
         out.positions = vertices
             .iter()
-            .map(|&v| {
-                let v = Vec4::from_array(v);
-                if v.w != 0.0 {
-                    (v.truncate() / v.w).to_array()
-                } else {
-                    (l.truncate() + v.truncate().normalize_or_zero() * far).to_array()
-                }
+            .enumerate()
+            .map(|(k, &v)| {
+                let v = at_w(v);
+                let p =
+                    if v.w != 0.0 { v.truncate() / v.w } else { l.truncate() + v.truncate().normalize_or_zero() * far };
+                single(p, k)
             })
-            .collect();
+            .collect::<Result<_, _>>()?;
         out.indices = volume.indices().to_vec();
-        return out;
+        return Ok(out);
     }
     // Directional: finite vertices keep their index; each gets a far copy at index + n on demand.
-    let push = -l.truncate().normalize_or_zero() * 10.0 * reach.radius;
+    let push = -l.truncate().normalize_or_zero() * 10.0 * radius;
     let finite = |v: [f32; 4]| v[3] != 0.0;
     out.positions = vertices
         .iter()
-        .map(|v| (Vec3::new(v[0], v[1], v[2]) / if v[3] != 0.0 { v[3] } else { 1.0 }).to_array())
-        .collect();
+        .enumerate()
+        .map(|(k, &v)| {
+            let v = at_w(v);
+            single(v.truncate() / if v.w != 0.0 { v.w } else { 1.0 }, k)
+        })
+        .collect::<Result<_, _>>()?;
     let mut far_copy: Vec<u32> = vec![u32::MAX; vertices.len()];
     let mut far = |k: u32, positions: &mut Vec<[f32; 3]>| {
         if far_copy[k as usize] == u32::MAX {
             far_copy[k as usize] = positions.len() as u32;
-            positions.push((Vec3::from_array(positions[k as usize]) + push).to_array());
+            let near = vertices[k as usize];
+            positions.push(single(at_w(near).truncate() / at_w(near).w + push, k as usize)?);
         }
-        far_copy[k as usize]
+        Ok(far_copy[k as usize])
     };
     for t in volume.indices().chunks_exact(3) {
         let at_infinity = t.iter().filter(|&&i| !finite(vertices[i as usize])).count();
@@ -139,7 +173,7 @@ pub fn finite_volume(volume: &VolumeBuffers, light: &Light, reach: FiniteReach) 
                 // Rotate so the apex comes last: (a, b, apex) keeps its cyclic order.
                 let k = t.iter().position(|&i| !finite(vertices[i as usize])).unwrap_or(2);
                 let (a, b) = (t[(k + 1) % 3], t[(k + 2) % 3]);
-                let (fa, fb) = (far(a, &mut out.positions), far(b, &mut out.positions));
+                let (fa, fb) = (far(a, &mut out.positions)?, far(b, &mut out.positions)?);
                 out.indices.extend_from_slice(&[a, b, fb, a, fb, fa]);
             }
             _ => {}
@@ -147,7 +181,7 @@ pub fn finite_volume(volume: &VolumeBuffers, light: &Light, reach: FiniteReach) 
     }
     // Only finite vertices that a kept triangle uses matter; unused ones (the apex) stay as
     // harmless points.
-    out
+    Ok(out)
 }
 
 /// Writes a GLB with one node and mesh per `(light, volume)`, named `light<k>`.
@@ -167,7 +201,11 @@ pub fn write_glb<W: Write>(writer: W, volumes: &[(Light, &VolumeBuffers)], reach
     let buffer = json::Index::new(0);
     let mut nodes = Vec::with_capacity(volumes.len());
     for (k, (light, volume)) in volumes.iter().enumerate() {
-        let finite = finite_volume(volume, light, reach);
+        let finite = finite_volume(volume, light, reach).map_err(|e| GlbError::FiniteCopyOverflow {
+            light: k,
+            position: light.homogeneous().to_array(),
+            vertex: e.vertex,
+        })?;
         let name = format!("light{k}");
         let mesh = if finite.indices.is_empty() {
             None
@@ -389,7 +427,7 @@ mod tests {
     fn point_light_far_vertices_lie_on_the_rays_at_the_reach() {
         let light = Light::point(Vec3::new(0.3, 4.0, 0.2)).unwrap();
         let (volume, reach) = bake(light);
-        let finite = finite_volume(&volume, &light, reach);
+        let finite = finite_volume(&volume, &light, reach).unwrap();
         assert_eq!(finite.indices, volume.indices());
         let l = Vec3::new(0.3, 4.0, 0.2);
         let far = (l - reach.center).length() + 10.0 * reach.radius;
@@ -406,10 +444,20 @@ mod tests {
     }
 
     #[test]
+    fn reach_of_huge_bounds_is_half_the_diagonal() {
+        let reach = FiniteReach::of_bounds(&shapes::cuboid(Vec3::splat(-1e38), Vec3::splat(1e38)).bounds());
+        assert!((reach.radius / (1e38 * 3f32.sqrt()) - 1.0).abs() < 1e-6, "{reach:?}");
+        let widest = FiniteReach::of_bounds(&shapes::cuboid(Vec3::splat(-3e38), Vec3::splat(3e38)).bounds());
+        assert_eq!(widest.radius, f32::MAX);
+        let corner = FiniteReach::of_bounds(&shapes::cuboid(Vec3::splat(3e38), Vec3::splat(3.2e38)).bounds());
+        assert_eq!(corner.center, Vec3::splat(3.1e38));
+    }
+
+    #[test]
     fn directional_sides_become_parallel_quads() {
         let light = Light::directional(Vec3::new(0.1, -1.0, 0.05)).unwrap();
         let (volume, reach) = bake(light);
-        let finite = finite_volume(&volume, &light, reach);
+        let finite = finite_volume(&volume, &light, reach).unwrap();
         let sides = volume.ranges().side_indices as usize / 3;
         let caps = (volume.indices().len() / 3) - sides;
         // Each side triangle meets the apex once: two triangles for each; caps kept.
@@ -429,6 +477,56 @@ mod tests {
                             .any(|q| (Vec3::from_array(*q) - back).length() < 1e-4)
                     );
                 }
+            }
+        }
+    }
+
+    fn bake_mesh(mesh: &crate::mesh::Mesh, light: Light) -> (VolumeBuffers, FiniteReach) {
+        let mut volume = VolumeBuffers::new();
+        ShadowCaster::new(mesh)
+            .build(&light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut volume)
+            .unwrap();
+        (volume, FiniteReach::of_bounds(&mesh.bounds()))
+    }
+
+    #[test]
+    fn far_vertices_of_a_huge_scene_lie_on_their_rays() {
+        // |v - L|² overflows f32 here (about 1e41), though every far copy is representable.
+        let cube = shapes::cuboid(Vec3::splat(-1e20), Vec3::splat(1e20));
+        let l = Vec3::new(0.3e20, 4e20, 0.2e20);
+        let light = Light::point(l).unwrap().with_range(1e21).unwrap();
+        let (volume, reach) = bake_mesh(&cube, light);
+        let finite = finite_volume(&volume, &light, reach).unwrap();
+        let mut far_vertices = 0;
+        for (v, p) in volume.vertices().iter().zip(&finite.positions) {
+            if v[3] == 0.0 {
+                far_vertices += 1;
+                let offset = Vec3::from_array(*p).as_dvec3() - l.as_dvec3();
+                assert!((offset.length() / 1e21 - 1.0).abs() < 1e-5, "{p:?}");
+                let d = Vec3::new(v[0], v[1], v[2]).as_dvec3();
+                assert!(offset.normalize().dot(d.normalize()) > 0.99999);
+            }
+        }
+        assert!(far_vertices > 0);
+    }
+
+    #[test]
+    fn unrepresentable_finite_copies_are_refused_naming_the_light() {
+        let huge = shapes::cuboid(Vec3::splat(-1e38), Vec3::splat(1e38));
+        let good = Light::point(Vec3::new(0.0, 2e38, 0.0)).unwrap().with_range(1e38).unwrap();
+        // No range: the far end goes ten scene radii past the scene, beyond f32.
+        let point = Light::point(Vec3::new(0.0, 2e38, 0.0)).unwrap();
+        let wide = shapes::cuboid(Vec3::splat(-3e37), Vec3::splat(3e37));
+        let sun = Light::directional(Vec3::new(0.1, -1.0, 0.05)).unwrap();
+        for (mesh, bad) in [(&huge, point), (&wide, sun)] {
+            let (good_volume, reach) = bake_mesh(mesh, good);
+            let (bad_volume, _) = bake_mesh(mesh, bad);
+            let error = finite_volume(&bad_volume, &bad, reach).unwrap_err();
+            assert!(error.vertex < bad_volume.vertices().len());
+            let mut bytes = Vec::new();
+            match write_glb(&mut bytes, &[(good, &good_volume), (bad, &bad_volume)], reach) {
+                Err(GlbError::FiniteCopyOverflow { light: 1, vertex, .. }) => assert_eq!(vertex, error.vertex),
+                other => panic!("{other:?}"),
             }
         }
     }
