@@ -12,8 +12,9 @@ use crate::silhouette::clusters::{CLUSTER_FACES, ClusterScratch, ClusteredEdges}
 use crate::silhouette::{Casting, SilhouetteEdge};
 use crate::topology::{EdgeCounts, Topology};
 use crate::volume::{
-    Caps, CpuNumbering, Extrusion, ExtrusionVertices, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer,
-    VolumeRanges, emit, finite_reach_f64,
+    Caps, CpuNumbering, Extrusion, ExtrusionVertices, FarCap, FarCapFallback, GpuNumbering, VertexMap, VolumeBuffers,
+    VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
+    finite_reach_f64,
 };
 
 /// How the silhouette is found.
@@ -39,6 +40,9 @@ pub struct VolumeOptions {
     /// prisms lie where the light does not reach); the cut becomes silhouette edges. Ignored
     /// for two-sided casting.
     pub range_cull: RangeCulling,
+    /// The far cap of z-fail volumes for point lights: compact (the silhouette loops
+    /// triangulated) where that is exact, else full. [`VolumeStats::far_cap`] says which.
+    pub far_cap: FarCap,
 }
 
 /// Whether ranged lights skip faces beyond their range.
@@ -109,6 +113,11 @@ pub struct VolumeStats {
     pub casting: Casting,
     /// Whether the clustered silhouette was used.
     pub clustered: bool,
+    /// The far cap built; `None` when the volume has none (z-pass, directional lights).
+    pub far_cap: Option<FarCap>,
+    /// Why the far cap is not the constrained triangulation [`VolumeOptions::far_cap`] asked
+    /// for: the full cap was built, or a fan (see [`FarCapFallback`]).
+    pub far_cap_fallback: Option<FarCapFallback>,
     pub timings: StageTimings,
 }
 
@@ -119,6 +128,8 @@ pub struct VolumeScratch {
     clusters: ClusterScratch,
     silhouette: Vec<SilhouetteEdge>,
     vertex_map: VertexMap,
+    cap_ids: Vec<u32>,
+    cap_triangles: Vec<[u32; 3]>,
 }
 
 impl VolumeScratch {
@@ -266,6 +277,7 @@ impl ShadowCaster {
             }
             _ => None,
         };
+        let far_cap = self.plan_far_cap(light, options, casting, scratch);
         let mut numbering = CpuNumbering {
             map: &mut scratch.vertex_map,
             vertices: &mut out.vertices,
@@ -275,22 +287,25 @@ impl ShadowCaster {
             apex,
             overflow: None,
         };
-        out.ranges = emit(
+        let (ranges, compact_used) = emit(
             &self.mesh,
             &scratch.silhouette,
             &scratch.lit,
             casting,
             options.caps,
             directional,
+            far_cap.compact.then_some(&scratch.cap_triangles[..]),
             &mut numbering,
             &mut out.indices,
         );
+        out.ranges = ranges;
+        let far_cap = far_cap.settled(compact_used);
         let overflow = numbering.overflow.map(|vertex| VolumeBuildError::FiniteFarVertexOverflow { vertex });
         if let Some(error) = overflow.or(check_index_count(out.indices.len()).err()) {
             out.clear();
             return Err(error);
         }
-        Ok(pass.stats(&scratch.silhouette, out.ranges))
+        Ok(pass.stats(&scratch.silhouette, out.ranges, far_cap))
     }
 
     /// Builds the per-light indices of the GPU layout into `out` (cleared first, storage
@@ -315,17 +330,21 @@ impl ShadowCaster {
         self.check_vertex_count()?;
         let pass = self.silhouette(light, options, scratch)?;
         out.indices.clear();
+        let far_cap = self.plan_far_cap(light, options, pass.casting, scratch);
         let mut numbering = GpuNumbering { vertex_count: self.mesh.positions().len() as u32 };
-        out.ranges = emit(
+        let (ranges, compact_used) = emit(
             &self.mesh,
             &scratch.silhouette,
             &scratch.lit,
             pass.casting,
             options.caps,
             light.is_directional(),
+            far_cap.compact.then_some(&scratch.cap_triangles[..]),
             &mut numbering,
             &mut out.indices,
         );
+        out.ranges = ranges;
+        let far_cap = far_cap.settled(compact_used);
         let overflow =
             self.shader_overflow(light, &out.indices).map(|vertex| VolumeBuildError::GpuExtrusionOverflow { vertex });
         if let Some(error) = overflow.or(check_index_count(out.indices.len()).err()) {
@@ -333,7 +352,40 @@ impl ShadowCaster {
             out.ranges = VolumeRanges::default();
             return Err(error);
         }
-        Ok(pass.stats(&scratch.silhouette, out.ranges))
+        Ok(pass.stats(&scratch.silhouette, out.ranges, far_cap))
+    }
+
+    /// Decides the far cap, and builds the compact one into `scratch.cap_triangles`.
+    fn plan_far_cap(
+        &self,
+        light: &Light,
+        options: &VolumeOptions,
+        casting: Casting,
+        scratch: &mut VolumeScratch,
+    ) -> FarCapPlan {
+        let full = |fallback| FarCapPlan { used: Some(FarCap::Full), fallback, compact: false };
+        if options.caps != Caps::ZFail || light.is_directional() {
+            return FarCapPlan { used: None, fallback: None, compact: false };
+        }
+        if options.far_cap == FarCap::Full {
+            return full(None);
+        }
+        if options.extrusion == Extrusion::ToRange {
+            return full(Some(FarCapFallback::FiniteExtrusion));
+        }
+        let l = light.homogeneous().truncate();
+        let normal = direction_past_bounds(l, &self.bounds).or_else(|| {
+            let (positions, lit) = (self.mesh.positions(), &scratch.lit);
+            let casting_faces =
+                self.mesh.triangles().iter().enumerate().filter(move |&(f, _)| casting.sign(lit.facing(f as u32)) != 0);
+            direction_of_points(l, casting_faces.flat_map(move |(_, t)| t.iter().map(move |&i| positions[i as usize])))
+        });
+        let Some(normal) = normal else {
+            return full(Some(FarCapFallback::NotOneSided));
+        };
+        let (ids, triangles) = (&mut scratch.cap_ids, &mut scratch.cap_triangles);
+        let fallback = compact_far_cap(self.mesh.positions(), l, normal, &scratch.silhouette, ids, triangles);
+        FarCapPlan { used: Some(FarCap::Compact), fallback, compact: true }
     }
 
     /// The first mesh vertex whose far copy in `indices` (GPU layout) a shader cannot extrude
@@ -379,6 +431,26 @@ fn check_index_count(indices: usize) -> Result<(), VolumeBuildError> {
     if indices > u32::MAX as usize { Err(VolumeBuildError::TooLarge(indices)) } else { Ok(()) }
 }
 
+/// The far cap chosen for one build.
+#[derive(Clone, Copy)]
+struct FarCapPlan {
+    used: Option<FarCap>,
+    fallback: Option<FarCapFallback>,
+    /// Whether the compact triangles in the scratch are the far cap.
+    compact: bool,
+}
+
+impl FarCapPlan {
+    /// The plan once `emit` has kept (or, not being smaller, refused) the compact cap.
+    fn settled(self, compact_used: bool) -> FarCapPlan {
+        if self.compact && !compact_used {
+            FarCapPlan { used: Some(FarCap::Full), fallback: Some(FarCapFallback::NotSmaller), compact: false }
+        } else {
+            self
+        }
+    }
+}
+
 /// What the facing and silhouette stages decided, and when they ended.
 struct SilhouettePass {
     casting: Casting,
@@ -391,7 +463,7 @@ struct SilhouettePass {
 
 impl SilhouettePass {
     /// The build's statistics, with extrusion timed up to now.
-    fn stats(&self, silhouette: &[SilhouetteEdge], ranges: VolumeRanges) -> VolumeStats {
+    fn stats(&self, silhouette: &[SilhouetteEdge], ranges: VolumeRanges, far_cap: FarCapPlan) -> VolumeStats {
         VolumeStats {
             silhouette_edges: silhouette.len(),
             side_triangles: ranges.side_indices as usize / 3,
@@ -400,6 +472,8 @@ impl SilhouettePass {
             exact_facing_fallbacks: self.fallbacks,
             casting: self.casting,
             clustered: self.clustered,
+            far_cap: far_cap.used,
+            far_cap_fallback: far_cap.fallback,
             timings: StageTimings {
                 facing: self.facing_done - self.start,
                 silhouette: self.silhouette_done - self.facing_done,

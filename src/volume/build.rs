@@ -110,7 +110,9 @@ pub(crate) trait VertexNumbering {
     }
 }
 
-/// Emits sides, then (for z-fail) the far cap, then the near cap, into `indices`.
+/// Emits sides, then (for z-fail) the far cap, then the near cap, into `indices`. The far cap is
+/// `compact_far_cap` (mesh-vertex triples sent to their far copies) when given and smaller than
+/// the full cap (one far triangle per casting face); the flag says whether it was used.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn emit<N: VertexNumbering>(
     mesh: &Mesh,
@@ -119,9 +121,10 @@ pub(crate) fn emit<N: VertexNumbering>(
     casting: Casting,
     caps: Caps,
     directional: bool,
+    compact_far_cap: Option<&[[u32; 3]]>,
     numbering: &mut N,
     indices: &mut Vec<u32>,
-) -> VolumeRanges {
+) -> (VolumeRanges, bool) {
     let positions = mesh.positions();
     let start = indices.len();
     for edge in silhouette {
@@ -143,6 +146,7 @@ pub(crate) fn emit<N: VertexNumbering>(
     let side_indices = indices.len() - start;
     let mut far_cap_indices = 0;
     let mut near_cap_indices = 0;
+    let mut compact_used = false;
     if caps == Caps::ZFail {
         // One pass over the casting faces, by whole bitset words: back faces are the clear bits,
         // lit faces the set bits, two-sided casting takes every face with its own sign; in-plane
@@ -161,10 +165,22 @@ pub(crate) fn emit<N: VertexNumbering>(
         let count: usize =
             lit.words().iter().enumerate().map(|(w, &word)| casting_mask(w, word).count_ones() as usize).sum();
         let far_start = indices.len();
-        let far_len = if directional { 0 } else { 3 * count };
+        let compact_far_cap = compact_far_cap.filter(|cap| cap.len() < count.max(1));
+        compact_used = compact_far_cap.is_some() && !directional;
+        let full_far_cap = !directional && compact_far_cap.is_none();
+        let far_len = match compact_far_cap {
+            _ if directional => 0,
+            Some(cap) => 3 * cap.len(),
+            None => 3 * count,
+        };
         let near_start = far_start + far_len;
         indices.resize(near_start + 3 * count, 0);
         let (far, near) = indices[far_start..].split_at_mut(far_len);
+        if let (Some(cap), false) = (compact_far_cap, directional) {
+            for (slot, triangle) in far.chunks_exact_mut(3).zip(cap) {
+                slot.copy_from_slice(&triangle.map(|v| numbering.far(v)));
+            }
+        }
         let mut k = 0;
         for (w, &word) in lit.words().iter().enumerate() {
             let mut mask = casting_mask(w, word);
@@ -175,7 +191,7 @@ pub(crate) fn emit<N: VertexNumbering>(
                 let [(na, fa), (nb, fb), (nc, fc)] = [a, b, c].map(|v| numbering.pair(v));
                 let back = casting.sign(if word >> bit & 1 == 1 { Facing::Lit } else { Facing::Back }) > 0;
                 near[k..k + 3].copy_from_slice(&if back { [na, nc, nb] } else { [na, nb, nc] });
-                if !directional {
+                if full_far_cap {
                     far[k..k + 3].copy_from_slice(&if back { [fa, fb, fc] } else { [fa, fc, fb] });
                 }
                 k += 3;
@@ -184,11 +200,12 @@ pub(crate) fn emit<N: VertexNumbering>(
         far_cap_indices = far_len;
         near_cap_indices = 3 * count;
     }
-    VolumeRanges {
+    let ranges = VolumeRanges {
         side_indices: side_indices as u32,
         far_cap_indices: far_cap_indices as u32,
         near_cap_indices: near_cap_indices as u32,
-    }
+    };
+    (ranges, compact_used)
 }
 
 /// A total order on positions with −0.0 equal to 0.0, for canonical quad diagonals.

@@ -123,9 +123,12 @@ pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRange
 }
 
 mod build;
+mod far_cap;
 
 pub use build::{Caps, Extrusion, VertexMap, finite_far_vertex, finite_reach};
 pub(crate) use build::{CpuNumbering, GpuNumbering, emit, finite_reach_f64};
+pub use far_cap::{FarCap, FarCapFallback};
+pub(crate) use far_cap::{compact_far_cap, direction_of_points, direction_past_bounds};
 
 use crate::light::Light;
 use crate::mesh::Mesh;
