@@ -225,3 +225,27 @@ proptest! {
         prop_assert_eq!(&images[0], &images[1]);
     }
 }
+
+#[cfg(feature = "cli")]
+#[test]
+fn bake_reports_the_far_cap_and_takes_far_cap_full() {
+    let bunny = format!("{}/fixtures/bunny.obj", env!("CARGO_MANIFEST_DIR"));
+    let bake = |extra: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_shadow-volume"))
+            .args(["bake", &bunny, "--light", "point:3,20,2", "--light", "dir:0,-1,0.1", "--json"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        json["lights"].as_array().unwrap().clone()
+    };
+    let compact = bake(&[]);
+    let full = bake(&["--far-cap", "full"]);
+    assert_eq!(compact[0]["far_cap"], "compact");
+    assert_eq!(full[0]["far_cap"], "full");
+    assert!(compact[0]["far_cap_triangles"].as_u64() < full[0]["far_cap_triangles"].as_u64());
+    // A directional light has no far cap.
+    assert!(compact[1]["far_cap"].is_null() && full[1]["far_cap"].is_null());
+    assert_eq!(compact[1]["far_cap_triangles"], 0);
+}

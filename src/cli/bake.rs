@@ -1,5 +1,5 @@
 //! `shadow-volume bake <MESH> [--light point:X,Y,Z | dir:X,Y,Z ...] [--lights FILE] [--range R]
-//! [--caps zfail|zpass] [--two-sided] [--silhouette linear|clustered] [-o OUT.svol] [--glb OUT.glb]
+//! [--caps zfail|zpass] [--far-cap compact|full] [--two-sided] [--silhouette linear|clustered] [-o OUT.svol] [--glb OUT.glb]
 //! [--obj OUT.obj] [--shard I/N] [--quiet] [--json]`
 //!
 //! Lights bake in parallel on all cores ([`ShadowCaster::build_many`]). Every volume is held in
@@ -23,7 +23,7 @@ use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, Volum
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::silhouette::Casting;
 use shadow_volume::topology::MeshDiagnostics;
-use shadow_volume::volume::{Caps, Extrusion, VolumeBuffers};
+use shadow_volume::volume::{Caps, Extrusion, FarCap, FarCapFallback, VolumeBuffers};
 
 use super::{CliError, load_and_weld, milliseconds, parse_light, write_output};
 
@@ -31,6 +31,12 @@ use super::{CliError, load_and_weld, milliseconds, parse_light, write_output};
 enum CapsArg {
     Zfail,
     Zpass,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum FarCapArg {
+    Compact,
+    Full,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -84,6 +90,10 @@ pub struct BakeArgs {
     /// zfail (sides and caps, right wherever the camera is) or zpass (sides only).
     #[arg(long, value_enum, default_value = "zfail")]
     caps: CapsArg,
+    /// z-fail far caps of point lights: compact (the silhouette triangulated, where that is
+    /// exact) or full (one triangle per casting face).
+    #[arg(long, value_enum, default_value = "compact")]
+    far_cap: FarCapArg,
     /// Every face casts: for open meshes, leaves, single-sided walls, scans with holes.
     #[arg(long)]
     two_sided: bool,
@@ -159,6 +169,10 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
             CapsArg::Zpass => Caps::ZPass,
         },
         extrusion: Extrusion::Infinite,
+        far_cap: match args.far_cap {
+            FarCapArg::Compact => FarCap::Compact,
+            FarCapArg::Full => FarCap::Full,
+        },
         silhouette: match args.silhouette {
             None => SilhouetteMethod::Auto,
             Some(SilhouetteArg::Linear) => SilhouetteMethod::Linear,
@@ -243,6 +257,8 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
                     "silhouette_edges": s.silhouette_edges,
                     "side_triangles": s.side_triangles,
                     "near_cap_triangles": s.near_cap_triangles,
+                    "far_cap": s.far_cap.map(FarCap::name),
+                    "far_cap_fallback": s.far_cap_fallback.map(FarCapFallback::name),
                     "far_cap_triangles": s.far_cap_triangles,
                     "exact_facing_fallbacks": s.exact_facing_fallbacks,
                     "timings_ms": {
