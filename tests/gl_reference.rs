@@ -327,6 +327,26 @@ fn compare_cases(label: &str, cases: &[Case]) {
     );
 }
 
+/// The point-light cases draw compact far caps (the default), so llvmpipe checks those; the
+/// light inside the caster keeps the full cap.
+#[test]
+fn point_light_cases_draw_compact_far_caps() {
+    use shadow_volume::volume::{FarCap, FarCapFallback};
+    for mesh in [fixture("bunny.obj"), fixture("elephant.off"), shapes::torus(1.0, 0.35, 48, 24)] {
+        let caster = ShadowCaster::new(&mesh);
+        let bounds = mesh.bounds();
+        let inside = Light::point(bounds.center() + Vec3::new(0.013, 0.021, -0.007) * bounds.size().length() * 0.5);
+        let mut build = |light: &Light| {
+            let mut volume = VolumeBuffers::new();
+            caster.build(light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut volume).unwrap()
+        };
+        let stats = build(&default_light(&bounds));
+        assert_eq!(stats.far_cap, Some(FarCap::Compact), "{stats:?}");
+        let stats = build(&inside.unwrap());
+        assert_eq!((stats.far_cap, stats.far_cap_fallback), (Some(FarCap::Full), Some(FarCapFallback::NotOneSided)));
+    }
+}
+
 #[test]
 fn bunny_volumes_match_llvmpipe() {
     compare_cases("bunny", &cases("bunny", &fixture("bunny.obj"), 160, 120));
