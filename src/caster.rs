@@ -384,8 +384,10 @@ impl ShadowCaster {
             return full(Some(FarCapFallback::NotOneSided));
         };
         let (ids, triangles) = (&mut scratch.cap_ids, &mut scratch.cap_triangles);
-        let fallback = compact_far_cap(self.mesh.positions(), l, normal, &scratch.silhouette, ids, triangles);
-        FarCapPlan { used: Some(FarCap::Compact), fallback, compact: true }
+        match compact_far_cap(self.mesh.positions(), l, normal, &scratch.silhouette, ids, triangles) {
+            Ok(fallback) => FarCapPlan { used: Some(FarCap::Compact), fallback, compact: true },
+            Err(reason) => full(Some(reason)),
+        }
     }
 
     /// The first mesh vertex whose far copy in `indices` (GPU layout) a shader cannot extrude

@@ -336,7 +336,7 @@ fn point_light_cases_draw_compact_far_caps() {
         let caster = ShadowCaster::new(&mesh);
         let bounds = mesh.bounds();
         let inside = Light::point(bounds.center() + Vec3::new(0.013, 0.021, -0.007) * bounds.size().length() * 0.5);
-        let mut build = |light: &Light| {
+        let build = |light: &Light| {
             let mut volume = VolumeBuffers::new();
             caster.build(light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut volume).unwrap()
         };

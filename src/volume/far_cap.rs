@@ -58,6 +58,10 @@ pub enum FarCapFallback {
     SilhouetteCrossing,
     /// Two silhouette vertices lie on one ray from the light: a fan, as for crossings.
     SharedDirection,
+    /// Three silhouette directions lie in one plane through the light (a light in the plane of
+    /// a face, say), which would give the compact cap a triangle of no area: the full cap is
+    /// built.
+    CoplanarDirections,
     /// The projected coordinates are beyond what the triangulation accepts: a fan.
     OutOfRange,
     /// The crate was built without the `compact-caps` feature (no triangulator): a fan.
@@ -73,6 +77,7 @@ impl FarCapFallback {
             FarCapFallback::NotSmaller => "not_smaller",
             FarCapFallback::SilhouetteCrossing => "silhouette_crossing",
             FarCapFallback::SharedDirection => "shared_direction",
+            FarCapFallback::CoplanarDirections => "coplanar_directions",
             FarCapFallback::OutOfRange => "out_of_range",
             FarCapFallback::FeatureDisabled => "feature_disabled",
         }
@@ -81,7 +86,8 @@ impl FarCapFallback {
 
 /// The compact far cap of `silhouette` as mesh-vertex triples (each sent to its far copy), seen
 /// from `light`; `normal` must have every casting direction strictly in front of the light.
-/// The constrained triangulation where it exists, else a fan; returns why it is a fan.
+/// The constrained triangulation where it exists, else a fan (`Ok` with the reason); `Err` when
+/// the full cap must be built.
 pub(crate) fn compact_far_cap(
     positions: &[Vec3],
     light: Vec3,
@@ -89,28 +95,36 @@ pub(crate) fn compact_far_cap(
     silhouette: &[SilhouetteEdge],
     ids: &mut Vec<u32>,
     out: &mut Vec<[u32; 3]>,
-) -> Option<FarCapFallback> {
+) -> Result<Option<FarCapFallback>, FarCapFallback> {
     out.clear();
     ids.clear();
     ids.extend(silhouette.iter().filter(|e| e.multiplicity != 0).flat_map(|e| e.v));
     ids.sort_unstable();
     ids.dedup();
     if ids.is_empty() {
-        return None;
+        return Ok(None);
     }
     #[cfg(feature = "compact-caps")]
-    let reason = match triangulate::triangulate(positions, light, normal, silhouette, ids, out) {
-        Ok(()) => return None,
-        Err(reason) => reason,
-    };
+    let reason = triangulate::triangulate(positions, light, normal, silhouette, ids, out).err();
     #[cfg(not(feature = "compact-caps"))]
     let reason = {
-        let _ = (positions, light, normal);
-        FarCapFallback::FeatureDisabled
+        let _ = normal;
+        Some(FarCapFallback::FeatureDisabled)
     };
-    out.clear();
-    fan(silhouette, ids, out);
-    Some(reason)
+    if reason.is_some() {
+        out.clear();
+        fan(silhouette, ids, out);
+    }
+    // Three directions in one plane with the light (a spoke along an edge, or collinear points
+    // that the projection's rounding spread apart) make a triangle with no area at infinity.
+    // Dropping it would leave a T-junction, keeping it a degenerate triangle: the full cap.
+    let at = |p: DVec3| robust::Coord3D { x: p.x, y: p.y, z: p.z };
+    let l = at(light.as_dvec3());
+    let flat = out.iter().any(|t| {
+        let [a, b, c] = t.map(|i| at(positions[i as usize].as_dvec3()));
+        robust::orient3d(l, a, b, c) == 0.0
+    });
+    if flat { Err(FarCapFallback::CoplanarDirections) } else { Ok(reason) }
 }
 
 /// A fan over each connected part of the silhouette from its first vertex. The triangle
