@@ -497,8 +497,9 @@ fn gpu_layout_refuses_extrusions_its_f32_shader_would_overflow() {
     let (mesh, light) = box_near_f32_max();
     let caster = ShadowCaster::new(&mesh);
     let mut indices = VolumeIndexBuffer::new();
-    let err =
-        caster.build_indices(&light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut indices).unwrap_err();
+    // The full far cap uses every casting face's far copies, the overflowing one among them.
+    let full = VolumeOptions { far_cap: shadow_volume::volume::FarCap::Full, ..Default::default() };
+    let err = caster.build_indices(&light, &full, &mut VolumeScratch::new(), &mut indices).unwrap_err();
     let VolumeBuildError::GpuExtrusionOverflow { vertex } = err else { panic!("{err:?}") };
     let p = mesh.positions()[vertex as usize];
     assert!(!(p - light.homogeneous().truncate()).is_finite(), "vertex {vertex} at {p:?} does not overflow");
