@@ -498,8 +498,9 @@ fn gpu_layout_refuses_extrusions_its_f32_shader_would_overflow() {
     let (mesh, light) = box_near_f32_max();
     let caster = ShadowCaster::new(&mesh);
     let mut indices = VolumeIndexBuffer::new();
-    let err =
-        caster.build_indices(&light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut indices).unwrap_err();
+    // The full far cap uses every casting face's far copies, the overflowing one among them.
+    let full = VolumeOptions { far_cap: shadow_volume::volume::FarCap::Full, ..Default::default() };
+    let err = caster.build_indices(&light, &full, &mut VolumeScratch::new(), &mut indices).unwrap_err();
     let VolumeBuildError::GpuExtrusionOverflow { vertex } = err else { panic!("{err:?}") };
     let p = mesh.positions()[vertex as usize];
     assert!(!(p - light.homogeneous().truncate()).is_finite(), "vertex {vertex} at {p:?} does not overflow");
@@ -586,8 +587,10 @@ fn distance_to_triangle(t: [DVec3; 3], q: DVec3) -> f64 {
 #[test]
 fn finite_far_caps_clear_the_range_after_rounding_to_f32() {
     // Far from the origin, the f32 rounding of far vertices (about 2^-24 of their coordinates)
-    // dwarfs a slack relative to the range: the reach must cover it.
-    for offset in [1e3f32, 1e5, 1e6, 3e7] {
+    // dwarfs a slack relative to the range: the reach must cover it. Offsets stop where f32
+    // still resolves the unit sphere (spacing 0.25 at 2e6; at 3e7 it is 2, the sphere collapses
+    // onto a coarse grid and its faces hold the light in their planes, so nothing casts).
+    for offset in [1e3f32, 1e5, 1e6, 2e6] {
         let light = Light::point(Vec3::new(offset, -offset, 0.5 * offset)).unwrap().with_range(4.0).unwrap();
         let l = light.homogeneous().truncate();
         let sphere = shapes::icosphere(l + Vec3::new(2.5, 0.3, -0.2), 1.0, 2);
@@ -595,7 +598,7 @@ fn finite_far_caps_clear_the_range_after_rounding_to_f32() {
         let options =
             VolumeOptions { extrusion: Extrusion::ToRange, range_cull: RangeCulling::Off, ..Default::default() };
         let volume = build(&caster, &light, options);
-        assert!(volume.ranges().far_cap_indices > 0);
+        assert!(volume.ranges().far_cap_indices > 0, "offset {offset}: no far cap");
         for t in volume.triangles(volume.ranges().far_cap()) {
             let t = t.map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64));
             let d = distance_to_triangle(t, l.as_dvec3());
