@@ -63,7 +63,9 @@ fn volume_scene(
     let indices: Vec<u32> = scene_mesh.triangles().iter().flatten().copied().collect();
     let caps = if method == Method::ZPass { Caps::ZPass } else { Caps::ZFail };
     let mut volume = VolumeBuffers::new();
-    caster.build(light, &VolumeOptions { caps, ..Default::default() }, &mut VolumeScratch::new(), &mut volume).unwrap();
+    // Compact far caps (not the library default), so that llvmpipe checks them too.
+    let options = VolumeOptions { caps, far_cap: shadow_volume::volume::FarCap::Compact, ..Default::default() };
+    caster.build(light, &options, &mut VolumeScratch::new(), &mut volume).unwrap();
     let ranges = volume.ranges();
     let range = if method == Method::ZPass { ranges.zpass() } else { ranges.zfail() };
     let volume_clip = project(vp, volume.vertices());
@@ -196,8 +198,8 @@ fn compare_cases(label: &str, cases: &[Case]) {
     );
 }
 
-/// The point-light cases draw compact far caps (the default), so llvmpipe checks those; the
-/// light inside the caster keeps the full cap.
+/// The point-light cases draw compact far caps (asked for in `volume_scene`), so llvmpipe checks
+/// those; the light inside the caster falls back to the full cap.
 #[test]
 fn point_light_cases_draw_compact_far_caps() {
     use shadow_volume::volume::{FarCap, FarCapFallback};
@@ -207,9 +209,10 @@ fn point_light_cases_draw_compact_far_caps() {
         let inside = Light::point(bounds.center() + Vec3::new(0.013, 0.021, -0.007) * bounds.size().length() * 0.5);
         let build = |light: &Light| {
             let mut volume = VolumeBuffers::new();
-            caster.build(light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut volume).unwrap()
+            let options = VolumeOptions { far_cap: FarCap::Compact, ..Default::default() };
+            caster.build(light, &options, &mut VolumeScratch::new(), &mut volume).unwrap()
         };
-        let stats = build(&default_light(&bounds));
+        let stats = build(&default_light(&bounds).unwrap());
         assert_eq!(stats.far_cap, Some(FarCap::Compact), "{stats:?}");
         let stats = build(&inside.unwrap());
         assert_eq!((stats.far_cap, stats.far_cap_fallback), (Some(FarCap::Full), Some(FarCapFallback::NotOneSided)));

@@ -16,13 +16,18 @@ use crate::mesh::Bounds;
 use crate::silhouette::SilhouetteEdge;
 
 /// Which far cap a z-fail volume for a point light gets.
+///
+/// The default is [`FarCap::Full`]: measured on the fixtures and CGAL scans (`benches/far_cap.rs`),
+/// the compact cap has 0.92–1.00 triangles per silhouette edge (5–16× fewer than the full cap)
+/// but takes 1.2–11× longer to build, so it pays for bakes and upload-bound engines, not for
+/// per-frame rebuilds. `bake` uses compact by default.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum FarCap {
     /// The silhouette loops triangulated: about one triangle per silhouette edge. Falls back to
     /// [`FarCap::Full`] (and says why, see [`FarCapFallback`]) where it does not apply.
-    #[default]
     Compact,
     /// One far triangle per casting face.
+    #[default]
     Full,
 }
 
