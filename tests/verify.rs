@@ -289,3 +289,36 @@ fn a_light_just_inside_the_surface_shadows_everything() {
     assert_eq!(f.truth_shadowed, f.covered, "everything is in shadow: {f:?}");
     assert_eq!(f.gross, 0, "{f:?}");
 }
+
+/// Issue 8 item 13, the gross pixels left at 6000² on the bunny: a light grazing a receiver
+/// (n·l ≈ 0.007) whose segment to the light passes through a fold of the mesh thinner than the
+/// truth's offset ε. The volume shadows those points, rightly (the segment from the surface
+/// point crosses the fold), but the offset occlusion ray passes over the fold and calls them
+/// lit. Here: a plate 1e-4 thick on the ground, the sun 1e-4 rad above the horizon, so the
+/// ground between (H − ε)/1e-4 and H/1e-4 in front of the plate (about 24 px) is such a band.
+#[test]
+fn a_shadow_thinner_than_the_truth_offset_is_not_gross() {
+    let plate = shapes::cuboid(Vec3::new(-1.0, 0.0, 0.0), Vec3::new(1.0, 1e-4, 0.2));
+    let caster = ShadowCaster::new(&plate);
+    let ground = ground_quad(Vec3::ZERO, 6.0, 0.0).unwrap();
+    let sun = Light::directional(Vec3::new(0.1, -1e-4, -1.0)).unwrap();
+    let view = View::look_at(
+        Vec3::new(0.0, 2.0, -0.8),
+        Vec3::new(0.0, 0.0, -0.8),
+        Vec3::Z,
+        45f32.to_radians(),
+        0.05,
+        1e3,
+        ProjectionKind::ReverseZ,
+        1024,
+        1024,
+    );
+    for method in [Method::ZPass, Method::ZFail] {
+        let o = verify(&caster, Some(&ground), &sun, &view, method, Casting::Auto).unwrap();
+        let f = o.figures;
+        assert!(f.truth_shadowed > 10_000, "{method:?}: {f:?}");
+        assert_eq!((f.gross, f.gross_upper_bound), (0, 0), "{method:?}: {f:?}");
+        // The band is there, and it is the exact truth that clears it.
+        assert!(f.false_shadow > 10_000 && f.truth_corrected > 10_000, "{method:?}: {f:?}");
+    }
+}

@@ -242,7 +242,7 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             "figures": {
                 "covered": f.covered, "truth_shadowed": f.truth_shadowed, "shadowed": f.shadowed,
                 "false_shadow": f.false_shadow, "leak": f.leak, "gross": f.gross,
-                "gross_upper_bound": f.gross_upper_bound,
+                "gross_upper_bound": f.gross_upper_bound, "truth_corrected": f.truth_corrected,
                 "false_shadow_percent": f.false_shadow_percent(), "leak_percent": f.leak_percent(),
             },
             "timings_ms": {
@@ -284,10 +284,10 @@ pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
         f.leak,
         f.leak_percent(),
         f.gross,
-        if f.gross_upper_bound > f.gross {
-            format!(" (up to {}: not all refined)", f.gross_upper_bound)
-        } else {
-            String::new()
+        match (f.gross_upper_bound > f.gross, f.truth_corrected) {
+            (true, _) => format!(" (up to {}: not all refined)", f.gross_upper_bound),
+            (false, 0) => String::new(),
+            (false, n) => format!(" ({n} more where the exact truth agrees with the volume)"),
         },
         milliseconds(o.timings.depth_pass),
         milliseconds(o.timings.volume_pass),

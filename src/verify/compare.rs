@@ -210,6 +210,13 @@ pub struct Figures {
     /// out): the true gross count lies in `gross..=gross_upper_bound`. Equal to `gross` when
     /// every candidate was refined; [`compare`] sets both to its candidate count.
     pub gross_upper_bound: usize,
+    /// Candidates that the truth image got wrong: at the pixel centre the exact segment test
+    /// (see [`TruthSampler::exact_occlusion`](super::truth::TruthSampler::exact_occlusion))
+    /// agrees with the mask, where the offset rule of the truth image did not (a grazing light
+    /// skimming a sliver of the mesh thinner than the offset). Neither gross nor counted in
+    /// `gross_upper_bound`; still counted in `false_shadow` or `leak`. Set by
+    /// [`crate::verify::run`] only.
+    pub truth_corrected: usize,
 }
 
 impl Figures {

@@ -274,7 +274,9 @@ pub fn figures_against_truth(
 }
 
 /// Pixel centres 1 px apart cannot see a truth boundary around a sliver narrower than a pixel.
-/// Before a candidate counts as gross, truth is sampled over the square within 1 px of it at
+/// Before a candidate counts as gross, its centre is re-decided by
+/// [`TruthSampler::sample_exact`] (a candidate the truth image got wrong is counted in
+/// `figures.truth_corrected` instead), and truth is sampled over the square within 1 px of it at
 /// [`GROSS_SAMPLE_STEP`]; any sample that differs from the centre clears it. Every candidate
 /// is refined while the budget ([`MIN_REFINE_SAMPLES`]) lasts; the rest stay unproven.
 ///
@@ -291,33 +293,42 @@ pub fn refine_gross(
     let candidates: Vec<usize> = (0..gross.len()).filter(|&i| gross[i]).collect();
     let offsets = refine_offsets();
     let budget = gross.len().max(MIN_REFINE_SAMPLES);
-    // (near a boundary, samples taken) for one candidate.
-    let refine = |&i: &usize| -> (bool, usize) {
+    // What one candidate turned out as, and the samples it took. Truth here is the exact
+    // sampler's: the centre first (the truth image may be wrong there), then the square.
+    let refine = |&i: &usize| -> (Refined, usize) {
         let (cx, cy) = ((i % width) as f32 + 0.5, (i / width) as f32 + 0.5);
+        let truth_at = |fx: f32, fy: f32| {
+            let p = sampler.sample_exact(fx, fy);
+            p.covered.then_some(p.shadowed)
+        };
+        let centre = truth_at(cx, cy);
+        if centre != truth_mask[i] {
+            return (Refined::TruthCorrected, 1);
+        }
         for (n, &(dx, dy)) in offsets.iter().enumerate() {
-            let p = sampler.sample(cx + f32::from(dx) * GROSS_SAMPLE_STEP, cy + f32::from(dy) * GROSS_SAMPLE_STEP);
-            if p.covered.then_some(p.shadowed) != truth_mask[i] {
-                return (true, n + 1);
+            if truth_at(cx + f32::from(dx) * GROSS_SAMPLE_STEP, cy + f32::from(dy) * GROSS_SAMPLE_STEP) != centre {
+                return (Refined::NearBoundary, n + 2);
             }
         }
-        (false, offsets.len())
+        (Refined::Gross, offsets.len() + 1)
     };
-    let (mut spent, mut refined, mut proven) = (0, 0, 0);
+    let (mut spent, mut refined, mut proven, mut corrected) = (0, 0, 0, 0);
     for chunk in candidates.chunks(REFINE_CHUNK) {
         if spent >= budget {
             break;
         }
         #[cfg(feature = "parallel")]
-        let results: Vec<(bool, usize)> = {
+        let results: Vec<(Refined, usize)> = {
             use rayon::prelude::*;
             chunk.par_iter().map(refine).collect()
         };
         #[cfg(not(feature = "parallel"))]
-        let results: Vec<(bool, usize)> = chunk.iter().map(refine).collect();
-        for (&i, (near_boundary, samples)) in chunk.iter().zip(results) {
+        let results: Vec<(Refined, usize)> = chunk.iter().map(refine).collect();
+        for (&i, (outcome, samples)) in chunk.iter().zip(results) {
             spent += samples;
-            gross[i] = !near_boundary;
-            proven += usize::from(!near_boundary);
+            gross[i] = outcome == Refined::Gross;
+            proven += usize::from(outcome == Refined::Gross);
+            corrected += usize::from(outcome == Refined::TruthCorrected);
         }
         refined += chunk.len();
     }
@@ -327,6 +338,17 @@ pub fn refine_gross(
     }
     figures.gross = proven;
     figures.gross_upper_bound = proven + (candidates.len() - refined);
+    figures.truth_corrected = corrected;
+}
+
+/// What [`refine_gross`] made of one candidate.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Refined {
+    Gross,
+    /// Truth differs within 1 px.
+    NearBoundary,
+    /// The exact truth at the centre agrees with the mask.
+    TruthCorrected,
 }
 
 /// The sample offsets of [`refine_gross`], in units of [`GROSS_SAMPLE_STEP`] within ±1 px,

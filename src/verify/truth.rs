@@ -433,6 +433,19 @@ impl RayScene {
         best.map(|(t, barycentrics, slot)| Hit { t: query.to_caller(t), triangle: self.slot_ids[slot], barycentrics })
     }
 
+    /// Every triangle whose padded box the segment `origin + t · dir`, `0 <= t <= 1`, `origin`
+    /// already scaled, may pass through (a superset of those it meets, rounding included).
+    fn collect_along(&self, origin: Vec3, dir: Vec3, out: &mut Vec<u32>) {
+        let Some(query) = Query::new(origin, dir, 1.0, 1.0) else { return };
+        if self.slots.is_empty() {
+            return;
+        }
+        self.bvh.ray_traverse_miss(query.traversal, |_, slot| {
+            out.push(self.slot_ids[slot]);
+            f32::INFINITY
+        });
+    }
+
     /// Whether any triangle meets the ray `origin + t * dir` with `t_min <= t <= t_max`. Stops
     /// at the first hit found.
     pub fn occluded(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> bool {
@@ -527,6 +540,11 @@ impl TruthParams {
 /// line through the homogeneous near point `P` and mid-depth point `Q`: it needs no difference
 /// of two nearby divided points, so a near plane at 1e-10 loses no precision.
 fn pixel_ray(inverse: &DMat4, params: &TruthParams, fx: f32, fy: f32) -> Option<PixelRay> {
+    pixel_ray_f64(inverse, params, fx, fy).map(|(ray, _, _)| ray)
+}
+
+/// [`pixel_ray`] with its origin and unit direction in f64 as well.
+fn pixel_ray_f64(inverse: &DMat4, params: &TruthParams, fx: f32, fy: f32) -> Option<(PixelRay, DVec3, DVec3)> {
     let nx = 2.0 * f64::from(fx) / f64::from(params.width) - 1.0;
     let ny = 1.0 - 2.0 * f64::from(fy) / f64::from(params.height);
     let (lo, hi) = params.depth_range.ends();
@@ -547,8 +565,13 @@ fn pixel_ray(inverse: &DMat4, params: &TruthParams, fx: f32, fy: f32) -> Option<
     let t_far = (far.truncate() / far.w - origin).dot(direction) as f32;
     let same_side = far.w != 0.0 && far.w.signum() == near.w.signum();
     let t_max = if same_side && t_far.is_finite() && t_far > 0.0 { t_far } else { f32::INFINITY };
+    let (origin_f64, direction_f64) = (origin, direction);
     let (origin, direction) = (origin.as_vec3(), direction.as_vec3());
-    (origin.is_finite() && direction != Vec3::ZERO).then_some(PixelRay { origin, direction, t_max })
+    (origin.is_finite() && direction != Vec3::ZERO).then_some((
+        PixelRay { origin, direction, t_max },
+        origin_f64,
+        direction_f64,
+    ))
 }
 
 /// One pixel of a [`TruthImage`].
@@ -768,6 +791,68 @@ impl<'a> TruthSampler<'a> {
         self.shade(pixel_ray(&self.inverse, &self.params, fx, fy))
     }
 
+    /// [`TruthSampler::sample`] with the occlusion of a lit-side point re-decided by
+    /// [`TruthSampler::exact_occlusion`] wherever that is decided. Slower (a second traversal
+    /// and f64 tests), so only the refinement of gross candidates uses it.
+    pub fn sample_exact(&self, fx: f32, fy: f32) -> TruthPixel {
+        let Some((ray, origin, direction)) = pixel_ray_f64(&self.inverse, &self.params, fx, fy) else {
+            return TruthPixel::EMPTY;
+        };
+        let mut pixel = self.shade(Some(ray));
+        if let Some(triangle) = pixel.triangle.filter(|_| !pixel.back_facing_light) {
+            if let Some(shadowed) = self.exact_occlusion(origin, direction, triangle) {
+                pixel.shadowed = shadowed;
+            }
+        }
+        pixel
+    }
+
+    /// Whether the segment from the exact surface point of the ray `origin + t · direction`
+    /// (world space, f64) on `triangle` to the light crosses another triangle, decided in f64
+    /// with an error bound: `Some` when every nearby triangle is clearly crossed or clearly
+    /// missed, `None` when one is within the bound.
+    ///
+    /// The offset rule of [`shadow_truth`] starts occlusion rays ε off the surface. When the
+    /// light grazes the surface, the segment from the surface point can pass through a sliver
+    /// of the mesh thinner than ε (a fold a few pixels long on the bunny at 6000²) that the
+    /// offset ray passes over: the volume is right there and the offset truth is not.
+    pub fn exact_occlusion(&self, origin: DVec3, direction: DVec3, triangle: u32) -> Option<bool> {
+        let scene = self.scene;
+        let origin = origin * f64::from(scene.scale);
+        let [a, b, c] = scene.scaled_triangle(triangle)?.map(Vec3::as_dvec3);
+        let normal = (b - a).cross(c - a);
+        let denominator = normal.dot(direction);
+        if denominator == 0.0 {
+            return None;
+        }
+        let point = origin + direction * (normal.dot(a - origin) / denominator);
+        // The rounding of the intersection, generously: it grows as the view ray grazes.
+        let point_error =
+            1e-14 * (origin.length() + point.length() + normal.length() * (a - origin).length() / denominator.abs());
+        let light = self.light.truncate().as_dvec3();
+        let end = if self.light.w == 0.0 {
+            // Beyond every triangle of the scene.
+            point + light.normalize() * 4.0 * f64::from(scene.diagonal + scene.magnitude)
+        } else {
+            light
+        };
+        if !point.is_finite() || !end.is_finite() || point_error.is_nan() {
+            return None;
+        }
+        let mut nearby = Vec::new();
+        scene.collect_along(point.as_vec3(), (end - point).as_vec3(), &mut nearby);
+        let mut verdict = Some(false);
+        for id in nearby.into_iter().filter(|&id| id != triangle) {
+            let t = scene.scaled_triangle(id)?.map(Vec3::as_dvec3);
+            match crosses_f64(point, end, t, point_error) {
+                Some(true) => return Some(true),
+                Some(false) => {}
+                None => verdict = None,
+            }
+        }
+        verdict
+    }
+
     fn shade(&self, ray: Option<PixelRay>) -> TruthPixel {
         let scene = self.scene;
         let Some(ray) = ray else { return TruthPixel::EMPTY };
@@ -829,6 +914,30 @@ fn crosses(s: Vec3, l: Vec3, [a, b, c]: [Vec3; 3]) -> bool {
     }
     let edges = [sign(s, l, a, b), sign(s, l, b, c), sign(s, l, c, a)];
     edges.iter().all(|&e| e >= 0) || edges.iter().all(|&e| e <= 0)
+}
+
+/// [`crosses`] in f64 for a segment start `s` known within `s_error`: `None` when a sign is
+/// within its error bound.
+fn crosses_f64(s: DVec3, l: DVec3, [a, b, c]: [DVec3; 3], s_error: f64) -> Option<bool> {
+    // The signed volume of (p, q, r, t) and its sign, if it is clear of the rounding (a
+    // relative 1e-13 of the product of the edge lengths) and of moving `s` by `s_error`.
+    let sign = |p: DVec3, q: DVec3, r: DVec3, t: DVec3| -> Option<i8> {
+        let (u, v, w) = (p - t, q - t, r - t);
+        let volume = u.dot(v.cross(w));
+        let (lu, lv, lw) = (u.length(), v.length(), w.length());
+        let bound = 1e-13 * lu * lv * lw + 4.0 * s_error * (lu * lv + lv * lw + lw * lu);
+        (volume.abs() > bound).then_some(if volume > 0.0 { 1 } else { -1 })
+    };
+    let (at_s, at_l) = (sign(a, b, c, s)?, sign(a, b, c, l)?);
+    if at_s == at_l {
+        return Some(false);
+    }
+    let edges = [sign(s, l, a, b), sign(s, l, b, c), sign(s, l, c, a)];
+    let clear: Vec<i8> = edges.iter().flatten().copied().collect();
+    if clear.iter().any(|&e| e > 0) && clear.iter().any(|&e| e < 0) {
+        return Some(false);
+    }
+    (clear.len() == 3).then_some(true)
 }
 
 /// robust's orient3d: positive when `d` lies below the plane of the counter-clockwise `a b c`
