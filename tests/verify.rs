@@ -219,7 +219,8 @@ fn every_gross_candidate_is_refined() {
 
 /// Issue 8 item 14: primary rays were rebuilt from points a near-plane distance apart in f32,
 /// so a near plane at 1e-5 striped the truth (4338 gross) and 1e-6 ruined it. The truth must
-/// not depend on the near plane.
+/// not depend on the near plane. What fixed it is the unprojection in f64 (`pixel_ray`):
+/// unprojecting in f32 again, with everything else kept, gives 56 gross at near 1e-5 here.
 #[test]
 fn a_tiny_near_plane_changes_nothing() {
     // The reproduction: the bunny on its default ground under its default light.

@@ -535,10 +535,12 @@ impl TruthParams {
     }
 }
 
-/// [`TruthParams::pixel_ray_at`] with the inverse matrix in f64. The points are unprojected and
-/// divided in f64, and the direction is the Plücker direction `P.w · Q.xyz − Q.w · P.xyz` of the
-/// line through the homogeneous near point `P` and mid-depth point `Q`: it needs no difference
-/// of two nearby divided points, so a near plane at 1e-10 loses no precision.
+/// [`TruthParams::pixel_ray_at`] with the inverse matrix in f64. The points are unprojected in
+/// f64: the near and mid-depth points lie a near-plane distance apart, so in f32 their
+/// difference kept no digits at near = 1e-5 (striped truth). The direction is the Plücker
+/// direction `P.w · Q.xyz − Q.w · P.xyz` of the homogeneous near point `P` and mid-depth point
+/// `Q`; it cancels like the difference of the divided points would (f64 keeps about 16 − log10
+/// (eye distance / near) digits), so it is the f64 unprojection that matters.
 fn pixel_ray(inverse: &DMat4, params: &TruthParams, fx: f32, fy: f32) -> Option<PixelRay> {
     pixel_ray_f64(inverse, params, fx, fy).map(|(ray, _, _)| ray)
 }
@@ -799,10 +801,10 @@ impl<'a> TruthSampler<'a> {
             return TruthPixel::EMPTY;
         };
         let mut pixel = self.shade(Some(ray));
-        if let Some(triangle) = pixel.triangle.filter(|_| !pixel.back_facing_light) {
-            if let Some(shadowed) = self.exact_occlusion(origin, direction, triangle) {
-                pixel.shadowed = shadowed;
-            }
+        if let Some(triangle) = pixel.triangle.filter(|_| !pixel.back_facing_light)
+            && let Some(shadowed) = self.exact_occlusion(origin, direction, triangle)
+        {
+            pixel.shadowed = shadowed;
         }
         pixel
     }
