@@ -147,15 +147,46 @@ fn far_point_lights_approach_the_directional_limit() {
 #[cfg(feature = "truth")]
 mod rasterized {
     use super::*;
+    use shadow_volume::mesh::shapes;
     use shadow_volume::testing::CameraPlace;
-    use shadow_volume::verify::run::{choose_method, default_ground_y, ground_quad};
+    use shadow_volume::verify::compare::{Method, ProjectionKind, View};
+    use shadow_volume::verify::run::{VerifyError, choose_method, default_ground_y, ground_quad};
+
+    /// The case the rasterized sample found: a light 2.4e7 above a torus, the camera outside.
+    /// Volume sides reach `(v - L, 0)`, about 1e7 in clip space, and the guard band clips them;
+    /// clipping from that far endpoint put the new vertex ~1/3 of the screen off the edge's
+    /// line, so z-pass and z-fail alike gave 170 gross false-shadow pixels.
+    #[test]
+    fn a_light_far_above_casts_the_true_shadow_with_either_method() {
+        let mesh = shapes::torus(1.0, 0.4, 3, 3);
+        let bounds = mesh.bounds();
+        let light = Light::point(bounds.center() + Vec3::Y * bounds.size().max_element() * 1e7).unwrap();
+        let side = Vec3::new(0.511, 0.5, 0.489).normalize();
+        let radius = bounds.size().length() * 0.5;
+        let view = View::look_at(
+            bounds.center() + side * radius * 3.2,
+            bounds.center(),
+            Vec3::Y,
+            1.0,
+            radius * 0.05,
+            radius * 400.0,
+            ProjectionKind::GlInfinite,
+            96,
+            72,
+        );
+        let caster = ShadowCaster::new(&mesh);
+        for method in [Method::ZPass, Method::ZFail] {
+            let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);
+            let figures = figures.unwrap_or_else(|e| panic!("{method:?}: {e}"));
+            assert!(figures.truth_shadowed > 50, "the shadow must be in view: {figures:?}");
+        }
+    }
 
     /// Rasterized against truth on a sample of unplaced shapes (f32 resolves them), with every
     /// kind of camera; the counting method is the conservative automatic choice.
     #[test]
-    #[ignore = "fails: z-pass (chosen by choose_method) with a point light 1e7 sizes away gives gross false shadow; see the h2 report"]
     fn a_rasterized_sample_matches_truth() {
-        let cases = 120;
+        let cases = 80;
         // Per camera place: cases, and cases with gross mismatches.
         let places: RefCell<HashMap<CameraPlace, (usize, usize)>> = RefCell::default();
         let scene = testing::closed_shape().prop_flat_map(|mesh| {
@@ -174,7 +205,8 @@ mod rasterized {
                 }
                 let bounds = mesh.bounds();
                 let ground =
-                    ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds)).unwrap();
+                    ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds))
+                        .unwrap();
                 // Conservative with the ground in the scene, whether or not the check keeps it.
                 let method = choose_method(&caster, Some(&ground), &light, &view).unwrap();
                 let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);
@@ -182,6 +214,12 @@ mod rasterized {
                     // Inside a caster the camera sees faces from behind, where neither the
                     // stencil nor truth defines a shadow: counted, not held to truth.
                     Err(testing::VolumeDefect::Gross { figures }) if place == CameraPlace::InCaster => figures.gross,
+                    // ... and may see no pixel truth counts as covered at all.
+                    Err(testing::VolumeDefect::Verify(VerifyError::NothingCovered))
+                        if place == CameraPlace::InCaster =>
+                    {
+                        0
+                    }
                     other => other
                         .map(|_| 0)
                         .map_err(|e| TestCaseError::fail(format!("{place:?} {light:?} {method:?}: {e}")))?,

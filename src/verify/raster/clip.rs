@@ -121,9 +121,12 @@ impl Clipper {
     }
 }
 
-/// One Sutherland–Hodgman step. The new point on a crossing edge is always computed from the
-/// outside endpoint towards the inside one, so it does not depend on the direction a triangle
-/// walks the edge: neighbours sharing the edge get bit-identical points.
+/// One Sutherland–Hodgman step. The new point on a crossing edge is computed from the endpoint
+/// nearer the plane (the outside one on a tie, as Mesa's clipper always does): stepping the
+/// short way keeps it on the edge's line when the other endpoint is orders of magnitude larger,
+/// as a volume side reaching `(v - L, 0)` for a light 1e7 away is. The choice depends only on
+/// the two endpoints, not on the direction a triangle walks the edge, so neighbours sharing the
+/// edge get bit-identical points.
 fn clip_plane(input: &Polygon, output: &mut Polygon, plane: Plane) {
     output.len = 0;
     let n = input.len;
@@ -135,9 +138,11 @@ fn clip_plane(input: &Polygon, output: &mut Polygon, plane: Plane) {
         if prev_in != cur_in {
             let (out, d_out, inside, d_in) =
                 if cur_in { (prev, d_prev, cur, d_cur) } else { (cur, d_cur, prev, d_prev) };
-            // d_out < 0 <= d_in, so the denominator is negative and t is in (0, 1].
-            let t = d_out / (d_out - d_in);
-            output.vertices[output.len] = out + (inside - out) * t;
+            let ((from, d_from), (to, d_to)) =
+                if d_in < -d_out { ((inside, d_in), (out, d_out)) } else { ((out, d_out), (inside, d_in)) };
+            // d_out < 0 <= d_in: the signs differ, so t, from the nearer end, is in [0, 1/2].
+            let t = d_from / (d_from - d_to);
+            output.vertices[output.len] = from + (to - from) * t;
             output.len += 1;
         }
         if cur_in {
@@ -169,6 +174,27 @@ mod tests {
         let new1: Vec<_> = p1.iter().filter(|v| !tri1.contains(v)).collect();
         let new2: Vec<_> = p2.iter().filter(|v| !tri2.contains(v)).collect();
         assert!(new1.iter().any(|v| new2.contains(v)), "{p1:?} vs {p2:?}");
+    }
+
+    /// A shadow-volume side reaching a point at infinity `(d, 0)` comes out of the projection
+    /// with coordinates as large as `d` (1e7 for a light 1e7 away). Scaling a homogeneous point
+    /// keeps the point it denotes, so clipping must give the same window positions either way.
+    #[test]
+    fn clipping_an_edge_to_a_huge_vertex_keeps_its_line() {
+        let clipper = Clipper::new(ClipControl::ZeroToOne, false);
+        let (a, b) = (Vec4::new(0.3, 0.2, 0.5, 2.0), Vec4::new(-0.4, 0.1, 0.5, 2.0));
+        // Below the bottom of the guard band (y = -3w), so every side reaching it is clipped.
+        let direction = Vec4::new(0.1, -3.0, 0.5, 1.0);
+        let window = |scale: f32| match clipper.clip(&[a, b, direction * scale]) {
+            Clipped::Polygon(p) => p.vertices[..p.len].iter().map(|v| v.truncate() / v.w).collect::<Vec<_>>(),
+            other => panic!("expected a polygon, got {other:?}"),
+        };
+        let (unit, huge) = (window(1.0), window(3e7));
+        assert_eq!(unit.len(), huge.len());
+        for (u, h) in unit.iter().zip(&huge) {
+            // 1e-5 of the viewport is well under 1/256 px on any framebuffer up to 16384 px.
+            assert!((*u - *h).abs().max_element() < 1e-5, "{unit:?} vs {huge:?}");
+        }
     }
 
     #[test]

@@ -10,8 +10,9 @@
 //!   `z >= -w` for [`ClipControl::NegOneToOne`]), the far plane `z <= w` (both inclusive, and both
 //!   skipped with depth clamp), a guard band `|x|, |y| <= GUARD_BAND · w` for the sides, and
 //!   `w >= W_MIN` so nothing is divided by a `w` near zero. A new vertex on an edge is computed
-//!   from the edge's outside endpoint towards its inside endpoint, as Mesa's clipper does, so two
-//!   triangles sharing the edge get the same point.
+//!   from the endpoint nearer the plane (Mesa's clipper always starts from the outside one,
+//!   which loses the edge's line when that endpoint is ~1e7 times larger, as volume sides to a
+//!   far light's `(v - L, 0)` are), so two triangles sharing the edge get the same point.
 //! - The viewport is the whole framebuffer and the depth range is `[0, 1]`. GL window
 //!   coordinates have y going up; image row 0 is the top, so GL window row `j` is image row
 //!   `height - 1 - j`. Fragment depth is `z/w` (`ZeroToOne`) or `(z/w + 1)/2` (`NegOneToOne`),
