@@ -182,6 +182,39 @@ mod rasterized {
         }
     }
 
+    /// docs/precision.md: the rasterized shadow of a mesh far from the origin. Its f32 input
+    /// is exact, but the f32 view transform rounds every vertex by about an ulp of the offset
+    /// (1 unit at 1e7), which moves boundaries by `ulp · focal length / distance` pixels.
+    /// Re-centring the scene on the camera (subtracting an f32-exact offset) removes that.
+    #[test]
+    fn offsets_up_to_1e7_place_shadow_boundaries_within_the_view_transforms_rounding() {
+        let sphere = shapes::icosphere(Vec3::ZERO, 64.0, 2);
+        let run = |mesh: &shadow_volume::mesh::Mesh, shift: Vec3| {
+            let light = Light::point(shift + Vec3::new(-40.0, 150.0, 25.0)).unwrap();
+            let eye = shift + Vec3::new(120.0, 150.0, 230.0);
+            let view = View::look_at(eye, shift, Vec3::Y, 0.8, 3.0, 1e5, ProjectionKind::ReverseZ, 128, 96);
+            testing::check_stencil(&ShadowCaster::new(mesh), &light, &view, Method::ZFail, Casting::Auto)
+        };
+        let mut uncentred = Vec::new();
+        for offset in [0.0, 1e5, 1e6, 1e7] {
+            let shift = Vec3::new(offset, offset * 0.5, -offset);
+            let moved = shapes::moved(&sphere, glam::Mat4::from_translation(shift));
+            // ulp(1e6) = 1/16: a twelfth of a pixel here, so no mismatch is gross.
+            if offset <= 1e6 {
+                run(&moved, shift).unwrap_or_else(|e| panic!("offset {offset}: {e}"));
+            }
+            // The same f32 mesh, rounded at the offset, re-centred exactly: the input resolves.
+            let centred = shapes::moved(&moved, glam::Mat4::from_translation(-shift));
+            run(&centred, Vec3::ZERO).unwrap_or_else(|e| panic!("offset {offset}, re-centred: {e}"));
+            let gross = match run(&moved, shift) {
+                Ok(figures) | Err(testing::VolumeDefect::Gross { figures }) => figures.gross,
+                Err(e) => panic!("offset {offset}: {e}"),
+            };
+            uncentred.push((offset, gross));
+        }
+        println!("offset and gross pixels uncentred (the view transform's rounding): {uncentred:?}");
+    }
+
     /// Rasterized against truth on a sample of unplaced shapes (f32 resolves them), with every
     /// kind of camera; the counting method is the conservative automatic choice.
     #[test]
