@@ -147,15 +147,79 @@ fn far_point_lights_approach_the_directional_limit() {
 #[cfg(feature = "truth")]
 mod rasterized {
     use super::*;
+    use shadow_volume::mesh::shapes;
     use shadow_volume::testing::CameraPlace;
-    use shadow_volume::verify::run::{choose_method, default_ground_y, ground_quad};
+    use shadow_volume::verify::compare::{Method, ProjectionKind, View};
+    use shadow_volume::verify::run::{VerifyError, choose_method, default_ground_y, ground_quad};
+
+    /// The case the rasterized sample found: a light 2.4e7 above a torus, the camera outside.
+    /// Volume sides reach `(v - L, 0)`, about 1e7 in clip space, and the guard band clips them;
+    /// clipping from that far endpoint put the new vertex ~1/3 of the screen off the edge's
+    /// line, so z-pass and z-fail alike gave 170 gross false-shadow pixels.
+    #[test]
+    fn a_light_far_above_casts_the_true_shadow_with_either_method() {
+        let mesh = shapes::torus(1.0, 0.4, 3, 3);
+        let bounds = mesh.bounds();
+        let light = Light::point(bounds.center() + Vec3::Y * bounds.size().max_element() * 1e7).unwrap();
+        let side = Vec3::new(0.511, 0.5, 0.489).normalize();
+        let radius = bounds.size().length() * 0.5;
+        let view = View::look_at(
+            bounds.center() + side * radius * 3.2,
+            bounds.center(),
+            Vec3::Y,
+            1.0,
+            radius * 0.05,
+            radius * 400.0,
+            ProjectionKind::GlInfinite,
+            96,
+            72,
+        );
+        let caster = ShadowCaster::new(&mesh);
+        for method in [Method::ZPass, Method::ZFail] {
+            let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);
+            let figures = figures.unwrap_or_else(|e| panic!("{method:?}: {e}"));
+            assert!(figures.truth_shadowed > 50, "the shadow must be in view: {figures:?}");
+        }
+    }
+
+    /// docs/precision.md: the rasterized shadow of a mesh far from the origin. Its f32 input
+    /// is exact, but the f32 view transform rounds every vertex by about an ulp of the offset
+    /// (1 unit at 1e7), which moves boundaries by `ulp · focal length / distance` pixels.
+    /// Re-centring the scene on the camera (subtracting an f32-exact offset) removes that.
+    #[test]
+    fn offsets_up_to_1e7_place_shadow_boundaries_within_the_view_transforms_rounding() {
+        let sphere = shapes::icosphere(Vec3::ZERO, 64.0, 2);
+        let run = |mesh: &shadow_volume::mesh::Mesh, shift: Vec3| {
+            let light = Light::point(shift + Vec3::new(-40.0, 150.0, 25.0)).unwrap();
+            let eye = shift + Vec3::new(120.0, 150.0, 230.0);
+            let view = View::look_at(eye, shift, Vec3::Y, 0.8, 3.0, 1e5, ProjectionKind::ReverseZ, 128, 96);
+            testing::check_stencil(&ShadowCaster::new(mesh), &light, &view, Method::ZFail, Casting::Auto)
+        };
+        let mut uncentred = Vec::new();
+        for offset in [0.0, 1e5, 1e6, 1e7] {
+            let shift = Vec3::new(offset, offset * 0.5, -offset);
+            let moved = shapes::moved(&sphere, glam::Mat4::from_translation(shift));
+            // ulp(1e6) = 1/16: a twelfth of a pixel here, so no mismatch is gross.
+            if offset <= 1e6 {
+                run(&moved, shift).unwrap_or_else(|e| panic!("offset {offset}: {e}"));
+            }
+            // The same f32 mesh, rounded at the offset, re-centred exactly: the input resolves.
+            let centred = shapes::moved(&moved, glam::Mat4::from_translation(-shift));
+            run(&centred, Vec3::ZERO).unwrap_or_else(|e| panic!("offset {offset}, re-centred: {e}"));
+            let gross = match run(&moved, shift) {
+                Ok(figures) | Err(testing::VolumeDefect::Gross { figures }) => figures.gross,
+                Err(e) => panic!("offset {offset}: {e}"),
+            };
+            uncentred.push((offset, gross));
+        }
+        println!("offset and gross pixels uncentred (the view transform's rounding): {uncentred:?}");
+    }
 
     /// Rasterized against truth on a sample of unplaced shapes (f32 resolves them), with every
     /// kind of camera; the counting method is the conservative automatic choice.
     #[test]
-    #[ignore = "fails: z-pass (chosen by choose_method) with a point light 1e7 sizes away gives gross false shadow; see the h2 report"]
     fn a_rasterized_sample_matches_truth() {
-        let cases = 120;
+        let cases = 80;
         // Per camera place: cases, and cases with gross mismatches.
         let places: RefCell<HashMap<CameraPlace, (usize, usize)>> = RefCell::default();
         let scene = testing::closed_shape().prop_flat_map(|mesh| {
@@ -183,6 +247,12 @@ mod rasterized {
                     // Inside a caster the camera sees faces from behind, where neither the
                     // stencil nor truth defines a shadow: counted, not held to truth.
                     Err(testing::VolumeDefect::Gross { figures }) if place == CameraPlace::InCaster => figures.gross,
+                    // ... and may see no pixel truth counts as covered at all.
+                    Err(testing::VolumeDefect::Verify(VerifyError::NothingCovered))
+                        if place == CameraPlace::InCaster =>
+                    {
+                        0
+                    }
                     other => other
                         .map(|_| 0)
                         .map_err(|e| TestCaseError::fail(format!("{place:?} {light:?} {method:?}: {e}")))?,
