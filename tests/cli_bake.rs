@@ -177,6 +177,23 @@ fn shards_merge_to_the_unsharded_bake() {
     }
 }
 
+#[test]
+fn merge_keeps_a_zpass_and_a_zfail_bake_of_one_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let bunny = fixture("bunny.obj");
+    let (zpass, zfail) = (dir.path().join("zpass.svol"), dir.path().join("zfail.svol"));
+    ok(&["bake", s(&bunny), "--light", "point:0,2,0", "--caps", "zpass", "-o", s(&zpass), "--quiet"]);
+    ok(&["bake", s(&bunny), "--light", "point:0,2,0", "--caps", "zfail", "-o", s(&zfail), "--quiet"]);
+    let merged = dir.path().join("merged.svol");
+    ok(&["merge", s(&merged), s(&zpass), s(&zfail)]);
+    let file = SvolFile::open(&merged).unwrap();
+    let caps: Vec<Caps> = file.entries().map(|e| e.options().caps).collect();
+    assert_eq!(caps, [Caps::ZPass, Caps::ZFail]);
+    // The same options twice are still one entry baked twice.
+    let out = run(&["merge", s(&merged), s(&zpass), s(&zpass)]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+}
+
 /// Every variable `--shard auto` reads, cleared in the children so the test's own environment
 /// (a CI job inside a scheduler) cannot leak in.
 const SCHEDULER_VARS: [&str; 7] = [

@@ -1,6 +1,7 @@
 //! `shadow-volume merge OUT.svol IN1.svol IN2.svol ... [--json]`: joins bakes (for example the
 //! shards of `bake --shard`) into one file, written atomically. Every input is validated in full
-//! first; a (mesh, light) pair baked twice is refused, since a loader would only ever find one.
+//! first; a (mesh, light, options) entry baked twice is refused, since a loader would only ever
+//! find one. A z-pass and a z-fail bake of one light are different entries and both kept.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -9,7 +10,7 @@ use std::process::ExitCode;
 use clap::Args;
 use serde_json::json;
 use shadow_volume::Light;
-use shadow_volume::bake::svol::{EntryToWrite, SvolFile, SvolWriter};
+use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolFile, SvolWriter};
 
 use super::CliError;
 
@@ -25,9 +26,10 @@ pub struct MergeArgs {
     json: bool,
 }
 
-/// What identifies an entry: the mesh hash and the light's bits, range included.
-fn key(mesh_hash: u64, light: &Light) -> (u64, [u32; 4], Option<u32>) {
-    (mesh_hash, light.homogeneous().to_array().map(f32::to_bits), light.range().map(f32::to_bits))
+/// What identifies an entry: the mesh hash, the light's bits (range included) and the options
+/// it was baked with.
+fn key(mesh_hash: u64, light: &Light, options: BakeOptions) -> (u64, [u32; 4], Option<u32>, BakeOptions) {
+    (mesh_hash, light.homogeneous().to_array().map(f32::to_bits), light.range().map(f32::to_bits), options)
 }
 
 pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
@@ -49,10 +51,10 @@ pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
     for (f, file) in files.iter().enumerate() {
         for entry in file.entries() {
             let light = entry.light();
-            if let Some((g, j)) = seen.insert(key(entry.mesh_hash(), &light), (f, entry.index())) {
+            if let Some((g, j)) = seen.insert(key(entry.mesh_hash(), &light, entry.options()), (f, entry.index())) {
                 let l = light.homogeneous();
                 return Err(CliError(format!(
-                    "input {} ({}) entry {} duplicates input {} ({}) entry {j}: both hold mesh {:#018x} and light ({}, {}, {}, {}){}; drop one input, or bake disjoint lights (bake --shard)",
+                    "input {} ({}) entry {} duplicates input {} ({}) entry {j}: both hold mesh {:#018x}, light ({}, {}, {}, {}){} and options {:?}; drop one input, or bake disjoint lights (bake --shard)",
                     f + 1,
                     args.inputs[f].display(),
                     entry.index(),
@@ -64,6 +66,7 @@ pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
                     l.z,
                     l.w,
                     light.range().map(|r| format!(" range {r}")).unwrap_or_default(),
+                    entry.options(),
                 )));
             }
         }

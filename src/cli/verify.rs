@@ -1,4 +1,4 @@
-//! `shadow-volume verify <MESH> [--light ...] [--camera ...] [--size WxH] [--method ...]
+//! `shadow-volume verify <MESH> [--light ...]... [--camera ...] [--size WxH] [--method ...]
 //! [--projection ...] [--far F] [--range R] [--finite-extrusion] [--two-sided] [--no-ground]
 //! [--png OUT] [--stencil-out FILE] [--json] [--max-gross N]`
 
@@ -13,6 +13,7 @@ use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind, View};
+use shadow_volume::verify::raster::{MAX_DIMENSION, MAX_PIXELS};
 use shadow_volume::verify::run::{
     VerifyOutcome, bounds_radius, choose_method, default_camera, default_ground_y, default_light, ground_quad,
     verify_with,
@@ -92,8 +93,11 @@ pub(super) fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text.split_once(['x', 'X']).ok_or_else(|| format!("size {text:?}: expected WxH"))?;
     let (w, h): (u32, u32) =
         (w.parse().map_err(|_| format!("bad width {w:?}"))?, h.parse().map_err(|_| format!("bad height {h:?}"))?);
-    if w == 0 || h == 0 || w > 16384 || h > 16384 {
-        return Err(format!("size {text:?}: each side must be 1..=16384"));
+    // The framebuffer's limits, checked here so that the message names the flag.
+    if w == 0 || h == 0 || w > MAX_DIMENSION || h > MAX_DIMENSION || u64::from(w) * u64::from(h) > MAX_PIXELS {
+        return Err(format!(
+            "size {text:?}: each side must be 1..={MAX_DIMENSION} and the pixel count at most {MAX_PIXELS}"
+        ));
     }
     Ok((w, h))
 }
@@ -102,9 +106,10 @@ pub(super) fn parse_size(text: &str) -> Result<(u32, u32), String> {
 pub struct VerifyArgs {
     /// The mesh file (.obj, .gltf, .glb or .off).
     mesh: PathBuf,
-    /// `point:X,Y,Z` or `dir:X,Y,Z` (default: a point light above the mesh).
+    /// `point:X,Y,Z` or `dir:X,Y,Z`; repeat for several lights, each verified and reported in
+    /// turn (one line, or one JSON object a line). Default: a point light above the mesh.
     #[arg(long, value_parser = parse_light)]
-    light: Option<Light>,
+    light: Vec<Light>,
     /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds).
     #[arg(long, value_parser = parse_camera)]
     camera: Option<CameraArg>,
@@ -133,9 +138,10 @@ pub struct VerifyArgs {
     #[arg(long)]
     no_ground: bool,
     /// Write the shaded scene and a diff image (leaks red, false shadows blue) side by side.
+    /// With several lights, light `i` goes to `OUT` with `-i` before the extension.
     #[arg(long)]
     png: Option<PathBuf>,
-    /// Write the final stencil buffer: W×H bytes, row 0 at the top.
+    /// Write the final stencil buffer: W×H bytes, row 0 at the top (named per light as `--png`).
     #[arg(long)]
     stencil_out: Option<PathBuf>,
     #[arg(long)]
@@ -150,6 +156,25 @@ pub struct VerifyArgs {
     repair: super::RepairArgs,
 }
 
+/// The name clap accepts for `value`: what the JSON report prints, so it reads back as a flag.
+fn flag_value(value: impl ValueEnum) -> String {
+    value.to_possible_value().map(|v| v.get_name().to_owned()).unwrap_or_default()
+}
+
+/// `path` for the light at `index` of `count`: as given for one light, with `-{index}` before
+/// the extension for several.
+fn per_light_path(path: &Path, index: usize, count: usize) -> PathBuf {
+    if count == 1 {
+        return path.to_path_buf();
+    }
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}-{index}.{}", ext.to_string_lossy()),
+        None => format!("{stem}-{index}"),
+    };
+    path.with_file_name(name)
+}
+
 pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
     let loaded = super::load_and_prepare(&args.mesh, args.weld, args.repair)?;
     let caster = ShadowCaster::new(&loaded.mesh);
@@ -157,13 +182,16 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
     // Finite for any f32 bounds, but it may not fit f32: then the view or ground is refused.
     let radius = bounds_radius(&bounds) as f32;
     let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
-    let light = match args.light {
-        Some(light) => light,
-        None => default_light(&bounds).map_err(|e| in_file(&e))?,
+    let lights = match args.light.as_slice() {
+        [] => vec![default_light(&bounds).map_err(|e| in_file(&e))?],
+        given => given.to_vec(),
     };
-    let light = match args.range {
-        Some(range) => light.with_range(range).map_err(|e| CliError(format!("--range: {e}")))?,
-        None => light,
+    let lights = match args.range {
+        Some(range) => lights
+            .into_iter()
+            .map(|light| light.with_range(range).map_err(|e| CliError(format!("--range: {e}"))))
+            .collect::<Result<Vec<_>, _>>()?,
+        None => lights,
     };
     let (eye, target, up, fov, near) = match args.camera {
         Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
@@ -206,69 +234,86 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
     let ground_y = (!args.no_ground).then(|| default_ground_y(&bounds));
     let ground =
         ground_y.map(|y| ground_quad(bounds.center(), radius * 60.0, y)).transpose().map_err(|e| in_file(&e))?;
-    let method = match args.method {
-        MethodArg::Zpass => Method::ZPass,
-        MethodArg::Zfail => Method::ZFail,
-        MethodArg::Auto => choose_method(&caster, ground.as_ref(), &light, &view).map_err(|e| in_file(&e))?,
-    };
     let options = VolumeOptions {
         casting: if args.two_sided { Casting::TwoSided } else { Casting::Auto },
         extrusion: if args.finite_extrusion { Extrusion::ToRange } else { Extrusion::Infinite },
         ..VolumeOptions::default()
     };
-    let outcome = verify_with(&caster, ground.as_ref(), &light, &view, method, &options).map_err(|e| in_file(&e))?;
-
-    if let Some(path) = &args.stencil_out {
-        write_output(path, |out| out.write_all(&outcome.stencil))?;
-    }
-    if let Some(path) = &args.png {
-        let rgb = render_rgb(&outcome, width, height, &light, caster.mesh().triangles().len(), radius * 0.5);
-        write_png(path, &rgb, width, height)?;
-    }
-    let f = outcome.figures;
-    if args.json {
-        let value = json!({
-            "view": view.view.to_cols_array(),
-            "projection": view.projection.to_cols_array(),
-            "light": light.homogeneous().to_array(),
-            "light_range": light.range(),
-            "size": [width, height],
-            "ground": ground_y.map(|y| json!({"y": y})),
-            "method": if method == Method::ZPass { "zpass" } else { "zfail" },
-            "method_requested": format!("{:?}", args.method).to_lowercase(),
-            "extrusion": if args.finite_extrusion { "to-range" } else { "infinite" },
-            "projection_kind": format!("{:?}", args.projection).to_lowercase(),
-            "casting": format!("{:?}", outcome.stats.casting),
-            "figures": {
-                "covered": f.covered, "truth_shadowed": f.truth_shadowed, "shadowed": f.shadowed,
-                "false_shadow": f.false_shadow, "leak": f.leak, "gross": f.gross,
-                "gross_upper_bound": f.gross_upper_bound,
-                "false_shadow_percent": f.false_shadow_percent(), "leak_percent": f.leak_percent(),
-            },
-            "timings_ms": {
-                "depth_pass": milliseconds(outcome.timings.depth_pass),
-                "volume_pass": milliseconds(outcome.timings.volume_pass),
-                "truth": milliseconds(outcome.timings.truth),
-                "refine": milliseconds(outcome.timings.refine),
-            },
-        });
-        outln!("{value}");
-    } else {
-        print_figures(&args.mesh.display().to_string(), method, &outcome);
-    }
-    Ok(match args.max_gross {
-        Some(limit) if f.gross > limit => ExitCode::from(1),
-        Some(limit) if f.gross_upper_bound > limit => {
-            // Not proven either way: a pass would vouch for unchecked pixels.
-            eprintln!(
-                "{}: {} gross candidates were not refined (budget spent); cannot show gross <= {limit}",
-                args.mesh.display(),
-                f.gross_upper_bound - f.gross
-            );
-            ExitCode::from(1)
+    let mut exit = ExitCode::SUCCESS;
+    for (index, light) in lights.iter().enumerate() {
+        let method = match args.method {
+            MethodArg::Zpass => Method::ZPass,
+            MethodArg::Zfail => Method::ZFail,
+            MethodArg::Auto => choose_method(&caster, ground.as_ref(), light, &view).map_err(|e| in_file(&e))?,
+        };
+        let outcome = verify_with(&caster, ground.as_ref(), light, &view, method, &options).map_err(|e| in_file(&e))?;
+        if let Some(path) = &args.stencil_out {
+            write_output(&per_light_path(path, index, lights.len()), |out| out.write_all(&outcome.stencil))?;
         }
-        _ => ExitCode::SUCCESS,
-    })
+        if let Some(path) = &args.png {
+            let rgb = render_rgb(&outcome, width, height, light, caster.mesh().triangles().len(), radius * 0.5);
+            write_png(&per_light_path(path, index, lights.len()), &rgb, width, height)?;
+        }
+        let f = outcome.figures;
+        if args.json {
+            let value = json!({
+                "view": view.view.to_cols_array(),
+                "projection": view.projection.to_cols_array(),
+                "light": light.homogeneous().to_array(),
+                "light_range": light.range(),
+                "size": [width, height],
+                "ground": ground_y.map(|y| json!({"y": y})),
+                "method": if method == Method::ZPass { "zpass" } else { "zfail" },
+                "method_requested": flag_value(args.method),
+                "extrusion": if args.finite_extrusion { "to-range" } else { "infinite" },
+                "projection_kind": flag_value(args.projection),
+                "casting": format!("{:?}", outcome.stats.casting),
+                "figures": {
+                    "covered": f.covered, "truth_shadowed": f.truth_shadowed, "shadowed": f.shadowed,
+                    "false_shadow": f.false_shadow, "leak": f.leak, "gross": f.gross,
+                    "gross_upper_bound": f.gross_upper_bound,
+                    "false_shadow_percent": f.false_shadow_percent(), "leak_percent": f.leak_percent(),
+                },
+                "timings_ms": {
+                    "depth_pass": milliseconds(outcome.timings.depth_pass),
+                    "volume_pass": milliseconds(outcome.timings.volume_pass),
+                    "truth": milliseconds(outcome.timings.truth),
+                    "refine": milliseconds(outcome.timings.refine),
+                },
+            });
+            outln!("{value}");
+        } else {
+            print_figures(&format!("{} light {}", args.mesh.display(), light_arg(light)), method, &outcome);
+        }
+        match args.max_gross {
+            Some(limit) if f.gross > limit => exit = ExitCode::from(1),
+            Some(limit) if f.gross_upper_bound > limit => {
+                // Not proven either way: a pass would vouch for unchecked pixels.
+                errln!(
+                    "{} light {}: {} gross candidates were not refined (budget spent); cannot show gross <= {limit}",
+                    args.mesh.display(),
+                    light_arg(light),
+                    f.gross_upper_bound - f.gross
+                );
+                exit = ExitCode::from(1);
+            }
+            _ => {}
+        }
+    }
+    Ok(exit)
+}
+
+/// A light as `--light` spells it (`point:X,Y,Z` or `dir:X,Y,Z`), with its range if any.
+fn light_arg(light: &Light) -> String {
+    let l = light.homogeneous();
+    let range = light.range().map(|r| format!(" range {r}")).unwrap_or_default();
+    if l.w == 0.0 {
+        // The homogeneous form is (−d, 0), d the direction of travel.
+        format!("dir:{},{},{}{range}", -l.x, -l.y, -l.z)
+    } else {
+        let p = l.truncate() / l.w;
+        format!("point:{},{},{}{range}", p.x, p.y, p.z)
+    }
 }
 
 pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
