@@ -24,6 +24,8 @@
 //! [`mesh`] (intake, welding) → [`topology`] → [`facing`] → [`silhouette`] → [`volume`] →
 //! [`caster`] (the stages tied together per mesh) → `bake` (the `.svol` file) → [`verify`].
 #![forbid(unsafe_code)]
+// docs.rs (nightly) labels every feature-gated item with its feature.
+#![cfg_attr(docsrs, feature(doc_cfg))]
 #![warn(missing_debug_implementations)]
 
 pub mod caster;

@@ -58,11 +58,14 @@ fn unreadable_files_are_io_errors() {
     for name in ["missing.off", "missing.obj", "missing.gltf", "missing.glb"] {
         let path = dir.path().join(name);
         let err = load_path(&path).unwrap_err();
-        // A format whose feature is off is unsupported before the file is opened.
-        if Format::from_path(&path).unwrap().is_enabled() {
+        // A format whose feature is off is refused before the file is opened, naming the feature.
+        let format = Format::from_path(&path).unwrap();
+        if format.is_enabled() {
             assert!(matches!(err.kind(), MeshError::Io { .. }), "{name}: {err}");
         } else {
-            assert!(matches!(err.kind(), MeshError::UnsupportedFormat { .. }), "{name}: {err}");
+            let feature = format.feature().unwrap();
+            assert!(matches!(err.kind(), MeshError::FeatureDisabled { .. }), "{name}: {err}");
+            assert!(err.to_string().contains(&format!("`{feature}` feature")), "{name}: {err}");
         }
     }
     // A directory opens on Linux but cannot be read.

@@ -1,4 +1,5 @@
 //! Tests of the CPU depth/stencil rasterizer against hand-worked GL behaviour.
+#![cfg(feature = "raster")]
 
 use glam::{Mat4, Vec3, Vec4};
 use proptest::prelude::*;

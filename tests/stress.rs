@@ -174,7 +174,8 @@ mod rasterized {
                 }
                 let bounds = mesh.bounds();
                 let ground =
-                    ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds)).unwrap();
+                    ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds))
+                        .unwrap();
                 // Conservative with the ground in the scene, whether or not the check keeps it.
                 let method = choose_method(&caster, Some(&ground), &light, &view).unwrap();
                 let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);

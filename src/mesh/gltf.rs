@@ -1,4 +1,4 @@
-//! glTF 2.0 / GLB intake: every mesh primitive of the default scene, with node transforms.
+//! glTF 2.0 / GLB intake (feature `gltf`): every mesh primitive of the default scene, with node transforms.
 //!
 //! What is read:
 //! - The default scene; if the file names none, every scene in order; if it has no scenes,

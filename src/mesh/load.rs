@@ -45,6 +45,15 @@ impl Format {
         }
     }
 
+    /// The crate feature that reading this format needs; `None` for OFF, which is always read.
+    pub fn feature(self) -> Option<&'static str> {
+        match self {
+            Format::Obj => Some("obj"),
+            Format::Gltf | Format::Glb => Some("gltf"),
+            Format::Off => None,
+        }
+    }
+
     /// Whether this build has the crate feature the format needs.
     pub fn is_enabled(self) -> bool {
         match self {
@@ -57,8 +66,9 @@ impl Format {
 
 /// Loads a mesh, choosing the reader from the file extension.
 ///
-/// Fails with [`MeshError::UnsupportedFormat`] for an unknown extension or one whose crate
-/// feature is off, [`MeshError::Io`] if the file cannot be read, and otherwise with whatever the
+/// Fails with [`MeshError::UnsupportedFormat`] for an unknown extension,
+/// [`MeshError::FeatureDisabled`] (naming the feature) for a known one whose crate feature is
+/// off, [`MeshError::Io`] if the file cannot be read, and otherwise with whatever the
 /// reader reports (see [`super::off`], `obj` and `gltf`).
 ///
 /// ```
@@ -70,6 +80,10 @@ pub fn load_path(path: impl AsRef<Path>) -> Result<Mesh, MeshError> {
     let path = path.as_ref();
     let unsupported = || MeshError::UnsupportedFormat { path: path.to_path_buf() };
     let format = Format::from_path(path).ok_or_else(unsupported)?;
+    if !format.is_enabled() {
+        let feature = format.feature().unwrap_or_default();
+        return Err(MeshError::FeatureDisabled { path: path.to_path_buf(), format, feature });
+    }
     match format {
         Format::Off => super::off::load_off(path),
         #[cfg(feature = "obj")]

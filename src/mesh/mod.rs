@@ -73,6 +73,15 @@ pub enum MeshError {
         "{path}: unknown mesh format (expected .obj, .gltf, .glb or .off, with the matching crate feature enabled)"
     )]
     UnsupportedFormat { path: PathBuf },
+    /// The file's format is known, but this build of the crate lacks the feature that reads it
+    /// (for instance a `.gltf` without the `gltf` feature).
+    #[error("{path}: reading {format:?} files needs shadow-volume's `{feature}` feature, which this build lacks")]
+    FeatureDisabled {
+        path: PathBuf,
+        format: load::Format,
+        /// The crate feature to enable.
+        feature: &'static str,
+    },
     /// A problem found while validating one element of a file: the file and element are named.
     #[error("{path}: {element}: {source}")]
     InFile {
@@ -170,14 +179,37 @@ impl Mesh {
         Ok(Mesh { positions, triangles })
     }
 
-    /// Validates a mesh from borrowed slices: positions as `[f32; 3]` (or anything `Pod` of that
-    /// layout) and a flat index list, three indices per triangle.
-    pub fn from_slices(positions: &[[f32; 3]], indices: &[u32]) -> Result<Mesh, MeshError> {
+    /// Validates a mesh from borrowed slices: positions as `[f32; 3]`, [`Vec3`] or any other
+    /// [`Pod`](bytemuck::Pod) type of that layout (12 bytes: x, y, z as `f32`; alignment does
+    /// not matter), and a flat index list, three indices per triangle. A type of another size
+    /// does not compile.
+    ///
+    /// ```
+    /// use shadow_volume::Mesh;
+    ///
+    /// #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+    /// #[repr(C)]
+    /// struct Position {
+    ///     x: f32,
+    ///     y: f32,
+    ///     z: f32,
+    /// }
+    /// let positions = [Position { x: 0.0, y: 0.0, z: 0.0 }, Position { x: 1.0, y: 0.0, z: 0.0 }, Position { x: 0.0, y: 1.0, z: 0.0 }];
+    /// let mesh = Mesh::from_slices(&positions, &[0, 1, 2])?;
+    /// assert_eq!(mesh.positions()[1], glam::Vec3::X);
+    /// # Ok::<(), shadow_volume::MeshError>(())
+    /// ```
+    pub fn from_slices<P: bytemuck::Pod>(positions: &[P], indices: &[u32]) -> Result<Mesh, MeshError> {
+        const { assert!(size_of::<P>() == size_of::<[f32; 3]>(), "a position must be three f32 (12 bytes)") };
         if !indices.len().is_multiple_of(3) {
             return Err(MeshError::PartialTriangle { len: indices.len() });
         }
         let triangles = indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
-        Mesh::new(positions.iter().map(|&p| Vec3::from_array(p)).collect(), triangles)
+        let positions = positions
+            .iter()
+            .map(|p| Vec3::from_array(bytemuck::pod_read_unaligned::<[f32; 3]>(bytemuck::bytes_of(p))))
+            .collect();
+        Mesh::new(positions, triangles)
     }
 
     pub fn positions(&self) -> &[Vec3] {

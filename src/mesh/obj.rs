@@ -1,4 +1,4 @@
-//! Wavefront OBJ intake (tobj): all objects and groups, polygons fan-triangulated.
+//! Wavefront OBJ intake (feature `obj`, tobj): all objects and groups, polygons fan-triangulated.
 //!
 //! Every object and group is merged into one mesh. Points and lines are ignored, materials are
 //! not read (`mtllib` is skipped), texture coordinates and normals are dropped before parsing
@@ -21,7 +21,7 @@ use super::{Mesh, MeshError};
 
 /// The tobj options this crate relies on: triangulate, skip points and lines, and keep one
 /// index per position (`single_index` would split vertices at every UV/normal seam).
-pub const LOAD_OPTIONS: tobj::LoadOptions =
+const LOAD_OPTIONS: tobj::LoadOptions =
     tobj::LoadOptions { single_index: false, triangulate: true, ignore_points: true, ignore_lines: true };
 
 /// Reads and parses an OBJ file.

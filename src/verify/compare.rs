@@ -1,4 +1,4 @@
-//! The verification passes: a depth pre-pass of the scene, the volume pass (z-pass or z-fail
+//! The verification passes (feature `raster`): a depth pre-pass of the scene, the volume pass (z-pass or z-fail
 //! with two-sided stencil in one pass), and error figures of the shadow mask against truth.
 
 use glam::{Mat4, Vec3, Vec4};

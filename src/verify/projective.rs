@@ -2,7 +2,7 @@
 //! coordinates of a projector (a shadow map's light) in one multiplication.
 //!
 //! Conventions: light projections use clip depth `0..1` (the `directx` matrices of
-//! `glam::camera`, as the rasterizer's [`ClipControl::ZeroToOne`](super::raster::ClipControl)),
+//! `glam::camera`, as the rasterizer's `raster::ClipControl::ZeroToOne`),
 //! so the bias maps x and y from `-1..1` to `0..1` and leaves depth alone. Texture `t` grows
 //! upwards, as GL's does: texel row `floor(t · size)` counted from the bottom is image row
 //! `size - 1 - floor(t · size)`.

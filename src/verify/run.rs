@@ -1,4 +1,4 @@
-//! One verification run: a caster on a ground plane, one light, one camera; the stencil mask
+//! One verification run (feature `truth`): a caster on a ground plane, one light, one camera; the stencil mask
 //! against ray-traced truth.
 
 use std::time::{Duration, Instant};

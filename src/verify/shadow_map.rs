@@ -1,4 +1,4 @@
-//! Shadow maps, the reference technique that shadow volumes are weighed against, drawn with the
+//! Shadow maps (feature `raster`), the reference technique that shadow volumes are weighed against, drawn with the
 //! CPU rasterizer.
 //!
 //! A [`ShadowMap`] holds one or more depth images rendered from the light:

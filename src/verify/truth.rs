@@ -1,4 +1,4 @@
-//! Ray-traced shadow ground truth on obvhs, with a watertight ray-triangle test.
+//! Ray-traced shadow ground truth on obvhs (feature `truth`), with a watertight ray-triangle test.
 //!
 //! This module shares no code with the rasterizer or the shadow-volume builder: it answers "is
 //! this pixel's visible surface point lit by the light?" by tracing one primary ray and one

@@ -1,4 +1,4 @@
-//! Mesh repair at preparation: fill holes and make the winding consistent and outward, so that a
+//! Mesh repair at preparation (feature `repair`): fill holes and make the winding consistent and outward, so that a
 //! real scan takes the closed-mesh path (one-sided casting, about half the fill of two-sided).
 //!
 //! [`repair`] runs the steps the options ask for, in an order that lets each help the next:

@@ -1,4 +1,4 @@
-//! A CPU depth and stencil rasterizer with OpenGL semantics.
+//! A CPU depth and stencil rasterizer with OpenGL semantics (feature `raster`).
 //!
 //! It exists to check shadow volumes without a GPU, so it follows the GL pipeline exactly where
 //! that decides which stencil values come out, and its stencil output is meant to be compared
