@@ -12,10 +12,10 @@ mod common;
 use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group};
+use shadow_volume::Casting;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
 use shadow_volume::mesh::repair::{RepairOptions, repair};
 use shadow_volume::mesh::{Mesh, load_path, weld};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::run::default_light;
 use shadow_volume::volume::{Caps, VolumeBuffers};
 

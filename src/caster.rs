@@ -8,12 +8,14 @@ use glam::Vec3;
 use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
 use crate::mesh::{Bounds, Mesh};
+pub use crate::silhouette::CastingRule;
+use crate::silhouette::SilhouetteEdge;
 use crate::silhouette::clusters::{CLUSTER_FACES, ClusterScratch, ClusteredEdges};
-use crate::silhouette::{Casting, SilhouetteEdge};
 use crate::topology::{EdgeCounts, Topology};
+pub use crate::volume::{Caps, Extrusion};
 use crate::volume::{
-    Caps, CpuNumbering, Extrusion, ExtrusionVertices, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer,
-    VolumeRanges, emit, finite_reach_f64,
+    CpuNumbering, ExtrusionVertices, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer, VolumeRanges, emit,
+    finite_reach_f64,
 };
 
 /// How the silhouette is found.
@@ -28,17 +30,103 @@ pub enum SilhouetteMethod {
     Clustered,
 }
 
-/// Options for one volume.
+/// Which faces should cast: the request in [`VolumeOptions`]. A build resolves it to the
+/// [`CastingRule`] it used, reported in [`VolumeStats::casting`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Casting {
+    /// Back faces on closed meshes, two-sided on anything else (never silently wrong).
+    #[default]
+    Auto,
+    /// Faces turned away from the light (requires a closed mesh).
+    BackFaces,
+    /// Faces turned towards the light (requires a closed mesh; wrong for a light inside it).
+    LitFaces,
+    /// Every face, for open, non-manifold or inconsistently wound meshes.
+    TwoSided,
+}
+
+impl Casting {
+    /// The casting rule used for a mesh that is (or is not) closed.
+    ///
+    /// ```
+    /// use shadow_volume::{Casting, CastingRule};
+    ///
+    /// assert_eq!(Casting::Auto.resolve(true), CastingRule::BackFaces);
+    /// assert_eq!(Casting::Auto.resolve(false), CastingRule::TwoSided);
+    /// assert_eq!(Casting::LitFaces.resolve(false), CastingRule::LitFaces); // the build then refuses
+    /// ```
+    pub fn resolve(self, closed: bool) -> CastingRule {
+        match self {
+            Casting::Auto if closed => CastingRule::BackFaces,
+            Casting::Auto => CastingRule::TwoSided,
+            Casting::BackFaces => CastingRule::BackFaces,
+            Casting::LitFaces => CastingRule::LitFaces,
+            Casting::TwoSided => CastingRule::TwoSided,
+        }
+    }
+}
+
+/// Asks for exactly that rule (to rebuild a volume with the rule a bake stored, say).
+impl From<CastingRule> for Casting {
+    fn from(rule: CastingRule) -> Casting {
+        match rule {
+            CastingRule::BackFaces => Casting::BackFaces,
+            CastingRule::LitFaces => Casting::LitFaces,
+            CastingRule::TwoSided => Casting::TwoSided,
+        }
+    }
+}
+
+/// Options for one volume. Every type they take is re-exported here and at the crate root;
+/// the presets name the usual choices.
+///
+/// ```
+/// use shadow_volume::prelude::*;
+/// use shadow_volume::{CastingRule, glam::Vec3, mesh::shapes};
+///
+/// let caster = ShadowCaster::new(&shapes::unit_cube());
+/// let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
+/// let light = Light::point(Vec3::new(0.3, 4.0, 0.2))?;
+/// let zpass = caster.build(&light, &VolumeOptions::zpass(), &mut scratch, &mut volume)?;
+/// assert_eq!((zpass.far_cap_triangles, zpass.near_cap_triangles), (0, 0));
+/// let zfail = caster.build(&light, &VolumeOptions::zfail(), &mut scratch, &mut volume)?;
+/// assert_eq!((zfail.far_cap_triangles, zfail.near_cap_triangles), (10, 10)); // 12 faces, 2 lit
+/// let two_sided = caster.build(&light, &VolumeOptions::two_sided(), &mut scratch, &mut volume)?;
+/// assert_eq!(two_sided.casting, CastingRule::TwoSided);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct VolumeOptions {
+    /// Which faces cast; [`Casting::Auto`] (the default) decides by whether the mesh is closed.
     pub casting: Casting,
+    /// Sides only (z-pass) or with both caps (z-fail, the default).
     pub caps: Caps,
+    /// To infinity (w = 0, the default) or to the light's range.
     pub extrusion: Extrusion,
+    /// How the silhouette is found (the output is the same).
     pub silhouette: SilhouetteMethod,
     /// For lights with a range, faces wholly outside the range sphere do not cast (their
     /// prisms lie where the light does not reach); the cut becomes silhouette edges. Ignored
     /// for two-sided casting.
     pub range_cull: RangeCulling,
+}
+
+impl VolumeOptions {
+    /// Sides only, for z-pass stencil shadows (right while the camera is outside every volume).
+    pub fn zpass() -> VolumeOptions {
+        VolumeOptions { caps: Caps::ZPass, ..VolumeOptions::default() }
+    }
+
+    /// Sides, far cap and near cap, for z-fail: right wherever the camera is. The default.
+    pub fn zfail() -> VolumeOptions {
+        VolumeOptions { caps: Caps::ZFail, ..VolumeOptions::default() }
+    }
+
+    /// Every face casts, with both caps (z-fail): for open, non-manifold or inconsistently
+    /// wound meshes, and right on closed ones too.
+    pub fn two_sided() -> VolumeOptions {
+        VolumeOptions { casting: Casting::TwoSided, caps: Caps::ZFail, ..VolumeOptions::default() }
+    }
 }
 
 /// Whether ranged lights skip faces beyond their range.
@@ -105,8 +193,8 @@ pub struct VolumeStats {
     pub near_cap_triangles: usize,
     /// Faces that needed the exact facing predicate.
     pub exact_facing_fallbacks: usize,
-    /// The casting rule used after resolving [`Casting::Auto`].
-    pub casting: Casting,
+    /// The casting rule used (after resolving [`Casting::Auto`]).
+    pub casting: CastingRule,
     /// Whether the clustered silhouette was used.
     pub clustered: bool,
     pub timings: StageTimings,
@@ -206,7 +294,7 @@ impl ShadowCaster {
     ) -> Result<SilhouettePass, VolumeBuildError> {
         let start = Instant::now();
         let casting = options.casting.resolve(self.is_closed());
-        if casting != Casting::TwoSided && !self.is_closed() {
+        if casting != CastingRule::TwoSided && !self.is_closed() {
             return Err(VolumeBuildError::NotClosed(self.topology.counts()));
         }
         if options.extrusion == Extrusion::ToRange && light.range().is_none() {
@@ -218,10 +306,10 @@ impl ShadowCaster {
             SilhouetteMethod::Clustered => true,
         };
         let cull = match (light.range(), options.range_cull, casting) {
-            (Some(radius), RangeCulling::On, Casting::BackFaces | Casting::LitFaces) => Some(RangeCull {
+            (Some(radius), RangeCulling::On, CastingRule::BackFaces | CastingRule::LitFaces) => Some(RangeCull {
                 center: light.homogeneous().truncate(),
                 radius,
-                mark_as_lit: casting == Casting::BackFaces,
+                mark_as_lit: casting == CastingRule::BackFaces,
             }),
             _ => None,
         };
@@ -381,7 +469,7 @@ fn check_index_count(indices: usize) -> Result<(), VolumeBuildError> {
 
 /// What the facing and silhouette stages decided, and when they ended.
 struct SilhouettePass {
-    casting: Casting,
+    casting: CastingRule,
     fallbacks: usize,
     clustered: bool,
     start: Instant,

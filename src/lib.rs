@@ -5,9 +5,8 @@
 //! stencil rasterizer that checks every volume against ray-traced ground truth.
 //!
 //! ```
-//! use glam::Vec3;
-//! use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
-//! use shadow_volume::{Light, mesh::shapes, volume::VolumeBuffers};
+//! use shadow_volume::prelude::*;
+//! use shadow_volume::{glam::Vec3, mesh::shapes};
 //!
 //! // Once per mesh.
 //! let caster = ShadowCaster::new(&shapes::icosphere(Vec3::ZERO, 1.0, 3));
@@ -40,8 +39,23 @@ pub mod bake;
 pub mod testing;
 pub mod verify;
 
+/// The bytemuck this crate's `Pod` output uses, for casting buffers to bytes.
+pub use bytemuck;
+/// The glam this crate's API uses (positions, lights), so that users need not pin its version.
+pub use glam;
+
+pub use caster::{
+    Caps, Casting, CastingRule, Extrusion, RangeCulling, ShadowCaster, SilhouetteMethod, VolumeBuildError,
+    VolumeOptions, VolumeScratch, VolumeStats,
+};
 pub use light::{Light, LightError};
 pub use mesh::{Mesh, MeshError};
+pub use volume::{VolumeBuffers, VolumeIndexBuffer};
+
+/// The driver and what it takes: `use shadow_volume::prelude::*;`.
+pub mod prelude {
+    pub use crate::{Light, Mesh, ShadowCaster, VolumeBuffers, VolumeIndexBuffer, VolumeOptions, VolumeScratch};
+}
 
 /// The README's examples, compiled and run as doc tests.
 #[doc = include_str!("../README.md")]

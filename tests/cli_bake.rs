@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use glam::Vec3;
 use shadow_volume::Light;
-use shadow_volume::bake::svol::{Casting, SvolFile, mesh_hash};
+use shadow_volume::bake::svol::{CastingRule, SvolFile, mesh_hash};
 use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
 use shadow_volume::mesh::load_path;
 use shadow_volume::mesh::weld::{Weld, weld};
@@ -45,7 +45,7 @@ fn bits(vertices: &[[f32; 4]], indices: &[u32]) -> (Vec<u32>, Vec<u32>) {
 
 /// Bakes `mesh` with `args` into a .svol, then rebuilds every entry with the library and checks
 /// hash, options and buffers bit for bit.
-fn check_round_trip(mesh: &Path, light_args: &[&str], expected_casting: Casting) {
+fn check_round_trip(mesh: &Path, light_args: &[&str], expected_casting: CastingRule) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("bake.svol");
     let mut args = vec!["bake", s(mesh), "-o", s(&out), "--quiet"];
@@ -66,7 +66,8 @@ fn check_round_trip(mesh: &Path, light_args: &[&str], expected_casting: Casting)
         let extrusion = if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite };
         let o = entry.options();
         assert_eq!((o.caps, o.casting, o.extrusion), (Caps::ZFail, expected_casting, extrusion));
-        let options = VolumeOptions { casting: expected_casting, caps: Caps::ZFail, extrusion, ..Default::default() };
+        let options =
+            VolumeOptions { casting: expected_casting.into(), caps: Caps::ZFail, extrusion, ..Default::default() };
         let mut fresh = VolumeBuffers::new();
         caster.build(&light, &options, &mut scratch, &mut fresh).unwrap();
         assert_eq!(bits(entry.vertices(), entry.indices()), bits(fresh.vertices(), fresh.indices()));
@@ -77,14 +78,14 @@ fn check_round_trip(mesh: &Path, light_args: &[&str], expected_casting: Casting)
 #[test]
 fn bakes_round_trip_bit_for_bit() {
     let lights = ["--light", "point:0.1,0.4,0.05", "--light", "dir:0.2,-1,0.1", "--light", "point:-0.2,0.3,0.1"];
-    check_round_trip(&fixture("bunny.obj"), &lights, Casting::BackFaces);
+    check_round_trip(&fixture("bunny.obj"), &lights, CastingRule::BackFaces);
     // Open scan: cast two-sided.
-    check_round_trip(&fixture("elephant-with-holes.off"), &["--light", "point:0,2,0.5"], Casting::TwoSided);
+    check_round_trip(&fixture("elephant-with-holes.off"), &["--light", "point:0,2,0.5"], CastingRule::TwoSided);
     // A whole glTF scene, nodes merged with their transforms (open triangles: two-sided).
     check_round_trip(
         &fixture("hierarchy.glb"),
         &["--light", "point:5,5,5", "--light", "dir:0,0,-1"],
-        Casting::TwoSided,
+        CastingRule::TwoSided,
     );
 }
 
@@ -97,7 +98,7 @@ fn ranged_lights_from_a_file_round_trip() {
         r#"[{"kind": "point", "position": [0.1, 0.4, 0.05], "range": 0.5}, {"kind": "dir", "direction": [0, -1, 0]}]"#,
     )
     .unwrap();
-    check_round_trip(&fixture("bunny.obj"), &["--lights", s(&lights)], Casting::BackFaces);
+    check_round_trip(&fixture("bunny.obj"), &["--lights", s(&lights)], CastingRule::BackFaces);
 }
 
 /// Every entry as (hash, light bits, range bits, vertex bits, indices).

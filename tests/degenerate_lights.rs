@@ -7,10 +7,10 @@
 use std::collections::HashMap;
 
 use glam::{DVec3, DVec4, Vec3};
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
 use shadow_volume::mesh::{Mesh, shapes};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::volume::{Caps, HVertex, VolumeBuffers};
 
 fn build(caster: &ShadowCaster, light: &Light, casting: Casting, caps: Caps) -> VolumeBuffers {

@@ -3,9 +3,9 @@
 
 use glam::{DVec3, Vec3};
 use proptest::prelude::*;
+use shadow_volume::Casting;
 use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, VolumeScratch};
 use shadow_volume::facing::{FacePlanes, FaceSet, directional_facing_sign};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::volume::VolumeBuffers;
 use shadow_volume::{Light, Mesh, mesh::shapes};
 

@@ -6,10 +6,10 @@
 
 use glam::{Mat4, Vec3, Vec4};
 use proptest::prelude::*;
+use shadow_volume::Casting;
 use shadow_volume::caster::VolumeScratch;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::{Mesh, shapes};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, ProjectionKind, View};
 use shadow_volume::verify::planar::{planar_shadow_matrix, reflection_matrix, rewound};
 use shadow_volume::verify::raster::{

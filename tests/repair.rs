@@ -179,9 +179,9 @@ fn non_manifold_edges_are_left_alone_and_counted() {
 fn repaired_scan_casts_one_sided_and_matches_truth() {
     use shadow_volume::Light;
     use shadow_volume::caster::ShadowCaster;
-    use shadow_volume::silhouette::Casting;
     use shadow_volume::verify::compare::{Method, ProjectionKind, View};
     use shadow_volume::verify::run::{default_camera, default_ground_y, ground_quad, verify};
+    use shadow_volume::{Casting, CastingRule};
 
     // The closed elephant made into a broken scan: holes where the faces around a few vertices
     // were, wound inward, with scattered faces the other way.
@@ -208,7 +208,7 @@ fn repaired_scan_casts_one_sided_and_matches_truth() {
         for (method, kind) in [(Method::ZFail, ProjectionKind::ReverseZ), (Method::ZPass, ProjectionKind::GlInfinite)] {
             let view = View::look_at(eye, target, Vec3::Y, 0.8, radius * 0.05, radius * 400.0, kind, 128, 96);
             let outcome = verify(&caster, Some(&ground), &light, &view, method, Casting::Auto).unwrap();
-            assert_eq!(outcome.stats.casting, Casting::BackFaces, "the repaired scan is closed and outward");
+            assert_eq!(outcome.stats.casting, CastingRule::BackFaces, "the repaired scan is closed and outward");
             assert!(outcome.figures.truth_shadowed > 100, "{:?}", outcome.figures);
             assert_eq!(outcome.figures.gross, 0, "{light:?} {method:?}: {:?}", outcome.figures);
         }

@@ -12,9 +12,9 @@ use std::collections::HashMap;
 use glam::Vec3;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::testing::{self, Defect};
 
 fn runner(cases: u32) -> TestRunner {
@@ -174,7 +174,8 @@ mod rasterized {
                 }
                 let bounds = mesh.bounds();
                 let ground =
-                    ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds)).unwrap();
+                    ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds))
+                        .unwrap();
                 // Conservative with the ground in the scene, whether or not the check keeps it.
                 let method = choose_method(&caster, Some(&ground), &light, &view).unwrap();
                 let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);

@@ -9,7 +9,7 @@ use glam::Vec3;
 use proptest::prelude::*;
 use shadow_volume::bake::atomic::{is_temp_name, stray_temp_files};
 use shadow_volume::bake::svol::{
-    BakeOptions, Caps, Casting, Entry, EntryToWrite, Extrusion, Stale, SvolError, SvolFile, SvolWriter, mesh_hash,
+    BakeOptions, Caps, CastingRule, Entry, EntryToWrite, Extrusion, Stale, SvolError, SvolFile, SvolWriter, mesh_hash,
     save_svol_atomic, write_svol,
 };
 use shadow_volume::volume::{VolumeBuffers, VolumeRanges};
@@ -74,9 +74,9 @@ fn every_kind() -> Bake {
             bake.lights.push(light);
             let extrusion = if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite };
             let casting = match l {
-                0 => Casting::TwoSided,
-                1 => Casting::LitFaces,
-                _ => Casting::BackFaces,
+                0 => CastingRule::TwoSided,
+                1 => CastingRule::LitFaces,
+                _ => CastingRule::BackFaces,
             };
             bake.options.push(BakeOptions { caps, casting, extrusion });
         }

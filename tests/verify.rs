@@ -3,10 +3,10 @@
 #![cfg(all(feature = "truth", feature = "obj"))]
 
 use glam::{Vec3, Vec4};
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::ShadowCaster;
 use shadow_volume::mesh::{Mesh, load_path, shapes, weld};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Figures, Method, ProjectionKind, View};
 use shadow_volume::verify::run::{
     VerifyError, bounds_radius, check_view, default_camera, default_ground_y, default_light, ground_quad, refine_gross,

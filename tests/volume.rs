@@ -11,8 +11,8 @@ use shadow_volume::caster::{
     RangeCulling, ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch,
 };
 use shadow_volume::mesh::{Mesh, shapes};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::volume::{Caps, Extrusion, HVertex, VolumeBuffers, VolumeIndexBuffer};
+use shadow_volume::{Casting, CastingRule};
 
 fn build(caster: &ShadowCaster, light: &Light, options: VolumeOptions) -> VolumeBuffers {
     let mut volume = VolumeBuffers::new();
@@ -278,7 +278,7 @@ fn open_meshes_refuse_one_sided_casting_and_auto_goes_two_sided() {
     assert!(matches!(err, VolumeBuildError::NotClosed(counts) if counts.boundary == 24));
     let stats =
         caster.build(&light, &VolumeOptions::default(), &mut VolumeScratch::new(), &mut VolumeBuffers::new()).unwrap();
-    assert_eq!(stats.casting, Casting::TwoSided);
+    assert_eq!(stats.casting, CastingRule::TwoSided);
 }
 
 proptest! {

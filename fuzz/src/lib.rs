@@ -216,7 +216,7 @@ pub fn gltf_bomb(primitives: usize, nodes: usize, size: usize) -> Vec<u8> {
 pub fn svol_seeds() -> Vec<(String, Vec<u8>)> {
     use glam::Vec3;
     use shadow_volume::Light;
-    use shadow_volume::bake::svol::{BakeOptions, Caps, Casting, Extrusion};
+    use shadow_volume::bake::svol::{BakeOptions, Caps, CastingRule, Extrusion};
     use shadow_volume::volume::VolumeRanges;
 
     let fan = |n: u32, caps: bool| {
@@ -240,8 +240,8 @@ pub fn svol_seeds() -> Vec<(String, Vec<u8>)> {
     let small = fan(1, false);
     let capped = fan(3, true);
     let empty = VolumeBuffers::new();
-    let zpass = BakeOptions { caps: Caps::ZPass, casting: Casting::LitFaces, extrusion: Extrusion::Infinite };
-    let to_range = BakeOptions { caps: Caps::ZFail, casting: Casting::TwoSided, extrusion: Extrusion::ToRange };
+    let zpass = BakeOptions { caps: Caps::ZPass, casting: CastingRule::LitFaces, extrusion: Extrusion::Infinite };
+    let to_range = BakeOptions { caps: Caps::ZFail, casting: CastingRule::TwoSided, extrusion: Extrusion::ToRange };
     let entry = |mesh_hash, light, options, volume| EntryToWrite { mesh_hash, light, options, volume };
     let files: Vec<(&str, Vec<EntryToWrite<'_>>)> = vec![
         ("one.svol", vec![entry(42, point, zpass, &small)]),

@@ -16,6 +16,7 @@ use std::time::{Duration, Instant};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::bake::glb::{FiniteReach, save_glb_atomic};
 use shadow_volume::bake::lights::load_lights;
@@ -24,7 +25,6 @@ use shadow_volume::caster::{
     ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats,
 };
 use shadow_volume::mesh::weld::Weld;
-use shadow_volume::silhouette::Casting;
 use shadow_volume::topology::MeshDiagnostics;
 use shadow_volume::volume::{Caps, Extrusion, VolumeBuffers};
 

@@ -6,11 +6,11 @@ use std::process::ExitCode;
 
 use clap::Args;
 use glam::Vec3;
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::ShadowCaster;
 use shadow_volume::mesh::obj::parse_obj;
 use shadow_volume::mesh::weld::{Weld, weld};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, ProjectionKind, View};
 use shadow_volume::verify::run::{bounds_radius, default_camera, default_ground_y, ground_quad, verify};
 

@@ -8,10 +8,10 @@ use std::process::ExitCode;
 use clap::{Args, ValueEnum};
 use glam::Vec3;
 use serde_json::json;
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::weld::Weld;
-use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind, View};
 use shadow_volume::verify::run::{
     VerifyOutcome, bounds_radius, choose_method, default_camera, default_ground_y, default_light, ground_quad,

@@ -9,7 +9,7 @@
 
 use glam::{DVec3, Vec4};
 
-use super::{Casting, SilhouetteEdge};
+use super::{CastingRule, SilhouetteEdge};
 use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
 use crate::mesh::Mesh;
@@ -208,7 +208,7 @@ impl ClusteredEdges {
         &self,
         states: Option<&[ClusterState]>,
         lit: &FaceSet,
-        casting: Casting,
+        casting: CastingRule,
         out: &mut Vec<SilhouetteEdge>,
     ) {
         let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
@@ -237,7 +237,7 @@ impl ClusteredEdges {
         planes: &FacePlanes,
         mesh: &Mesh,
         light: &Light,
-        casting: Casting,
+        casting: CastingRule,
         cull: Option<RangeCull>,
         lit: &mut FaceSet,
         out: &mut Vec<SilhouetteEdge>,
@@ -271,7 +271,7 @@ impl ClusteredEdges {
         planes: &FacePlanes,
         mesh: &Mesh,
         light: &Light,
-        casting: Casting,
+        casting: CastingRule,
         cull: Option<RangeCull>,
         scratch: &mut ClusterScratch,
         lit: &mut FaceSet,
@@ -323,7 +323,7 @@ impl ClusteredEdges {
 /// Manifold records: `m = sign(f0) − sign(f1)`, since `f1` traverses the edge backwards. With no
 /// in-plane face that is `lit(f1) − lit(f0)` for one-sided casting and twice that for two-sided.
 #[inline]
-fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
     if lit.in_plane_count() != 0 {
         for e in records {
             let m = casting.sign(lit.facing(e.faces[0])) - casting.sign(lit.facing(e.faces[1]));
@@ -333,7 +333,7 @@ fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Ve
         }
         return;
     }
-    let factor = if casting == Casting::TwoSided { 2 } else { 1 };
+    let factor = if casting == CastingRule::TwoSided { 2 } else { 1 };
     let words = lit.words();
     let bit = |face: u32| (words[face as usize >> 6] >> (face & 63)) & 1;
     for e in records {
@@ -346,7 +346,7 @@ fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Ve
 }
 
 /// Inconsistent records: both faces traverse v0 → v1.
-fn scan_paired(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+fn scan_paired(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
     for e in records {
         let m = casting.sign(lit.facing(e.faces[0])) + casting.sign(lit.facing(e.faces[1]));
         if m != 0 {
@@ -356,7 +356,7 @@ fn scan_paired(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<
 }
 
 /// Boundary-like records: one face.
-fn scan_single(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+fn scan_single(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
     for e in records {
         let m = casting.sign(lit.facing(e.faces[0]));
         if m != 0 {

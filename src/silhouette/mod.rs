@@ -5,14 +5,14 @@
 //! edge and the orientation its prism needs; interior contributions cancel and what remains is
 //! the silhouette. A record with multiplicity `m` yields `|m|` side quads, oriented by its sign.
 //!
-//! Casting faces (see [`Casting`]):
-//! - [`Casting::BackFaces`] (Doom 3): faces turned away from the light, each sweeping a prism
+//! Casting faces (see [`CastingRule`]):
+//! - [`CastingRule::BackFaces`] (Doom 3): faces turned away from the light, each sweeping a prism
 //!   that starts on the unlit surface, so caps never lie on lit surface and cannot make acne
 //!   there. On a closed mesh it stays right with the light inside the mesh.
-//! - [`Casting::LitFaces`]: faces turned towards the light. The same silhouette on a closed
+//! - [`CastingRule::LitFaces`]: faces turned towards the light. The same silhouette on a closed
 //!   mesh; the near cap lies on the lit surface. Wrong for a light inside a closed mesh, where
 //!   no face is lit and so nothing casts.
-//! - [`Casting::TwoSided`]: every face casts, flipped as needed. A point is then in shadow
+//! - [`CastingRule::TwoSided`]: every face casts, flipped as needed. A point is then in shadow
 //!   exactly when its segment to the light crosses any triangle, on any mesh, open or not
 //!   (GPU Gems 3, chapter 11).
 //!
@@ -24,13 +24,16 @@ pub mod clusters;
 
 use crate::facing::Facing;
 
-/// Which faces sweep prisms away from the light.
+/// The casting rule a volume is built with: which faces sweep prisms away from the light.
+///
+/// This is the resolved rule, as [`ShadowCaster`](crate::caster::ShadowCaster) used it and a
+/// `.svol` file stores it; the request in
+/// [`VolumeOptions`](crate::caster::VolumeOptions) is [`Casting`](crate::caster::Casting), which
+/// may also say "decide by the mesh".
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Casting {
-    /// Back faces on closed meshes, two-sided on anything else (never silently wrong).
-    #[default]
-    Auto,
+pub enum CastingRule {
     /// Faces turned away from the light (requires a closed mesh).
+    #[default]
     BackFaces,
     /// Faces turned towards the light (requires a closed mesh; wrong for a light inside it).
     LitFaces,
@@ -38,24 +41,15 @@ pub enum Casting {
     TwoSided,
 }
 
-impl Casting {
-    /// The casting rule actually used for a mesh that is (or is not) closed.
-    pub fn resolve(self, closed: bool) -> Casting {
-        match self {
-            Casting::Auto if closed => Casting::BackFaces,
-            Casting::Auto => Casting::TwoSided,
-            other => other,
-        }
-    }
-
+impl CastingRule {
     /// The prism orientation of a face: +1 swept as a back face, −1 as a lit face, 0 if it does
     /// not cast (in-plane faces never do). Edge contributions are this sign for the face's own
     /// traversal direction.
     #[inline]
-    pub fn sign(self, facing: Facing) -> i32 {
+    pub(crate) fn sign(self, facing: Facing) -> i32 {
         match (self, facing) {
-            (Casting::BackFaces | Casting::Auto | Casting::TwoSided, Facing::Back) => 1,
-            (Casting::LitFaces | Casting::TwoSided, Facing::Lit) => -1,
+            (CastingRule::BackFaces | CastingRule::TwoSided, Facing::Back) => 1,
+            (CastingRule::LitFaces | CastingRule::TwoSided, Facing::Lit) => -1,
             _ => 0,
         }
     }

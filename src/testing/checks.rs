@@ -5,10 +5,10 @@ use std::collections::HashMap;
 
 use glam::{DVec3, Vec3};
 
+use crate::caster::{Casting, CastingRule};
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions, VolumeScratch};
 use crate::light::Light;
 use crate::mesh::Bounds;
-use crate::silhouette::Casting;
 use crate::volume::{Caps, HVertex, VolumeBuffers};
 
 /// What is wrong with a volume.
@@ -151,8 +151,8 @@ pub fn expected_winding(caster: &ShadowCaster, light: &Light, point: Vec3, casti
         // orient(a, b, c, L) = −orient(L, b, c, a): positive when the light is behind the face.
         let side = -orient_light(light, b, c, a);
         let casts = match casting {
-            Casting::LitFaces => side < 0.0,
-            Casting::TwoSided => side != 0.0,
+            CastingRule::LitFaces => side < 0.0,
+            CastingRule::TwoSided => side != 0.0,
             _ => side > 0.0,
         };
         if !casts {

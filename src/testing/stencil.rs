@@ -1,8 +1,8 @@
 //! The stencil against ray-traced truth.
 
+use crate::caster::Casting;
 use crate::caster::ShadowCaster;
 use crate::light::Light;
-use crate::silhouette::Casting;
 use crate::verify::compare::{Figures, Method, View};
 use crate::verify::run::{default_ground_y, ground_quad, verify};
 

@@ -8,10 +8,10 @@ use glam::{DVec3, Vec3, Vec4};
 use super::compare::{Figures, Method, PixelClass, ProjectionKind, View, compare, depth_pass, volume_pass};
 use super::raster::{Framebuffer, RasterError};
 use super::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, TruthSampler, shadow_truth};
+use crate::caster::Casting;
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats};
 use crate::light::Light;
 use crate::mesh::{Bounds, Mesh};
-use crate::silhouette::Casting;
 use crate::volume::{Caps, VolumeBuffers};
 
 /// Why a run failed.

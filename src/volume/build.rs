@@ -6,7 +6,7 @@ use super::{HVertex, VolumeRanges};
 use crate::facing::{FaceSet, Facing};
 use crate::light::Light;
 use crate::mesh::Mesh;
-use crate::silhouette::{Casting, SilhouetteEdge};
+use crate::silhouette::{CastingRule, SilhouetteEdge};
 
 /// How far the volume reaches.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -116,7 +116,7 @@ pub(crate) fn emit<N: VertexNumbering>(
     mesh: &Mesh,
     silhouette: &[SilhouetteEdge],
     lit: &FaceSet,
-    casting: Casting,
+    casting: CastingRule,
     caps: Caps,
     directional: bool,
     numbering: &mut N,
@@ -153,8 +153,8 @@ pub(crate) fn emit<N: VertexNumbering>(
             valid
                 & !lit.in_plane_words()[w]
                 & match casting {
-                    Casting::LitFaces => word,
-                    Casting::TwoSided => u64::MAX,
+                    CastingRule::LitFaces => word,
+                    CastingRule::TwoSided => u64::MAX,
                     _ => !word,
                 }
         };

@@ -114,21 +114,22 @@ pub const ENTRY_SIZE: usize = 128;
 /// Every data section starts at a multiple of this many bytes.
 pub const ALIGNMENT: usize = 64;
 
-pub use crate::silhouette::Casting;
+pub use crate::silhouette::CastingRule;
 pub use crate::volume::{Caps, Extrusion};
 
 /// The options a volume was baked with, stored so a loader can tell how to draw it. The
-/// casting rule is stored resolved: [`Casting::Auto`] is written as [`Casting::BackFaces`].
+/// casting rule is the resolved one ([`VolumeStats::casting`](crate::caster::VolumeStats)): a
+/// file cannot hold [`Casting::Auto`](crate::caster::Casting).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BakeOptions {
     pub caps: Caps,
-    pub casting: Casting,
+    pub casting: CastingRule,
     pub extrusion: Extrusion,
 }
 
 impl Default for BakeOptions {
     fn default() -> BakeOptions {
-        BakeOptions { caps: Caps::ZFail, casting: Casting::BackFaces, extrusion: Extrusion::Infinite }
+        BakeOptions { caps: Caps::ZFail, casting: CastingRule::BackFaces, extrusion: Extrusion::Infinite }
     }
 }
 

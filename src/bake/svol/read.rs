@@ -10,7 +10,7 @@ use xxhash_rust::xxh3::{Xxh3Default, xxh3_64};
 
 use super::error::{SectionKind, Stale, SvolError};
 use super::{
-    ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, Casting, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
+    ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, CastingRule, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
 };
 use crate::light::Light;
 use crate::mesh::Bounds;
@@ -586,9 +586,9 @@ fn parse_record(r: &[u8], entry: usize, base: u64, data_start: u64, file_len: u6
         v => return Err(field(29, "caps", v.into(), "0 (z-pass) or 1 (z-fail)")),
     };
     let casting = match (r[30], flag(31, "two-sided flag")?) {
-        (0, false) => Casting::BackFaces,
-        (1, false) => Casting::LitFaces,
-        (0, true) => Casting::TwoSided,
+        (0, false) => CastingRule::BackFaces,
+        (1, false) => CastingRule::LitFaces,
+        (0, true) => CastingRule::TwoSided,
         (v, _) => return Err(field(30, "casting faces", v.into(), "0 (back, or two-sided) or 1 (lit)")),
     };
     let extrusion = match r[32] {

@@ -8,7 +8,7 @@ use xxhash_rust::xxh3::Xxh3Default;
 
 use super::error::WriteError;
 use super::{
-    ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, Casting, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
+    ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, CastingRule, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
     hash_words,
 };
 use crate::bake::atomic::AtomicFile;
@@ -317,8 +317,8 @@ fn record(e: &EntryToWrite<'_>, vertices: (u64, u64, u64), indices: (u64, u64, u
         &[
             e.light.range().is_some() as u8,
             (o.caps == Caps::ZFail) as u8,
-            (o.casting == Casting::LitFaces) as u8,
-            (o.casting == Casting::TwoSided) as u8,
+            (o.casting == CastingRule::LitFaces) as u8,
+            (o.casting == CastingRule::TwoSided) as u8,
             (o.extrusion == Extrusion::ToRange) as u8,
             bounds.is_some() as u8,
         ],
