@@ -217,7 +217,8 @@ impl VolumeScratch {
     pub fn silhouette(&self) -> &[SilhouetteEdge] {
         &self.silhouette
     }
-    /// The lit faces of the last build (faces numbered as in [`ShadowCaster::mesh`]).
+    /// The lit faces of the last build, in caster face order (as in [`ShadowCaster::mesh`];
+    /// [`ShadowCaster::face_order`] maps them to input faces).
     pub fn lit_faces(&self) -> &FaceSet {
         &self.lit
     }
@@ -240,6 +241,8 @@ impl VolumeScratch {
 #[derive(Clone, Debug)]
 pub struct ShadowCaster {
     mesh: Mesh,
+    /// Caster face `i` is input face `face_order[i]`.
+    face_order: Vec<u32>,
     topology: Topology,
     planes: FacePlanes,
     edges: ClusteredEdges,
@@ -249,22 +252,42 @@ pub struct ShadowCaster {
 
 impl ShadowCaster {
     /// Prepares `mesh`: faces are renumbered along a Morton curve (the set of triangles is
-    /// unchanged), then topology, planes and clusters are built. The mesh should be welded
-    /// (see [`crate::mesh::weld`]) so that seams do not open it.
+    /// unchanged, and so is every vertex's index; [`face_order`](Self::face_order) maps the new
+    /// face numbers back), then topology, planes and clusters are built. The mesh should be
+    /// welded (see [`crate::mesh::weld`]) so that seams do not open it.
     pub fn new(mesh: &Mesh) -> ShadowCaster {
-        let mesh = morton_ordered(mesh);
+        let (mesh, face_order) = morton_ordered(mesh);
         let topology = Topology::build(&mesh);
         let planes = FacePlanes::new(&mesh);
         let edges = ClusteredEdges::new(&mesh, &topology);
         let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
         let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
         let bounds = mesh.bounds();
-        ShadowCaster { mesh, topology, planes, edges, clusters_pay, bounds }
+        ShadowCaster { mesh, face_order, topology, planes, edges, clusters_pay, bounds }
     }
 
-    /// The mesh as renumbered for casting.
+    /// The mesh as renumbered for casting: the input's vertices in their order, and its faces
+    /// in caster order (see [`face_order`](Self::face_order)). Face numbers in every output
+    /// ([`VolumeScratch::lit_faces`], [`topology`](Self::topology)) are in caster order; mesh
+    /// vertex numbers ([`VolumeScratch::silhouette`], the GPU layout's indices) are the input's.
+    /// The CPU layout ([`build`](Self::build)) numbers its own vertices.
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
+    }
+
+    /// The face permutation: caster face `i` is input face `face_order()[i]`.
+    ///
+    /// ```
+    /// use shadow_volume::{ShadowCaster, mesh::shapes};
+    ///
+    /// let input = shapes::unit_cube();
+    /// let caster = ShadowCaster::new(&input);
+    /// for (face, &original) in caster.face_order().iter().enumerate() {
+    ///     assert_eq!(caster.mesh().triangles()[face], input.triangles()[original as usize]);
+    /// }
+    /// ```
+    pub fn face_order(&self) -> &[u32] {
+        &self.face_order
     }
     pub fn planes(&self) -> &FacePlanes {
         &self.planes
@@ -498,23 +521,25 @@ impl SilhouettePass {
 }
 
 /// The mesh with its faces sorted by the Morton code of their centroids, so that fixed-size
-/// runs of faces are compact clusters.
-fn morton_ordered(mesh: &Mesh) -> Mesh {
+/// runs of faces are compact clusters, and the input face of each sorted face.
+fn morton_ordered(mesh: &Mesh) -> (Mesh, Vec<u32>) {
     let bounds = mesh.bounds();
     let extent = bounds.size().max_element().max(f32::MIN_POSITIVE);
     let positions = mesh.positions();
-    let mut keyed: Vec<(u64, [u32; 3])> = mesh
+    let mut keyed: Vec<(u64, u32)> = mesh
         .triangles()
         .iter()
-        .map(|t| {
+        .zip(0u32..)
+        .map(|(t, face)| {
             let centroid = t.iter().map(|&i| positions[i as usize]).sum::<Vec3>() / 3.0;
             let q = ((centroid - bounds.min) / extent * 2_097_151.0).clamp(Vec3::ZERO, Vec3::splat(2_097_151.0));
-            (morton3(q.x as u64) | morton3(q.y as u64) << 1 | morton3(q.z as u64) << 2, *t)
+            (morton3(q.x as u64) | morton3(q.y as u64) << 1 | morton3(q.z as u64) << 2, face)
         })
         .collect();
     keyed.sort_by_key(|&(key, _)| key);
-    let triangles = keyed.into_iter().map(|(_, t)| t).collect();
-    Mesh::new(positions.to_vec(), triangles).expect("a renumbering of a valid mesh is valid")
+    let face_order: Vec<u32> = keyed.into_iter().map(|(_, face)| face).collect();
+    let triangles = face_order.iter().map(|&face| mesh.triangles()[face as usize]).collect();
+    (Mesh::new(positions.to_vec(), triangles).expect("a renumbering of a valid mesh is valid"), face_order)
 }
 
 /// Spreads the low 21 bits of `x` three bits apart.
@@ -530,6 +555,22 @@ fn morton3(mut x: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mesh::shapes;
+
+    #[test]
+    fn face_order_maps_caster_faces_to_input_faces() {
+        let input = shapes::icosphere(Vec3::new(0.5, -0.25, 2.0), 1.0, 3);
+        let caster = ShadowCaster::new(&input);
+        let order = caster.face_order();
+        assert_eq!(order.len(), input.triangles().len());
+        let mut seen = vec![false; order.len()];
+        for (face, &original) in order.iter().enumerate() {
+            assert!(!std::mem::replace(&mut seen[original as usize], true), "input face {original} twice");
+            assert_eq!(caster.mesh().triangles()[face], input.triangles()[original as usize]);
+        }
+        assert_eq!(caster.mesh().positions(), input.positions(), "vertices keep their numbering");
+        assert!(order.iter().enumerate().any(|(face, &original)| face as u32 != original), "renumbered");
+    }
 
     #[test]
     fn index_counts_beyond_u32_are_refused() {
