@@ -1,6 +1,6 @@
 //! Silhouette and volume on a 1M-triangle smooth closed mesh, one light, against a streaming
-//! pass that reads the same bytes (face planes with their bounds, plus edge records), in the
-//! same run. Also the clustered silhouette against the linear one, and 16 moving lights.
+//! pass that reads as many bytes (face planes with their bounds, as the caster stores them, plus
+//! the topology's edge records), in the same run. Also the clustered silhouette against the linear one, and 16 moving lights.
 
 mod common;
 
@@ -13,22 +13,47 @@ use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, Volum
 use shadow_volume::mesh::shapes;
 use shadow_volume::volume::{Caps, VolumeBuffers, VolumeIndexBuffer};
 
+/// Per face a plane (x, y, z, offset) and an error bound, as the caster stores them: the same
+/// number of bytes that a linear silhouette pass reads, besides the edge records.
+struct FaceBytes {
+    components: [Vec<f32>; 4],
+    tolerances: Vec<f32>,
+}
+
+impl FaceBytes {
+    fn new(caster: &ShadowCaster) -> FaceBytes {
+        let positions = caster.mesh().positions();
+        let planes: Vec<glam::Vec4> = caster
+            .mesh()
+            .triangles()
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| positions[i as usize]);
+                let n = (b - a).cross(c - a);
+                n.extend(-n.dot(a))
+            })
+            .collect();
+        let component = |k: usize| planes.iter().map(|p| p[k]).collect();
+        let tolerances = planes.iter().map(|p| p.abs().element_sum() * 1e-6).collect();
+        FaceBytes { components: [component(0), component(1), component(2), component(3)], tolerances }
+    }
+}
+
 /// Reads every face plane, bound and edge record once, as a linear silhouette pass must, with
 /// independent SIMD lanes so that it runs at memory speed.
-fn streaming_pass(caster: &ShadowCaster) -> f32 {
-    let planes = caster.planes();
+fn streaming_pass(faces: &FaceBytes, caster: &ShadowCaster) -> f32 {
     let mut sum = glam::Vec4::ZERO;
-    let [x, y, z, d] = planes.components();
+    let [x, y, z, d] = &faces.components;
     for k in 0..x.len() {
         sum += glam::Vec4::new(x[k], y[k], z[k], d[k]);
     }
     let mut tolerance_sum = [0.0f32; 8];
-    for chunk in planes.tolerances().chunks_exact(8) {
+    for chunk in faces.tolerances.chunks_exact(8) {
         for k in 0..8 {
             tolerance_sum[k] += chunk[k];
         }
     }
-    let records: &[u64] = bytemuck::cast_slice(caster.edges().records());
+    let records: &[u64] = bytemuck::cast_slice(caster.topology().edges());
     let bits =
         records.chunks_exact(4).fold([0u64; 4], |acc, x| [acc[0] ^ x[0], acc[1] ^ x[1], acc[2] ^ x[2], acc[3] ^ x[3]]);
     sum.element_sum() + tolerance_sum.iter().sum::<f32>() + (bits[0] ^ bits[1] ^ bits[2] ^ bits[3]) as f32
@@ -38,6 +63,7 @@ fn volume(c: &mut Criterion) {
     let mesh = shapes::large_torus(1_000_000);
     let triangles = mesh.triangles().len();
     let caster = ShadowCaster::new(&mesh);
+    let face_bytes = FaceBytes::new(&caster);
     let light = Light::point(Vec3::new(1.0, 5.0, 2.0)).unwrap();
     let linear_zpass = VolumeOptions { caps: Caps::ZPass, silhouette: SilhouetteMethod::Linear, ..Default::default() };
     let clustered_zpass = VolumeOptions { silhouette: SilhouetteMethod::Clustered, ..linear_zpass };
@@ -46,7 +72,7 @@ fn volume(c: &mut Criterion) {
 
     let mut group = c.benchmark_group("volume_1m");
     group.sample_size(20);
-    group.bench_function("streaming pass (same bytes)", |b| b.iter(|| black_box(streaming_pass(&caster))));
+    group.bench_function("streaming pass (same bytes)", |b| b.iter(|| black_box(streaming_pass(&face_bytes, &caster))));
     group.bench_function("linear silhouette + CPU volume (z-pass)", |b| {
         b.iter(|| caster.build(&light, &linear_zpass, &mut scratch, &mut cpu).unwrap())
     });
@@ -68,7 +94,7 @@ fn volume(c: &mut Criterion) {
         15,
         &mut [
             ("streaming pass (same bytes)", &mut || {
-                black_box(streaming_pass(&caster));
+                black_box(streaming_pass(&face_bytes, &caster));
             }),
             ("linear + CPU volume, z-pass", &mut || {
                 black_box(caster.build(&light, &linear_zpass, &mut s1, &mut v1).unwrap());

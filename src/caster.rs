@@ -289,12 +289,25 @@ impl ShadowCaster {
     pub fn face_order(&self) -> &[u32] {
         &self.face_order
     }
-    pub fn planes(&self) -> &FacePlanes {
-        &self.planes
-    }
-    /// Edge records in the order the silhouette scans them.
-    pub fn edges(&self) -> &ClusteredEdges {
-        &self.edges
+    /// Decides how every face (in caster order) is turned to `light`, into `out` (resized as
+    /// needed, its storage reused), exactly; returns how many faces needed the exact predicate
+    /// (the same count as [`VolumeStats::exact_facing_fallbacks`] of a linear build). A build
+    /// does this itself: this is for engines that want the facing alone (and for tests).
+    ///
+    /// ```
+    /// use shadow_volume::{Light, ShadowCaster, facing::{FaceSet, Facing}, glam::Vec3, mesh::shapes};
+    ///
+    /// let caster = ShadowCaster::new(&shapes::cuboid(Vec3::ZERO, Vec3::ONE));
+    /// let mut facing = FaceSet::new();
+    /// // On the edge between the top (y = 1) and front (z = 1) faces: four triangles hold it.
+    /// caster.classify(&Light::point(Vec3::new(0.5, 1.0, 1.0))?, &mut facing);
+    /// assert_eq!(facing.count(), 0); // nothing strictly lit
+    /// assert_eq!(facing.in_plane_count(), 4);
+    /// assert_eq!((0..12).filter(|&f| facing.facing(f) == Facing::Back).count(), 8);
+    /// # Ok::<(), shadow_volume::LightError>(())
+    /// ```
+    pub fn classify(&self, light: &Light, out: &mut FaceSet) -> usize {
+        self.planes.classify(&self.mesh, light, out)
     }
     pub fn topology(&self) -> &Topology {
         &self.topology

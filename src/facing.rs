@@ -79,21 +79,26 @@ pub enum Facing {
     InPlane,
 }
 
+pub use crate::geometry::directional_facing_sign;
+use crate::geometry::triangle_distance;
 use crate::light::Light;
 use crate::mesh::Mesh;
 
 /// A face plane `n·x + d = 0` with `n` the outward (counter-clockwise) normal, scaled.
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
-pub struct FacePlane {
+pub(crate) struct FacePlane {
     pub normal: [f32; 3],
     pub offset: f32,
 }
 
 /// Face planes and their error bounds, built once per mesh. Stored as separate component
 /// arrays so that the per-light test runs several faces per SIMD instruction.
+///
+/// Internal: classifying needs the mesh the planes came from, which
+/// [`ShadowCaster::classify`](crate::caster::ShadowCaster::classify) guarantees.
 #[derive(Clone, Debug, PartialEq)]
-pub struct FacePlanes {
+pub(crate) struct FacePlanes {
     /// Normal x, y, z and offset of every face.
     components: [Vec<f32>; 4],
     tolerances: Vec<f32>,
@@ -123,55 +128,25 @@ impl FacePlanes {
         }
     }
 
-    /// The plane of face `face`.
-    pub fn plane(&self, face: usize) -> FacePlane {
-        let [x, y, z, d] = &self.components;
-        FacePlane { normal: [x[face], y[face], z[face]], offset: d[face] }
-    }
-
     /// Normal x, y, z and offset arrays, one entry per face.
     pub fn components(&self) -> [&[f32]; 4] {
         let [x, y, z, d] = &self.components;
         [x, y, z, d]
     }
 
-    /// Per-face error-bound scalars (see the module docs).
-    pub fn tolerances(&self) -> &[f32] {
-        &self.tolerances
-    }
-
     pub fn len(&self) -> usize {
         self.tolerances.len()
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.tolerances.is_empty()
-    }
-
     /// Decides every face for `light` into `lit` (resized as needed, its storage reused) and
     /// returns how many faces needed the exact path. `mesh` must be the mesh the planes came from.
-    ///
-    /// ```
-    /// use glam::Vec3;
-    /// use shadow_volume::{Light, facing::{FacePlanes, FaceSet, Facing}, mesh::shapes};
-    ///
-    /// let cube = shapes::cuboid(Vec3::ZERO, Vec3::ONE);
-    /// let planes = FacePlanes::new(&cube);
-    /// let mut facing = FaceSet::new();
-    /// // On the edge between the top (y = 1) and front (z = 1) faces: four triangles hold it.
-    /// planes.classify(&cube, &Light::point(Vec3::new(0.5, 1.0, 1.0))?, &mut facing);
-    /// assert_eq!(facing.count(), 0); // nothing strictly lit
-    /// assert_eq!(facing.in_plane_count(), 4);
-    /// assert_eq!((0..12).filter(|&f| facing.facing(f) == Facing::Back).count(), 8);
-    /// # Ok::<(), shadow_volume::LightError>(())
-    /// ```
-    pub fn classify(&self, mesh: &Mesh, light: &Light, lit: &mut FaceSet) -> usize {
+    pub(crate) fn classify(&self, mesh: &Mesh, light: &Light, lit: &mut FaceSet) -> usize {
         self.classify_range(mesh, light, 0..self.len(), lit)
     }
 
     /// Like [`FacePlanes::classify`], deciding only faces in `faces` (the other bits keep their
     /// previous values; `lit` is resized to the face count).
-    pub fn classify_range(
+    pub(crate) fn classify_range(
         &self,
         mesh: &Mesh,
         light: &Light,
@@ -298,59 +273,6 @@ fn exact_facing(mesh: &Mesh, f: usize, l: Vec4) -> Facing {
     }
 }
 
-/// The exact sign of `((b − a) × (c − a))·l` for f32 input, as −1, 0 or 1.
-///
-/// The normal is `a×b + b×c + c×a`, so the value is a sum of 18 triple products of f32
-/// numbers. A product of two f32 values is exact in f64; the third factor gives an exact
-/// two-term result by a fused multiply-add; the 36 terms are summed exactly as a
-/// non-overlapping expansion (Shewchuk's grow-expansion).
-pub fn directional_facing_sign(a: [f32; 3], b: [f32; 3], c: [f32; 3], l: [f32; 3]) -> i32 {
-    let mut expansion: Vec<f64> = Vec::with_capacity(64);
-    let mut add_triple = |x: f32, y: f32, z: f32, sign: f64| {
-        let xy = x as f64 * y as f64; // exact: 48 significant bits
-        let hi = xy * z as f64;
-        let lo = xy.mul_add(z as f64, -hi);
-        grow_expansion(&mut expansion, sign * hi);
-        grow_expansion(&mut expansion, sign * lo);
-    };
-    // det[p, q, l] = p·(q × l), for (p, q) in (a, b), (b, c), (c, a).
-    for (p, q) in [(a, b), (b, c), (c, a)] {
-        add_triple(p[0], q[1], l[2], 1.0);
-        add_triple(p[0], q[2], l[1], -1.0);
-        add_triple(p[1], q[2], l[0], 1.0);
-        add_triple(p[1], q[0], l[2], -1.0);
-        add_triple(p[2], q[0], l[1], 1.0);
-        add_triple(p[2], q[1], l[0], -1.0);
-    }
-    // The expansion's largest-magnitude component carries the sign of the sum.
-    match expansion.iter().rev().find(|&&x| x != 0.0) {
-        Some(&x) if x > 0.0 => 1,
-        Some(_) => -1,
-        None => 0,
-    }
-}
-
-/// Adds `x` to a non-overlapping expansion (components in increasing magnitude), exactly.
-fn grow_expansion(expansion: &mut Vec<f64>, x: f64) {
-    let mut q = x;
-    let mut out = 0;
-    for i in 0..expansion.len() {
-        let e = expansion[i];
-        let sum = q + e;
-        let b_virtual = sum - q;
-        let error = (q - (sum - b_virtual)) + (e - b_virtual);
-        q = sum;
-        if error != 0.0 {
-            expansion[out] = error;
-            out += 1;
-        }
-    }
-    expansion.truncate(out);
-    if q != 0.0 {
-        expansion.push(q);
-    }
-}
-
 /// The facing of every face for one light, reused across lights: the set of lit faces as a
 /// bitset, plus a second bitset of in-plane faces (usually empty); a face in neither is back.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -465,10 +387,11 @@ impl FaceSet {
 /// where the light does not reach. Marking them non-casting (lit or back, never in-plane) lets the edge multiplicities turn
 /// the cut into silhouette edges, as in Doom 3's offline path.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RangeCull {
+pub(crate) struct RangeCull {
     pub center: glam::Vec3,
     pub radius: f32,
-    /// Non-casting means lit for back-face casting, unlit for lit-face casting.
+    /// The value culled faces get in the [`FaceSet`] so that they do not cast: lit for
+    /// back-face casting, back for lit-face casting.
     pub mark_as_lit: bool,
 }
 
@@ -503,54 +426,4 @@ impl RangeCull {
             }
         }
     }
-}
-
-/// Distance from `q` to triangle `p` (closest point by Voronoi regions).
-pub(crate) fn triangle_distance(p: [DVec3; 3], q: DVec3) -> f64 {
-    let [a, b, c] = p;
-    let (ab, ac, ap) = (b - a, c - a, q - a);
-    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return (q - a).length();
-    }
-    let bp = q - b;
-    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
-    if d3 >= 0.0 && d4 <= d3 {
-        return (q - b).length();
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let t = d1 / (d1 - d3);
-        return (q - (a + ab * t)).length();
-    }
-    let cp = q - c;
-    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
-    if d6 >= 0.0 && d5 <= d6 {
-        return (q - c).length();
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let t = d2 / (d2 - d6);
-        return (q - (a + ac * t)).length();
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return (q - (b + (c - b) * t)).length();
-    }
-    let denominator = va + vb + vc;
-    if denominator == 0.0 || !denominator.is_finite() {
-        // Degenerate: the nearest of the three edges' closest points.
-        return [(a, b), (b, c), (c, a)]
-            .iter()
-            .map(|&(s, e)| {
-                let d = e - s;
-                let t =
-                    if d.length_squared() > 0.0 { ((q - s).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
-                (q - (s + d * t)).length()
-            })
-            .fold(f64::INFINITY, f64::min);
-    }
-    let (v, w) = (vb / denominator, vc / denominator);
-    (q - (a + ab * v + ac * w)).length()
 }

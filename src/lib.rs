@@ -27,6 +27,7 @@
 
 pub mod caster;
 pub mod facing;
+pub(crate) mod geometry;
 pub mod light;
 pub mod mesh;
 pub mod silhouette;
@@ -61,3 +62,24 @@ pub mod prelude {
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]
 pub struct ReadmeDoctests;
+
+/// Stage internals stay private: the driver ([`ShadowCaster`]) is the way in.
+///
+/// Face planes need the mesh they came from ([`ShadowCaster::classify`] guarantees it):
+/// ```compile_fail,E0603
+/// use shadow_volume::facing::FacePlanes;
+/// ```
+/// The clustered silhouette and its cones:
+/// ```compile_fail,E0603
+/// use shadow_volume::silhouette::clusters::ClusteredEdges;
+/// ```
+/// The range cull:
+/// ```compile_fail,E0603
+/// use shadow_volume::facing::RangeCull;
+/// ```
+/// The CPU layout's vertex map:
+/// ```compile_fail,E0603
+/// use shadow_volume::volume::VertexMap;
+/// ```
+#[cfg(doctest)]
+pub struct InternalsArePrivate;

@@ -5,7 +5,7 @@ use glam::{DVec3, Vec3};
 use proptest::prelude::*;
 use shadow_volume::Casting;
 use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, VolumeScratch};
-use shadow_volume::facing::{FacePlanes, FaceSet, directional_facing_sign};
+use shadow_volume::facing::{FaceSet, directional_facing_sign};
 use shadow_volume::volume::VolumeBuffers;
 use shadow_volume::{Light, Mesh, mesh::shapes};
 
@@ -29,7 +29,7 @@ fn robust_sign_convention_and_light_in_plane() {
     assert!(exact_point_lit(a, b, c, Vec3::Z));
     assert!(!exact_point_lit(a, b, c, -Vec3::Z));
     let mesh = Mesh::new(vec![a, b, c], vec![[0, 1, 2]]).unwrap();
-    let planes = FacePlanes::new(&mesh);
+    let caster = ShadowCaster::new(&mesh);
     let mut lit = FaceSet::new();
     for (light, expected) in [
         (Light::point(Vec3::new(0.2, 0.2, 1.0)).unwrap(), true),
@@ -39,7 +39,7 @@ fn robust_sign_convention_and_light_in_plane() {
         (Light::directional(Vec3::Z).unwrap(), false),
         (Light::directional(Vec3::X).unwrap(), false), // grazing: not lit
     ] {
-        planes.classify(&mesh, &light, &mut lit);
+        caster.classify(&light, &mut lit);
         assert_eq!(lit.contains(0), expected, "{light:?}");
     }
 }
@@ -92,12 +92,13 @@ proptest! {
     ) {
         let sphere = shapes::icosphere(offset, scale, level);
         let face = face_seed as usize % sphere.triangles().len();
-        let planes = FacePlanes::new(&sphere);
+        let caster = ShadowCaster::new(&sphere);
+        let sphere = caster.mesh();
         let mut lit = FaceSet::new();
-        let l = near_plane_light(&sphere, face, u, v, ulps, far);
+        let l = near_plane_light(sphere, face, u, v, ulps, far);
         prop_assume!(l.is_finite());
         let light = Light::point(l).unwrap();
-        planes.classify(&sphere, &light, &mut lit);
+        caster.classify(&light, &mut lit);
         for (f, t) in sphere.triangles().iter().enumerate() {
             let [a, b, c] = t.map(|i| sphere.positions()[i as usize]);
             prop_assert_eq!(lit.contains(f as u32), exact_point_lit(a, b, c, l), "face {}", f);
@@ -106,7 +107,7 @@ proptest! {
         let [a, b, c] = sphere.triangles()[face].map(|i| sphere.positions()[i as usize]);
         let dir = ((b - a) * u + (c - a) * v).as_dvec3() + DVec3::splat(ulps as f64 * 1e-12);
         if let Ok(light) = Light::directional(-dir.as_vec3()) {
-            planes.classify(&sphere, &light, &mut lit);
+            caster.classify(&light, &mut lit);
             for (f, t) in sphere.triangles().iter().enumerate() {
                 let [a, b, c] = t.map(|i| sphere.positions()[i as usize].to_array());
                 let exact = directional_facing_sign(a, b, c, light.homogeneous().truncate().to_array()) > 0;
@@ -119,14 +120,15 @@ proptest! {
 #[test]
 fn exact_fallbacks_are_rare_for_generic_lights_and_counted_for_coplanar_ones() {
     let mesh = shapes::icosphere(Vec3::ZERO, 1.0, 4);
-    let planes = FacePlanes::new(&mesh);
+    let caster = ShadowCaster::new(&mesh);
+    let mesh = caster.mesh();
     let mut lit = FaceSet::new();
-    let generic = planes.classify(&mesh, &Light::point(Vec3::new(3.1, 2.7, -1.3)).unwrap(), &mut lit);
+    let generic = caster.classify(&Light::point(Vec3::new(3.1, 2.7, -1.3)).unwrap(), &mut lit);
     assert!(generic <= mesh.triangles().len() / 1000, "{generic} fallbacks");
     // A light in the plane of a face of a cube must go to the exact path for that face.
     let cube = shapes::unit_cube();
-    let planes = FacePlanes::new(&cube);
-    let fallbacks = planes.classify(&cube, &Light::point(Vec3::new(0.5, 3.0, 2.0)).unwrap(), &mut lit);
+    let caster = ShadowCaster::new(&cube);
+    let fallbacks = caster.classify(&Light::point(Vec3::new(0.5, 3.0, 2.0)).unwrap(), &mut lit);
     assert!(fallbacks >= 2, "the +x face's two triangles are coplanar with the light");
 }
 
@@ -139,17 +141,17 @@ fn tiny_directional_light_gets_the_exact_sign() {
     let n = (b - a).cross(c - a);
     assert!((n - Vec3::new(0.561, 0.561, -1.21)).length() < 1e-6, "{n}");
     let mesh = Mesh::new(vec![a, b, c], vec![[0, 1, 2]]).unwrap();
-    let planes = FacePlanes::new(&mesh);
+    let caster = ShadowCaster::new(&mesh);
     let mut lit = FaceSet::new();
     let epsilon = f32::from_bits(1);
     let l = Vec3::splat(epsilon);
     assert_eq!(directional_facing_sign(a.to_array(), b.to_array(), c.to_array(), l.to_array()), -1);
-    planes.classify(&mesh, &Light::directional(-l).unwrap(), &mut lit);
+    caster.classify(&Light::directional(-l).unwrap(), &mut lit);
     assert!(!lit.contains(0), "the exact sign is -1");
     // The same light scaled up by any power of two that f32 holds has the same sign.
     for k in [1, 20, 100, 149, 200, 276] {
         let l = Vec3::splat(2f64.powi(k - 149) as f32);
-        planes.classify(&mesh, &Light::directional(-l).unwrap(), &mut lit);
+        caster.classify(&Light::directional(-l).unwrap(), &mut lit);
         assert!(!lit.contains(0), "2^{} scale", k - 149);
     }
 }
@@ -180,7 +182,8 @@ proptest! {
         let v = |k: usize| Vec3::new(corners[k] as f32, corners[k + 1] as f32 + jitter, corners[k + 2] as f32) * mesh_scale;
         let (a, b, c) = (v(0), v(3), v(6));
         let mesh = Mesh::new(vec![a, b, c, -a], vec![[0, 1, 2], [3, 2, 1]]).unwrap();
-        let planes = FacePlanes::new(&mesh);
+        let caster = ShadowCaster::new(&mesh);
+        let mesh = caster.mesh();
         let mut lit = FaceSet::new();
         // Half the time nearly in the face's plane, where the sign rests on the last bits.
         let scale = 2f64.powi(exponent);
@@ -189,7 +192,7 @@ proptest! {
         let raw = if near_plane { (e1 * integer.x + e2 * integer.y) / mesh_scale as f64 + integer * 1e-7 } else { integer };
         let d = (raw * scale).as_vec3();
         if let Ok(light) = Light::from_homogeneous(d.extend(0.0)) {
-            planes.classify(&mesh, &light, &mut lit);
+            caster.classify(&light, &mut lit);
             for (f, t) in mesh.triangles().iter().enumerate() {
                 let [p, q, r] = t.map(|i| mesh.positions()[i as usize].to_array());
                 prop_assert_eq!(lit.contains(f as u32), directional_facing_sign(p, q, r, d.to_array()) > 0, "face {} {:?}", f, d);
@@ -197,7 +200,7 @@ proptest! {
         }
         let l = Vec3::new(point.0, point.1, point.2);
         let light = Light::point(l).unwrap();
-        planes.classify(&mesh, &light, &mut lit);
+        caster.classify(&light, &mut lit);
         for (f, t) in mesh.triangles().iter().enumerate() {
             let [p, q, r] = t.map(|i| mesh.positions()[i as usize]);
             prop_assert_eq!(lit.contains(f as u32), exact_point_lit(p, q, r, l), "face {} {:?}", f, l);

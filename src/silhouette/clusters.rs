@@ -179,11 +179,6 @@ impl ClusteredEdges {
         ClusteredEdges { records, interior_ends, border_manifold_end, border_runs, inconsistent_end, cones, face_count }
     }
 
-    /// Every record, in scan order.
-    pub fn records(&self) -> &[Edge] {
-        &self.records
-    }
-
     pub fn cones(&self) -> &[NormalCone] {
         &self.cones
     }

@@ -20,7 +20,7 @@
 //! prism is flat. That keeps the light off every silhouette edge and every cap, so no vertex at
 //! the light is extruded (see [`crate::facing`] for the proof).
 
-pub mod clusters;
+pub(crate) mod clusters;
 
 use crate::facing::Facing;
 

@@ -51,7 +51,7 @@ pub(crate) fn finite_reach_f64(light: Vec3, range: f32, faces: impl Iterator<Ite
         }
         farthest = lengths.iter().fold(farthest, |m, &l| m.max(l));
         let directions = [0, 1, 2].map(|k| offsets[k] / lengths[k]);
-        least = least.min(crate::facing::triangle_distance(directions, glam::DVec3::ZERO));
+        least = least.min(crate::geometry::triangle_distance(directions, glam::DVec3::ZERO));
     }
     if least < 1e-6 {
         return None;
@@ -209,7 +209,7 @@ fn canonical_less(p: Vec3, q: Vec3) -> bool {
 /// CPU layout: output vertices made on first use, near and far copies side by side. A
 /// generation stamp per mesh vertex avoids clearing the map between lights.
 #[derive(Clone, Debug, Default)]
-pub struct VertexMap {
+pub(crate) struct VertexMap {
     /// Per mesh vertex: (generation stamp, output slot), side by side so a lookup touches one
     /// cache line.
     entries: Vec<[u32; 2]>,

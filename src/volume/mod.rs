@@ -124,8 +124,8 @@ pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRange
 
 mod build;
 
-pub use build::{Caps, Extrusion, VertexMap, finite_far_vertex, finite_reach};
-pub(crate) use build::{CpuNumbering, GpuNumbering, emit, finite_reach_f64};
+pub use build::{Caps, Extrusion, finite_far_vertex, finite_reach};
+pub(crate) use build::{CpuNumbering, GpuNumbering, VertexMap, emit, finite_reach_f64};
 
 use crate::light::Light;
 use crate::mesh::Mesh;
