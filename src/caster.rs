@@ -109,6 +109,9 @@ pub struct VolumeOptions {
     /// prisms lie where the light does not reach); the cut becomes silhouette edges. Ignored
     /// for two-sided casting.
     pub range_cull: RangeCulling,
+    /// Time the stages into [`VolumeStats::timings`] (off by default: three clock reads per
+    /// build that an engine's frame loop need not pay for).
+    pub timings: bool,
 }
 
 impl VolumeOptions {
@@ -175,7 +178,7 @@ pub enum VolumeBuildError {
     GpuExtrusionOverflow { vertex: u32 },
 }
 
-/// Per-stage wall times of one build.
+/// Per-stage wall times of one build, when [`VolumeOptions::timings`] asks for them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct StageTimings {
     pub facing: Duration,
@@ -197,7 +200,8 @@ pub struct VolumeStats {
     pub casting: CastingRule,
     /// Whether the clustered silhouette was used.
     pub clustered: bool,
-    pub timings: StageTimings,
+    /// The stages' wall times, if [`VolumeOptions::timings`] asked for them.
+    pub timings: Option<StageTimings>,
 }
 
 /// Scratch storage reused across builds (no allocation once warm).
@@ -328,7 +332,7 @@ impl ShadowCaster {
         options: &VolumeOptions,
         scratch: &mut VolumeScratch,
     ) -> Result<SilhouettePass, VolumeBuildError> {
-        let start = Instant::now();
+        let start = options.timings.then(Instant::now);
         let casting = options.casting.resolve(self.is_closed());
         if casting != CastingRule::TwoSided && !self.is_closed() {
             return Err(VolumeBuildError::NotClosed(self.topology.counts()));
@@ -350,12 +354,19 @@ impl ShadowCaster {
             _ => None,
         };
         let (lit, out) = (&mut scratch.lit, &mut scratch.silhouette);
-        let (fallbacks, facing_done) = if clustered {
-            self.edges.clustered(&self.planes, &self.mesh, light, casting, cull, &mut scratch.clusters, lit, out)
+        let fallbacks = if clustered {
+            self.edges.classify_clustered(&self.planes, &self.mesh, light, cull, &mut scratch.clusters, lit)
         } else {
-            self.edges.linear(&self.planes, &self.mesh, light, casting, cull, lit, out)
+            self.edges.classify_linear(&self.planes, &self.mesh, light, cull, lit)
         };
-        Ok(SilhouettePass { casting, fallbacks, clustered, start, facing_done, silhouette_done: Instant::now() })
+        let facing_done = start.map(|_| Instant::now());
+        if clustered {
+            self.edges.scan_clustered(&scratch.clusters, lit, casting, out);
+        } else {
+            self.edges.scan_linear(lit, casting, out);
+        }
+        let clock = start.zip(facing_done).map(|(start, facing_done)| [start, facing_done, Instant::now()]);
+        Ok(SilhouettePass { casting, fallbacks, clustered, clock })
     }
 
     /// Builds the CPU-extruded volume for `light` into `out` (cleared first, storage reused).
@@ -503,14 +514,13 @@ fn check_index_count(indices: usize) -> Result<(), VolumeBuildError> {
     if indices > u32::MAX as usize { Err(VolumeBuildError::TooLarge(indices)) } else { Ok(()) }
 }
 
-/// What the facing and silhouette stages decided, and when they ended.
+/// What the facing and silhouette stages decided, and (if timed) when they began and ended.
 struct SilhouettePass {
     casting: CastingRule,
     fallbacks: usize,
     clustered: bool,
-    start: Instant,
-    facing_done: Instant,
-    silhouette_done: Instant,
+    /// Start, facing done, silhouette done.
+    clock: Option<[Instant; 3]>,
 }
 
 impl SilhouettePass {
@@ -524,11 +534,11 @@ impl SilhouettePass {
             exact_facing_fallbacks: self.fallbacks,
             casting: self.casting,
             clustered: self.clustered,
-            timings: StageTimings {
-                facing: self.facing_done - self.start,
-                silhouette: self.silhouette_done - self.facing_done,
-                extrude: self.silhouette_done.elapsed(),
-            },
+            timings: self.clock.map(|[start, facing_done, silhouette_done]| StageTimings {
+                facing: facing_done - start,
+                silhouette: silhouette_done - facing_done,
+                extrude: silhouette_done.elapsed(),
+            }),
         }
     }
 }
@@ -569,6 +579,24 @@ fn morton3(mut x: u64) -> u64 {
 mod tests {
     use super::*;
     use crate::mesh::shapes;
+
+    #[test]
+    fn stage_timings_only_when_asked() {
+        let caster = ShadowCaster::new(&shapes::icosphere(Vec3::ZERO, 1.0, 5));
+        let light = Light::point(Vec3::new(2.0, 3.0, 1.0)).unwrap();
+        let (mut scratch, mut volume, mut indices) =
+            (VolumeScratch::new(), VolumeBuffers::new(), VolumeIndexBuffer::new());
+        for silhouette in [SilhouetteMethod::Linear, SilhouetteMethod::Clustered] {
+            let untimed = VolumeOptions { silhouette, ..VolumeOptions::default() };
+            let timed = VolumeOptions { timings: true, ..untimed };
+            assert_eq!(caster.build(&light, &untimed, &mut scratch, &mut volume).unwrap().timings, None);
+            assert_eq!(caster.build_indices(&light, &untimed, &mut scratch, &mut indices).unwrap().timings, None);
+            let stats = caster.build(&light, &timed, &mut scratch, &mut volume).unwrap();
+            let t = stats.timings.expect("asked for");
+            assert!(t.facing + t.silhouette + t.extrude > Duration::ZERO, "{t:?}");
+            assert!(caster.build_indices(&light, &timed, &mut scratch, &mut indices).unwrap().timings.is_some());
+        }
+    }
 
     #[test]
     fn face_order_maps_caster_faces_to_input_faces() {

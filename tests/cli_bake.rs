@@ -507,3 +507,17 @@ fn killed_bakes_leave_the_old_file_or_the_new_one() {
     }
     println!("{killed_early} of 6 runs were killed before they finished");
 }
+
+/// Stage timings are opt-in in the library; `bake --json` opts in and reports them per light.
+#[test]
+fn bake_json_reports_per_light_stage_timings() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bunny.svol");
+    let bunny = fixture("bunny.obj");
+    let out = ok(&["bake", s(&bunny), "--light", "point:0.3,4,0.2", "-o", s(&path), "--json"]);
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let timings = &value["lights"][0]["timings_ms"];
+    for stage in ["facing", "silhouette", "extrude"] {
+        assert!(timings[stage].as_f64().is_some_and(|ms| ms >= 0.0), "{stage}: {timings}");
+    }
+}

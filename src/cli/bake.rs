@@ -160,6 +160,8 @@ pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
             Some(SilhouetteArg::Linear) => SilhouetteMethod::Linear,
             Some(SilhouetteArg::Clustered) => SilhouetteMethod::Clustered,
         },
+        // Both the summary and --json report per-light stage times.
+        timings: args.json || !args.quiet,
         ..Default::default()
     };
 
@@ -264,11 +266,11 @@ pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
                     "near_cap_triangles": s.near_cap_triangles,
                     "far_cap_triangles": s.far_cap_triangles,
                     "exact_facing_fallbacks": s.exact_facing_fallbacks,
-                    "timings_ms": {
-                        "facing": milliseconds(s.timings.facing),
-                        "silhouette": milliseconds(s.timings.silhouette),
-                        "extrude": milliseconds(s.timings.extrude),
-                    },
+                    "timings_ms": s.timings.map(|t| json!({
+                        "facing": milliseconds(t.facing),
+                        "silhouette": milliseconds(t.silhouette),
+                        "extrude": milliseconds(t.extrude),
+                    })),
                 })
             })
             .collect();
@@ -305,7 +307,7 @@ pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
                 s.far_cap_triangles,
                 s.near_cap_triangles,
                 s.exact_facing_fallbacks,
-                milliseconds(s.timings.facing + s.timings.silhouette + s.timings.extrude)
+                s.timings.map_or(0.0, |t| milliseconds(t.facing + t.silhouette + t.extrude))
             );
         }
         if let Some((s, _)) = shard {

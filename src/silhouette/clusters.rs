@@ -224,20 +224,16 @@ impl ClusteredEdges {
         scan_single(&self.records[self.inconsistent_end..], lit, casting, out);
     }
 
-    /// Linear scan in cluster order: classifies every face and tests every record. Returns the
-    /// exact-path count and when facing ended.
-    #[allow(clippy::too_many_arguments)]
-    pub fn linear(
+    /// Linear facing: classifies every face into `lit`, then culls by range. Returns how many
+    /// faces needed the exact predicate.
+    pub(crate) fn classify_linear(
         &self,
         planes: &FacePlanes,
         mesh: &Mesh,
         light: &Light,
-        casting: CastingRule,
         cull: Option<RangeCull>,
         lit: &mut FaceSet,
-        out: &mut Vec<SilhouetteEdge>,
-    ) -> (usize, std::time::Instant) {
-        out.clear();
+    ) -> usize {
         let fallbacks = planes.classify(mesh, light, lit);
         if let Some(cull) = cull {
             // Cluster spheres settle most clusters; only those straddling the range go face by face.
@@ -249,30 +245,32 @@ impl ClusteredEdges {
                 }
             }
         }
-        let facing_done = std::time::Instant::now();
+        fallbacks
+    }
+
+    /// Linear scan in cluster order after [`classify_linear`](Self::classify_linear): tests
+    /// every record into `out` (cleared first).
+    pub(crate) fn scan_linear(&self, lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
+        out.clear();
         // Every cluster's interior in one run: the same records, in the same order.
         let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
         scan_manifold(&self.records[..interior_end], lit, casting, out);
         self.scan_border(None, lit, casting, out);
-        (fallbacks, facing_done)
     }
 
-    /// Cluster-accelerated scan: same output as [`ClusteredEdges::linear`]. Faces of uniform
-    /// clusters get their bits without a per-face test; only mixed clusters' interiors and the
-    /// border runs next to a mixed cluster or between clusters that disagree are scanned. Returns the exact-path count and when facing ended.
-    #[allow(clippy::too_many_arguments)]
-    pub fn clustered(
+    /// Cluster-accelerated facing: the same `lit` as [`classify_linear`](Self::classify_linear).
+    /// Faces of uniform clusters get their bits without a per-face test; `scratch` records
+    /// which clusters are mixed for [`scan_clustered`](Self::scan_clustered). Returns how many
+    /// faces needed the exact predicate.
+    pub(crate) fn classify_clustered(
         &self,
         planes: &FacePlanes,
         mesh: &Mesh,
         light: &Light,
-        casting: CastingRule,
         cull: Option<RangeCull>,
         scratch: &mut ClusterScratch,
         lit: &mut FaceSet,
-        out: &mut Vec<SilhouetteEdge>,
-    ) -> (usize, std::time::Instant) {
-        out.clear();
+    ) -> usize {
         lit.resize(self.face_count);
         let l = light.homogeneous();
         let mut fallbacks = 0;
@@ -306,12 +304,25 @@ impl ClusteredEdges {
                 states.push(ClusterState::Uniform(facing == ClusterFacing::AllLit));
             }
         }
-        let facing_done = std::time::Instant::now();
-        for &k in mixed.iter() {
+        fallbacks
+    }
+
+    /// Cluster-accelerated scan after [`classify_clustered`](Self::classify_clustered), into
+    /// `out` (cleared first), with the same output as [`scan_linear`](Self::scan_linear): only
+    /// mixed clusters' interiors and the border runs next to a mixed cluster or between
+    /// clusters that disagree are scanned.
+    pub(crate) fn scan_clustered(
+        &self,
+        scratch: &ClusterScratch,
+        lit: &FaceSet,
+        casting: CastingRule,
+        out: &mut Vec<SilhouetteEdge>,
+    ) {
+        out.clear();
+        for &k in scratch.mixed.iter() {
             scan_manifold(self.interior(k as usize), lit, casting, out);
         }
-        self.scan_border(Some(states), lit, casting, out);
-        (fallbacks, facing_done)
+        self.scan_border(Some(&scratch.states), lit, casting, out);
     }
 }
 
