@@ -9,9 +9,9 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
+use shadow_volume::Casting;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::{load_path, weld};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::testing::{self, CameraPlace, VolumeDefect};
 use shadow_volume::verify::compare::Method;
 

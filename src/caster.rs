@@ -8,13 +8,14 @@ use glam::Vec3;
 use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
 use crate::mesh::{Bounds, Mesh};
+pub use crate::silhouette::CastingRule;
+use crate::silhouette::SilhouetteEdge;
 use crate::silhouette::clusters::{CLUSTER_FACES, ClusterScratch, ClusteredEdges};
-use crate::silhouette::{Casting, SilhouetteEdge};
 use crate::topology::{EdgeCounts, Topology};
+pub use crate::volume::{Caps, Extrusion};
 use crate::volume::{
-    Caps, CpuNumbering, Extrusion, ExtrusionVertices, FarCap, FarCapFallback, GpuNumbering, VertexMap, VolumeBuffers,
-    VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
-    finite_reach_f64,
+    CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer,
+    VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit, finite_reach_f64,
 };
 
 /// How the silhouette is found.
@@ -29,12 +30,80 @@ pub enum SilhouetteMethod {
     Clustered,
 }
 
-/// Options for one volume.
+/// Which faces should cast: the request in [`VolumeOptions`]. A build resolves it to the
+/// [`CastingRule`] it used, reported in [`VolumeStats::casting`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Casting {
+    /// Back faces on closed meshes, two-sided on anything else (never silently wrong).
+    #[default]
+    Auto,
+    /// Faces turned away from the light (requires a closed mesh).
+    BackFaces,
+    /// Faces turned towards the light (requires a closed mesh; wrong for a light inside it).
+    LitFaces,
+    /// Every face, for open, non-manifold or inconsistently wound meshes.
+    TwoSided,
+}
+
+impl Casting {
+    /// The casting rule used for a mesh that is (or is not) closed.
+    ///
+    /// ```
+    /// use shadow_volume::{Casting, CastingRule};
+    ///
+    /// assert_eq!(Casting::Auto.resolve(true), CastingRule::BackFaces);
+    /// assert_eq!(Casting::Auto.resolve(false), CastingRule::TwoSided);
+    /// assert_eq!(Casting::LitFaces.resolve(false), CastingRule::LitFaces); // the build then refuses
+    /// ```
+    pub fn resolve(self, closed: bool) -> CastingRule {
+        match self {
+            Casting::Auto if closed => CastingRule::BackFaces,
+            Casting::Auto => CastingRule::TwoSided,
+            Casting::BackFaces => CastingRule::BackFaces,
+            Casting::LitFaces => CastingRule::LitFaces,
+            Casting::TwoSided => CastingRule::TwoSided,
+        }
+    }
+}
+
+/// Asks for exactly that rule (to rebuild a volume with the rule a bake stored, say).
+impl From<CastingRule> for Casting {
+    fn from(rule: CastingRule) -> Casting {
+        match rule {
+            CastingRule::BackFaces => Casting::BackFaces,
+            CastingRule::LitFaces => Casting::LitFaces,
+            CastingRule::TwoSided => Casting::TwoSided,
+        }
+    }
+}
+
+/// Options for one volume. Every type they take is re-exported here and at the crate root;
+/// the presets name the usual choices.
+///
+/// ```
+/// use shadow_volume::prelude::*;
+/// use shadow_volume::{CastingRule, glam::Vec3, mesh::shapes};
+///
+/// let caster = ShadowCaster::new(&shapes::unit_cube());
+/// let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
+/// let light = Light::point(Vec3::new(0.3, 4.0, 0.2))?;
+/// let zpass = caster.build(&light, &VolumeOptions::zpass(), &mut scratch, &mut volume)?;
+/// assert_eq!((zpass.far_cap_triangles, zpass.near_cap_triangles), (0, 0));
+/// let zfail = caster.build(&light, &VolumeOptions::zfail(), &mut scratch, &mut volume)?;
+/// assert_eq!((zfail.far_cap_triangles, zfail.near_cap_triangles), (10, 10)); // 12 faces, 2 lit
+/// let two_sided = caster.build(&light, &VolumeOptions::two_sided(), &mut scratch, &mut volume)?;
+/// assert_eq!(two_sided.casting, CastingRule::TwoSided);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct VolumeOptions {
+    /// Which faces cast; [`Casting::Auto`] (the default) decides by whether the mesh is closed.
     pub casting: Casting,
+    /// Sides only (z-pass) or with both caps (z-fail, the default).
     pub caps: Caps,
+    /// To infinity (w = 0, the default) or to the light's range.
     pub extrusion: Extrusion,
+    /// How the silhouette is found (the output is the same).
     pub silhouette: SilhouetteMethod,
     /// For lights with a range, faces wholly outside the range sphere do not cast (their
     /// prisms lie where the light does not reach); the cut becomes silhouette edges. Ignored
@@ -43,6 +112,27 @@ pub struct VolumeOptions {
     /// The far cap of z-fail volumes for point lights: compact (the silhouette loops
     /// triangulated) where that is exact, else full. [`VolumeStats::far_cap`] says which.
     pub far_cap: FarCap,
+    /// Time the stages into [`VolumeStats::timings`] (off by default: three clock reads per
+    /// build that an engine's frame loop need not pay for).
+    pub timings: bool,
+}
+
+impl VolumeOptions {
+    /// Sides only, for z-pass stencil shadows (right while the camera is outside every volume).
+    pub fn zpass() -> VolumeOptions {
+        VolumeOptions { caps: Caps::ZPass, ..VolumeOptions::default() }
+    }
+
+    /// Sides, far cap and near cap, for z-fail: right wherever the camera is. The default.
+    pub fn zfail() -> VolumeOptions {
+        VolumeOptions { caps: Caps::ZFail, ..VolumeOptions::default() }
+    }
+
+    /// Every face casts, with both caps (z-fail): for open, non-manifold or inconsistently
+    /// wound meshes, and right on closed ones too.
+    pub fn two_sided() -> VolumeOptions {
+        VolumeOptions { casting: Casting::TwoSided, caps: Caps::ZFail, ..VolumeOptions::default() }
+    }
 }
 
 /// Whether ranged lights skip faces beyond their range.
@@ -91,7 +181,7 @@ pub enum VolumeBuildError {
     GpuExtrusionOverflow { vertex: u32 },
 }
 
-/// Per-stage wall times of one build.
+/// Per-stage wall times of one build, when [`VolumeOptions::timings`] asks for them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct StageTimings {
     pub facing: Duration,
@@ -109,8 +199,8 @@ pub struct VolumeStats {
     pub near_cap_triangles: usize,
     /// Faces that needed the exact facing predicate.
     pub exact_facing_fallbacks: usize,
-    /// The casting rule used after resolving [`Casting::Auto`].
-    pub casting: Casting,
+    /// The casting rule used (after resolving [`Casting::Auto`]).
+    pub casting: CastingRule,
     /// Whether the clustered silhouette was used.
     pub clustered: bool,
     /// The far cap built; `None` when the volume has none (z-pass, directional lights).
@@ -118,7 +208,8 @@ pub struct VolumeStats {
     /// Why the far cap is not the constrained triangulation [`VolumeOptions::far_cap`] asked
     /// for: the full cap was built, or a fan (see [`FarCapFallback`]).
     pub far_cap_fallback: Option<FarCapFallback>,
-    pub timings: StageTimings,
+    /// The stages' wall times, if [`VolumeOptions::timings`] asked for them.
+    pub timings: Option<StageTimings>,
 }
 
 /// Scratch storage reused across builds (no allocation once warm).
@@ -140,7 +231,8 @@ impl VolumeScratch {
     pub fn silhouette(&self) -> &[SilhouetteEdge] {
         &self.silhouette
     }
-    /// The lit faces of the last build (faces numbered as in [`ShadowCaster::mesh`]).
+    /// The lit faces of the last build, in caster face order (as in [`ShadowCaster::mesh`];
+    /// [`ShadowCaster::face_order`] maps them to input faces).
     pub fn lit_faces(&self) -> &FaceSet {
         &self.lit
     }
@@ -163,6 +255,8 @@ impl VolumeScratch {
 #[derive(Clone, Debug)]
 pub struct ShadowCaster {
     mesh: Mesh,
+    /// Caster face `i` is input face `face_order[i]`.
+    face_order: Vec<u32>,
     topology: Topology,
     planes: FacePlanes,
     edges: ClusteredEdges,
@@ -172,29 +266,62 @@ pub struct ShadowCaster {
 
 impl ShadowCaster {
     /// Prepares `mesh`: faces are renumbered along a Morton curve (the set of triangles is
-    /// unchanged), then topology, planes and clusters are built. The mesh should be welded
-    /// (see [`crate::mesh::weld`]) so that seams do not open it.
+    /// unchanged, and so is every vertex's index; [`face_order`](Self::face_order) maps the new
+    /// face numbers back), then topology, planes and clusters are built. The mesh should be
+    /// welded (see [`crate::mesh::weld`]) so that seams do not open it.
     pub fn new(mesh: &Mesh) -> ShadowCaster {
-        let mesh = morton_ordered(mesh);
+        let (mesh, face_order) = morton_ordered(mesh);
         let topology = Topology::build(&mesh);
         let planes = FacePlanes::new(&mesh);
         let edges = ClusteredEdges::new(&mesh, &topology);
         let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
         let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
         let bounds = mesh.bounds();
-        ShadowCaster { mesh, topology, planes, edges, clusters_pay, bounds }
+        ShadowCaster { mesh, face_order, topology, planes, edges, clusters_pay, bounds }
     }
 
-    /// The mesh as renumbered for casting.
+    /// The mesh as renumbered for casting: the input's vertices in their order, and its faces
+    /// in caster order (see [`face_order`](Self::face_order)). Face numbers in every output
+    /// ([`VolumeScratch::lit_faces`], [`topology`](Self::topology)) are in caster order; mesh
+    /// vertex numbers ([`VolumeScratch::silhouette`], the GPU layout's indices) are the input's.
+    /// The CPU layout ([`build`](Self::build)) numbers its own vertices.
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
     }
-    pub fn planes(&self) -> &FacePlanes {
-        &self.planes
+
+    /// The face permutation: caster face `i` is input face `face_order()[i]`.
+    ///
+    /// ```
+    /// use shadow_volume::{ShadowCaster, mesh::shapes};
+    ///
+    /// let input = shapes::unit_cube();
+    /// let caster = ShadowCaster::new(&input);
+    /// for (face, &original) in caster.face_order().iter().enumerate() {
+    ///     assert_eq!(caster.mesh().triangles()[face], input.triangles()[original as usize]);
+    /// }
+    /// ```
+    pub fn face_order(&self) -> &[u32] {
+        &self.face_order
     }
-    /// Edge records in the order the silhouette scans them.
-    pub fn edges(&self) -> &ClusteredEdges {
-        &self.edges
+    /// Decides how every face (in caster order) is turned to `light`, into `out` (resized as
+    /// needed, its storage reused), exactly; returns how many faces needed the exact predicate
+    /// (the same count as [`VolumeStats::exact_facing_fallbacks`] of a linear build). A build
+    /// does this itself: this is for engines that want the facing alone (and for tests).
+    ///
+    /// ```
+    /// use shadow_volume::{Light, ShadowCaster, facing::{FaceSet, Facing}, glam::Vec3, mesh::shapes};
+    ///
+    /// let caster = ShadowCaster::new(&shapes::cuboid(Vec3::ZERO, Vec3::ONE));
+    /// let mut facing = FaceSet::new();
+    /// // On the edge between the top (y = 1) and front (z = 1) faces: four triangles hold it.
+    /// caster.classify(&Light::point(Vec3::new(0.5, 1.0, 1.0))?, &mut facing);
+    /// assert_eq!(facing.count(), 0); // nothing strictly lit
+    /// assert_eq!(facing.in_plane_count(), 4);
+    /// assert_eq!((0..12).filter(|&f| facing.facing(f) == Facing::Back).count(), 8);
+    /// # Ok::<(), shadow_volume::LightError>(())
+    /// ```
+    pub fn classify(&self, light: &Light, out: &mut FaceSet) -> usize {
+        self.planes.classify(&self.mesh, light, out)
     }
     pub fn topology(&self) -> &Topology {
         &self.topology
@@ -215,9 +342,9 @@ impl ShadowCaster {
         options: &VolumeOptions,
         scratch: &mut VolumeScratch,
     ) -> Result<SilhouettePass, VolumeBuildError> {
-        let start = Instant::now();
+        let start = options.timings.then(Instant::now);
         let casting = options.casting.resolve(self.is_closed());
-        if casting != Casting::TwoSided && !self.is_closed() {
+        if casting != CastingRule::TwoSided && !self.is_closed() {
             return Err(VolumeBuildError::NotClosed(self.topology.counts()));
         }
         if options.extrusion == Extrusion::ToRange && light.range().is_none() {
@@ -229,20 +356,27 @@ impl ShadowCaster {
             SilhouetteMethod::Clustered => true,
         };
         let cull = match (light.range(), options.range_cull, casting) {
-            (Some(radius), RangeCulling::On, Casting::BackFaces | Casting::LitFaces) => Some(RangeCull {
+            (Some(radius), RangeCulling::On, CastingRule::BackFaces | CastingRule::LitFaces) => Some(RangeCull {
                 center: light.homogeneous().truncate(),
                 radius,
-                mark_as_lit: casting == Casting::BackFaces,
+                mark_as_lit: casting == CastingRule::BackFaces,
             }),
             _ => None,
         };
         let (lit, out) = (&mut scratch.lit, &mut scratch.silhouette);
-        let (fallbacks, facing_done) = if clustered {
-            self.edges.clustered(&self.planes, &self.mesh, light, casting, cull, &mut scratch.clusters, lit, out)
+        let fallbacks = if clustered {
+            self.edges.classify_clustered(&self.planes, &self.mesh, light, cull, &mut scratch.clusters, lit)
         } else {
-            self.edges.linear(&self.planes, &self.mesh, light, casting, cull, lit, out)
+            self.edges.classify_linear(&self.planes, &self.mesh, light, cull, lit)
         };
-        Ok(SilhouettePass { casting, fallbacks, clustered, start, facing_done, silhouette_done: Instant::now() })
+        let facing_done = start.map(|_| Instant::now());
+        if clustered {
+            self.edges.scan_clustered(&scratch.clusters, lit, casting, out);
+        } else {
+            self.edges.scan_linear(lit, casting, out);
+        }
+        let clock = start.zip(facing_done).map(|(start, facing_done)| [start, facing_done, Instant::now()]);
+        Ok(SilhouettePass { casting, fallbacks, clustered, clock })
     }
 
     /// Builds the CPU-extruded volume for `light` into `out` (cleared first, storage reused).
@@ -360,7 +494,7 @@ impl ShadowCaster {
         &self,
         light: &Light,
         options: &VolumeOptions,
-        casting: Casting,
+        casting: CastingRule,
         scratch: &mut VolumeScratch,
     ) -> FarCapPlan {
         let full = |fallback| FarCapPlan { used: Some(FarCap::Full), fallback, compact: false };
@@ -453,14 +587,13 @@ impl FarCapPlan {
     }
 }
 
-/// What the facing and silhouette stages decided, and when they ended.
+/// What the facing and silhouette stages decided, and (if timed) when they began and ended.
 struct SilhouettePass {
-    casting: Casting,
+    casting: CastingRule,
     fallbacks: usize,
     clustered: bool,
-    start: Instant,
-    facing_done: Instant,
-    silhouette_done: Instant,
+    /// Start, facing done, silhouette done.
+    clock: Option<[Instant; 3]>,
 }
 
 impl SilhouettePass {
@@ -476,33 +609,35 @@ impl SilhouettePass {
             clustered: self.clustered,
             far_cap: far_cap.used,
             far_cap_fallback: far_cap.fallback,
-            timings: StageTimings {
-                facing: self.facing_done - self.start,
-                silhouette: self.silhouette_done - self.facing_done,
-                extrude: self.silhouette_done.elapsed(),
-            },
+            timings: self.clock.map(|[start, facing_done, silhouette_done]| StageTimings {
+                facing: facing_done - start,
+                silhouette: silhouette_done - facing_done,
+                extrude: silhouette_done.elapsed(),
+            }),
         }
     }
 }
 
 /// The mesh with its faces sorted by the Morton code of their centroids, so that fixed-size
-/// runs of faces are compact clusters.
-fn morton_ordered(mesh: &Mesh) -> Mesh {
+/// runs of faces are compact clusters, and the input face of each sorted face.
+fn morton_ordered(mesh: &Mesh) -> (Mesh, Vec<u32>) {
     let bounds = mesh.bounds();
     let extent = bounds.size().max_element().max(f32::MIN_POSITIVE);
     let positions = mesh.positions();
-    let mut keyed: Vec<(u64, [u32; 3])> = mesh
+    let mut keyed: Vec<(u64, u32)> = mesh
         .triangles()
         .iter()
-        .map(|t| {
+        .zip(0u32..)
+        .map(|(t, face)| {
             let centroid = t.iter().map(|&i| positions[i as usize]).sum::<Vec3>() / 3.0;
             let q = ((centroid - bounds.min) / extent * 2_097_151.0).clamp(Vec3::ZERO, Vec3::splat(2_097_151.0));
-            (morton3(q.x as u64) | morton3(q.y as u64) << 1 | morton3(q.z as u64) << 2, *t)
+            (morton3(q.x as u64) | morton3(q.y as u64) << 1 | morton3(q.z as u64) << 2, face)
         })
         .collect();
     keyed.sort_by_key(|&(key, _)| key);
-    let triangles = keyed.into_iter().map(|(_, t)| t).collect();
-    Mesh::new(positions.to_vec(), triangles).expect("a renumbering of a valid mesh is valid")
+    let face_order: Vec<u32> = keyed.into_iter().map(|(_, face)| face).collect();
+    let triangles = face_order.iter().map(|&face| mesh.triangles()[face as usize]).collect();
+    (Mesh::new(positions.to_vec(), triangles).expect("a renumbering of a valid mesh is valid"), face_order)
 }
 
 /// Spreads the low 21 bits of `x` three bits apart.
@@ -518,6 +653,40 @@ fn morton3(mut x: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mesh::shapes;
+
+    #[test]
+    fn stage_timings_only_when_asked() {
+        let caster = ShadowCaster::new(&shapes::icosphere(Vec3::ZERO, 1.0, 5));
+        let light = Light::point(Vec3::new(2.0, 3.0, 1.0)).unwrap();
+        let (mut scratch, mut volume, mut indices) =
+            (VolumeScratch::new(), VolumeBuffers::new(), VolumeIndexBuffer::new());
+        for silhouette in [SilhouetteMethod::Linear, SilhouetteMethod::Clustered] {
+            let untimed = VolumeOptions { silhouette, ..VolumeOptions::default() };
+            let timed = VolumeOptions { timings: true, ..untimed };
+            assert_eq!(caster.build(&light, &untimed, &mut scratch, &mut volume).unwrap().timings, None);
+            assert_eq!(caster.build_indices(&light, &untimed, &mut scratch, &mut indices).unwrap().timings, None);
+            let stats = caster.build(&light, &timed, &mut scratch, &mut volume).unwrap();
+            let t = stats.timings.expect("asked for");
+            assert!(t.facing + t.silhouette + t.extrude > Duration::ZERO, "{t:?}");
+            assert!(caster.build_indices(&light, &timed, &mut scratch, &mut indices).unwrap().timings.is_some());
+        }
+    }
+
+    #[test]
+    fn face_order_maps_caster_faces_to_input_faces() {
+        let input = shapes::icosphere(Vec3::new(0.5, -0.25, 2.0), 1.0, 3);
+        let caster = ShadowCaster::new(&input);
+        let order = caster.face_order();
+        assert_eq!(order.len(), input.triangles().len());
+        let mut seen = vec![false; order.len()];
+        for (face, &original) in order.iter().enumerate() {
+            assert!(!std::mem::replace(&mut seen[original as usize], true), "input face {original} twice");
+            assert_eq!(caster.mesh().triangles()[face], input.triangles()[original as usize]);
+        }
+        assert_eq!(caster.mesh().positions(), input.positions(), "vertices keep their numbering");
+        assert!(order.iter().enumerate().any(|(face, &original)| face as u32 != original), "renumbered");
+    }
 
     #[test]
     fn index_counts_beyond_u32_are_refused() {

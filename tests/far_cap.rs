@@ -5,10 +5,10 @@
 
 use glam::{Mat4, Vec3};
 use proptest::prelude::*;
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch, VolumeStats};
 use shadow_volume::mesh::{Mesh, load_path, shapes, weld};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::verify::compare::{Method, ProjectionKind, View, depth_pass, draw_volume, volume_pass};
 use shadow_volume::verify::raster::Framebuffer;
 use shadow_volume::volume::{Caps, FarCap, FarCapFallback, HVertex, VolumeBuffers, VolumeIndexBuffer};

@@ -12,9 +12,9 @@ use std::collections::HashMap;
 use glam::Vec3;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
-use shadow_volume::silhouette::Casting;
 use shadow_volume::testing::{self, Defect};
 
 fn runner(cases: u32) -> TestRunner {

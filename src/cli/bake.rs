@@ -16,6 +16,7 @@ use std::time::{Duration, Instant};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
+use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::bake::glb::{FiniteReach, save_glb_atomic};
 use shadow_volume::bake::lights::load_lights;
@@ -24,7 +25,6 @@ use shadow_volume::caster::{
     ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats,
 };
 use shadow_volume::mesh::weld::Weld;
-use shadow_volume::silhouette::Casting;
 use shadow_volume::topology::MeshDiagnostics;
 use shadow_volume::volume::{Caps, Extrusion, FarCap, FarCapFallback, VolumeBuffers};
 
@@ -174,6 +174,8 @@ pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
             Some(SilhouetteArg::Linear) => SilhouetteMethod::Linear,
             Some(SilhouetteArg::Clustered) => SilhouetteMethod::Clustered,
         },
+        // Both the summary and --json report per-light stage times.
+        timings: args.json || !args.quiet,
         ..Default::default()
     };
 
@@ -280,11 +282,11 @@ pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
                     "far_cap_fallback": s.far_cap_fallback.map(FarCapFallback::name),
                     "far_cap_triangles": s.far_cap_triangles,
                     "exact_facing_fallbacks": s.exact_facing_fallbacks,
-                    "timings_ms": {
-                        "facing": milliseconds(s.timings.facing),
-                        "silhouette": milliseconds(s.timings.silhouette),
-                        "extrude": milliseconds(s.timings.extrude),
-                    },
+                    "timings_ms": s.timings.map(|t| json!({
+                        "facing": milliseconds(t.facing),
+                        "silhouette": milliseconds(t.silhouette),
+                        "extrude": milliseconds(t.extrude),
+                    })),
                 })
             })
             .collect();
@@ -321,7 +323,7 @@ pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
                 s.far_cap_triangles,
                 s.near_cap_triangles,
                 s.exact_facing_fallbacks,
-                milliseconds(s.timings.facing + s.timings.silhouette + s.timings.extrude)
+                s.timings.map_or(0.0, |t| milliseconds(t.facing + t.silhouette + t.extrude))
             );
         }
         if let Some((s, _)) = shard {

@@ -9,7 +9,7 @@
 
 use glam::{DVec3, Vec4};
 
-use super::{Casting, SilhouetteEdge};
+use super::{CastingRule, SilhouetteEdge};
 use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
 use crate::mesh::Mesh;
@@ -179,11 +179,6 @@ impl ClusteredEdges {
         ClusteredEdges { records, interior_ends, border_manifold_end, border_runs, inconsistent_end, cones, face_count }
     }
 
-    /// Every record, in scan order.
-    pub fn records(&self) -> &[Edge] {
-        &self.records
-    }
-
     pub fn cones(&self) -> &[NormalCone] {
         &self.cones
     }
@@ -208,7 +203,7 @@ impl ClusteredEdges {
         &self,
         states: Option<&[ClusterState]>,
         lit: &FaceSet,
-        casting: Casting,
+        casting: CastingRule,
         out: &mut Vec<SilhouetteEdge>,
     ) {
         let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
@@ -229,20 +224,16 @@ impl ClusteredEdges {
         scan_single(&self.records[self.inconsistent_end..], lit, casting, out);
     }
 
-    /// Linear scan in cluster order: classifies every face and tests every record. Returns the
-    /// exact-path count and when facing ended.
-    #[allow(clippy::too_many_arguments)]
-    pub fn linear(
+    /// Linear facing: classifies every face into `lit`, then culls by range. Returns how many
+    /// faces needed the exact predicate.
+    pub(crate) fn classify_linear(
         &self,
         planes: &FacePlanes,
         mesh: &Mesh,
         light: &Light,
-        casting: Casting,
         cull: Option<RangeCull>,
         lit: &mut FaceSet,
-        out: &mut Vec<SilhouetteEdge>,
-    ) -> (usize, std::time::Instant) {
-        out.clear();
+    ) -> usize {
         let fallbacks = planes.classify(mesh, light, lit);
         if let Some(cull) = cull {
             // Cluster spheres settle most clusters; only those straddling the range go face by face.
@@ -254,30 +245,32 @@ impl ClusteredEdges {
                 }
             }
         }
-        let facing_done = std::time::Instant::now();
+        fallbacks
+    }
+
+    /// Linear scan in cluster order after [`classify_linear`](Self::classify_linear): tests
+    /// every record into `out` (cleared first).
+    pub(crate) fn scan_linear(&self, lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
+        out.clear();
         // Every cluster's interior in one run: the same records, in the same order.
         let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
         scan_manifold(&self.records[..interior_end], lit, casting, out);
         self.scan_border(None, lit, casting, out);
-        (fallbacks, facing_done)
     }
 
-    /// Cluster-accelerated scan: same output as [`ClusteredEdges::linear`]. Faces of uniform
-    /// clusters get their bits without a per-face test; only mixed clusters' interiors and the
-    /// border runs next to a mixed cluster or between clusters that disagree are scanned. Returns the exact-path count and when facing ended.
-    #[allow(clippy::too_many_arguments)]
-    pub fn clustered(
+    /// Cluster-accelerated facing: the same `lit` as [`classify_linear`](Self::classify_linear).
+    /// Faces of uniform clusters get their bits without a per-face test; `scratch` records
+    /// which clusters are mixed for [`scan_clustered`](Self::scan_clustered). Returns how many
+    /// faces needed the exact predicate.
+    pub(crate) fn classify_clustered(
         &self,
         planes: &FacePlanes,
         mesh: &Mesh,
         light: &Light,
-        casting: Casting,
         cull: Option<RangeCull>,
         scratch: &mut ClusterScratch,
         lit: &mut FaceSet,
-        out: &mut Vec<SilhouetteEdge>,
-    ) -> (usize, std::time::Instant) {
-        out.clear();
+    ) -> usize {
         lit.resize(self.face_count);
         let l = light.homogeneous();
         let mut fallbacks = 0;
@@ -311,19 +304,32 @@ impl ClusteredEdges {
                 states.push(ClusterState::Uniform(facing == ClusterFacing::AllLit));
             }
         }
-        let facing_done = std::time::Instant::now();
-        for &k in mixed.iter() {
+        fallbacks
+    }
+
+    /// Cluster-accelerated scan after [`classify_clustered`](Self::classify_clustered), into
+    /// `out` (cleared first), with the same output as [`scan_linear`](Self::scan_linear): only
+    /// mixed clusters' interiors and the border runs next to a mixed cluster or between
+    /// clusters that disagree are scanned.
+    pub(crate) fn scan_clustered(
+        &self,
+        scratch: &ClusterScratch,
+        lit: &FaceSet,
+        casting: CastingRule,
+        out: &mut Vec<SilhouetteEdge>,
+    ) {
+        out.clear();
+        for &k in scratch.mixed.iter() {
             scan_manifold(self.interior(k as usize), lit, casting, out);
         }
-        self.scan_border(Some(states), lit, casting, out);
-        (fallbacks, facing_done)
+        self.scan_border(Some(&scratch.states), lit, casting, out);
     }
 }
 
 /// Manifold records: `m = sign(f0) − sign(f1)`, since `f1` traverses the edge backwards. With no
 /// in-plane face that is `lit(f1) − lit(f0)` for one-sided casting and twice that for two-sided.
 #[inline]
-fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
     if lit.in_plane_count() != 0 {
         for e in records {
             let m = casting.sign(lit.facing(e.faces[0])) - casting.sign(lit.facing(e.faces[1]));
@@ -333,7 +339,7 @@ fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Ve
         }
         return;
     }
-    let factor = if casting == Casting::TwoSided { 2 } else { 1 };
+    let factor = if casting == CastingRule::TwoSided { 2 } else { 1 };
     let words = lit.words();
     let bit = |face: u32| (words[face as usize >> 6] >> (face & 63)) & 1;
     for e in records {
@@ -346,7 +352,7 @@ fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Ve
 }
 
 /// Inconsistent records: both faces traverse v0 → v1.
-fn scan_paired(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+fn scan_paired(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
     for e in records {
         let m = casting.sign(lit.facing(e.faces[0])) + casting.sign(lit.facing(e.faces[1]));
         if m != 0 {
@@ -356,7 +362,7 @@ fn scan_paired(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<
 }
 
 /// Boundary-like records: one face.
-fn scan_single(records: &[Edge], lit: &FaceSet, casting: Casting, out: &mut Vec<SilhouetteEdge>) {
+fn scan_single(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
     for e in records {
         let m = casting.sign(lit.facing(e.faces[0]));
         if m != 0 {
