@@ -66,8 +66,14 @@ fn check_round_trip(mesh: &Path, light_args: &[&str], expected_casting: CastingR
         let extrusion = if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite };
         let o = entry.options();
         assert_eq!((o.caps, o.casting, o.extrusion), (Caps::ZFail, expected_casting, extrusion));
-        let options =
-            VolumeOptions { casting: expected_casting.into(), caps: Caps::ZFail, extrusion, ..Default::default() };
+        // `bake` draws compact far caps by default (the library's default is full).
+        let options = VolumeOptions {
+            casting: expected_casting.into(),
+            caps: Caps::ZFail,
+            extrusion,
+            far_cap: shadow_volume::volume::FarCap::Compact,
+            ..Default::default()
+        };
         let mut fresh = VolumeBuffers::new();
         caster.build(&light, &options, &mut scratch, &mut fresh).unwrap();
         assert_eq!(bits(entry.vertices(), entry.indices()), bits(fresh.vertices(), fresh.indices()));
