@@ -7,11 +7,14 @@
 
 use glam::{Mat4, Vec3, Vec4};
 
+#[cfg(feature = "raster")]
 use super::compare::{View, depth_pass};
+#[cfg(feature = "raster")]
 use super::raster::{CompareFunc, Framebuffer, RasterError, RasterState, StencilFace, StencilOp, rasterize_indexed};
 
 /// The stencil value of a visible receiver pixel in [`planar_shadow_view`]; a shadowed one is
 /// one more.
+#[cfg(feature = "raster")]
 const RECEIVER: u8 = 1;
 
 /// The matrix that projects points from a homogeneous `light` onto `plane` (flattened shadow).
@@ -82,6 +85,8 @@ pub fn rewound(triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
 }
 
 /// The mesh whose flattened shadow is drawn, and the planar receiver that takes it.
+#[cfg(feature = "raster")]
+#[cfg_attr(docsrs, doc(cfg(feature = "raster")))]
 #[derive(Clone, Copy, Debug)]
 pub struct PlanarScene<'a> {
     pub caster_positions: &'a [Vec3],
@@ -102,6 +107,8 @@ pub struct PlanarScene<'a> {
 ///
 /// Only the receiver is shadowed: the caster's shadow on itself (or on anything but the plane)
 /// is outside what planar shadows can do, and counts as lit.
+#[cfg(feature = "raster")]
+#[cfg_attr(docsrs, doc(cfg(feature = "raster")))]
 pub fn planar_shadow_view(
     fb: &mut Framebuffer,
     view: &View,
