@@ -439,6 +439,18 @@ fn morton3(mut x: u64) -> u64 {
     (x | x << 2) & 0x1249249249249249
 }
 
+/// Output forms for engines (issue 9 item 5).
+impl ShadowCaster {
+    /// Writes the light-independent `2N` vertices of the GPU-extrusion layout (see
+    /// [`ExtrusionVertices`]) into `out`, cleared first and its
+    /// storage reused: `(x, y, z, 1)` for every vertex of [`mesh`](Self::mesh), then
+    /// `(x, y, z, 0)`. Upload it once per mesh; [`build_indices`](Self::build_indices) then
+    /// indexes it for every light.
+    pub fn write_extrusion_vertices(&self, out: &mut Vec<crate::volume::HVertex>) {
+        crate::volume::write_extrusion_vertices(&self.mesh, out);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

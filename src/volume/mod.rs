@@ -100,10 +100,27 @@ impl VolumeBuffers {
         self.indices.clear();
         self.ranges = VolumeRanges::default();
     }
+    /// Writes the indices as `u16` into `out` (cleared first, its storage reused) when every
+    /// vertex is addressable in 16 bits (at most 65 536 vertices), for half the index bandwidth;
+    /// returns whether it did. When the volume does not fit, `out` is left empty.
+    #[must_use = "when it returns false, `out` holds no indices"]
+    pub fn write_indices_u16(&self, out: &mut Vec<u16>) -> bool {
+        narrow_indices(&self.indices, out)
+    }
     /// The triangles of one index range, as vertex triples.
     pub fn triangles(&self, range: Range<usize>) -> impl Iterator<Item = [HVertex; 3]> + '_ {
         self.indices[range].chunks_exact(3).map(|t| [0, 1, 2].map(|k| self.vertices[t[k] as usize]))
     }
+}
+
+/// `indices` as `u16` into `out` if all fit, else `out` empty; whether they fit.
+fn narrow_indices(indices: &[u32], out: &mut Vec<u16>) -> bool {
+    out.clear();
+    if indices.iter().any(|&i| i > u32::from(u16::MAX)) {
+        return false;
+    }
+    out.extend(indices.iter().map(|&i| i as u16));
+    true
 }
 
 /// Checks that `indices` are in range and that `ranges` tile the buffer in whole triangles.
@@ -145,9 +162,9 @@ pub struct ExtrusionVertices {
 
 impl ExtrusionVertices {
     pub fn new(mesh: &Mesh) -> ExtrusionVertices {
-        let near = mesh.positions().iter().map(|p| p.extend(1.0).to_array());
-        let far = mesh.positions().iter().map(|p| p.extend(0.0).to_array());
-        ExtrusionVertices { vertices: near.chain(far).collect() }
+        let mut vertices = Vec::new();
+        write_extrusion_vertices(mesh, &mut vertices);
+        ExtrusionVertices { vertices }
     }
 
     pub fn vertices(&self) -> &[HVertex] {
@@ -160,6 +177,13 @@ impl ExtrusionVertices {
         let v = self.vertices[index as usize];
         if v[3] == 1.0 { v } else { light.extrude(glam::Vec3::new(v[0], v[1], v[2])).to_array() }
     }
+}
+
+/// The `2N` vertices of [`ExtrusionVertices`] into `out`, cleared first and its storage reused.
+pub(crate) fn write_extrusion_vertices(mesh: &Mesh, out: &mut Vec<HVertex>) {
+    out.clear();
+    out.extend(mesh.positions().iter().map(|p| p.extend(1.0).to_array()));
+    out.extend(mesh.positions().iter().map(|p| p.extend(0.0).to_array()));
 }
 
 /// The per-light half of the GPU-extrusion layout: indices into [`ExtrusionVertices`], in the
@@ -176,6 +200,12 @@ impl VolumeIndexBuffer {
     }
     pub fn indices(&self) -> &[u32] {
         &self.indices
+    }
+    /// Writes the indices as `u16` into `out`, as [`VolumeBuffers::write_indices_u16`] does: the
+    /// `2N` extrusion vertices must number at most 65 536 (a mesh of up to 32 768 vertices).
+    #[must_use = "when it returns false, `out` holds no indices"]
+    pub fn write_indices_u16(&self, out: &mut Vec<u16>) -> bool {
+        narrow_indices(&self.indices, out)
     }
     pub fn ranges(&self) -> VolumeRanges {
         self.ranges
