@@ -2,6 +2,8 @@
 //! that machine noise hits every contender alike, and a printed ratio table.
 #![allow(dead_code)]
 
+pub mod scans;
+
 use std::time::{Duration, Instant};
 
 /// Runs each contender once per round, in turn, and returns each one's median time.
