@@ -1,5 +1,9 @@
 //! glTF 2.0 / GLB intake (feature `gltf`): every mesh primitive of the default scene, with node transforms.
 //!
+//! [`parse_gltf`] flattens every instance into one world-space mesh; [`parse_gltf_scene`] reads
+//! the same file as a scene: each mesh once, the nodes that place it, and the
+//! `KHR_lights_punctual` lights and cameras.
+//!
 //! What is read:
 //! - The default scene; if the file names none, every scene in order; if it has no scenes,
 //!   every root node (a node that is nobody's child).
@@ -43,6 +47,12 @@ use gltf::mesh::Mode;
 
 use super::{Mesh, MeshError};
 
+mod scene;
+pub use scene::{
+    GltfCamera, GltfInstance, GltfLight, GltfLightKind, GltfMesh, GltfProjection, GltfScene, load_gltf_scene,
+    parse_gltf_scene,
+};
+
 /// Reads a `.gltf` or `.glb` file; external buffers are resolved next to it.
 pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh, MeshError> {
     let path = path.as_ref();
@@ -62,96 +72,20 @@ pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh, MeshError> {
 /// refused with [`MeshError::OverBudget`] before any accessor is decoded.
 pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>) -> Result<Mesh, MeshError> {
     let path = name.as_ref();
-    let malformed = |message: String| MeshError::Malformed { path: path.to_path_buf(), message };
-    if bytes.starts_with(b"glTF") {
-        check_glb_header(bytes).map_err(malformed)?;
-    }
-    let invalid = |e: gltf::Error| malformed(e.to_string());
-    let (json, blob) = if bytes.starts_with(b"glTF") {
-        let glb = gltf::Glb::from_slice(bytes).map_err(invalid)?;
-        (glb.json, glb.bin)
-    } else {
-        (bytes.into(), None)
-    };
-    let root: gltf::json::Root =
-        gltf::json::deserialize::from_slice(&json).map_err(|e| malformed(format!("invalid glTF JSON: {e}")))?;
-    check_position_indices(&root).map_err(malformed)?;
-    let doc = gltf::Document::from_json(root).map_err(invalid)?;
-    let doc = &doc;
-
-    let instances = collect_instances(doc).map_err(malformed)?;
-    let plan = Plan::new(doc, &instances, path)?;
-    let mut reader = Reader {
-        path,
-        base_dir,
-        blob: blob.as_deref(),
-        buffers: vec![None; doc.buffers().len()],
-        sources: Vec::new(),
-        source_ids: HashMap::new(),
-        external_bytes: 0,
-    };
-    for &(index, _) in &plan.accessors {
-        let acc = doc.accessors().nth(index).expect("planned accessor");
-        reader.load_buffers_for(&acc)?;
-    }
-    // The file and the external buffers it uses: bytes that really exist.
-    let input = (bytes.len() as u64).saturating_add(reader.external_bytes);
-    plan.check_budget(input, path)?;
-
-    // Each accessor is decoded once, however many primitives and nodes use it.
-    let mut decoded: Vec<Option<Decoded>> = vec![None; doc.accessors().len()];
-    for &(index, use_) in &plan.accessors {
-        let acc = doc.accessors().nth(index).expect("planned accessor");
-        let fail = |m: String| reader.malformed(format!("accessor {index}: {m}"));
-        decoded[index] = Some(match use_ {
-            AccessorUse::Positions => Decoded::Positions(
-                reader.read(&acc, |b| Vec3::new(f32_at(b, 0), f32_at(b, 4), f32_at(b, 8))).map_err(fail)?,
-            ),
-            AccessorUse::Indices(decode) => Decoded::Indices(reader.read(&acc, decode).map_err(fail)?),
-        });
-    }
-    let positions_of = |a: usize| match &decoded[a] {
-        Some(Decoded::Positions(p)) => p.as_slice(),
-        _ => unreachable!("accessor {a} was planned and decoded as positions"),
-    };
-    let indices_of = |a: usize| match &decoded[a] {
-        Some(Decoded::Indices(i)) => i.as_slice(),
-        _ => unreachable!("accessor {a} was planned and decoded as indices"),
-    };
-    let corners = |prim: &PlannedPrimitive| match prim.indices {
-        Some(a) => Corners::Listed(indices_of(a)),
-        None => Corners::Implicit(prim.vertices as u32), // vertices <= u32::MAX was checked
-    };
-
-    // Local-space checks, once per primitive.
-    for prim in &plan.primitives {
-        let element = || format!("mesh {} primitive {}", prim.mesh, prim.index);
-        let points = positions_of(prim.positions);
-        if let Some(vertex) = points.iter().position(|p| !p.is_finite()) {
-            let err = MeshError::NonFinite { vertex, position: points[vertex].to_array() };
-            return Err(err.in_file(path, element()));
-        }
-        let vertex_count = points.len();
-        let bad = triangles_of(prim.mode, &corners(prim))
-            .enumerate()
-            .find_map(|(triangle, t)| t.into_iter().find(|&i| i as usize >= vertex_count).map(|i| (triangle, i)));
-        if let Some((triangle, index)) = bad {
-            let err = MeshError::IndexOutOfRange { triangle, index: index.into(), vertex_count };
-            return Err(err.in_file(path, element()));
-        }
-    }
+    let scene = Document::decode(bytes, base_dir, path, Output::Instanced)?;
+    let plan = &scene.plan;
 
     // The output, appended one instance at a time straight from the decoded accessors.
     let mut positions: Vec<Vec3> = Vec::with_capacity(plan.output_vertices);
     let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(plan.output_triangles);
-    for inst in &instances {
+    for inst in &scene.nodes.instances {
         let mirror = inst.world.determinant() < 0.0;
         for prim in plan.primitives_of(inst.mesh) {
             if prim.triangles == 0 {
                 continue;
             }
             let base = positions.len() as u32; // the total was checked against u32::MAX
-            for (vertex, &p) in positions_of(prim.positions).iter().enumerate() {
+            for (vertex, &p) in scene.positions_of(prim).iter().enumerate() {
                 let world = inst.world.transform_point3(p);
                 if !world.is_finite() {
                     let err = MeshError::NonFinite { vertex, position: world.to_array() };
@@ -160,7 +94,7 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
                 }
                 positions.push(world);
             }
-            triangles.extend(triangles_of(prim.mode, &corners(prim)).map(|[a, b, c]| {
+            triangles.extend(scene.triangles_of(prim).map(|[a, b, c]| {
                 let t = if mirror { [a, c, b] } else { [a, b, c] };
                 t.map(|i| i + base)
             }));
@@ -171,6 +105,120 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
         return Err(err.in_file(path, "the scene has no triangle meshes"));
     }
     Mesh::new(positions, triangles).map_err(|e| e.in_file(path, "all instances"))
+}
+
+/// What the decoded geometry will be turned into, for the budget.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Output {
+    /// One mesh holding every instance (counted once per instance).
+    Instanced,
+    /// Each glTF mesh once, in its own space (counted once per mesh).
+    PerMesh,
+}
+
+/// A parsed, planned, budget-checked and decoded glTF document: what both intakes share.
+pub(super) struct Document {
+    pub(super) doc: gltf::Document,
+    pub(super) nodes: Nodes,
+    pub(super) plan: Plan,
+    decoded: Vec<Option<Decoded>>,
+}
+
+impl Document {
+    pub(super) fn decode(
+        bytes: &[u8],
+        base_dir: Option<&Path>,
+        path: &Path,
+        output: Output,
+    ) -> Result<Document, MeshError> {
+        let malformed = |message: String| MeshError::Malformed { path: path.to_path_buf(), message };
+        if bytes.starts_with(b"glTF") {
+            check_glb_header(bytes).map_err(malformed)?;
+        }
+        let invalid = |e: gltf::Error| malformed(e.to_string());
+        let (json, blob) = if bytes.starts_with(b"glTF") {
+            let glb = gltf::Glb::from_slice(bytes).map_err(invalid)?;
+            (glb.json, glb.bin)
+        } else {
+            (bytes.into(), None)
+        };
+        let root: gltf::json::Root =
+            gltf::json::deserialize::from_slice(&json).map_err(|e| malformed(format!("invalid glTF JSON: {e}")))?;
+        check_position_indices(&root).map_err(malformed)?;
+        let doc = gltf::Document::from_json(root).map_err(invalid)?;
+
+        let nodes = collect_nodes(&doc).map_err(malformed)?;
+        let plan = Plan::new(&doc, &nodes.instances, path, output)?;
+        let mut reader = Reader {
+            path,
+            base_dir,
+            blob: blob.as_deref(),
+            buffers: vec![None; doc.buffers().len()],
+            sources: Vec::new(),
+            source_ids: HashMap::new(),
+            external_bytes: 0,
+        };
+        for &(index, _) in &plan.accessors {
+            let acc = doc.accessors().nth(index).expect("planned accessor");
+            reader.load_buffers_for(&acc)?;
+        }
+        // The file and the external buffers it uses: bytes that really exist.
+        let input = (bytes.len() as u64).saturating_add(reader.external_bytes);
+        plan.check_budget(input, path)?;
+
+        // Each accessor is decoded once, however many primitives and nodes use it.
+        let mut decoded: Vec<Option<Decoded>> = vec![None; doc.accessors().len()];
+        for &(index, use_) in &plan.accessors {
+            let acc = doc.accessors().nth(index).expect("planned accessor");
+            let fail = |m: String| reader.malformed(format!("accessor {index}: {m}"));
+            decoded[index] = Some(match use_ {
+                AccessorUse::Positions => Decoded::Positions(
+                    reader.read(&acc, |b| Vec3::new(f32_at(b, 0), f32_at(b, 4), f32_at(b, 8))).map_err(fail)?,
+                ),
+                AccessorUse::Indices(decode) => Decoded::Indices(reader.read(&acc, decode).map_err(fail)?),
+            });
+        }
+        let document = Document { doc, nodes, plan, decoded };
+
+        // Local-space checks, once per primitive.
+        for prim in &document.plan.primitives {
+            let element = || format!("mesh {} primitive {}", prim.mesh, prim.index);
+            let points = document.positions_of(prim);
+            if let Some(vertex) = points.iter().position(|p| !p.is_finite()) {
+                let err = MeshError::NonFinite { vertex, position: points[vertex].to_array() };
+                return Err(err.in_file(path, element()));
+            }
+            let vertex_count = points.len();
+            let bad = document
+                .triangles_of(prim)
+                .enumerate()
+                .find_map(|(triangle, t)| t.into_iter().find(|&i| i as usize >= vertex_count).map(|i| (triangle, i)));
+            if let Some((triangle, index)) = bad {
+                let err = MeshError::IndexOutOfRange { triangle, index: index.into(), vertex_count };
+                return Err(err.in_file(path, element()));
+            }
+        }
+        Ok(document)
+    }
+
+    pub(super) fn positions_of(&self, prim: &PlannedPrimitive) -> &[Vec3] {
+        match &self.decoded[prim.positions] {
+            Some(Decoded::Positions(p)) => p.as_slice(),
+            _ => unreachable!("accessor {} was planned and decoded as positions", prim.positions),
+        }
+    }
+
+    /// A primitive's triangles as a list, in local vertex numbers (checked in range).
+    pub(super) fn triangles_of<'a>(&'a self, prim: &PlannedPrimitive) -> impl Iterator<Item = [u32; 3]> + 'a {
+        let corners = match prim.indices {
+            Some(a) => match &self.decoded[a] {
+                Some(Decoded::Indices(i)) => Corners::Listed(i.as_slice()),
+                _ => unreachable!("accessor {a} was planned and decoded as indices"),
+            },
+            None => Corners::Implicit(prim.vertices as u32), // vertices <= u32::MAX was checked
+        };
+        triangles_of(prim.mode, corners)
+    }
 }
 
 /// The most bytes of decoded geometry (accessors plus the instanced output mesh) a file may
@@ -206,18 +254,18 @@ enum Decoded {
 }
 
 /// One primitive of an instanced mesh, checked but not decoded.
-struct PlannedPrimitive {
-    mesh: usize,
-    index: usize,
+pub(super) struct PlannedPrimitive {
+    pub(super) mesh: usize,
+    pub(super) index: usize,
     mode: Mode,
     positions: usize,
     indices: Option<usize>,
-    vertices: usize,
-    triangles: usize,
+    pub(super) vertices: usize,
+    pub(super) triangles: usize,
 }
 
 /// Everything the scene will decode and build, counted before any of it is.
-struct Plan {
+pub(super) struct Plan {
     primitives: Vec<PlannedPrimitive>,
     /// Per mesh, its primitives' range in `primitives` (for instanced meshes only).
     mesh_primitives: Vec<Option<std::ops::Range<usize>>>,
@@ -227,12 +275,12 @@ struct Plan {
     decoded_bytes: u64,
     /// Bytes the accessors without a buffer view claim at their stored element size.
     unbacked_bytes: u64,
-    output_vertices: usize,
-    output_triangles: usize,
+    pub(super) output_vertices: usize,
+    pub(super) output_triangles: usize,
 }
 
 impl Plan {
-    fn new(doc: &gltf::Document, instances: &[Instance], path: &Path) -> Result<Plan, MeshError> {
+    fn new(doc: &gltf::Document, instances: &[Instance], path: &Path, output: Output) -> Result<Plan, MeshError> {
         let malformed = |message: String| MeshError::Malformed { path: path.to_path_buf(), message };
         let mut plan = Plan {
             primitives: Vec::new(),
@@ -275,6 +323,8 @@ impl Plan {
                     plan.primitives.push(planned);
                 }
                 plan.mesh_primitives[inst.mesh] = Some(first..plan.primitives.len());
+            } else if output == Output::PerMesh {
+                continue;
             }
             for prim in plan.primitives_of(inst.mesh) {
                 if prim.triangles > 0 {
@@ -294,7 +344,7 @@ impl Plan {
         Ok(plan)
     }
 
-    fn primitives_of(&self, mesh: usize) -> &[PlannedPrimitive] {
+    pub(super) fn primitives_of(&self, mesh: usize) -> &[PlannedPrimitive] {
         self.mesh_primitives[mesh].clone().map_or(&[], |r| &self.primitives[r])
     }
 
@@ -390,6 +440,7 @@ fn index_decoder(prim: &gltf::Primitive) -> Option<fn(&[u8]) -> u32> {
 }
 
 /// A primitive's corner list: decoded indices, or `0..n` without an index accessor.
+#[derive(Clone, Copy)]
 enum Corners<'a> {
     Listed(&'a [u32]),
     Implicit(u32),
@@ -412,9 +463,9 @@ impl Corners<'_> {
 }
 
 /// The triangles a primitive's corners make in its mode, in local vertex indices.
-fn triangles_of<'a>(mode: Mode, corners: &'a Corners<'a>) -> impl Iterator<Item = [u32; 3]> + 'a {
+fn triangles_of(mode: Mode, corners: Corners<'_>) -> impl Iterator<Item = [u32; 3]> + '_ {
     let n = corners.len();
-    let c = |k: usize| corners.get(k);
+    let c = move |k: usize| corners.get(k);
     let count = if mode == Mode::Triangles { n / 3 } else { n.saturating_sub(2) };
     (0..count).map(move |i| match mode {
         Mode::Triangles => [c(3 * i), c(3 * i + 1), c(3 * i + 2)],
@@ -488,13 +539,27 @@ fn check_position_indices(root: &gltf::json::Root) -> Result<(), String> {
 }
 
 /// One mesh placed by one node.
-struct Instance {
-    node: usize,
-    mesh: usize,
-    world: Mat4,
+pub(super) struct Instance {
+    pub(super) node: usize,
+    pub(super) mesh: usize,
+    pub(super) world: Mat4,
 }
 
-fn collect_instances(doc: &gltf::Document) -> Result<Vec<Instance>, String> {
+/// A node carrying a camera or a `KHR_lights_punctual` light, with its world transform.
+pub(super) struct Placed {
+    pub(super) node: usize,
+    pub(super) index: usize,
+    pub(super) world: Mat4,
+}
+
+/// What the scene's node hierarchy places, in depth-first order.
+pub(super) struct Nodes {
+    pub(super) instances: Vec<Instance>,
+    pub(super) lights: Vec<Placed>,
+    pub(super) cameras: Vec<Placed>,
+}
+
+fn collect_nodes(doc: &gltf::Document) -> Result<Nodes, String> {
     let roots: Vec<Vec<gltf::Node>> = if let Some(scene) = doc.default_scene() {
         vec![scene.nodes().collect()]
     } else if doc.scenes().len() > 0 {
@@ -504,12 +569,12 @@ fn collect_instances(doc: &gltf::Document) -> Result<Vec<Instance>, String> {
         doc.nodes().flat_map(|n| n.children()).for_each(|c| is_child[c.index()] = true);
         vec![doc.nodes().filter(|n| !is_child[n.index()]).collect()]
     };
-    let mut instances = Vec::new();
-    for (scene, nodes) in roots.into_iter().enumerate() {
+    let mut nodes = Nodes { instances: Vec::new(), lights: Vec::new(), cameras: Vec::new() };
+    for (scene, roots) in roots.into_iter().enumerate() {
         // Depth-first with an explicit stack (deep hierarchies must not overflow the call
         // stack), children in file order; a node seen twice means a cycle or a shared child.
         let mut seen = vec![false; doc.nodes().len()];
-        let mut stack: Vec<(gltf::Node, Mat4)> = nodes.into_iter().rev().map(|n| (n, Mat4::IDENTITY)).collect();
+        let mut stack: Vec<(gltf::Node, Mat4)> = roots.into_iter().rev().map(|n| (n, Mat4::IDENTITY)).collect();
         while let Some((node, parent)) = stack.pop() {
             let index = node.index();
             if std::mem::replace(&mut seen[index], true) {
@@ -519,13 +584,34 @@ fn collect_instances(doc: &gltf::Document) -> Result<Vec<Instance>, String> {
             }
             let world = parent * local_matrix(&node)?;
             if let Some(mesh) = node.mesh() {
-                instances.push(Instance { node: index, mesh: mesh.index(), world });
+                nodes.instances.push(Instance { node: index, mesh: mesh.index(), world });
+            }
+            if let Some(camera) = node.camera() {
+                nodes.cameras.push(Placed { node: index, index: camera.index(), world });
+            }
+            if let Some(light) = node_light(doc, &node)? {
+                nodes.lights.push(Placed { node: index, index: light, world });
             }
             let children: Vec<gltf::Node> = node.children().collect();
             stack.extend(children.into_iter().rev().map(|c| (c, world)));
         }
     }
-    Ok(instances)
+    Ok(nodes)
+}
+
+/// The `KHR_lights_punctual` light a node names, checked against the document's lights (the
+/// `gltf` crate panics on a dangling one).
+fn node_light(doc: &gltf::Document, node: &gltf::Node) -> Result<Option<usize>, String> {
+    let Some(json) = doc.as_json().nodes.get(node.index()) else { return Ok(None) };
+    let Some(light) = json.extensions.as_ref().and_then(|e| e.khr_lights_punctual.as_ref()) else {
+        return Ok(None);
+    };
+    let index = light.light.value();
+    let count = doc.lights().map_or(0, |lights| lights.len());
+    if index >= count {
+        return Err(format!("node {} names light {index}, but the file has {count} lights", node.index()));
+    }
+    Ok(Some(index))
 }
 
 /// A node's local transform as an affine matrix.
