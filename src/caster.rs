@@ -7,6 +7,7 @@ use glam::Vec3;
 
 use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
+use crate::mesh::reorder::{self, Reordered};
 use crate::mesh::{Bounds, Mesh};
 pub use crate::silhouette::CastingRule;
 use crate::silhouette::SilhouetteEdge;
@@ -227,7 +228,8 @@ impl VolumeScratch {
     pub fn new() -> VolumeScratch {
         VolumeScratch::default()
     }
-    /// The silhouette of the last build.
+    /// The silhouette of the last build, in caster vertex numbers (as in
+    /// [`ShadowCaster::mesh`]; [`ShadowCaster::vertex_order`] maps them to input vertices).
     pub fn silhouette(&self) -> &[SilhouetteEdge] {
         &self.silhouette
     }
@@ -257,6 +259,8 @@ pub struct ShadowCaster {
     mesh: Mesh,
     /// Caster face `i` is input face `face_order[i]`.
     face_order: Vec<u32>,
+    /// Caster vertex `j` is input vertex `vertex_order[j]`.
+    vertex_order: Vec<u32>,
     topology: Topology,
     planes: FacePlanes,
     edges: ClusteredEdges,
@@ -265,31 +269,38 @@ pub struct ShadowCaster {
 }
 
 impl ShadowCaster {
-    /// Prepares `mesh`: faces are renumbered along a Morton curve (the set of triangles is
-    /// unchanged, and so is every vertex's index; [`face_order`](Self::face_order) maps the new
-    /// face numbers back), then topology, planes and clusters are built. The mesh should be
+    /// Prepares `mesh`: faces are renumbered along a Morton curve and vertices by first use in
+    /// that order ([`reorder::for_locality`]: the set of triangles, by position and winding, is
+    /// unchanged; [`face_order`](Self::face_order) and [`vertex_order`](Self::vertex_order) map
+    /// the new numbers back), then topology, planes and clusters are built. The mesh should be
     /// welded (see [`crate::mesh::weld`]) so that seams do not open it.
     pub fn new(mesh: &Mesh) -> ShadowCaster {
-        let (mesh, face_order) = morton_ordered(mesh);
+        let Reordered { mesh, face_order, vertex_order } = reorder::for_locality(mesh);
         let topology = Topology::build(&mesh);
         let planes = FacePlanes::new(&mesh);
         let edges = ClusteredEdges::new(&mesh, &topology);
         let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
         let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
         let bounds = mesh.bounds();
-        ShadowCaster { mesh, face_order, topology, planes, edges, clusters_pay, bounds }
+        ShadowCaster { mesh, face_order, vertex_order, topology, planes, edges, clusters_pay, bounds }
     }
 
-    /// The mesh as renumbered for casting: the input's vertices in their order, and its faces
-    /// in caster order (see [`face_order`](Self::face_order)). Face numbers in every output
-    /// ([`VolumeScratch::lit_faces`], [`topology`](Self::topology)) are in caster order; mesh
-    /// vertex numbers ([`VolumeScratch::silhouette`], the GPU layout's indices) are the input's.
-    /// The CPU layout ([`build`](Self::build)) numbers its own vertices.
+    /// The mesh as renumbered for casting: its faces in caster order (see
+    /// [`face_order`](Self::face_order)) and its vertices in caster order (see
+    /// [`vertex_order`](Self::vertex_order)). Every output uses these numbers: face numbers in
+    /// [`VolumeScratch::lit_faces`] and [`topology`](Self::topology), and mesh vertex numbers in
+    /// [`VolumeScratch::silhouette`], the topology and the GPU layout
+    /// ([`write_extrusion_vertices`](Self::write_extrusion_vertices) copies these positions, and
+    /// [`build_indices`](Self::build_indices) indexes them). For the GPU layout, upload this
+    /// mesh's positions (or the extrusion vertices), not the input's. The CPU layout
+    /// ([`build`](Self::build)) numbers its own vertices.
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
     }
 
-    /// The face permutation: caster face `i` is input face `face_order()[i]`.
+    /// The face permutation: caster face `i` (as in [`mesh`](Self::mesh),
+    /// [`VolumeScratch::lit_faces`] and the topology) is input face `face_order()[i]`. Its
+    /// corners are caster vertices: [`vertex_order`](Self::vertex_order) maps them back.
     ///
     /// ```
     /// use shadow_volume::{ShadowCaster, mesh::shapes};
@@ -297,11 +308,34 @@ impl ShadowCaster {
     /// let input = shapes::unit_cube();
     /// let caster = ShadowCaster::new(&input);
     /// for (face, &original) in caster.face_order().iter().enumerate() {
-    ///     assert_eq!(caster.mesh().triangles()[face], input.triangles()[original as usize]);
+    ///     let corners = caster.mesh().triangles()[face].map(|j| caster.mesh().positions()[j as usize]);
+    ///     assert_eq!(corners, input.triangles()[original as usize].map(|i| input.positions()[i as usize]));
     /// }
     /// ```
     pub fn face_order(&self) -> &[u32] {
         &self.face_order
+    }
+
+    /// The vertex permutation: caster vertex `j` (as in [`mesh`](Self::mesh), the silhouette
+    /// and the GPU layout) is input vertex `vertex_order()[j]`. Vertices are numbered in the
+    /// order the caster's faces first use them, so that neighbouring faces read neighbouring
+    /// vertices; vertices no face uses come last.
+    ///
+    /// ```
+    /// use shadow_volume::{ShadowCaster, mesh::shapes};
+    ///
+    /// let input = shapes::icosphere(glam::Vec3::ZERO, 1.0, 2);
+    /// let caster = ShadowCaster::new(&input);
+    /// for (vertex, &original) in caster.vertex_order().iter().enumerate() {
+    ///     assert_eq!(caster.mesh().positions()[vertex], input.positions()[original as usize]);
+    /// }
+    /// for (face, &original) in caster.face_order().iter().enumerate() {
+    ///     let corners = caster.mesh().triangles()[face].map(|j| caster.vertex_order()[j as usize]);
+    ///     assert_eq!(corners, input.triangles()[original as usize]);
+    /// }
+    /// ```
+    pub fn vertex_order(&self) -> &[u32] {
+        &self.vertex_order
     }
     /// Decides how every face (in caster order) is turned to `light`, into `out` (resized as
     /// needed, its storage reused), exactly; returns how many faces needed the exact predicate
@@ -330,7 +364,8 @@ impl ShadowCaster {
         self.topology.is_closed()
     }
 
-    /// The light-independent vertices of the GPU layout.
+    /// The light-independent vertices of the GPU layout, in caster vertex order (see
+    /// [`mesh`](Self::mesh)).
     pub fn extrusion_vertices(&self) -> ExtrusionVertices {
         ExtrusionVertices::new(&self.mesh)
     }
@@ -618,38 +653,6 @@ impl SilhouettePass {
     }
 }
 
-/// The mesh with its faces sorted by the Morton code of their centroids, so that fixed-size
-/// runs of faces are compact clusters, and the input face of each sorted face.
-fn morton_ordered(mesh: &Mesh) -> (Mesh, Vec<u32>) {
-    let bounds = mesh.bounds();
-    let extent = bounds.size().max_element().max(f32::MIN_POSITIVE);
-    let positions = mesh.positions();
-    let mut keyed: Vec<(u64, u32)> = mesh
-        .triangles()
-        .iter()
-        .zip(0u32..)
-        .map(|(t, face)| {
-            let centroid = t.iter().map(|&i| positions[i as usize]).sum::<Vec3>() / 3.0;
-            let q = ((centroid - bounds.min) / extent * 2_097_151.0).clamp(Vec3::ZERO, Vec3::splat(2_097_151.0));
-            (morton3(q.x as u64) | morton3(q.y as u64) << 1 | morton3(q.z as u64) << 2, face)
-        })
-        .collect();
-    keyed.sort_by_key(|&(key, _)| key);
-    let face_order: Vec<u32> = keyed.into_iter().map(|(_, face)| face).collect();
-    let triangles = face_order.iter().map(|&face| mesh.triangles()[face as usize]).collect();
-    (Mesh::new(positions.to_vec(), triangles).expect("a renumbering of a valid mesh is valid"), face_order)
-}
-
-/// Spreads the low 21 bits of `x` three bits apart.
-fn morton3(mut x: u64) -> u64 {
-    x &= 0x1f_ffff;
-    x = (x | x << 32) & 0x1f00000000ffff;
-    x = (x | x << 16) & 0x1f0000ff0000ff;
-    x = (x | x << 8) & 0x100f00f00f00f00f;
-    x = (x | x << 4) & 0x10c30c30c30c30c3;
-    (x | x << 2) & 0x1249249249249249
-}
-
 /// Output forms for engines (issue 9 item 5).
 impl ShadowCaster {
     /// Writes the light-independent `2N` vertices of the GPU-extrusion layout (see
@@ -692,11 +695,12 @@ mod tests {
         let order = caster.face_order();
         assert_eq!(order.len(), input.triangles().len());
         let mut seen = vec![false; order.len()];
+        let vertices = caster.vertex_order();
         for (face, &original) in order.iter().enumerate() {
             assert!(!std::mem::replace(&mut seen[original as usize], true), "input face {original} twice");
-            assert_eq!(caster.mesh().triangles()[face], input.triangles()[original as usize]);
+            let corners = caster.mesh().triangles()[face].map(|j| vertices[j as usize]);
+            assert_eq!(corners, input.triangles()[original as usize]);
         }
-        assert_eq!(caster.mesh().positions(), input.positions(), "vertices keep their numbering");
         assert!(order.iter().enumerate().any(|(face, &original)| face as u32 != original), "renumbered");
     }
 

@@ -354,7 +354,7 @@ fn inspect_exit_codes() {
     // A .svol under another name is recognised by its magic; meshes still inspect as before.
     let renamed = dir.path().join("bake.bin");
     std::fs::copy(&path, &renamed).unwrap();
-    assert!(String::from_utf8_lossy(&ok(&["inspect", s(&renamed)]).stdout).contains("svol version 2"));
+    assert!(String::from_utf8_lossy(&ok(&["inspect", s(&renamed)]).stdout).contains("svol version 3"));
     let out = ok(&["inspect", s(&fixture("bunny.obj")), "--json"]);
     let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!((value["triangles"].clone(), value["closed"].clone()), (3674.into(), true.into()));

@@ -161,7 +161,7 @@ fn describe_lists_header_and_sections() {
     let bytes = every_kind().bytes();
     let file = SvolFile::from_bytes(&bytes).unwrap();
     let report = file.describe();
-    assert_eq!((report.version, report.entry_count, report.section_count), (2, 6, 12));
+    assert_eq!((report.version, report.entry_count, report.section_count), (3, 6, 12));
     assert_eq!(report.file_size, bytes.len() as u64);
     assert_eq!(report.header_checksum, u64::from_le_bytes(bytes[56..64].try_into().unwrap()));
     for (e, r) in file.entries().zip(&report.entries) {
@@ -206,21 +206,29 @@ fn mesh_hash_covers_positions_and_triangles() {
     let c = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[1, 2, 0]]).unwrap();
     let (ha, hb, hc) = (mesh_hash(&a), mesh_hash(&b), mesh_hash(&c));
     assert!(ha != hb && ha != hc && hb != hc);
-    // The order of whole triangles does not count; their content and the vertex order do.
+    // The order of whole triangles and the numbering of vertices do not count; the triangles'
+    // corners, their winding and every vertex's position do.
     let quad = |triangles| Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::ONE], triangles).unwrap();
     let q = mesh_hash(&quad(vec![[0, 1, 2], [1, 3, 2]]));
     assert_eq!(q, mesh_hash(&quad(vec![[1, 3, 2], [0, 1, 2]])));
     assert_ne!(q, mesh_hash(&quad(vec![[0, 1, 2], [1, 2, 3]])));
     assert_ne!(q, mesh_hash(&quad(vec![[0, 1, 2], [0, 1, 2]])));
+    let renumbered = Mesh::new(vec![Vec3::ONE, Vec3::Y, Vec3::ZERO, Vec3::X], vec![[2, 3, 1], [3, 0, 1]]).unwrap();
+    assert_eq!(q, mesh_hash(&renumbered));
+    let unused_moved = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::NEG_ONE], vec![[0, 1, 2]]).unwrap();
+    let unused = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::ONE], vec![[0, 1, 2]]).unwrap();
+    assert_ne!(mesh_hash(&unused), mesh_hash(&unused_moved));
     // Independent recomputation from the documented byte layout.
+    let le = |floats: &[f32]| -> Vec<u8> { floats.iter().flat_map(|c| c.to_le_bytes()).collect() };
+    let digest = |items: Vec<Vec<u8>>| {
+        items.iter().fold(0u128, |sum, bytes| sum.wrapping_add(xxhash_rust::xxh3::xxh3_128(bytes)))
+    };
     let mut bytes = Vec::new();
     bytes.extend(3u64.to_le_bytes());
     bytes.extend(1u64.to_le_bytes());
-    for p in a.positions() {
-        p.to_array().iter().for_each(|c| bytes.extend(c.to_le_bytes()));
-    }
-    let triangle: Vec<u8> = [0u32, 1, 2].iter().flat_map(|i| i.to_le_bytes()).collect();
-    bytes.extend(xxhash_rust::xxh3::xxh3_128(&triangle).to_le_bytes());
+    bytes.extend(digest(a.positions().iter().map(|p| le(&p.to_array())).collect()).to_le_bytes());
+    let corners: Vec<f32> = a.positions().iter().flat_map(|p| p.to_array()).collect();
+    bytes.extend(digest(vec![le(&corners)]).to_le_bytes());
     assert_eq!(ha, xxhash_rust::xxh3::xxh3_64(&bytes));
 }
 
@@ -508,8 +516,10 @@ fn bake_is_fresh_for_the_mesh_the_user_welded() {
     let bunny = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bunny.obj");
     let welded = weld(&load_path(&bunny).unwrap(), Weld::Exact).unwrap().mesh;
     let caster = ShadowCaster::new(&welded);
-    // The caster renumbers faces, so its copy differs from the user's mesh in face order only.
+    // The caster renumbers faces and vertices, so its copy differs from the user's mesh in
+    // numbering only.
     assert_ne!(caster.mesh().triangles(), welded.triangles());
+    assert_ne!(caster.mesh().positions(), welded.positions());
     let light = Light::point(Vec3::new(0.1, 0.4, 0.05)).unwrap();
     let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
     caster.build(&light, &VolumeOptions::default(), &mut scratch, &mut volume).unwrap();

@@ -13,6 +13,7 @@ pub mod load;
 #[cfg(feature = "obj")]
 pub mod obj;
 pub mod off;
+pub mod reorder;
 #[cfg(feature = "repair")]
 pub mod repair;
 pub mod shapes;

@@ -197,6 +197,8 @@ fn entry_at(entry: Option<usize>) -> String {
 fn version_hint(found: u32) -> &'static str {
     if found == 1 {
         ": version 1 stored the hash of the caster's renumbered mesh, which no loaded mesh matches, so its bakes cannot be checked for staleness"
+    } else if found == 2 {
+        ": version 2 hashed the mesh's vertex numbering, which this version's hash ignores, so its bakes cannot be checked for staleness; re-bake them"
     } else {
         ""
     }

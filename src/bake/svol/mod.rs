@@ -102,9 +102,10 @@ use crate::mesh::Mesh;
 
 /// The 8 bytes every `.svol` file starts with. The CR LF, ^Z and LF catch text-mode transfers.
 pub const MAGIC: [u8; 8] = *b"SVOL\r\n\x1a\n";
-/// The format version this build reads and writes. Version 1 had the same layout, but its mesh
-/// hashes were of the caster's renumbered mesh, so they match no mesh and v1 files are refused.
-pub const VERSION: u32 = 2;
+/// The format version this build reads and writes. Versions 1 and 2 had the same layout, but
+/// other mesh hashes (v1: of the caster's renumbered mesh, matching no mesh; v2: of the vertex
+/// numbering, which the caster now changes), so their files are refused, saying why.
+pub const VERSION: u32 = 3;
 /// Stored little-endian; reads back as this value only with the right byte order.
 pub const BYTE_ORDER_MARK: u32 = 0x0102_0304;
 /// Bytes in the header.
@@ -135,15 +136,19 @@ impl Default for BakeOptions {
 
 /// The content hash a bake records for its mesh, to detect stale bakes: the hash of the mesh
 /// you hold, the one given to [`ShadowCaster::new`](crate::caster::ShadowCaster::new) (after
-/// loading and welding). It ignores the order of the triangles, so the caster's renumbered copy
-/// ([`ShadowCaster::mesh`](crate::caster::ShadowCaster::mesh)) hashes the same, and no change to
-/// the caster's face order can make a bake read as stale.
+/// loading and welding). It depends on the geometry only, not on the numbering: reordering
+/// the triangles or renumbering the vertices leaves it unchanged, so the caster's renumbered
+/// copy ([`ShadowCaster::mesh`](crate::caster::ShadowCaster::mesh)) hashes the same, and no
+/// change to the caster's face or vertex order can make a bake read as stale.
 ///
-/// XXH3-64 (seed 0) over, in order: the vertex count and triangle count as `u64`, every position
-/// as three `f32`, then the triangle digest as a `u128`, all little-endian. The triangle digest
-/// is the wrapping sum, over the triangles, of XXH3-128 (seed 0) of the triangle's three `u32`
-/// indices. Any change to a position bit, the order of the positions, an index or a triangle's
-/// winding changes the hash (with overwhelming odds); reordering whole triangles does not.
+/// XXH3-64 (seed 0) over, in order: the vertex count and triangle count as `u64`, the vertex
+/// digest and the triangle digest as `u128`, all little-endian. The vertex digest is the
+/// wrapping sum, over the vertices, of XXH3-128 (seed 0) of the position's three `f32`; the
+/// triangle digest is the wrapping sum, over the triangles, of XXH3-128 (seed 0) of the nine
+/// `f32` of the triangle's three corner positions, in the triangle's order. Any change to a
+/// position bit, to a triangle's corners or winding, or to the counts changes the hash (with
+/// overwhelming odds); another numbering of the same triangles does not (nor does a triangle
+/// switching between two vertices at the very same position: the volume is the same).
 ///
 /// ```
 /// use glam::Vec3;
@@ -154,7 +159,8 @@ impl Default for BakeOptions {
 ///
 /// let a = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2]])?;
 /// let b = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 2, 1]])?;
-/// assert_eq!(mesh_hash(&a), mesh_hash(&a.clone()));
+/// let renumbered = Mesh::new(vec![Vec3::Y, Vec3::ZERO, Vec3::X], vec![[1, 2, 0]])?;
+/// assert_eq!(mesh_hash(&a), mesh_hash(&renumbered));
 /// assert_ne!(mesh_hash(&a), mesh_hash(&b));
 ///
 /// let sphere = shapes::icosphere(Vec3::ZERO, 1.0, 3);
@@ -162,24 +168,21 @@ impl Default for BakeOptions {
 /// # Ok::<(), shadow_volume::MeshError>(())
 /// ```
 pub fn mesh_hash(mesh: &Mesh) -> u64 {
+    let positions = mesh.positions();
+    let bytes_of = |p: &glam::Vec3| p.to_array().map(f32::to_le_bytes);
+    let vertex_digest = positions
+        .iter()
+        .fold(0u128, |sum, p| sum.wrapping_add(xxhash_rust::xxh3::xxh3_128(bytes_of(p).as_flattened())));
+    let triangle_digest = mesh.triangles().iter().fold(0u128, |sum, t| {
+        let corners = t.map(|i| bytes_of(&positions[i as usize]));
+        sum.wrapping_add(xxhash_rust::xxh3::xxh3_128(corners.as_flattened().as_flattened()))
+    });
     let mut hasher = xxhash_rust::xxh3::Xxh3Default::new();
-    hasher.update(&(mesh.positions().len() as u64).to_le_bytes());
+    hasher.update(&(positions.len() as u64).to_le_bytes());
     hasher.update(&(mesh.triangles().len() as u64).to_le_bytes());
-    let positions: &[f32] = bytemuck::cast_slice(mesh.positions());
-    hash_words(&mut hasher, bytemuck::cast_slice(positions));
-    hasher.update(&triangle_digest(mesh.triangles()).to_le_bytes());
+    hasher.update(&vertex_digest.to_le_bytes());
+    hasher.update(&triangle_digest.to_le_bytes());
     hasher.digest()
-}
-
-/// A hash of the triangles as a multiset: equal for any order of the same triangles.
-fn triangle_digest(triangles: &[[u32; 3]]) -> u128 {
-    triangles.iter().fold(0u128, |sum, t| {
-        let mut bytes = [0u8; 12];
-        for (k, index) in t.iter().enumerate() {
-            bytes[4 * k..4 * k + 4].copy_from_slice(&index.to_le_bytes());
-        }
-        sum.wrapping_add(xxhash_rust::xxh3::xxh3_128(&bytes))
-    })
 }
 
 /// Feeds 32-bit words to `hasher` as little-endian bytes.

@@ -135,12 +135,16 @@ fn bad_magic() {
 
 #[test]
 fn unsupported_version() {
-    let err = corrupt(|b| put_u32(b, 8, 3), false);
-    assert!(matches!(err, SvolError::UnsupportedVersion { found: 3, supported: 2 }), "{err}");
+    let err = corrupt(|b| put_u32(b, 8, 4), false);
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 4, supported: 3 }), "{err}");
     // Version 1 had the same layout but hashed the caster's renumbered mesh: refused, saying why.
     let err = corrupt(|b| put_u32(b, 8, 1), false);
-    assert!(matches!(err, SvolError::UnsupportedVersion { found: 1, supported: 2 }), "{err}");
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 1, supported: 3 }), "{err}");
     assert!(err.to_string().contains("renumbered mesh"), "{err}");
+    // Version 2 hashed the vertex numbering, which the caster's reorder changes.
+    let err = corrupt(|b| put_u32(b, 8, 2), false);
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 2, supported: 3 }), "{err}");
+    assert!(err.to_string().contains("vertex numbering"), "{err}");
 }
 
 #[test]
