@@ -5,7 +5,8 @@
 //!
 //! `previous reorder` is the face-only Morton reorder that preparation used before vertices
 //! were renumbered (a comparison sort of 63-bit codes), kept here for the before/after figure.
-//! Clusters have no public entry point: their share is `ShadowCaster::new` minus the stages.
+//! Face planes and clusters have no public entry point: their share is `ShadowCaster::new`
+//! minus the reorder and the topology.
 
 mod common;
 
@@ -14,7 +15,6 @@ use std::time::Duration;
 use common::scans::{self, Kind};
 use criterion::{Criterion, criterion_group};
 use shadow_volume::ShadowCaster;
-use shadow_volume::facing::FacePlanes;
 use shadow_volume::glam::Vec3;
 use shadow_volume::mesh::weld::{Weld, weld};
 use shadow_volume::mesh::{Mesh, reorder, shapes};
@@ -55,8 +55,6 @@ fn preparation(_: &mut Criterion) {
         let mut reorder_before = || drop(std::hint::black_box(previous_reorder(mesh)));
         let mut topology = || drop(std::hint::black_box(Topology::build(&reordered)));
         let mut topology_before = || drop(std::hint::black_box(Topology::build(&previous)));
-        let mut planes = || drop(std::hint::black_box(FacePlanes::new(&reordered)));
-        let mut planes_before = || drop(std::hint::black_box(FacePlanes::new(&previous)));
         let kind = match bench.kind {
             Kind::RealScan => "real scan",
             Kind::Smooth => "smooth procedural",
@@ -71,10 +69,8 @@ fn preparation(_: &mut Criterion) {
                 ("ShadowCaster::new (all of preparation)", &mut prepare),
                 ("  reorder::for_locality", &mut reorder_now),
                 ("  Topology::build (reordered mesh)", &mut topology),
-                ("  FacePlanes::new (reordered mesh)", &mut planes),
                 ("  previous reorder (faces only, comparison sort)", &mut reorder_before),
                 ("  Topology::build (previous order)", &mut topology_before),
-                ("  FacePlanes::new (previous order)", &mut planes_before),
             ],
         );
     }

@@ -34,7 +34,10 @@ pub fn real_scans() -> Vec<BenchMesh> {
     paths
         .filter_map(|path| {
             let name = path.rsplit('/').next().unwrap_or(&path).to_string();
-            match load_path(&path).and_then(|m| weld::weld(&m, weld::Weld::Exact).map(|w| w.mesh)) {
+            match load_path(&path)
+                .map_err(|e| e.to_string())
+                .and_then(|m| weld::weld(&m, weld::Weld::Exact).map(|w| w.mesh).map_err(|e| e.to_string()))
+            {
                 Ok(mesh) => Some(BenchMesh { name, kind: Kind::RealScan, mesh }),
                 Err(e) => {
                     eprintln!("skipping {path}: {e}");
@@ -56,7 +59,11 @@ pub fn procedural(triangles: usize) -> Vec<BenchMesh> {
     let scan_like = scan_like(&smooth, 0x5eed);
     vec![
         BenchMesh { name: format!("torus {}", smooth.triangles().len()), kind: Kind::Smooth, mesh: smooth },
-        BenchMesh { name: format!("noisy shuffled torus {}", scan_like.triangles().len()), kind: Kind::ScanLike, mesh: scan_like },
+        BenchMesh {
+            name: format!("noisy shuffled torus {}", scan_like.triangles().len()),
+            kind: Kind::ScanLike,
+            mesh: scan_like,
+        },
     ]
 }
 

@@ -65,7 +65,8 @@ pub fn for_locality(mesh: &Mesh) -> Reordered {
     }
     let positions = mesh.positions();
     let positions = vertex_order.iter().map(|&old| positions[old as usize]).collect();
-    let mesh = Mesh::new(positions, renumbered).expect("a renumbering of a valid mesh is valid");
+    // Valid without a check: the same positions, and every index below the same count.
+    let mesh = Mesh { positions, triangles: renumbered };
     Reordered { mesh, face_order, vertex_order }
 }
 
@@ -80,21 +81,33 @@ pub fn morton_face_order(mesh: &Mesh) -> Vec<u32> {
     // Halves so that an extent near f32::MAX does not overflow to infinity.
     let half_extent = (bounds.max * 0.5 - bounds.min * 0.5).max_element().max(f32::MIN_POSITIVE);
     let to_cell = scale / half_extent;
-    let positions = mesh.positions();
+    // Each vertex's cell, once: a face's centroid cell is then the mean of its corners' cells
+    // (integer arithmetic, no float work per face).
+    let cells: Vec<[u32; 3]> = mesh
+        .positions()
+        .iter()
+        .map(|&p| {
+            ((p * 0.5 - bounds.min * 0.5) * to_cell).clamp(Vec3::ZERO, Vec3::splat(scale)).to_array().map(|c| c as u32)
+        })
+        .collect();
+    let spread = spread_table();
     let keyed: Vec<u64> = mesh
         .triangles()
         .iter()
         .zip(0u32..)
         .map(|(t, face)| {
-            let [a, b, c] = t.map(|i| positions[i as usize] * 0.5 - bounds.min * 0.5);
-            // The centroid's offset from the corner, in half units: thirds so that nothing overflows.
-            let offset = a / 3.0 + b / 3.0 + c / 3.0;
-            let q = (offset * to_cell).clamp(Vec3::ZERO, Vec3::splat(scale));
-            let key = morton3(q.x as u32) | morton3(q.y as u32) << 1 | morton3(q.z as u32) << 2;
+            let [a, b, c] = t.map(|i| cells[i as usize]);
+            let axis = |k: usize| spread[((a[k] + b[k] + c[k]) / 3) as usize];
+            let key = axis(0) | axis(1) << 1 | axis(2) << 2;
             u64::from(key) << 32 | u64::from(face)
         })
         .collect();
     radix_sort_high_keys(keyed).into_iter().map(|entry| entry as u32).collect()
+}
+
+/// `morton3` of every cell coordinate.
+fn spread_table() -> Vec<u32> {
+    (0..1u32 << MORTON_BITS).map(morton3).collect()
 }
 
 /// Spreads the low 10 bits of `x` three bits apart.
