@@ -11,7 +11,7 @@ use criterion::{Criterion, criterion_group};
 use glam::Vec3;
 use shadow_volume::Light;
 use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, mesh_hash, save_svol_atomic};
-use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
+use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch, VolumeScratchPool};
 use shadow_volume::mesh::shapes;
 use shadow_volume::volume::VolumeBuffers;
 
@@ -37,6 +37,7 @@ fn bake(c: &mut Criterion) {
     let mut scratch = VolumeScratch::new();
     let mut sequential: Vec<VolumeBuffers> = (0..lights.len()).map(|_| VolumeBuffers::new()).collect();
     let mut parallel: Vec<VolumeBuffers> = Vec::new();
+    let mut scratch_pool = VolumeScratchPool::new();
     let write = |volumes: &[VolumeBuffers]| {
         let entries: Vec<EntryToWrite<'_>> = lights
             .iter()
@@ -50,7 +51,7 @@ fn bake(c: &mut Criterion) {
             .collect();
         save_svol_atomic(&path, &entries).unwrap();
     };
-    pool.install(|| caster.build_many(&lights, &options, &mut parallel));
+    pool.install(|| caster.build_many(&lights, &options, &mut scratch_pool, &mut parallel).len());
     write(&parallel);
     let bytes = std::fs::metadata(&path).unwrap().len();
     let written = parallel.clone();
@@ -58,7 +59,9 @@ fn bake(c: &mut Criterion) {
     let mut group = c.benchmark_group("bake_1m_16_lights");
     group.sample_size(10);
     group.bench_function("build_many, 2 threads", |b| {
-        b.iter(|| black_box(pool.install(|| caster.build_many(&lights, &options, &mut parallel))))
+        b.iter(|| {
+            black_box(pool.install(|| caster.build_many(&lights, &options, &mut scratch_pool, &mut parallel).len()))
+        })
     });
     group.finish();
 
@@ -76,7 +79,9 @@ fn bake(c: &mut Criterion) {
                 }
             }),
             ("build_many, 2 threads", &mut || {
-                black_box(pool.install(|| caster.build_many(&lights, &options, &mut parallel)));
+                black_box(
+                    pool.install(|| caster.build_many(&lights, &options, &mut scratch_pool, &mut parallel).len()),
+                );
             }),
             ("save_svol_atomic (fsync)", &mut || write(&written)),
         ],

@@ -10,7 +10,7 @@ use crate::light::Light;
 use crate::mesh::{Bounds, Mesh};
 pub use crate::silhouette::CastingRule;
 use crate::silhouette::SilhouetteEdge;
-use crate::silhouette::clusters::{CLUSTER_FACES, ClusterScratch, ClusteredEdges};
+use crate::silhouette::clusters::{CLUSTER_FACES, ClusterFacing, ClusterScratch, ClusteredEdges};
 use crate::topology::{EdgeCounts, Topology};
 pub use crate::volume::{Caps, Extrusion};
 use crate::volume::{
@@ -350,11 +350,6 @@ impl ShadowCaster {
         if options.extrusion == Extrusion::ToRange && light.range().is_none() {
             return Err(VolumeBuildError::ExtrusionNeedsRange);
         }
-        let clustered = match options.silhouette {
-            SilhouetteMethod::Auto => self.clusters_pay,
-            SilhouetteMethod::Linear => false,
-            SilhouetteMethod::Clustered => true,
-        };
         let cull = match (light.range(), options.range_cull, casting) {
             (Some(radius), RangeCulling::On, CastingRule::BackFaces | CastingRule::LitFaces) => Some(RangeCull {
                 center: light.homogeneous().truncate(),
@@ -362,6 +357,11 @@ impl ShadowCaster {
                 mark_as_lit: casting == CastingRule::BackFaces,
             }),
             _ => None,
+        };
+        let clustered = match options.silhouette {
+            SilhouetteMethod::Auto => self.clusters_pay && self.clusters_pay_for(light, cull),
+            SilhouetteMethod::Linear => false,
+            SilhouetteMethod::Clustered => true,
         };
         let (lit, out) = (&mut scratch.lit, &mut scratch.silhouette);
         let fallbacks = if clustered {
@@ -377,6 +377,25 @@ impl ShadowCaster {
         }
         let clock = start.zip(facing_done).map(|(start, facing_done)| [start, facing_done, Instant::now()]);
         Ok(SilhouettePass { casting, fallbacks, clustered, clock })
+    }
+
+    /// The per-light half of the cost model: whether enough clusters are settled whole (by their
+    /// normal cone, or by lying beyond the range) for the clustered path to beat the linear one.
+    /// A mixed cluster costs what the linear path pays for its faces and edges, plus its cone
+    /// test and its border runs; a settled one costs its cone test alone. So the clustered path
+    /// pays once the settled share passes a fixed break-even, which an even sample of the
+    /// clusters estimates for a few microseconds.
+    fn clusters_pay_for(&self, light: &Light, cull: Option<RangeCull>) -> bool {
+        let cones = self.edges.cones();
+        let step = cones.len().div_ceil(CLUSTER_SAMPLE).max(1);
+        let l = light.homogeneous();
+        let (mut sampled, mut settled) = (0usize, 0usize);
+        for cone in cones.iter().step_by(step) {
+            sampled += 1;
+            let beyond_range = cull.is_some_and(|c| c.sphere(cone.center, cone.radius) == Some(true));
+            settled += usize::from(beyond_range || cone.facing(l) != ClusterFacing::Mixed);
+        }
+        settled as f64 >= CLUSTERS_BREAK_EVEN * sampled as f64
     }
 
     /// Builds the CPU-extruded volume for `light` into `out` (cleared first, storage reused).
@@ -544,23 +563,74 @@ impl ShadowCaster {
     }
 
     /// Builds one volume per light in parallel (rayon), into `outputs` (resized to the light
-    /// count; each buffer's storage reused). Results come back in light order.
+    /// count; each buffer's storage reused), with one [`VolumeScratch`] per worker thread from
+    /// `pool`. Returns each light's result, in light order, from storage in `pool`. Keep `pool`
+    /// and `outputs` across frames: once warm, a rebuild allocates nothing.
+    ///
+    /// ```
+    /// use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratchPool};
+    /// use shadow_volume::{Light, glam::Vec3, mesh::shapes};
+    ///
+    /// let caster = ShadowCaster::new(&shapes::unit_cube());
+    /// let lights = [Light::point(Vec3::new(0.3, 4.0, 0.2))?, Light::directional(Vec3::new(0.1, -1.0, 0.2))?];
+    /// let (mut pool, mut volumes) = (VolumeScratchPool::new(), Vec::new());
+    /// for _frame in 0..2 {
+    ///     let results = caster.build_many(&lights, &VolumeOptions::zfail(), &mut pool, &mut volumes);
+    ///     assert_eq!(results.len(), 2);
+    ///     assert_eq!(results[0].as_ref().unwrap().silhouette_edges, 4);
+    /// }
+    /// assert_eq!(volumes.len(), 2);
+    /// # Ok::<(), shadow_volume::LightError>(())
+    /// ```
     #[cfg(feature = "parallel")]
-    pub fn build_many(
+    pub fn build_many<'pool>(
         &self,
         lights: &[Light],
         options: &VolumeOptions,
+        pool: &'pool mut VolumeScratchPool,
         outputs: &mut Vec<VolumeBuffers>,
-    ) -> Vec<Result<VolumeStats, VolumeBuildError>> {
+    ) -> &'pool [Result<VolumeStats, VolumeBuildError>] {
         use rayon::prelude::*;
         outputs.resize_with(lights.len(), VolumeBuffers::new);
-        lights
-            .par_iter()
-            .zip(outputs.par_iter_mut())
-            .map_init(VolumeScratch::new, |scratch, (light, out)| self.build(light, options, scratch, out))
-            .collect()
+        let VolumeScratchPool { per_thread, results } = pool;
+        per_thread.resize_with(rayon::current_num_threads(), Default::default);
+        results.resize_with(lights.len(), || Ok(VolumeStats::default()));
+        let per_thread = &per_thread[..];
+        lights.par_iter().zip(outputs.par_iter_mut()).zip(results.par_iter_mut()).for_each(|((light, out), result)| {
+            // Each worker takes its own scratch, so the lock is never contended; a call from
+            // outside this pool's workers (none in practice) gets fresh scratch.
+            let slot = rayon::current_thread_index().and_then(|k| per_thread.get(k)).and_then(|m| m.try_lock().ok());
+            *result = match slot {
+                Some(mut scratch) => self.build(light, options, &mut scratch, out),
+                None => self.build(light, options, &mut VolumeScratch::new(), out),
+            };
+        });
+        results
     }
 }
+
+/// Scratch for [`ShadowCaster::build_many`]: a [`VolumeScratch`] per worker thread and the
+/// per-light results, kept by the caller across frames so that a warm rebuild allocates nothing.
+#[cfg(feature = "parallel")]
+#[derive(Debug, Default)]
+pub struct VolumeScratchPool {
+    per_thread: Vec<std::sync::Mutex<VolumeScratch>>,
+    results: Vec<Result<VolumeStats, VolumeBuildError>>,
+}
+
+#[cfg(feature = "parallel")]
+impl VolumeScratchPool {
+    pub fn new() -> VolumeScratchPool {
+        VolumeScratchPool::default()
+    }
+}
+
+/// Clusters whose cones the per-light cost model tests, evenly spaced.
+const CLUSTER_SAMPLE: usize = 256;
+
+/// The share of clusters settled whole above which the clustered path is faster than the
+/// linear one (measured by `benches/volume.rs` on scans and tori, with a margin towards linear).
+const CLUSTERS_BREAK_EVEN: f64 = 0.5;
 
 /// Index counts (and the ranges over them) are stored as u32.
 fn check_index_count(indices: usize) -> Result<(), VolumeBuildError> {
@@ -698,6 +768,46 @@ mod tests {
         }
         assert_eq!(caster.mesh().positions(), input.positions(), "vertices keep their numbering");
         assert!(order.iter().enumerate().any(|(face, &original)| face as u32 != original), "renumbered");
+    }
+
+    /// A square grid of `n` × `n` cells, rippled so that every cluster's normals tilt up to
+    /// about 50° from +z: cones that settle a cluster for a light above, and none for a grazing
+    /// one.
+    fn rippled_grid(n: u32) -> Mesh {
+        let positions = (0..=n)
+            .flat_map(|j| (0..=n).map(move |i| (i as f32 * 0.1, j as f32 * 0.1)))
+            .map(|(x, y)| {
+                Vec3::new(x, y, 0.1 * (x * 4.0 * std::f32::consts::PI).sin() * (y * 4.0 * std::f32::consts::PI).sin())
+            })
+            .collect();
+        let at = |i: u32, j: u32| j * (n + 1) + i;
+        let triangles = (0..n)
+            .flat_map(|j| {
+                (0..n).flat_map(move |i| {
+                    [[at(i, j), at(i + 1, j), at(i + 1, j + 1)], [at(i, j), at(i + 1, j + 1), at(i, j + 1)]]
+                })
+            })
+            .collect();
+        Mesh::new(positions, triangles).unwrap()
+    }
+
+    #[test]
+    fn auto_falls_back_to_linear_per_light_when_clusters_cannot_pay() {
+        let caster = ShadowCaster::new(&rippled_grid(160));
+        assert!(caster.clusters_pay, "the mesh's cones are useful");
+        let overhead = Light::point(Vec3::new(8.0, 8.0, 50.0)).unwrap();
+        let grazing = Light::directional(Vec3::new(1.0, 0.3, -0.05)).unwrap();
+        let (mut scratch, mut linear_scratch) = (VolumeScratch::new(), VolumeScratch::new());
+        let (mut volume, mut linear_volume) = (VolumeBuffers::new(), VolumeBuffers::new());
+        let auto = VolumeOptions::default();
+        let linear = VolumeOptions { silhouette: SilhouetteMethod::Linear, ..auto };
+        for (light, clustered) in [(overhead, true), (grazing, false)] {
+            let stats = caster.build(&light, &auto, &mut scratch, &mut volume).unwrap();
+            assert_eq!(stats.clustered, clustered, "{light:?}");
+            caster.build(&light, &linear, &mut linear_scratch, &mut linear_volume).unwrap();
+            assert_eq!(scratch.silhouette(), linear_scratch.silhouette());
+            assert_eq!(volume, linear_volume);
+        }
     }
 
     #[test]

@@ -544,3 +544,41 @@ fn bake_json_reports_per_light_stage_timings() {
         assert!(timings[stage].as_f64().is_some_and(|ms| ms >= 0.0), "{stage}: {timings}");
     }
 }
+
+/// `--threads N` sets the bake's worker threads, and `RAYON_NUM_THREADS` does when it is absent
+/// (`--threads` wins); `--json` reports the count with the per-light timings, so a one-thread
+/// figure can be taken from the command line. The file does not depend on the thread count.
+#[test]
+fn bake_threads_are_honoured_and_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let bunny = fixture("bunny.obj");
+    let lights = ["--light", "point:0.3,4,0.2", "--light", "point:-2,3,1", "--light", "dir:0.2,-1,0.1"];
+    let bake = |name: &str, threads: Option<&str>, env: Option<&str>| {
+        let path = dir.path().join(name);
+        let mut args = vec!["bake", s(&bunny), "-o", s(&path), "--json"];
+        args.extend_from_slice(&lights);
+        if let Some(n) = threads {
+            args.extend_from_slice(&["--threads", n]);
+        }
+        let mut command = command(&args, &[]);
+        command.env_remove("RAYON_NUM_THREADS");
+        if let Some(n) = env {
+            command.env("RAYON_NUM_THREADS", n);
+        }
+        let out = command.output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", stderr(&out));
+        let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        for light in value["lights"].as_array().unwrap() {
+            assert!(light["timings_ms"]["extrude"].as_f64().is_some(), "{light}");
+        }
+        (value["threads"].as_u64(), std::fs::read(&path).unwrap())
+    };
+    let (one, one_bytes) = bake("one.svol", Some("1"), None);
+    let (three, three_bytes) = bake("three.svol", Some("3"), Some("1"));
+    let (from_env, env_bytes) = bake("env.svol", None, Some("1"));
+    let (env_two, _) = bake("env2.svol", None, Some("2"));
+    assert_eq!((one, three, from_env, env_two), (Some(1), Some(3), Some(1), Some(2)));
+    assert!(one_bytes == three_bytes && one_bytes == env_bytes, "the bake depends on the thread count");
+    let zero = run(&["bake", s(&bunny), "--light", "point:0,4,0", "--threads", "0"]);
+    assert!(!zero.status.success() && stderr(&zero).contains("--threads"), "{}", stderr(&zero));
+}

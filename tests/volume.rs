@@ -606,3 +606,43 @@ fn finite_far_caps_clear_the_range_after_rounding_to_f32() {
         }
     }
 }
+
+/// On real scans too, where few fixed clusters come out uniform, the clustered silhouette and
+/// the default (auto) one equal the linear one, record for record, and so do the volumes.
+#[cfg(feature = "obj")]
+#[test]
+fn clustered_and_auto_equal_linear_on_scans() {
+    use shadow_volume::mesh::{load_path, weld};
+    for name in ["bunny.obj", "elephant.off"] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(name);
+        let mesh = weld::weld(&load_path(&path).unwrap(), weld::Weld::Exact).unwrap().mesh;
+        let caster = ShadowCaster::new(&mesh);
+        let bounds = mesh.bounds();
+        let (center, size) = ((bounds.min + bounds.max) * 0.5, bounds.size().length());
+        let mut state = 777u64;
+        let mut rand = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let (mut a, mut b) = (VolumeScratch::new(), VolumeScratch::new());
+        let (mut va, mut vb) = (VolumeBuffers::new(), VolumeBuffers::new());
+        for i in 0..24 {
+            let v = Vec3::new(rand(), rand(), rand());
+            let light = match i % 3 {
+                0 => Light::directional(v).unwrap(),
+                1 => Light::point(center + v * 2.0 * size).unwrap(),
+                _ => Light::point(center + v * 0.6 * size).unwrap(), // among the folds
+            };
+            for caps in [Caps::ZPass, Caps::ZFail] {
+                let linear = VolumeOptions { caps, silhouette: SilhouetteMethod::Linear, ..Default::default() };
+                caster.build(&light, &linear, &mut a, &mut va).unwrap();
+                for silhouette in [SilhouetteMethod::Clustered, SilhouetteMethod::Auto] {
+                    caster.build(&light, &VolumeOptions { silhouette, ..linear }, &mut b, &mut vb).unwrap();
+                    assert_eq!(a.silhouette(), b.silhouette(), "{name}, {light:?}, {silhouette:?}");
+                    assert_eq!(a.lit_faces(), b.lit_faces());
+                    assert_eq!(va, vb);
+                }
+            }
+        }
+    }
+}

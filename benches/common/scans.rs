@@ -56,7 +56,11 @@ pub fn procedural(triangles: usize) -> Vec<BenchMesh> {
     let scan_like = scan_like(&smooth, 0x5eed);
     vec![
         BenchMesh { name: format!("torus {}", smooth.triangles().len()), kind: Kind::Smooth, mesh: smooth },
-        BenchMesh { name: format!("noisy shuffled torus {}", scan_like.triangles().len()), kind: Kind::ScanLike, mesh: scan_like },
+        BenchMesh {
+            name: format!("noisy shuffled torus {}", scan_like.triangles().len()),
+            kind: Kind::ScanLike,
+            mesh: scan_like,
+        },
     ]
 }
 

@@ -1,6 +1,6 @@
 //! `shadow-volume bake <MESH> [--light point:X,Y,Z | dir:X,Y,Z ...] [--lights FILE] [--range R]
 //! [--caps zfail|zpass] [--far-cap compact|full] [--two-sided] [--silhouette linear|clustered] [-o OUT.svol]
-//! [--glb OUT.glb] [--obj OUT.obj] [--shard I/N|auto|auto/N] [--quiet] [--json]`
+//! [--glb OUT.glb] [--obj OUT.obj] [--shard I/N|auto|auto/N] [--threads N] [--quiet] [--json]`
 //!
 //! Lights bake in parallel, one batch of one light per core at a time, in light order, and each
 //! batch goes straight to the `.svol` writer ([`SvolWriter`]), which streams: peak memory is the
@@ -100,6 +100,10 @@ pub struct BakeArgs {
     /// Output paths may hold `{shard}`, replaced by I. See docs/cluster.md.
     #[arg(long, value_name = "I/N|auto|auto/N")]
     shard: Option<ShardArg>,
+    /// Worker threads (default: `RAYON_NUM_THREADS` if set, else one per core). `--threads 1`
+    /// gives single-thread per-light timings.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    threads: Option<u16>,
     /// No progress bar, warnings or summary (errors still go to stderr; --json still prints).
     #[arg(long, short = 'q')]
     quiet: bool,
@@ -108,7 +112,19 @@ pub struct BakeArgs {
     json: bool,
 }
 
-pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
+pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
+    match args.threads {
+        // Everything runs in the pool, so every rayon call below sees its thread count.
+        Some(threads) => rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.into())
+            .build()
+            .map_err(|e| CliError(format!("--threads {threads}: {e}")))?
+            .install(|| bake(args)),
+        None => bake(args),
+    }
+}
+
+fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
     let shard = args.shard.map(|s| s.resolve(|name| std::env::var(name).ok())).transpose()?;
     // Every task of a job array runs the same command line: one -o path would be overwritten.
     let shared_output = matches!(shard, Some((s, Source::Kubernetes | Source::Slurm)) if s.count > 1)
@@ -295,6 +311,7 @@ pub fn run(mut args: BakeArgs) -> Result<ExitCode, CliError> {
             "triangles": d.triangles,
             "closed": d.closed,
             "mesh_hash": format!("{hash:#018x}"),
+            "threads": rayon::current_num_threads(),
             "timings_ms": {
                 "load": milliseconds(loaded.load),
                 "weld": milliseconds(loaded.weld),

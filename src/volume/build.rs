@@ -3,7 +3,7 @@
 use glam::Vec3;
 
 use super::{HVertex, VolumeRanges};
-use crate::facing::{FaceSet, Facing};
+use crate::facing::FaceSet;
 use crate::light::Light;
 use crate::mesh::Mesh;
 use crate::silhouette::{CastingRule, SilhouetteEdge};
@@ -129,8 +129,7 @@ pub(crate) fn emit<N: VertexNumbering>(
     let start = indices.len();
     for edge in silhouette {
         let [a, b] = if edge.multiplicity > 0 { edge.v } else { [edge.v[1], edge.v[0]] };
-        let (na, nb) = (numbering.near(a), numbering.near(b));
-        let (fa, fb) = (numbering.far(a), numbering.far(b));
+        let ((na, fa), (nb, fb)) = (numbering.pair(a), numbering.pair(b));
         for _ in 0..edge.multiplicity.unsigned_abs() {
             if directional {
                 indices.extend_from_slice(&[na, nb, fa]);
@@ -181,21 +180,12 @@ pub(crate) fn emit<N: VertexNumbering>(
                 slot.copy_from_slice(&triangle.map(|v| numbering.far(v)));
             }
         }
-        let mut k = 0;
-        for (w, &word) in lit.words().iter().enumerate() {
-            let mut mask = casting_mask(w, word);
-            while mask != 0 {
-                let bit = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let [a, b, c] = triangles[w * 64 + bit];
-                let [(na, fa), (nb, fb), (nc, fc)] = [a, b, c].map(|v| numbering.pair(v));
-                let back = casting.sign(if word >> bit & 1 == 1 { Facing::Lit } else { Facing::Back }) > 0;
-                near[k..k + 3].copy_from_slice(&if back { [na, nc, nb] } else { [na, nb, nc] });
-                if full_far_cap {
-                    far[k..k + 3].copy_from_slice(&if back { [fa, fb, fc] } else { [fa, fc, fb] });
-                }
-                k += 3;
-            }
+        let words =
+            lit.words().iter().enumerate().map(|(w, &word)| (w, casting_mask(w, word), back_bits(casting, word)));
+        if full_far_cap {
+            fill_caps::<N, true>(triangles, words, numbering, near, far);
+        } else {
+            fill_caps::<N, false>(triangles, words, numbering, near, far);
         }
         far_cap_indices = far_len;
         near_cap_indices = 3 * count;
@@ -206,6 +196,52 @@ pub(crate) fn emit<N: VertexNumbering>(
         near_cap_indices: near_cap_indices as u32,
     };
     (ranges, compact_used)
+}
+
+/// The faces of a word of 64 that are swept as back faces (near cap as is, far cap reversed),
+/// whichever of them cast: the clear bits for two-sided casting, all or none for one-sided.
+#[inline]
+fn back_bits(casting: CastingRule, lit_word: u64) -> u64 {
+    match casting {
+        CastingRule::BackFaces => u64::MAX,
+        CastingRule::LitFaces => 0,
+        CastingRule::TwoSided => !lit_word,
+    }
+}
+
+/// Both caps straight from the facing bitset: `words` gives each word's index, its casting
+/// faces and which of them are back, and each casting face (in face order) fills the next near
+/// triangle and, with `FULL_FAR_CAP`, the next far one. Orientation is a select, not a branch.
+#[inline]
+fn fill_caps<N: VertexNumbering, const FULL_FAR_CAP: bool>(
+    triangles: &[[u32; 3]],
+    words: impl Iterator<Item = (usize, u64, u64)>,
+    numbering: &mut N,
+    near: &mut [u32],
+    far: &mut [u32],
+) {
+    let mut near_slots = near.chunks_exact_mut(3);
+    let mut far_slots = far.chunks_exact_mut(3);
+    for (w, mut mask, back) in words {
+        let faces = &triangles[w * 64..(w * 64 + 64).min(triangles.len())];
+        while mask != 0 {
+            let bit = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            let [a, b, c] = faces[bit];
+            let [(na, fa), (nb, fb), (nc, fc)] = [a, b, c].map(|v| numbering.pair(v));
+            let back = back >> bit & 1 == 1;
+            let (near_second, near_third) = if back { (nc, nb) } else { (nb, nc) };
+            if let Some(slot) = near_slots.next() {
+                slot.copy_from_slice(&[na, near_second, near_third]);
+            }
+            if FULL_FAR_CAP {
+                let (far_second, far_third) = if back { (fb, fc) } else { (fc, fb) };
+                if let Some(slot) = far_slots.next() {
+                    slot.copy_from_slice(&[fa, far_second, far_third]);
+                }
+            }
+        }
+    }
 }
 
 /// A total order on positions with −0.0 equal to 0.0, for canonical quad diagonals.

@@ -1,0 +1,64 @@
+//! A warm multi-light rebuild allocates nothing: `build_many` into caller-owned scratch and
+//! buffers, counted by a global allocator. One test in its own binary, so that no other test's
+//! allocations are counted.
+#![cfg(feature = "parallel")]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratchPool};
+use shadow_volume::glam::Vec3;
+use shadow_volume::mesh::shapes;
+use shadow_volume::{Light, VolumeBuffers};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn warm_build_many_allocates_nothing() {
+    let caster = ShadowCaster::new(&shapes::icosphere(Vec3::ZERO, 1.0, 4));
+    let lights: Vec<Light> = (0..8)
+        .map(|k| {
+            let a = k as f32 * 0.8;
+            Light::point(Vec3::new(3.0 * a.cos(), 2.0 + (k % 3) as f32, 3.0 * a.sin())).unwrap()
+        })
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let (mut scratch, mut outputs): (VolumeScratchPool, Vec<VolumeBuffers>) = (VolumeScratchPool::new(), Vec::new());
+    for (k, options) in [VolumeOptions::zfail(), VolumeOptions::zpass(), VolumeOptions::two_sided()].iter().enumerate()
+    {
+        // The frame loop: the same lights every frame, so the buffers stop growing after one.
+        let counts: Vec<usize> = pool.install(|| {
+            (0..4)
+                .map(|_| {
+                    let before = ALLOCATIONS.load(Ordering::SeqCst);
+                    let results = caster.build_many(&lights, options, &mut scratch, &mut outputs);
+                    assert!(results.iter().all(|r| r.is_ok()));
+                    ALLOCATIONS.load(Ordering::SeqCst) - before
+                })
+                .collect()
+        });
+        if k == 0 {
+            assert!(counts[0] > 0, "the cold build allocates (so the counter counts): {counts:?}");
+        }
+        assert_eq!(&counts[1..], &[0, 0, 0], "warm builds allocated ({options:?}): {counts:?}");
+    }
+}
