@@ -34,7 +34,8 @@ pub fn real_scans() -> Vec<BenchMesh> {
     paths
         .filter_map(|path| {
             let name = path.rsplit('/').next().unwrap_or(&path).to_string();
-            match load_path(&path).and_then(|m| weld::weld(&m, weld::Weld::Exact).map(|w| w.mesh)) {
+            let loaded = load_path(&path).map_err(|e| e.to_string());
+            match loaded.and_then(|m| weld::weld(&m, weld::Weld::Exact).map(|w| w.mesh).map_err(|e| e.to_string())) {
                 Ok(mesh) => Some(BenchMesh { name, kind: Kind::RealScan, mesh }),
                 Err(e) => {
                     eprintln!("skipping {path}: {e}");

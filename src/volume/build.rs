@@ -108,7 +108,18 @@ pub(crate) trait VertexNumbering {
     fn pair(&mut self, vertex: u32) -> (u32, u32) {
         (self.near(vertex), self.far(vertex))
     }
+    /// Loads what numbering `vertex` will read, a few vertices ahead of its use: see
+    /// [`LOOKAHEAD`].
+    #[inline]
+    fn warm(&self, _vertex: u32) {}
 }
+
+/// How many silhouette edges (or faces) ahead the vertex data is loaded. Scans number their
+/// vertices in scan order, so each new vertex misses the cache twice (its map entry and its
+/// position), and the branch on "seen before?" mispredicts on the missing load, which kept
+/// the misses one at a time: extrusion took about 80 ns per side triangle. Loads issued
+/// ahead overlap (safe code has no prefetch instruction; a plain load does the same).
+const LOOKAHEAD: usize = 8;
 
 /// Emits sides, then (for z-fail) the far cap, then the near cap, into `indices`. The far cap is
 /// `compact_far_cap` (mesh-vertex triples sent to their far copies) when given and smaller than
@@ -127,7 +138,11 @@ pub(crate) fn emit<N: VertexNumbering>(
 ) -> (VolumeRanges, bool) {
     let positions = mesh.positions();
     let start = indices.len();
-    for edge in silhouette {
+    for (k, edge) in silhouette.iter().enumerate() {
+        if let Some(ahead) = silhouette.get(k + LOOKAHEAD) {
+            numbering.warm(ahead.v[0]);
+            numbering.warm(ahead.v[1]);
+        }
         let [a, b] = if edge.multiplicity > 0 { edge.v } else { [edge.v[1], edge.v[0]] };
         let ((na, fa), (nb, fb)) = (numbering.pair(a), numbering.pair(b));
         for _ in 0..edge.multiplicity.unsigned_abs() {
@@ -227,6 +242,9 @@ fn fill_caps<N: VertexNumbering, const FULL_FAR_CAP: bool>(
         while mask != 0 {
             let bit = mask.trailing_zeros() as usize;
             mask &= mask - 1;
+            if let Some(ahead) = triangles.get(w * 64 + bit + LOOKAHEAD) {
+                ahead.iter().for_each(|&v| numbering.warm(v));
+            }
             let [a, b, c] = faces[bit];
             let [(na, fa), (nb, fb), (nc, fc)] = [a, b, c].map(|v| numbering.pair(v));
             let back = back >> bit & 1 == 1;
@@ -322,6 +340,14 @@ impl CpuNumbering<'_> {
 }
 
 impl VertexNumbering for CpuNumbering<'_> {
+    #[inline]
+    fn warm(&self, vertex: u32) {
+        let v = vertex as usize;
+        // black_box makes the loads happen; their values are not needed.
+        if let (Some(entry), Some(p)) = (self.map.entries.get(v), self.positions.get(v)) {
+            std::hint::black_box((entry[0], p.x));
+        }
+    }
     #[inline]
     fn pair(&mut self, vertex: u32) -> (u32, u32) {
         let near = self.slot(vertex);
