@@ -21,7 +21,8 @@
 //!
 //! Data flows one way through one module per pipeline stage:
 //! [`mesh`] (intake, welding) → [`topology`] → [`facing`] → [`silhouette`] → [`volume`] →
-//! [`caster`] (the stages tied together per mesh) → `bake` (the `.svol` file) → [`verify`].
+//! [`caster`] (the stages tied together per mesh) → `scene` (many instances and lights per
+//! frame) → `bake` (the `.svol` file) → [`verify`].
 #![forbid(unsafe_code)]
 // docs.rs (nightly) labels every feature-gated item with its feature.
 #![cfg_attr(docsrs, feature(doc_cfg))]
@@ -38,6 +39,9 @@ pub mod volume;
 
 #[cfg(feature = "bake")]
 pub mod bake;
+#[cfg(feature = "scene")]
+#[cfg_attr(docsrs, doc(cfg(feature = "scene")))]
+pub mod scene;
 #[cfg(feature = "proptest")]
 pub mod testing;
 pub mod verify;

@@ -1,0 +1,294 @@
+//! Culling: lights whose reach misses the view frustum, instances outside a light's reach
+//! (a broad phase over instance bounds, then a narrow test), and instances whose shadow cannot
+//! reach the frustum. Every test is conservative: it culls only what provably draws nothing
+//! inside the light's reach.
+
+use glam::{DVec3, DVec4, Vec3A};
+use obvhs::aabb::Aabb;
+use obvhs::bvh2::Bvh2;
+
+use super::{Camera, Instance, SceneLight};
+use crate::mesh::Bounds;
+
+/// Relative slack of every "outside" decision, against f32 rounding in the draw.
+const SLACK: f64 = 1e-6;
+
+/// The view frustum as inward planes `n·p + d >= 0` (n unit), in world space. Planes that a
+/// projection leaves at infinity (the far plane of an infinite projection) are dropped.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Frustum {
+    planes: [DVec4; 6],
+    count: usize,
+    /// A length scale of the scene for slack (the eye's distance from the origin, at least 1).
+    scale: f64,
+}
+
+impl Frustum {
+    /// The frustum of `camera` (Gribb and Hartmann's planes from the view-projection rows).
+    pub fn new(camera: &Camera) -> Frustum {
+        let m = camera.view_projection().transpose(); // columns of the transpose are rows
+        let (r0, r1, r2, r3) = (m.x_axis, m.y_axis, m.z_axis, m.w_axis);
+        let low = if camera.clip_depth() == super::ClipDepth::ZeroToOne { r2 } else { r3 + r2 };
+        let all = [r3 + r0, r3 - r0, r3 + r1, r3 - r1, low, r3 - r2];
+        // Depth clamp clips neither near nor far.
+        let candidates = &all[..if camera.depth_clamp() { 4 } else { 6 }];
+        let mut frustum = Frustum { scale: camera.eye().length().max(1.0), ..Frustum::default() };
+        let largest = candidates.iter().map(|p| p.truncate().length()).fold(0.0, f64::max);
+        for &p in candidates {
+            let n = p.truncate().length();
+            if n > 1e-9 * largest {
+                frustum.planes[frustum.count] = p / n;
+                frustum.count += 1;
+            }
+        }
+        frustum
+    }
+
+    pub fn planes(&self) -> &[DVec4] {
+        &self.planes[..self.count]
+    }
+
+    fn slack(&self, p: DVec3) -> f64 {
+        SLACK * (self.scale + p.abs().max_element())
+    }
+
+    /// Whether a sphere may meet the frustum.
+    pub fn may_meet_sphere(&self, center: DVec3, radius: f64) -> bool {
+        let slack = self.slack(center) + SLACK * radius;
+        self.planes().iter().all(|p| p.truncate().dot(center) + p.w >= -radius - slack)
+    }
+
+    /// Whether the hull of `points` and the points at infinity in `directions` may meet the
+    /// frustum: false only if one plane has every point outside and every direction leading
+    /// further out (or along it).
+    pub fn may_meet_hull(&self, points: &[DVec3], directions: &[DVec3]) -> bool {
+        !self.planes().iter().any(|p| {
+            let n = p.truncate();
+            points.iter().all(|&q| n.dot(q) + p.w < -self.slack(q)) && directions.iter().all(|&d| n.dot(d) <= 0.0)
+        })
+    }
+
+    /// Whether a spot cone (apex, unit axis, half-angle, optional range) may meet the frustum.
+    pub fn may_meet_cone(&self, apex: DVec3, axis: DVec3, half_angle: f64, range: Option<f64>) -> bool {
+        let slack = self.slack(apex);
+        !self.planes().iter().any(|p| {
+            let n = p.truncate();
+            let at_apex = n.dot(apex) + p.w;
+            // The largest n·u over unit directions u in the cone.
+            let off_axis = n.dot(axis).clamp(-1.0, 1.0).acos();
+            let best = if off_axis <= half_angle { 1.0 } else { (off_axis - half_angle).cos() };
+            match range {
+                Some(r) => at_apex + r * best.max(0.0) < -slack - SLACK * r,
+                None => at_apex < -slack && off_axis - half_angle >= std::f64::consts::FRAC_PI_2 + 1e-9,
+            }
+        })
+    }
+}
+
+/// Whether `light`'s reach (range sphere, spot cone) may meet the frustum. Lights without a
+/// range and without a cone always do.
+pub fn light_may_be_visible(light: &SceneLight, frustum: &Frustum) -> bool {
+    let h = light.light().homogeneous().as_dvec4();
+    if h.w == 0.0 {
+        return true;
+    }
+    let (position, range) = (h.truncate(), light.light().range().map(f64::from));
+    let sphere = range.is_none_or(|r| frustum.may_meet_sphere(position, r));
+    let cone =
+        light.cone().is_none_or(|c| frustum.may_meet_cone(position, c.direction.as_dvec3(), f64::from(c.outer), range));
+    sphere && cone
+}
+
+/// The distance from `p` to the box (0 inside).
+pub fn distance_to_bounds(p: DVec3, bounds: &Bounds) -> f64 {
+    let (lo, hi) = (bounds.min.as_dvec3(), bounds.max.as_dvec3());
+    (lo - p).max(p - hi).max(DVec3::ZERO).length()
+}
+
+/// Whether the instance's bounds may be within `light`'s reach. Its volume lies on rays from
+/// the light through the instance, beyond it; a box wholly beyond the range, or wholly outside
+/// the cone, casts only where the light does not reach.
+pub fn in_reach(light: &SceneLight, bounds: &Bounds) -> bool {
+    let h = light.light().homogeneous().as_dvec4();
+    if h.w == 0.0 {
+        return true;
+    }
+    let l = h.truncate();
+    let in_range = light.light().range().is_none_or(|r| {
+        let r = f64::from(r);
+        distance_to_bounds(l, bounds) < r * (1.0 + SLACK) + SLACK
+    });
+    let in_cone = light.cone().is_none_or(|c| {
+        let (center, radius) = (bounds.center().as_dvec3(), bounds.size().as_dvec3().length() * 0.5);
+        let to = center - l;
+        let distance = to.length();
+        if distance <= radius * (1.0 + SLACK) {
+            return true;
+        }
+        let off_axis = (to / distance).dot(c.direction.as_dvec3()).clamp(-1.0, 1.0).acos();
+        let widening = (radius / distance).asin();
+        off_axis - widening <= f64::from(c.outer) + 1e-6
+    });
+    in_range && in_cone
+}
+
+/// The instance's shadow volume, bounded: points and directions to infinity whose hull holds
+/// every point of it that the light reaches. `None` when no bound short of everything is known
+/// (a light without range inside the bounds).
+pub(crate) fn volume_hull(
+    light: &SceneLight,
+    instance: &Instance,
+    points: &mut Vec<DVec3>,
+    directions: &mut Vec<DVec3>,
+) -> bool {
+    points.clear();
+    directions.clear();
+    let h = light.light().homogeneous().as_dvec4();
+    points.extend_from_slice(&instance.corners);
+    if h.w == 0.0 {
+        directions.push(-h.truncate());
+        return true;
+    }
+    let l = h.truncate();
+    let distance = distance_to_bounds(l, &instance.bounds);
+    match light.light().range().map(f64::from) {
+        // Every lit volume point is L + s (b − L) with s >= 1 and |s (b − L)| <= r, so
+        // s <= r / distance: the corners scaled about L by that hold it.
+        Some(r) if distance > 1e-6 * r => {
+            let s = (r / distance) * (1.0 + SLACK);
+            for i in 0..8 {
+                let c = instance.corners[i];
+                points.push(l + (c - l) * s);
+            }
+            true
+        }
+        // The light is in (or on) the box: the range sphere's box holds what it lights.
+        Some(r) => {
+            let r = r * (1.0 + SLACK);
+            for i in 0..8 {
+                let sign = DVec3::new(
+                    if i & 1 == 0 { -1.0 } else { 1.0 },
+                    if i & 2 == 0 { -1.0 } else { 1.0 },
+                    if i & 4 == 0 { -1.0 } else { 1.0 },
+                );
+                points.push(l + sign * r);
+            }
+            true
+        }
+        None if distance > 0.0 => {
+            directions.extend(instance.corners.iter().map(|&c| c - l));
+            true
+        }
+        None => false,
+    }
+}
+
+/// A BVH over instance bounds (obvhs), rebuilt when instances change.
+#[derive(Default)]
+pub(crate) struct BroadPhase {
+    bvh: Option<Bvh2>,
+    boxes: Vec<Aabb>,
+    /// The scene and instances version it was built for.
+    built_for: Option<(u64, u64)>,
+}
+
+impl std::fmt::Debug for BroadPhase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BroadPhase").field("instances", &self.boxes.len()).field("built_for", &self.built_for).finish()
+    }
+}
+
+impl BroadPhase {
+    /// Rebuilds unless it already holds these instances.
+    pub(crate) fn update(&mut self, key: (u64, u64), instances: &[Instance]) {
+        if self.built_for == Some(key) {
+            return;
+        }
+        self.boxes.clear();
+        self.boxes.extend(instances.iter().map(|i| Aabb::new(Vec3A::from(i.bounds.min), Vec3A::from(i.bounds.max))));
+        let mut build_time = std::time::Duration::ZERO;
+        self.bvh = (!self.boxes.is_empty()).then(|| {
+            obvhs::bvh2::builder::build_bvh2(&self.boxes, obvhs::BvhBuildParams::fastest_build(), &mut build_time)
+        });
+        self.built_for = Some(key);
+    }
+
+    /// Instances whose bounds meet the box `min..max`, appended to `out` in no set order.
+    pub(crate) fn query(&self, min: DVec3, max: DVec3, out: &mut Vec<u32>) {
+        let Some(bvh) = &self.bvh else { return };
+        let query = Aabb::new(Vec3A::from(min.as_vec3()), Vec3A::from(max.as_vec3()));
+        bvh.aabb_traverse(query, |bvh, node| {
+            let node = &bvh.nodes[node as usize];
+            let first = node.first_index as usize;
+            for &primitive in &bvh.primitive_indices[first..first + node.prim_count as usize] {
+                if self.boxes[primitive as usize].intersect_aabb(&query) {
+                    out.push(primitive);
+                }
+            }
+            true
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::ClipDepth;
+    use glam::Vec3;
+
+    fn camera() -> Camera {
+        let view = glam::camera::rh::view::look_at_mat4(Vec3::new(0.0, 0.0, 10.0), Vec3::ZERO, Vec3::Y);
+        let projection = glam::camera::rh::proj::directx::perspective_infinite_reverse(1.0, 1.0, 0.1);
+        Camera::new(view, projection, ClipDepth::ZeroToOne, 64, 64).unwrap()
+    }
+
+    #[test]
+    fn infinite_frustum_has_five_planes_and_culls_spheres_behind() {
+        let f = Frustum::new(&camera());
+        assert_eq!(f.planes().len(), 5);
+        assert!(f.may_meet_sphere(DVec3::ZERO, 0.1));
+        assert!(f.may_meet_sphere(DVec3::new(0.0, 0.0, -1e6), 0.1));
+        assert!(!f.may_meet_sphere(DVec3::new(0.0, 0.0, 12.0), 1.0), "behind the eye");
+        assert!(f.may_meet_sphere(DVec3::new(0.0, 0.0, 12.0), 2.5), "reaches past the eye");
+        assert!(!f.may_meet_sphere(DVec3::new(20.0, 0.0, 0.0), 1.0), "off to the side");
+        let finite = Camera::new(
+            camera().view(),
+            glam::camera::rh::proj::directx::perspective(1.0, 1.0, 0.1, 50.0),
+            ClipDepth::ZeroToOne,
+            8,
+            8,
+        );
+        assert_eq!(Frustum::new(&finite.unwrap()).planes().len(), 6);
+    }
+
+    #[test]
+    fn cones_are_culled_only_when_they_point_away() {
+        let f = Frustum::new(&camera());
+        let behind = DVec3::new(0.0, 0.0, 12.0);
+        // Pointing away from the scene, with a narrow cone: nothing it lights is visible.
+        assert!(!f.may_meet_cone(behind, DVec3::Z, 0.3, None));
+        assert!(!f.may_meet_cone(behind, DVec3::Z, 0.3, Some(100.0)));
+        // Pointing at the scene, or wide enough to reach it.
+        assert!(f.may_meet_cone(behind, -DVec3::Z, 0.3, None));
+        assert!(f.may_meet_cone(behind, DVec3::X, 1.2, Some(100.0)));
+        assert!(!f.may_meet_cone(behind, DVec3::X, 0.3, Some(100.0)), "sideways and narrow: misses it");
+        // Sideways and narrow, without range: every ray leaves past the right plane.
+        assert!(!f.may_meet_cone(behind, DVec3::X, 0.3, None));
+        // Slanted into the view: reaches it.
+        assert!(f.may_meet_cone(behind, DVec3::new(0.3, 0.0, -1.0).normalize(), 0.1, None));
+    }
+
+    #[test]
+    fn reach_tests() {
+        let bounds = Bounds { min: Vec3::new(4.0, 0.0, 0.0), max: Vec3::new(5.0, 1.0, 1.0) };
+        let near = SceneLight::point(Vec3::ZERO).unwrap().with_range(4.5).unwrap();
+        let short = SceneLight::point(Vec3::ZERO).unwrap().with_range(3.9).unwrap();
+        assert!(in_reach(&near, &bounds));
+        assert!(!in_reach(&short, &bounds));
+        let towards = SceneLight::spot(Vec3::ZERO, Vec3::X, 0.2).unwrap();
+        let away = SceneLight::spot(Vec3::ZERO, Vec3::NEG_X, 1.5).unwrap();
+        assert!(in_reach(&towards, &bounds));
+        assert!(!in_reach(&away, &bounds));
+        assert!(in_reach(&SceneLight::directional(Vec3::NEG_Y).unwrap(), &bounds));
+    }
+}

@@ -1,0 +1,538 @@
+//! Stage 7b, scenes (feature `scene`): many instances of prepared casters, several lights, one
+//! camera, every frame; [`Scene::plan`] decides what each light needs drawn and nothing more.
+//!
+//! Per frame, [`Scene::plan`] fills a caller-owned [`FramePlan`]:
+//! - lights whose range sphere or spot cone misses the view frustum are not drawn
+//!   ([`cull`]);
+//! - instances outside a light's range or cone (a broad phase over instance bounds), and
+//!   instances whose shadow cannot reach the frustum, are not drawn;
+//! - each surviving instance gets z-pass where no point of the near-plane rectangle can lie in
+//!   its volume, else z-fail ([`method`]);
+//! - lights with a range get the scissor rectangle and depth bounds of their range sphere, and
+//!   every draw those of its own volume ([`scissor`]);
+//! - z-fail draws use compact far caps, z-pass draws no caps.
+//!
+//! Volumes are built in each instance's object space with the light brought there (`M⁻¹·L`,
+//! exact for affine `M`), and kept while neither the instance nor the light changes. A
+//! mirroring transform turns the volume's winding inside out, so such draws are flagged
+//! [`DrawPlan::mirrored`]: swap the front and back stencil ops (or the front face) for them.
+//!
+//! ```
+//! use shadow_volume::glam::{Affine3A, Mat4, Vec3};
+//! use shadow_volume::scene::{Camera, ClipDepth, FramePlan, Scene, SceneLight, Skips};
+//! use shadow_volume::{ShadowCaster, mesh::shapes};
+//!
+//! let mut scene = Scene::new();
+//! let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+//! for x in 0..4 {
+//!     scene.add_instance(cube, Affine3A::from_translation(Vec3::new(3.0 * x as f32, 0.5, 0.0)))?;
+//! }
+//! scene.add_light(SceneLight::point(Vec3::new(0.0, 4.0, 0.0))?.with_range(3.0)?);
+//! let view = Mat4::look_at_rh(Vec3::new(0.0, 3.0, 8.0), Vec3::ZERO, Vec3::Y);
+//! let projection = Mat4::perspective_rh(1.0, 1.5, 0.1, 100.0);
+//! let camera = Camera::new(view, projection, ClipDepth::ZeroToOne, 96, 64)?;
+//!
+//! let mut plan = FramePlan::new();
+//! scene.plan(&camera, Skips::ALL, &mut plan)?;
+//! let light = &plan.lights()[0];
+//! assert!(light.visible && light.scissor.is_some());
+//! // Only the cube under the light is within its range.
+//! assert_eq!(plan.draws(0).len(), 1);
+//! let draw = &plan.draws(0)[0];
+//! let indices = &plan.volume(draw).indices()[draw.indices.clone()];
+//! assert!(!indices.is_empty());
+//! # Ok::<(), shadow_volume::scene::SceneError>(())
+//! ```
+
+pub mod cull;
+pub mod method;
+mod plan;
+pub mod scissor;
+mod transform;
+#[cfg(feature = "truth")]
+#[cfg_attr(docsrs, doc(cfg(feature = "truth")))]
+pub mod verify;
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use glam::{Affine3A, DAffine3, DMat4, DVec3, DVec4, Mat4, Vec3};
+
+pub use plan::{DrawPlan, FramePlan, LightPlan, PlanCounts};
+pub use scissor::{DepthInterval, ScreenRect};
+
+use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions};
+use crate::light::{Light, LightError};
+use crate::mesh::Bounds;
+
+/// Why a scene, light, camera or plan was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SceneError {
+    #[error("instance transform has a non-finite element")]
+    NonFiniteTransform,
+    #[error("instance transform is singular (determinant {0}), so the light cannot be brought into object space")]
+    SingularTransform(f32),
+    #[error("instance {instance}'s world bounds do not fit f32")]
+    BoundsOutOfRange { instance: u32 },
+    #[error("no caster {0} in the scene")]
+    UnknownCaster(u32),
+    #[error("no instance {0} in the scene")]
+    UnknownInstance(u32),
+    #[error("no light {0} in the scene")]
+    UnknownLight(u32),
+    #[error(transparent)]
+    Light(#[from] LightError),
+    #[error("a spot light's direction must be finite and non-zero")]
+    SpotDirection,
+    #[error("a spot light's cone half-angle must be in (0, π/2] radians, got {0}")]
+    SpotAngle(f32),
+    #[error("the camera is invalid: {0}")]
+    InvalidCamera(&'static str),
+    #[error("the light {light} brought into instance {instance}'s object space does not fit f32")]
+    ObjectLightOutOfRange { instance: u32, light: u32 },
+    #[error("the volume of instance {instance} for light {light}: {error}")]
+    Volume { instance: u32, light: u32, error: VolumeBuildError },
+}
+
+/// A caster added to a [`Scene`]; instances refer to it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct CasterId(pub u32);
+/// An instance of a caster in a [`Scene`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct InstanceId(pub u32);
+/// A light in a [`Scene`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct LightId(pub u32);
+
+/// A spot light's cone: apex at the light, around `direction`, `outer` radians off its axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cone {
+    /// Unit axis, the way the light shines.
+    pub direction: Vec3,
+    /// Half-angle of the cone (the glTF `outerConeAngle`), in (0, π/2].
+    pub outer: f32,
+}
+
+/// A scene light: a point light (with or without a range), a spot light (a point light with a
+/// cone, nothing lit outside it) or a directional light.
+///
+/// ```
+/// use shadow_volume::glam::Vec3;
+/// use shadow_volume::scene::{SceneError, SceneLight};
+///
+/// let spot = SceneLight::spot(Vec3::new(0.0, 5.0, 0.0), Vec3::NEG_Y, 0.5)?.with_range(8.0)?;
+/// assert_eq!(spot.light().range(), Some(8.0));
+/// assert!(matches!(SceneLight::spot(Vec3::ZERO, Vec3::NEG_Y, 2.0), Err(SceneError::SpotAngle(_))));
+/// assert!(SceneLight::point(Vec3::ZERO)?.with_range(0.0).is_err());
+/// # Ok::<(), SceneError>(())
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneLight {
+    light: Light,
+    cone: Option<Cone>,
+}
+
+impl SceneLight {
+    /// A point light at `position` (no range: it lights everything).
+    pub fn point(position: Vec3) -> Result<SceneLight, SceneError> {
+        Ok(SceneLight { light: Light::point(position)?, cone: None })
+    }
+
+    /// A spot light at `position` shining along `direction`, lighting only within `outer`
+    /// radians of it (0 < `outer` ≤ π/2).
+    pub fn spot(position: Vec3, direction: Vec3, outer: f32) -> Result<SceneLight, SceneError> {
+        let light = Light::point(position)?;
+        let direction = direction.try_normalize().ok_or(SceneError::SpotDirection)?;
+        if !(outer > 0.0 && outer <= std::f32::consts::FRAC_PI_2) {
+            return Err(SceneError::SpotAngle(outer));
+        }
+        Ok(SceneLight { light, cone: Some(Cone { direction, outer }) })
+    }
+
+    /// A directional light travelling along `direction`.
+    pub fn directional(direction: Vec3) -> Result<SceneLight, SceneError> {
+        Ok(SceneLight { light: Light::directional(direction)?, cone: None })
+    }
+
+    /// The same light lighting nothing beyond `range` (point and spot lights).
+    pub fn with_range(self, range: f32) -> Result<SceneLight, SceneError> {
+        Ok(SceneLight { light: self.light.with_range(range)?, ..self })
+    }
+
+    /// The light as volumes see it (a spot light is a point light; its cone only culls).
+    pub fn light(&self) -> &Light {
+        &self.light
+    }
+
+    /// The spot cone, if any.
+    pub fn cone(&self) -> Option<Cone> {
+        self.cone
+    }
+
+    /// Whether world point `p` is within this light's reach (range sphere and cone): where a
+    /// shadow mask for it matters. Points exactly on the boundary count as outside.
+    pub fn reaches(&self, p: Vec3) -> bool {
+        let h = self.light.homogeneous();
+        if h.w == 0.0 {
+            return true;
+        }
+        let offset = p.as_dvec3() - h.truncate().as_dvec3();
+        let in_range = self.light.range().is_none_or(|r| offset.length() < f64::from(r));
+        let in_cone = self.cone.is_none_or(|c| {
+            let axis = c.direction.as_dvec3();
+            offset.length() > 0.0 && offset.normalize().dot(axis) > f64::from(c.outer).cos()
+        });
+        in_range && in_cone
+    }
+}
+
+/// The depth convention of a camera's clip space (`glClipControl`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ClipDepth {
+    /// `0 <= z <= w`, window depth `z/w` (Direct3D, Vulkan, wgpu; reverse-Z too).
+    #[default]
+    ZeroToOne,
+    /// `-w <= z <= w`, window depth `(z/w + 1)/2` (classic OpenGL).
+    NegOneToOne,
+}
+
+/// The one camera of a frame: view and projection matrices, the clip-space depth convention,
+/// depth clamp, and the viewport in pixels. Finite, infinite and reverse-Z perspective
+/// projections all work; the near plane is found from the projection.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    view: Mat4,
+    projection: Mat4,
+    clip_depth: ClipDepth,
+    depth_clamp: bool,
+    width: u32,
+    height: u32,
+    /// The NDC depth of the near plane (0, -1, or 1 for reverse-Z).
+    near_ndc: f64,
+    view_projection: DMat4,
+    inverse_view_projection: DMat4,
+}
+
+impl Camera {
+    /// A camera; the near plane is whichever end of the depth range is nearer the eye.
+    pub fn new(
+        view: Mat4,
+        projection: Mat4,
+        clip_depth: ClipDepth,
+        width: u32,
+        height: u32,
+    ) -> Result<Camera, SceneError> {
+        if width == 0 || height == 0 {
+            return Err(SceneError::InvalidCamera("the viewport is empty"));
+        }
+        if !view.is_finite() || !projection.is_finite() {
+            return Err(SceneError::InvalidCamera("a matrix has a non-finite element"));
+        }
+        let view_projection = projection.as_dmat4() * view.as_dmat4();
+        let inverse_projection = projection.as_dmat4().inverse();
+        let inverse_view_projection = view_projection.inverse();
+        if !inverse_view_projection.is_finite() || view_projection.determinant() == 0.0 {
+            return Err(SceneError::InvalidCamera("the view-projection matrix is singular"));
+        }
+        let depth_at = |z: f64| {
+            let p = inverse_projection * DVec4::new(0.0, 0.0, z, 1.0);
+            if p.w == 0.0 { f64::INFINITY } else { -p.z / p.w }
+        };
+        let low = if clip_depth == ClipDepth::ZeroToOne { 0.0 } else { -1.0 };
+        let (d_low, d_high) = (depth_at(low), depth_at(1.0));
+        let positive = |d: f64| d > 0.0 && d.is_finite();
+        let near_ndc = match (positive(d_low), positive(d_high)) {
+            (true, true) if d_high < d_low => 1.0,
+            (true, _) => low,
+            (false, true) => 1.0,
+            (false, false) => return Err(SceneError::InvalidCamera("the near plane is not in front of the eye")),
+        };
+        Ok(Camera {
+            view,
+            projection,
+            clip_depth,
+            depth_clamp: false,
+            width,
+            height,
+            near_ndc,
+            view_projection,
+            inverse_view_projection,
+        })
+    }
+
+    /// The same camera with depth clamp on or off (no near or far clipping when on).
+    pub fn with_depth_clamp(self, depth_clamp: bool) -> Camera {
+        Camera { depth_clamp, ..self }
+    }
+
+    /// The camera of a verification [`View`](crate::verify::compare::View).
+    #[cfg(feature = "raster")]
+    #[cfg_attr(docsrs, doc(cfg(feature = "raster")))]
+    pub fn from_view(view: &crate::verify::compare::View) -> Result<Camera, SceneError> {
+        use crate::verify::compare::ProjectionKind;
+        let clip_depth = match view.kind {
+            ProjectionKind::GlInfinite => ClipDepth::NegOneToOne,
+            _ => ClipDepth::ZeroToOne,
+        };
+        Ok(Camera::new(view.view, view.projection, clip_depth, view.width, view.height)?
+            .with_depth_clamp(view.kind == ProjectionKind::DepthClamp))
+    }
+
+    pub fn view(&self) -> Mat4 {
+        self.view
+    }
+    pub fn projection(&self) -> Mat4 {
+        self.projection
+    }
+    pub fn clip_depth(&self) -> ClipDepth {
+        self.clip_depth
+    }
+    pub fn depth_clamp(&self) -> bool {
+        self.depth_clamp
+    }
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The projection times the view, in f64.
+    pub fn view_projection(&self) -> DMat4 {
+        self.view_projection
+    }
+
+    /// The eye in world space.
+    pub fn eye(&self) -> DVec3 {
+        self.view.as_dmat4().inverse().transform_point3(DVec3::ZERO)
+    }
+
+    /// The corners of the near-plane rectangle in world space (NDC bottom-left, bottom-right,
+    /// top-right, top-left).
+    pub fn near_corners(&self) -> [DVec3; 4] {
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| {
+            let h = self.inverse_view_projection * DVec4::new(x, y, self.near_ndc, 1.0);
+            h.truncate() / h.w
+        })
+    }
+
+    /// The NDC depth of the near plane.
+    pub(crate) fn near_ndc(&self) -> f64 {
+        self.near_ndc
+    }
+}
+
+/// Which of the plan's savings are on. [`Skips::NONE`] is the baseline: every light, every
+/// instance, z-fail with full caps, no scissor or depth bounds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Skips {
+    /// Cull lights off screen, instances out of a light's reach, and shadows off screen.
+    pub culling: bool,
+    /// Choose z-pass where it is safe (else every draw is z-fail).
+    pub method: bool,
+    /// Scissor rectangles and depth bounds for ranged lights and for each volume.
+    pub scissor: bool,
+    /// Compact far caps for z-fail draws (else full caps).
+    pub caps: bool,
+}
+
+impl Skips {
+    /// Every saving.
+    pub const ALL: Skips = Skips { culling: true, method: true, scissor: true, caps: true };
+    /// None: the baseline.
+    pub const NONE: Skips = Skips { culling: false, method: false, scissor: false, caps: false };
+}
+
+impl Default for Skips {
+    fn default() -> Skips {
+        Skips::ALL
+    }
+}
+
+/// One placed instance.
+#[derive(Clone, Debug)]
+pub(crate) struct Instance {
+    pub(crate) caster: u32,
+    pub(crate) transform: Affine3A,
+    /// The transform and its inverse in f64.
+    pub(crate) world: DAffine3,
+    pub(crate) inverse: DAffine3,
+    /// det < 0: the volume's triangles wind the other way in world space.
+    pub(crate) mirrored: bool,
+    /// The largest singular value of the inverse's linear part (a bound on how much object
+    /// space stretches world lengths), rounded up.
+    pub(crate) inverse_stretch: f64,
+    /// The object bounds' corners in world space.
+    pub(crate) corners: [DVec3; 8],
+    /// Their axis-aligned bounds.
+    pub(crate) bounds: Bounds,
+    pub(crate) version: u64,
+}
+
+#[derive(Clone, Debug)]
+pub(crate) struct SceneLightEntry {
+    pub(crate) light: SceneLight,
+    pub(crate) version: u64,
+}
+
+static NEXT_SCENE: AtomicU64 = AtomicU64::new(1);
+
+/// Casters, their instances and the lights. See the [module docs](self).
+#[derive(Debug)]
+pub struct Scene {
+    id: u64,
+    casters: Vec<ShadowCaster>,
+    instances: Vec<Instance>,
+    lights: Vec<SceneLightEntry>,
+    options: VolumeOptions,
+    /// Bumped by every change; versions are unique within a scene.
+    version: u64,
+    /// The version of the last change to any instance (the broad phase rebuilds then).
+    instances_version: u64,
+    options_version: u64,
+}
+
+impl Default for Scene {
+    fn default() -> Scene {
+        Scene::new()
+    }
+}
+
+impl Scene {
+    /// An empty scene whose volumes use the default [`VolumeOptions`].
+    pub fn new() -> Scene {
+        Scene::with_options(VolumeOptions::default())
+    }
+
+    /// An empty scene whose volumes use `options` (casting, extrusion, silhouette method, range
+    /// culling). Their caps and far caps are the plan's to choose.
+    pub fn with_options(options: VolumeOptions) -> Scene {
+        Scene {
+            id: NEXT_SCENE.fetch_add(1, Ordering::Relaxed),
+            casters: Vec::new(),
+            instances: Vec::new(),
+            lights: Vec::new(),
+            options,
+            version: 0,
+            instances_version: 0,
+            options_version: 0,
+        }
+    }
+
+    fn bump(&mut self) -> u64 {
+        self.version += 1;
+        self.version
+    }
+
+    /// Adds a prepared caster that instances can share.
+    pub fn add_caster(&mut self, caster: ShadowCaster) -> CasterId {
+        self.casters.push(caster);
+        CasterId(self.casters.len() as u32 - 1)
+    }
+
+    /// Places caster `caster` with the affine `transform` (object to world).
+    ///
+    /// # Errors
+    /// [`SceneError::NonFiniteTransform`], [`SceneError::SingularTransform`],
+    /// [`SceneError::UnknownCaster`], [`SceneError::BoundsOutOfRange`].
+    pub fn add_instance(&mut self, caster: CasterId, transform: Affine3A) -> Result<InstanceId, SceneError> {
+        let id = self.instances.len() as u32;
+        let instance = self.make_instance(caster.0, transform, id)?;
+        self.instances.push(instance);
+        Ok(InstanceId(id))
+    }
+
+    /// Moves instance `id`; its volumes are rebuilt on the next plan.
+    pub fn set_transform(&mut self, id: InstanceId, transform: Affine3A) -> Result<(), SceneError> {
+        let caster = self.instances.get(id.0 as usize).ok_or(SceneError::UnknownInstance(id.0))?.caster;
+        let instance = self.make_instance(caster, transform, id.0)?;
+        self.instances[id.0 as usize] = instance;
+        Ok(())
+    }
+
+    fn make_instance(&mut self, caster: u32, transform: Affine3A, id: u32) -> Result<Instance, SceneError> {
+        let object_bounds = self.casters.get(caster as usize).ok_or(SceneError::UnknownCaster(caster))?.mesh().bounds();
+        let t = transform::checked(transform)?;
+        let corners = transform::world_corners(&transform, &object_bounds);
+        let as_f32: Vec<Vec3> = corners.iter().map(|c| c.as_vec3()).collect();
+        let bounds = Bounds::of_points(&as_f32).filter(|b| b.min.is_finite() && b.max.is_finite());
+        let bounds = bounds.ok_or(SceneError::BoundsOutOfRange { instance: id })?;
+        let version = self.bump();
+        self.instances_version = version;
+        Ok(Instance {
+            caster,
+            transform,
+            world: t.world,
+            inverse: t.inverse,
+            mirrored: t.mirrored,
+            inverse_stretch: t.inverse_stretch,
+            corners,
+            bounds,
+            version,
+        })
+    }
+
+    /// Adds a light.
+    pub fn add_light(&mut self, light: SceneLight) -> LightId {
+        let version = self.bump();
+        self.lights.push(SceneLightEntry { light, version });
+        LightId(self.lights.len() as u32 - 1)
+    }
+
+    /// Changes light `id`; volumes for it are rebuilt on the next plan.
+    pub fn set_light(&mut self, id: LightId, light: SceneLight) -> Result<(), SceneError> {
+        let version = self.bump();
+        let entry = self.lights.get_mut(id.0 as usize).ok_or(SceneError::UnknownLight(id.0))?;
+        *entry = SceneLightEntry { light, version };
+        Ok(())
+    }
+
+    /// Changes the volume options of every instance (all volumes are rebuilt).
+    pub fn set_options(&mut self, options: VolumeOptions) {
+        self.options = options;
+        self.options_version = self.bump();
+    }
+
+    pub fn options(&self) -> &VolumeOptions {
+        &self.options
+    }
+    pub fn caster(&self, id: CasterId) -> Option<&ShadowCaster> {
+        self.casters.get(id.0 as usize)
+    }
+    pub fn caster_count(&self) -> usize {
+        self.casters.len()
+    }
+    pub fn instance_count(&self) -> usize {
+        self.instances.len()
+    }
+    pub fn light_count(&self) -> usize {
+        self.lights.len()
+    }
+    pub fn light(&self, id: LightId) -> Option<&SceneLight> {
+        self.lights.get(id.0 as usize).map(|l| &l.light)
+    }
+    /// The caster of instance `id` and its object-to-world transform.
+    pub fn instance(&self, id: InstanceId) -> Option<(CasterId, Affine3A)> {
+        self.instances.get(id.0 as usize).map(|i| (CasterId(i.caster), i.transform))
+    }
+    /// Instance `id`'s world-space axis-aligned bounds.
+    pub fn instance_bounds(&self, id: InstanceId) -> Option<Bounds> {
+        self.instances.get(id.0 as usize).map(|i| i.bounds)
+    }
+
+    /// Plans one frame for `camera` into `plan` (cleared first; its storage and the volumes it
+    /// holds are reused). Once warm, a frame whose instances and lights have not changed
+    /// allocates nothing.
+    ///
+    /// # Errors
+    /// [`SceneError::ObjectLightOutOfRange`] or [`SceneError::Volume`] if a volume cannot be
+    /// built (the plan is then incomplete).
+    pub fn plan(&self, camera: &Camera, skips: Skips, plan: &mut FramePlan) -> Result<(), SceneError> {
+        plan.fill(self, camera, skips)
+    }
+}
+
+/// World-space homogeneous light as f64: (position, 1) or (towards the light, 0).
+pub(crate) fn light_h(light: &Light) -> DVec4 {
+    light.homogeneous().as_dvec4()
+}

@@ -1,0 +1,237 @@
+//! Scene-level verification (feature `truth`): render a scene's shadow mask per light with the
+//! CPU rasterizer, following a [`FramePlan`] (with any set of [`Skips`]), and compare with
+//! ray-traced truth inside each light's reach.
+//!
+//! ```
+//! use shadow_volume::glam::{Affine3A, Vec3};
+//! use shadow_volume::scene::{FramePlan, Scene, SceneLight, Skips, verify::SceneCheck};
+//! use shadow_volume::verify::compare::{ProjectionKind, View};
+//! use shadow_volume::verify::run::ground_quad;
+//! use shadow_volume::{ShadowCaster, mesh::shapes};
+//!
+//! let mut scene = Scene::new();
+//! let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+//! scene.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0)))?;
+//! scene.add_light(SceneLight::point(Vec3::new(1.0, 4.0, 0.5))?.with_range(8.0)?);
+//! let view = View::look_at(Vec3::new(3.0, 3.0, 5.0), Vec3::ZERO, Vec3::Y, 1.0, 0.1, 100.0, ProjectionKind::ReverseZ, 48, 32);
+//! let ground = ground_quad(Vec3::ZERO, 20.0, 0.0)?;
+//! let mut check = SceneCheck::new(&scene, Some(&ground), &view)?;
+//! let mut plan = FramePlan::new();
+//! let all = check.render(&scene, Skips::ALL, &mut plan)?;
+//! let none = check.render(&scene, Skips::NONE, &mut plan)?;
+//! assert_eq!(check.differences_in_reach(0, &all.lights[0].mask, &none.lights[0].mask), 0);
+//! assert_eq!(check.figures(0, &all.lights[0].mask)?.gross, 0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use std::time::{Duration, Instant};
+
+use glam::Mat4;
+
+use super::{Camera, DepthInterval, FramePlan, PlanCounts, Scene, SceneError, ScreenRect, Skips};
+use crate::mesh::{Mesh, MeshError};
+use crate::verify::compare::{Figures, Method, View, compare, depth_pass, volume_state};
+use crate::verify::raster::{Framebuffer, RasterError, rasterize_homogeneous};
+use crate::verify::run::{check_view, refine_gross};
+use crate::verify::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, TruthSampler, shadow_truth};
+use crate::volume::Caps;
+
+/// Why a scene could not be checked.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SceneCheckError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Raster(#[from] RasterError),
+    #[error(transparent)]
+    Truth(#[from] TruthError),
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    #[error(transparent)]
+    Verify(#[from] crate::verify::run::VerifyError),
+    #[error("the scene has no triangles to render")]
+    Empty,
+}
+
+/// Wall times of one light's part of a frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LightTimings {
+    /// Building its volumes (within the plan).
+    pub build: Duration,
+    /// Drawing them into the stencil.
+    pub volume_pass: Duration,
+}
+
+/// One light's rendered mask and what it cost.
+#[derive(Clone, Debug)]
+pub struct LightRender {
+    /// The final stencil, row 0 at the top.
+    pub stencil: Vec<u8>,
+    /// Shadowed per pixel as `verify` compares it: stencil non-zero, or a surface facing away
+    /// from the light.
+    pub mask: Vec<bool>,
+    /// Fragments the volume pass rasterized (its fill).
+    pub volume_fragments: u64,
+    pub counts: PlanCounts,
+    pub scissor: Option<ScreenRect>,
+    pub depth_bounds: Option<DepthInterval>,
+    pub timings: LightTimings,
+}
+
+/// A frame rendered for every light.
+#[derive(Clone, Debug)]
+pub struct SceneRender {
+    pub lights: Vec<LightRender>,
+    /// The whole plan, volume builds included.
+    pub plan_time: Duration,
+}
+
+impl SceneRender {
+    /// Volume-pass fragments over all lights.
+    pub fn volume_fragments(&self) -> u64 {
+        self.lights.iter().map(|l| l.volume_fragments).sum()
+    }
+
+    /// Plan (builds included) and volume passes.
+    pub fn frame_time(&self) -> Duration {
+        self.plan_time + self.lights.iter().map(|l| l.timings.volume_pass).sum::<Duration>()
+    }
+}
+
+/// A scene, its receivers and a camera prepared for checking: the depth pass, and per light
+/// the ray-traced truth and the pixels within its reach. Render it with any [`Skips`].
+#[derive(Debug)]
+pub struct SceneCheck {
+    view: View,
+    camera: Camera,
+    framebuffer: Framebuffer,
+    rays: RayScene,
+    params: Vec<TruthParams>,
+    truths: Vec<TruthImage>,
+    reach: Vec<Vec<bool>>,
+}
+
+impl SceneCheck {
+    /// Renders the depth of every instance and `ground` (receivers only), and the truth of
+    /// every light of `scene`.
+    pub fn new(scene: &Scene, ground: Option<&Mesh>, view: &View) -> Result<SceneCheck, SceneCheckError> {
+        check_view(view)?;
+        let camera = Camera::from_view(view)?;
+        let mut parts = Vec::with_capacity(scene.instances.len() + 1);
+        for instance in &scene.instances {
+            let mesh = scene.casters[instance.caster as usize].mesh();
+            parts.push(mesh.transformed(Mat4::from(instance.transform))?);
+        }
+        parts.extend(ground.cloned());
+        if parts.is_empty() {
+            return Err(SceneCheckError::Empty);
+        }
+        let world = Mesh::merge(&parts)?;
+        let indices: Vec<u32> = world.triangles().iter().flatten().copied().collect();
+        let mut framebuffer = Framebuffer::new(view.width, view.height)?;
+        depth_pass(&mut framebuffer, view, world.positions(), &indices)?;
+        let rays = RayScene::new(world.positions(), world.triangles())?;
+        let inverse_view_projection = view.view_projection().as_dmat4().inverse().as_mat4();
+        let depth_range = match view.clip_control() {
+            crate::verify::raster::ClipControl::NegOneToOne => DepthRange::NegOneToOne,
+            crate::verify::raster::ClipControl::ZeroToOne => DepthRange::ZeroToOne,
+        };
+        let (mut params, mut truths, mut reach) = (Vec::new(), Vec::new(), Vec::new());
+        for entry in &scene.lights {
+            let p = TruthParams {
+                inverse_view_projection,
+                depth_range,
+                width: view.width,
+                height: view.height,
+                light: entry.light.light().homogeneous(),
+            };
+            let truth = shadow_truth(&rays, &p)?;
+            reach.push(truth.pixels().iter().map(|t| t.covered && entry.light.reaches(t.position)).collect());
+            params.push(p);
+            truths.push(truth);
+        }
+        Ok(SceneCheck { view: *view, camera, framebuffer, rays, params, truths, reach })
+    }
+
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Light `light`'s truth image.
+    pub fn truth(&self, light: usize) -> &TruthImage {
+        &self.truths[light]
+    }
+
+    /// The covered pixels within light `light`'s reach (range sphere and cone).
+    pub fn reach(&self, light: usize) -> &[bool] {
+        &self.reach[light]
+    }
+
+    /// Plans the frame with `skips` into `plan` and draws every light's volumes.
+    pub fn render(
+        &mut self,
+        scene: &Scene,
+        skips: Skips,
+        plan: &mut FramePlan,
+    ) -> Result<SceneRender, SceneCheckError> {
+        let start = Instant::now();
+        scene.plan(&self.camera, skips, plan)?;
+        let plan_time = start.elapsed();
+        let vp = self.view.view_projection();
+        let mut lights = Vec::with_capacity(plan.lights().len());
+        for (index, light_plan) in plan.lights().iter().enumerate() {
+            self.framebuffer.clear_stencil(0);
+            let mut fragments = 0;
+            let start = Instant::now();
+            for draw in plan.draws(index) {
+                let instance = &scene.instances[draw.instance.0 as usize];
+                let method = if draw.method == Caps::ZPass { Method::ZPass } else { Method::ZFail };
+                let mut state = volume_state(&self.view, method);
+                if draw.mirrored {
+                    std::mem::swap(&mut state.stencil_front, &mut state.stencil_back);
+                }
+                state.scissor = draw.scissor.map(Into::into);
+                state.depth_bounds = draw.depth_bounds.map(Into::into);
+                let volume = plan.volume(draw);
+                let mvp = vp * Mat4::from(instance.transform);
+                let indices = &volume.indices()[draw.indices.clone()];
+                fragments += rasterize_homogeneous(&mut self.framebuffer, &state, mvp, volume.vertices(), indices)?
+                    .fragments_rasterized;
+            }
+            let volume_pass = start.elapsed();
+            let stencil = self.framebuffer.stencil().to_vec();
+            let truth = self.truths[index].pixels();
+            let mask = stencil.iter().zip(truth).map(|(&s, t)| s != 0 || t.back_facing_light).collect();
+            lights.push(LightRender {
+                stencil,
+                mask,
+                volume_fragments: fragments,
+                counts: light_plan.counts,
+                scissor: light_plan.scissor,
+                depth_bounds: light_plan.depth_bounds,
+                timings: LightTimings { build: light_plan.build_time, volume_pass },
+            });
+        }
+        Ok(SceneRender { lights, plan_time })
+    }
+
+    /// Pixels within light `light`'s reach where two masks differ.
+    pub fn differences_in_reach(&self, light: usize, a: &[bool], b: &[bool]) -> usize {
+        self.reach[light].iter().zip(a.iter().zip(b)).filter(|&(&r, (x, y))| r && x != y).count()
+    }
+
+    /// Mismatches of `mask` against light `light`'s truth, over the pixels within its reach
+    /// (gross candidates refined by sub-pixel truth as in [`crate::verify::run`]).
+    pub fn figures(&self, light: usize, mask: &[bool]) -> Result<Figures, SceneCheckError> {
+        let truth = self.truths[light].pixels();
+        let truth_mask: Vec<Option<bool>> =
+            truth.iter().zip(&self.reach[light]).map(|(t, &r)| (t.covered && r).then_some(t.shadowed)).collect();
+        let (mut figures, _, mut gross) = compare(self.view.width, self.view.height, mask, &truth_mask);
+        if figures.covered > 0 {
+            let sampler = TruthSampler::new(&self.rays, &self.params[light])?;
+            refine_gross(&sampler, self.view.width as usize, &truth_mask, &mut gross, &mut figures);
+        }
+        Ok(figures)
+    }
+}

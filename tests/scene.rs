@@ -1,0 +1,248 @@
+//! Scenes: every skip keeps the shadow masks inside each light's reach, and none makes a gross
+//! mismatch against ray-traced truth, with cameras outside, inside, on the boundary of and
+//! crossing volumes, and mirrored, sheared and non-uniformly scaled instances.
+#![cfg(all(feature = "scene", feature = "truth"))]
+
+use proptest::prelude::*;
+use shadow_volume::glam::{Affine3A, Mat3, Quat, Vec3};
+use shadow_volume::mesh::{Mesh, shapes};
+use shadow_volume::scene::verify::SceneCheck;
+use shadow_volume::scene::{Camera, FramePlan, InstanceId, Scene, SceneError, SceneLight, Skips};
+use shadow_volume::verify::compare::{ProjectionKind, View};
+use shadow_volume::verify::run::ground_quad;
+use shadow_volume::volume::{Caps, Extrusion};
+use shadow_volume::{Casting, ShadowCaster, VolumeOptions};
+
+const W: u32 = 64;
+const H: u32 = 48;
+
+/// The transforms the instances cycle through: plain, rotated, squashed, sheared, mirrored.
+fn transform(k: usize, at: Vec3) -> Affine3A {
+    let rotation = Quat::from_rotation_y(0.4 * k as f32);
+    let place = Affine3A::from_translation(at);
+    match k % 5 {
+        0 => place,
+        1 => place * Affine3A::from_quat(rotation),
+        2 => place * Affine3A::from_quat(rotation) * Affine3A::from_scale(Vec3::new(1.6, 0.5, 0.8)),
+        3 => place * Affine3A::from_mat3(Mat3::from_cols(Vec3::X, Vec3::new(0.5, 1.0, 0.2), Vec3::Z)),
+        _ => place * Affine3A::from_quat(rotation) * Affine3A::from_scale(Vec3::new(-1.0, 1.2, 1.0)),
+    }
+}
+
+/// A 5 × 5 grid of cubes, spheres and tori on a ground, and four lights: a point light with a
+/// range, one without, a spot light with a range, and a directional light.
+fn scene(options: VolumeOptions) -> (Scene, Mesh) {
+    let mut scene = Scene::with_options(options);
+    let casters = [
+        scene.add_caster(ShadowCaster::new(&shapes::unit_cube())),
+        scene.add_caster(ShadowCaster::new(&shapes::icosphere(Vec3::ZERO, 0.5, 2))),
+        scene.add_caster(ShadowCaster::new(&shapes::torus(0.45, 0.18, 12, 8))),
+    ];
+    for k in 0..25 {
+        let at = Vec3::new((k % 5) as f32 * 2.5 - 5.0, 0.75, (k / 5) as f32 * 2.5 - 5.0);
+        scene.add_instance(casters[k % 3], transform(k, at)).unwrap();
+    }
+    scene.add_light(SceneLight::point(Vec3::new(-2.6, 3.1, -1.4)).unwrap().with_range(5.0).unwrap());
+    scene.add_light(SceneLight::point(Vec3::new(4.1, 6.3, 3.2)).unwrap());
+    let spot = SceneLight::spot(Vec3::new(1.1, 7.0, 0.3), Vec3::new(0.1, -1.0, -0.2), 0.45).unwrap();
+    scene.add_light(spot.with_range(12.0).unwrap());
+    scene.add_light(SceneLight::directional(Vec3::new(0.35, -1.0, 0.25)).unwrap());
+    (scene, ground_quad(Vec3::ZERO, 40.0, -0.01).unwrap())
+}
+
+fn view(eye: Vec3, target: Vec3, kind: ProjectionKind) -> View {
+    View::look_at(eye, target, Vec3::Y, 1.1, 0.05, 200.0, kind, W, H)
+}
+
+/// The light through a cube corner, and the eye on that line beyond the cube: on the boundary
+/// of the volume.
+fn boundary_eye(scene: &Scene, light: usize, instance: u32) -> Vec3 {
+    let l = scene.light(shadow_volume::scene::LightId(light as u32)).unwrap().light().homogeneous().truncate();
+    let (_, t) = scene.instance(InstanceId(instance)).unwrap();
+    let corner = t.transform_point3(Vec3::new(0.5, 0.5, 0.5));
+    l + (corner - l) * 1.6
+}
+
+/// Whether the eye (and so the near-plane rectangle, within 0.07 of it) is clear of every
+/// instance's bounds: a camera inside a solid caster sees its inside, which no volume method
+/// (nor the baseline) shadows right.
+fn clear_of_casters(scene: &Scene, eye: Vec3) -> bool {
+    (0..scene.instance_count() as u32).all(|i| {
+        let b = scene.instance_bounds(InstanceId(i)).unwrap();
+        let margin = Vec3::splat(0.1);
+        !(eye.cmpge(b.min - margin).all() && eye.cmple(b.max + margin).all())
+    })
+}
+
+/// Renders every skip set and checks each against the baseline inside every light's reach,
+/// and the baseline and all skips against truth. Returns (baseline, all) fragments.
+fn check_frame(scene: &Scene, ground: &Mesh, view: &View, plan: &mut FramePlan) -> (u64, u64, usize) {
+    let mut check = SceneCheck::new(scene, Some(ground), view).unwrap();
+    let none = check.render(scene, Skips::NONE, plan).unwrap();
+    let alone = [
+        Skips { culling: true, ..Skips::NONE },
+        Skips { method: true, ..Skips::NONE },
+        Skips { scissor: true, ..Skips::NONE },
+        Skips { caps: true, ..Skips::NONE },
+        Skips::ALL,
+    ];
+    let mut all = None;
+    for skips in alone {
+        let render = check.render(scene, skips, plan).unwrap();
+        for (light, (a, b)) in render.lights.iter().zip(&none.lights).enumerate() {
+            let differ = check.differences_in_reach(light, &a.mask, &b.mask);
+            assert_eq!(differ, 0, "{skips:?}, light {light}, eye {}: {differ} pixels differ in reach", view.eye());
+        }
+        all = Some(render);
+    }
+    let all = all.unwrap();
+    for (light, (a, b)) in all.lights.iter().zip(&none.lights).enumerate() {
+        for (name, render) in [("all skips", a), ("baseline", b)] {
+            let figures = check.figures(light, &render.mask).unwrap();
+            let eye = view.eye();
+            assert_eq!(figures.gross_upper_bound, 0, "{name}, light {light}, eye {eye}, {:?}: {figures:?}", view.kind);
+        }
+    }
+    let zpass = all.lights.iter().map(|l| l.counts.zpass).sum();
+    (none.volume_fragments(), all.volume_fragments(), zpass)
+}
+
+#[test]
+fn camera_path_through_volumes_keeps_every_mask() {
+    let (scene, ground) = scene(VolumeOptions::default());
+    let mut plan = FramePlan::new();
+    let mut eyes: Vec<Vec3> = (0..6)
+        .map(|i| {
+            let t = i as f32 / 5.0;
+            // From high above, down between the instances, through their shadows.
+            Vec3::new(-7.0 + 8.25 * t, 6.0 - 5.5 * t, 8.0 - 9.25 * t)
+        })
+        .collect();
+    // Inside the ranged point light's volume behind instance 6, on volume boundaries, and
+    // inside the directional light's volume under instance 12.
+    eyes.push(boundary_eye(&scene, 0, 6));
+    eyes.push(boundary_eye(&scene, 1, 12));
+    eyes.push(boundary_eye(&scene, 2, 13));
+    eyes.push(Vec3::new(0.0, 0.75, 0.0) + Vec3::new(0.35, -1.0, 0.25).normalize() * 0.7);
+    let (mut none, mut all, mut zpass) = (0, 0, 0);
+    for (i, eye) in eyes.iter().enumerate() {
+        assert!(clear_of_casters(&scene, *eye), "eye {i} {eye} is in a caster's bounds");
+        let kind = [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp][i % 3];
+        let target = if i < 6 { Vec3::new(0.5, 0.0, -1.0) } else { Vec3::new(0.0, 0.5, 0.0) };
+        let (n, a, z) = check_frame(&scene, &ground, &view(*eye, target, kind), &mut plan);
+        (none, all, zpass) = (none + n, all + a, zpass + z);
+    }
+    assert!(zpass > 0, "some draws are z-pass");
+    assert!(all < none, "the skips save fill: {all} vs {none} fragments");
+}
+
+#[test]
+fn finite_extrusion_under_non_uniform_scale_stays_right() {
+    let options = VolumeOptions { extrusion: Extrusion::ToRange, ..VolumeOptions::default() };
+    let mut scene = Scene::with_options(options);
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    for (k, &x) in [-3.0f32, -1.0, 1.0, 3.0].iter().enumerate() {
+        let squash = Affine3A::from_scale(Vec3::new(0.25 + k as f32, 0.3, 2.5 - 0.5 * k as f32));
+        scene.add_instance(cube, Affine3A::from_translation(Vec3::new(x, 0.5, 0.0)) * squash).unwrap();
+    }
+    scene.add_light(SceneLight::point(Vec3::new(0.2, 3.0, 0.4)).unwrap().with_range(4.0).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 30.0, -0.01).unwrap();
+    let mut plan = FramePlan::new();
+    // Above, under the light between the casters, and low beside them.
+    for eye in [Vec3::new(5.0, 5.0, 6.0), Vec3::new(0.0, 1.4, 0.3), Vec3::new(0.5, 0.2, -2.0)] {
+        assert!(clear_of_casters(&scene, eye));
+        check_frame(&scene, &ground, &view(eye, Vec3::new(0.0, 0.0, 0.0), ProjectionKind::ReverseZ), &mut plan);
+    }
+}
+
+#[test]
+fn mirrored_instances_are_flagged() {
+    let (scene, _) = scene(VolumeOptions::default());
+    let camera = Camera::from_view(&view(Vec3::new(0.0, 20.0, 20.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
+    let mut plan = FramePlan::new();
+    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    for draw in plan.all_draws() {
+        assert_eq!(draw.mirrored, draw.instance.0 % 5 == 4, "{draw:?}");
+        assert_eq!(draw.method, Caps::ZFail);
+    }
+    assert_eq!(plan.all_draws().len(), 25 * 4, "no skips: every instance for every light");
+}
+
+#[test]
+fn volumes_are_kept_until_an_instance_or_light_changes() {
+    let (mut scene, _) = scene(VolumeOptions::default());
+    let camera = Camera::from_view(&view(Vec3::new(0.0, 20.0, 20.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
+    let mut plan = FramePlan::new();
+    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    assert_eq!((plan.counts().built, plan.counts().reused), (100, 0));
+    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    assert_eq!((plan.counts().built, plan.counts().reused), (0, 100));
+    scene.set_transform(InstanceId(3), Affine3A::from_translation(Vec3::new(0.0, 2.0, 0.0))).unwrap();
+    scene.set_light(shadow_volume::scene::LightId(1), SceneLight::point(Vec3::new(1.0, 9.0, 0.0)).unwrap()).unwrap();
+    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    // Instance 3 for each of four lights, and light 1 for the other 24 instances.
+    assert_eq!((plan.counts().built, plan.counts().reused), (4 + 24, 100 - 28));
+}
+
+#[test]
+fn bad_input_is_refused() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    let nan = Affine3A::from_translation(Vec3::new(f32::NAN, 0.0, 0.0));
+    assert_eq!(scene.add_instance(cube, nan), Err(SceneError::NonFiniteTransform));
+    let flat = Affine3A::from_scale(Vec3::new(1.0, 0.0, 1.0));
+    assert!(matches!(scene.add_instance(cube, flat), Err(SceneError::SingularTransform(_))));
+    let unknown = shadow_volume::scene::CasterId(7);
+    assert_eq!(scene.add_instance(unknown, Affine3A::IDENTITY), Err(SceneError::UnknownCaster(7)));
+    assert!(matches!(SceneLight::point(Vec3::ONE).unwrap().with_range(0.0), Err(SceneError::Light(_))));
+    assert!(matches!(SceneLight::point(Vec3::ONE).unwrap().with_range(f32::NAN), Err(SceneError::Light(_))));
+    assert!(matches!(SceneLight::point(Vec3::NAN), Err(SceneError::Light(_))));
+    for angle in [0.0, -0.1, 1.7, f32::NAN] {
+        assert!(matches!(SceneLight::spot(Vec3::ONE, Vec3::Y, angle), Err(SceneError::SpotAngle(_))), "{angle}");
+    }
+    assert_eq!(SceneLight::spot(Vec3::ONE, Vec3::ZERO, 0.5), Err(SceneError::SpotDirection));
+    assert!(matches!(SceneLight::directional(Vec3::ZERO), Err(SceneError::Light(_))));
+    let view = glam_view();
+    let nan_camera = Camera::new(view, shadow_volume::glam::Mat4::NAN, Default::default(), 8, 8);
+    assert!(matches!(nan_camera, Err(SceneError::InvalidCamera(_))));
+    let empty = Camera::new(view, shadow_volume::glam::Mat4::IDENTITY, Default::default(), 0, 8);
+    assert!(matches!(empty, Err(SceneError::InvalidCamera(_))));
+    // One-sided casting asked of an open mesh: a typed error naming the pair, not a panic.
+    let mut open = Scene::with_options(VolumeOptions { casting: Casting::BackFaces, ..VolumeOptions::default() });
+    let cylinder = open.add_caster(ShadowCaster::new(&shapes::open_cylinder(0.5, 1.0, 12)));
+    open.add_instance(cylinder, Affine3A::IDENTITY).unwrap();
+    open.add_light(SceneLight::point(Vec3::new(0.3, 3.0, 0.0)).unwrap());
+    let camera =
+        Camera::from_view(&self::view(Vec3::new(3.0, 3.0, 3.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
+    let error = open.plan(&camera, Skips::ALL, &mut FramePlan::new()).unwrap_err();
+    assert!(matches!(error, SceneError::Volume { instance: 0, light: 0, .. }), "{error:?}");
+}
+
+fn glam_view() -> shadow_volume::glam::Mat4 {
+    shadow_volume::glam::camera::rh::view::look_at_mat4(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    /// Random cameras anywhere among the instances (so often inside volumes), looking anywhere.
+    #[test]
+    fn random_cameras_keep_every_mask(
+        eye in (-7.0f32..7.0, 0.1f32..5.0, -7.0f32..7.0),
+        look in (-1.0f32..1.0, -1.0f32..0.3, -1.0f32..1.0),
+        kind in 0usize..3,
+    ) {
+        let (scene, ground) = scene(VolumeOptions::default());
+        let eye = Vec3::new(eye.0, eye.1, eye.2);
+        let look = Vec3::new(look.0, look.1, look.2);
+        prop_assume!(look.length() > 0.1 && look.normalize().dot(Vec3::Y).abs() < 0.95);
+        prop_assume!(clear_of_casters(&scene, eye));
+        let kind = [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp][kind];
+        let mut plan = FramePlan::new();
+        let view = view(eye, eye + look, kind);
+        // Cameras inside a caster see nothing but its inside; skip views that cover nothing.
+        if SceneCheck::new(&scene, Some(&ground), &view).is_ok() {
+            check_frame(&scene, &ground, &view, &mut plan);
+        }
+    }
+}
