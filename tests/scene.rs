@@ -155,6 +155,24 @@ fn finite_extrusion_under_non_uniform_scale_stays_right() {
     }
 }
 
+/// A mirrored instance's volume winds the other way: drawn as is, its count would cancel a
+/// plain instance's where their shadows overlap.
+#[test]
+fn overlapping_shadows_of_mirrored_and_plain_instances() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    scene.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 0.6, 0.0))).unwrap();
+    let mirror = Affine3A::from_translation(Vec3::new(0.1, 2.2, 0.0)) * Affine3A::from_scale(Vec3::new(-1.0, 0.5, 1.0));
+    scene.add_instance(cube, mirror).unwrap();
+    scene.add_light(SceneLight::point(Vec3::new(0.2, 6.0, 0.1)).unwrap());
+    scene.add_light(SceneLight::directional(Vec3::new(0.05, -1.0, 0.0)).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 20.0, -0.01).unwrap();
+    let mut plan = FramePlan::new();
+    for eye in [Vec3::new(0.5, 8.0, 3.0), Vec3::new(3.0, 1.0, 3.0)] {
+        check_frame(&scene, &ground, &view(eye, Vec3::ZERO, ProjectionKind::ReverseZ), &mut plan);
+    }
+}
+
 #[test]
 fn mirrored_instances_are_flagged() {
     let (scene, _) = scene(VolumeOptions::default());

@@ -30,11 +30,18 @@ use glam::Mat4;
 
 use super::{Camera, DepthInterval, FramePlan, PlanCounts, Scene, SceneError, ScreenRect, Skips};
 use crate::mesh::{Mesh, MeshError};
-use crate::verify::compare::{Figures, Method, View, compare, depth_pass, volume_state};
-use crate::verify::raster::{Framebuffer, RasterError, rasterize_homogeneous};
+use crate::verify::compare::{Figures, Method, View, compare, volume_state};
+use crate::verify::raster::{Framebuffer, RasterError, rasterize_homogeneous, rasterize_indexed};
 use crate::verify::run::{check_view, refine_gross};
 use crate::verify::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, TruthSampler, shadow_truth};
 use crate::volume::Caps;
+
+/// Draws `mesh`'s depth through `mvp`.
+fn draw_depth(framebuffer: &mut Framebuffer, view: &View, mvp: Mat4, mesh: &Mesh) -> Result<(), RasterError> {
+    let clip: Vec<_> = mesh.positions().iter().map(|p| mvp * p.extend(1.0)).collect();
+    let indices: Vec<u32> = mesh.triangles().iter().flatten().copied().collect();
+    rasterize_indexed(framebuffer, &view.depth_state(), &clip, &indices).map(|_| ())
+}
 
 /// Why a scene could not be checked.
 #[derive(Debug, thiserror::Error)]
@@ -118,19 +125,27 @@ impl SceneCheck {
     pub fn new(scene: &Scene, ground: Option<&Mesh>, view: &View) -> Result<SceneCheck, SceneCheckError> {
         check_view(view)?;
         let camera = Camera::from_view(view)?;
+        // Truth traces the world-space meshes; depth is drawn like the volumes, each instance
+        // in object space through its own model-view-projection, so that the two rasterize
+        // the same positions (an engine's depth pass does the same).
+        let mut framebuffer = Framebuffer::new(view.width, view.height)?;
+        framebuffer.clear_depth(view.clear_depth());
+        let vp = view.view_projection();
         let mut parts = Vec::with_capacity(scene.instances.len() + 1);
         for instance in &scene.instances {
             let mesh = scene.casters[instance.caster as usize].mesh();
-            parts.push(mesh.transformed(Mat4::from(instance.transform))?);
+            let model = Mat4::from(instance.transform);
+            draw_depth(&mut framebuffer, view, vp * model, mesh)?;
+            parts.push(mesh.transformed(model)?);
         }
-        parts.extend(ground.cloned());
+        if let Some(ground) = ground {
+            draw_depth(&mut framebuffer, view, vp, ground)?;
+            parts.push(ground.clone());
+        }
         if parts.is_empty() {
             return Err(SceneCheckError::Empty);
         }
         let world = Mesh::merge(&parts)?;
-        let indices: Vec<u32> = world.triangles().iter().flatten().copied().collect();
-        let mut framebuffer = Framebuffer::new(view.width, view.height)?;
-        depth_pass(&mut framebuffer, view, world.positions(), &indices)?;
         let rays = RayScene::new(world.positions(), world.triangles())?;
         let inverse_view_projection = view.view_projection().as_dmat4().inverse().as_mat4();
         let depth_range = match view.clip_control() {
