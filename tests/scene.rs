@@ -74,9 +74,10 @@ fn clear_of_casters(scene: &Scene, eye: Vec3) -> bool {
     })
 }
 
-/// Renders every skip set and checks each against the baseline inside every light's reach,
-/// and the baseline and all skips against truth. Returns (baseline, all) fragments.
-fn check_frame(scene: &Scene, ground: &Mesh, view: &View, plan: &mut FramePlan) -> (u64, u64, usize) {
+/// Renders every skip set and checks each against the baseline inside every light's reach
+/// (`strict`: identical; else no pixel worse than the baseline), and the baseline and all
+/// skips against truth. Returns (baseline, all) fragments.
+fn check_frame(scene: &Scene, ground: &Mesh, view: &View, plan: &mut FramePlan, strict: bool) -> (u64, u64, usize) {
     let mut check = SceneCheck::new(scene, Some(ground), view).unwrap();
     let none = check.render(scene, Skips::NONE, plan).unwrap();
     let alone = [
@@ -90,8 +91,16 @@ fn check_frame(scene: &Scene, ground: &Mesh, view: &View, plan: &mut FramePlan) 
     for skips in alone {
         let render = check.render(scene, skips, plan).unwrap();
         for (light, (a, b)) in render.lights.iter().zip(&none.lights).enumerate() {
+            // Identical, except where the baseline itself is wrong (a boundary pixel, checked
+            // against truth below) and the skips are right.
+            let eye = view.eye();
+            let regressions = check.regressions_in_reach(light, &a.mask, &b.mask);
+            assert_eq!(
+                regressions, 0,
+                "{skips:?}, light {light}, eye {eye}: {regressions} pixels worse than the baseline"
+            );
             let differ = check.differences_in_reach(light, &a.mask, &b.mask);
-            assert_eq!(differ, 0, "{skips:?}, light {light}, eye {}: {differ} pixels differ in reach", view.eye());
+            assert!(!strict || differ == 0, "{skips:?}, light {light}, eye {eye}: {differ} pixels differ in reach");
         }
         all = Some(render);
     }
@@ -129,7 +138,7 @@ fn camera_path_through_volumes_keeps_every_mask() {
         assert!(clear_of_casters(&scene, *eye), "eye {i} {eye} is in a caster's bounds");
         let kind = [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp][i % 3];
         let target = if i < 6 { Vec3::new(0.5, 0.0, -1.0) } else { Vec3::new(0.0, 0.5, 0.0) };
-        let (n, a, z) = check_frame(&scene, &ground, &view(*eye, target, kind), &mut plan);
+        let (n, a, z) = check_frame(&scene, &ground, &view(*eye, target, kind), &mut plan, true);
         (none, all, zpass) = (none + n, all + a, zpass + z);
     }
     assert!(zpass > 0, "some draws are z-pass");
@@ -151,7 +160,7 @@ fn finite_extrusion_under_non_uniform_scale_stays_right() {
     // Above, under the light between the casters, and low beside them.
     for eye in [Vec3::new(5.0, 5.0, 6.0), Vec3::new(0.0, 1.4, 0.3), Vec3::new(0.5, 0.2, -2.0)] {
         assert!(clear_of_casters(&scene, eye));
-        check_frame(&scene, &ground, &view(eye, Vec3::new(0.0, 0.0, 0.0), ProjectionKind::ReverseZ), &mut plan);
+        check_frame(&scene, &ground, &view(eye, Vec3::new(0.0, 0.0, 0.0), ProjectionKind::ReverseZ), &mut plan, true);
     }
 }
 
@@ -169,7 +178,7 @@ fn overlapping_shadows_of_mirrored_and_plain_instances() {
     let ground = ground_quad(Vec3::ZERO, 20.0, -0.01).unwrap();
     let mut plan = FramePlan::new();
     for eye in [Vec3::new(0.5, 8.0, 3.0), Vec3::new(3.0, 1.0, 3.0)] {
-        check_frame(&scene, &ground, &view(eye, Vec3::ZERO, ProjectionKind::ReverseZ), &mut plan);
+        check_frame(&scene, &ground, &view(eye, Vec3::ZERO, ProjectionKind::ReverseZ), &mut plan, true);
     }
 }
 
@@ -260,7 +269,7 @@ proptest! {
         let view = view(eye, eye + look, kind);
         // Cameras inside a caster see nothing but its inside; skip views that cover nothing.
         if SceneCheck::new(&scene, Some(&ground), &view).is_ok() {
-            check_frame(&scene, &ground, &view, &mut plan);
+            check_frame(&scene, &ground, &view, &mut plan, false);
         }
     }
 }

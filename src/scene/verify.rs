@@ -236,6 +236,17 @@ impl SceneCheck {
         self.reach[light].iter().zip(a.iter().zip(b)).filter(|&(&r, (x, y))| r && x != y).count()
     }
 
+    /// Pixels within light `light`'s reach where `mask` differs from `baseline` and disagrees
+    /// with truth: errors the skips made that the baseline did not. (Where the two differ
+    /// and `mask` agrees with truth, the baseline was wrong there: at a shadow boundary, a
+    /// pixel centre that rasterizes one way with one set of draws and the other way with
+    /// another.)
+    pub fn regressions_in_reach(&self, light: usize, mask: &[bool], baseline: &[bool]) -> usize {
+        let truth = self.truths[light].pixels();
+        let pixels = self.reach[light].iter().zip(truth).zip(mask.iter().zip(baseline));
+        pixels.filter(|&((&r, t), (m, b))| r && m != b && *m != t.shadowed).count()
+    }
+
     /// Mismatches of `mask` against light `light`'s truth, over the pixels within its reach
     /// (gross candidates refined by sub-pixel truth as in [`crate::verify::run`]).
     pub fn figures(&self, light: usize, mask: &[bool]) -> Result<Figures, SceneCheckError> {
