@@ -18,7 +18,7 @@
 //! [`DrawPlan::mirrored`]: swap the front and back stencil ops (or the front face) for them.
 //!
 //! ```
-//! use shadow_volume::glam::{Affine3A, Mat4, Vec3};
+//! use shadow_volume::glam::{Affine3A, Vec3, camera::rh};
 //! use shadow_volume::scene::{Camera, ClipDepth, FramePlan, Scene, SceneLight, Skips};
 //! use shadow_volume::{ShadowCaster, mesh::shapes};
 //!
@@ -27,9 +27,9 @@
 //! for x in 0..4 {
 //!     scene.add_instance(cube, Affine3A::from_translation(Vec3::new(3.0 * x as f32, 0.5, 0.0)))?;
 //! }
-//! scene.add_light(SceneLight::point(Vec3::new(0.0, 4.0, 0.0))?.with_range(3.0)?);
-//! let view = Mat4::look_at_rh(Vec3::new(0.0, 3.0, 8.0), Vec3::ZERO, Vec3::Y);
-//! let projection = Mat4::perspective_rh(1.0, 1.5, 0.1, 100.0);
+//! scene.add_light(SceneLight::point(Vec3::new(0.0, 3.0, 0.0))?.with_range(3.0)?);
+//! let view = rh::view::look_at_mat4(Vec3::new(0.0, 3.0, 8.0), Vec3::ZERO, Vec3::Y);
+//! let projection = rh::proj::directx::perspective_infinite_reverse(1.0, 1.5, 0.1);
 //! let camera = Camera::new(view, projection, ClipDepth::ZeroToOne, 96, 64)?;
 //!
 //! let mut plan = FramePlan::new();

@@ -210,7 +210,8 @@ pub fn hull_bounds(
         let clip = vp * h;
         // Every point strictly in front of the eye plane: the hull projects inside the hull
         // of the projected points.
-        if !(clip.w > 1e-9 * clip.truncate().abs().max_element().max(1e-300)) {
+        let in_front = clip.w > 1e-9 * clip.truncate().abs().max_element().max(1e-300);
+        if !in_front {
             all_in_front = false;
             continue;
         }
