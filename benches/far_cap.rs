@@ -1,6 +1,10 @@
-//! Compact far caps against full ones, side by side in one run: far-cap triangles against the
-//! silhouette's edge count, and z-fail build time in both layouts, on the fixtures and on any
-//! extra meshes named in `SHADOW_VOLUME_SCANS` (paths separated by `:`, e.g. CGAL's scans).
+//! Compact far caps against full ones, side by side in one run, on the fixtures and on any
+//! extra meshes named in `SHADOW_VOLUME_SCANS` (paths separated by `:`, e.g. CGAL's scans):
+//! far-cap triangles against the silhouette's edge count, the fragments the z-fail volume pass
+//! rasterizes (CPU rasterizer, 512 × 384, the default camera), and z-fail build time in both
+//! layouts, with a z-pass build (no caps at all) as the floor that no far cap can go under.
+//!
+//! `cargo bench --bench far_cap -- --measurement-time 2` (the README's table).
 
 mod common;
 
@@ -17,6 +21,34 @@ fn load(path: &str) -> Mesh {
     weld::weld(&load_path(path).unwrap(), weld::Weld::Exact).unwrap().mesh
 }
 
+/// Fragments rasterized by the whole z-fail volume pass and by its far cap alone, over the
+/// caster's and a ground's depth, from the default camera.
+#[cfg(feature = "raster")]
+fn fragments(caster: &ShadowCaster, volume: &VolumeBuffers) -> (u64, u64) {
+    use shadow_volume::verify::compare::{Method, ProjectionKind, View, depth_pass, draw_volume, volume_pass};
+    use shadow_volume::verify::raster::Framebuffer;
+    use shadow_volume::verify::run::{bounds_radius, default_camera, default_ground_y, ground_quad};
+    let bounds = caster.mesh().bounds();
+    let radius = bounds_radius(&bounds) as f32;
+    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds)).unwrap();
+    let scene = Mesh::merge(&[caster.mesh().clone(), ground]).unwrap();
+    let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
+    let (eye, target) = default_camera(&bounds);
+    let view =
+        View::look_at(eye, target, Vec3::Y, 0.8, radius * 0.05, radius * 1000.0, ProjectionKind::ReverseZ, 512, 384);
+    let mut fb = Framebuffer::new(view.width, view.height).unwrap();
+    depth_pass(&mut fb, &view, scene.positions(), &indices).unwrap();
+    let all = volume_pass(&mut fb, &view, volume, Method::ZFail).unwrap();
+    let far = &volume.indices()[volume.ranges().far_cap()];
+    let far = draw_volume(&mut fb, &view, volume.vertices(), far, Method::ZFail).unwrap();
+    (all.fragments_rasterized, far.fragments_rasterized)
+}
+
+#[cfg(not(feature = "raster"))]
+fn fragments(_: &ShadowCaster, _: &VolumeBuffers) -> (u64, u64) {
+    (0, 0)
+}
+
 fn far_cap(c: &mut Criterion) {
     let mut paths: Vec<String> =
         ["bunny.obj", "elephant.off"].iter().map(|f| format!("{}/fixtures/{f}", env!("CARGO_MANIFEST_DIR"))).collect();
@@ -31,12 +63,19 @@ fn far_cap(c: &mut Criterion) {
         let light = Light::point(center + Vec3::new(0.4, 2.0, 0.3) * radius).unwrap();
         let options = |far_cap| VolumeOptions { caps: Caps::ZFail, far_cap, ..VolumeOptions::default() };
         let (compact, full) = (options(FarCap::Compact), options(FarCap::Full));
-        let (mut s1, mut s2, mut s3, mut s4) =
-            (VolumeScratch::new(), VolumeScratch::new(), VolumeScratch::new(), VolumeScratch::new());
-        let (mut v1, mut v2) = (VolumeBuffers::new(), VolumeBuffers::new());
+        let zpass = VolumeOptions { caps: Caps::ZPass, ..VolumeOptions::default() };
+        let (mut s1, mut s2, mut s3, mut s4, mut s5) = (
+            VolumeScratch::new(),
+            VolumeScratch::new(),
+            VolumeScratch::new(),
+            VolumeScratch::new(),
+            VolumeScratch::new(),
+        );
+        let (mut v1, mut v2, mut v5) = (VolumeBuffers::new(), VolumeBuffers::new(), VolumeBuffers::new());
         let (mut i1, mut i2) = (VolumeIndexBuffer::new(), VolumeIndexBuffer::new());
         let a = caster.build(&light, &compact, &mut s1, &mut v1).unwrap();
         let b = caster.build(&light, &full, &mut s2, &mut v2).unwrap();
+        let (compact_fragments, full_fragments) = (fragments(&caster, &v1), fragments(&caster, &v2));
         println!(
             "\n{name}: {} triangles, {} silhouette edges; far cap {} (compact, {:?}) against {} (full): {:.2} per silhouette edge, {:.1}x fewer; near cap {}",
             caster.mesh().triangles().len(),
@@ -48,6 +87,14 @@ fn far_cap(c: &mut Criterion) {
             b.far_cap_triangles as f64 / a.far_cap_triangles.max(1) as f64,
             a.near_cap_triangles,
         );
+        println!(
+            "{name}: z-fail volume pass fragments (512x384): compact {} (far cap {}), full {} (far cap {}); far cap {:.2}x of full",
+            compact_fragments.0,
+            compact_fragments.1,
+            full_fragments.0,
+            full_fragments.1,
+            compact_fragments.1 as f64 / full_fragments.1.max(1) as f64,
+        );
         common::print_ratios(
             &format!("{name}: z-fail build, one point light, 1 thread"),
             21,
@@ -57,6 +104,9 @@ fn far_cap(c: &mut Criterion) {
                 }),
                 ("CPU layout, compact far cap", &mut || {
                     black_box(caster.build(&light, &compact, &mut s1, &mut v1).unwrap());
+                }),
+                ("CPU layout, z-pass (no caps: the floor)", &mut || {
+                    black_box(caster.build(&light, &zpass, &mut s5, &mut v5).unwrap());
                 }),
                 ("GPU indices, full far cap", &mut || {
                     black_box(caster.build_indices(&light, &full, &mut s4, &mut i2).unwrap());

@@ -14,8 +14,9 @@ use crate::silhouette::clusters::{CLUSTER_FACES, ClusterScratch, ClusteredEdges}
 use crate::topology::{EdgeCounts, Topology};
 pub use crate::volume::{Caps, Extrusion};
 use crate::volume::{
-    CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, GpuNumbering, VertexMap, VolumeBuffers, VolumeIndexBuffer,
-    VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit, finite_reach_f64,
+    CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, FarCapScratch, GpuNumbering, VertexMap, VolumeBuffers,
+    VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
+    finite_reach_f64,
 };
 
 /// How the silhouette is found.
@@ -219,7 +220,7 @@ pub struct VolumeScratch {
     clusters: ClusterScratch,
     silhouette: Vec<SilhouetteEdge>,
     vertex_map: VertexMap,
-    cap_ids: Vec<u32>,
+    far_cap: FarCapScratch,
     cap_triangles: Vec<[u32; 3]>,
 }
 
@@ -517,8 +518,8 @@ impl ShadowCaster {
         let Some(normal) = normal else {
             return full(Some(FarCapFallback::NotOneSided));
         };
-        let (ids, triangles) = (&mut scratch.cap_ids, &mut scratch.cap_triangles);
-        match compact_far_cap(self.mesh.positions(), l, normal, &scratch.silhouette, ids, triangles) {
+        let (cap, triangles) = (&mut scratch.far_cap, &mut scratch.cap_triangles);
+        match compact_far_cap(self.mesh.positions(), l, normal, &scratch.silhouette, cap, triangles) {
             Ok(fallback) => FarCapPlan { used: Some(FarCap::Compact), fallback, compact: true },
             Err(reason) => full(Some(reason)),
         }

@@ -249,3 +249,114 @@ fn bake_reports_the_far_cap_and_takes_far_cap_full() {
     assert!(compact[1]["far_cap"].is_null() && full[1]["far_cap"].is_null());
     assert_eq!(compact[1]["far_cap_triangles"], 0);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Near caps (issue 12, part 2): what can be saved there. Figures in docs/near-caps.md.
+
+/// The z-fail stencil of `volume` over the caster's own depth and the ground.
+fn zfail_stencil(caster: &ShadowCaster, view: &View, volume: &VolumeBuffers) -> Vec<u8> {
+    stencil(caster, view, |fb| {
+        volume_pass(fb, view, volume, Method::ZFail).unwrap();
+    })
+}
+
+/// Either side of the silhouette closes the volume on the caster's surface: the faces turned
+/// away from the light (the default) or those turned towards it. Both give every pixel the same
+/// stencil, so the near cap may be whichever side has fewer triangles. Prints how many that
+/// saves.
+#[test]
+fn either_side_of_the_silhouette_is_a_near_cap_with_the_same_stencil() {
+    let meshes = [
+        ("bunny", fixture("bunny.obj")),
+        ("elephant", fixture("elephant.off")),
+        ("torus", shapes::torus(1.0, 0.35, 24, 12)),
+        ("icosphere", shapes::icosphere(Vec3::ZERO, 1.0, 3)),
+    ];
+    let mut scratch = VolumeScratch::new();
+    let (mut back_total, mut smaller_total, mut images) = (0, 0, 0);
+    for (name, mesh) in meshes {
+        let caster = ShadowCaster::new(&mesh);
+        for light in lights(&caster) {
+            let mut near_caps = Vec::new();
+            let mut stencils = Vec::new();
+            for casting in [Casting::BackFaces, Casting::LitFaces] {
+                let mut volume = VolumeBuffers::new();
+                let s = caster.build(&light, &options(FarCap::Compact, casting), &mut scratch, &mut volume).unwrap();
+                near_caps.push(s.near_cap_triangles);
+                stencils
+                    .push(views(&caster).iter().map(|view| zfail_stencil(&caster, view, &volume)).collect::<Vec<_>>());
+            }
+            for (k, (back, lit)) in stencils[0].iter().zip(&stencils[1]).enumerate() {
+                let differing = back.iter().zip(lit).filter(|(a, b)| a != b).count();
+                assert_eq!(differing, 0, "{name}, {light:?}, view {k}: back-face and lit-face near caps differ");
+                images += back.iter().any(|&s| s != 0) as usize;
+            }
+            let [back, lit] = [near_caps[0], near_caps[1]];
+            println!("near cap, {name}, {light:?}: {back} back faces, {lit} lit faces");
+            back_total += back;
+            smaller_total += back.min(lit);
+        }
+    }
+    assert!(images > 0, "some view shows a shadow");
+    println!(
+        "near caps: back faces {back_total} triangles; the smaller side {smaller_total} ({:.1}% fewer)",
+        100.0 * (1.0 - smaller_total as f64 / back_total as f64)
+    );
+}
+
+/// What fewer triangles on the same surface would need, re-triangulating coplanar faces, breaks
+/// the depth test: a box's back-face cap with each quad split along its other diagonal covers
+/// the same faces, but its depth no longer ties with the depth pass's everywhere, so the
+/// self-shadowed faces in view lose pixels of their shadow (or gain them).
+#[test]
+fn a_near_cap_of_other_triangles_on_the_same_faces_breaks_the_depth_ties() {
+    let caster = ShadowCaster::new(&shapes::cuboid(Vec3::new(-1.0, -0.6, -0.8), Vec3::new(1.0, 0.6, 0.8)));
+    // The camera sees the +x, +y and +z faces; the light is behind +z's plane, so +z is a back
+    // face in view, drawn again as the near cap.
+    let light = Light::point(Vec3::new(2.0, 5.0, -4.0)).unwrap();
+    let mut volume = VolumeBuffers::new();
+    caster.build(&light, &options(FarCap::Full, Casting::BackFaces), &mut VolumeScratch::new(), &mut volume).unwrap();
+    let mut flipped = volume.indices().to_vec();
+    let near = volume.ranges().near_cap();
+    let at = |i: u32| Vec3::from_slice(&volume.vertices()[i as usize][..3]);
+    let mut triangles: Vec<[u32; 3]> = flipped[near.clone()].chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+    let mut quads = 0;
+    for i in 0..triangles.len() {
+        for j in i + 1..triangles.len() {
+            let (t1, t2) = (triangles[i], triangles[j]);
+            // t1 = (u1, x, y) with x → y shared; t2 holds y → x and u2. The quad is u1, x, u2, y.
+            let Some(k) = (0..3).find(|&k| !t2.contains(&t1[k])) else { continue };
+            let [u1, x, y] = [t1[k], t1[(k + 1) % 3], t1[(k + 2) % 3]];
+            let Some(&u2) = t2.iter().find(|v| !t1.contains(v)) else { continue };
+            let normal = (at(x) - at(u1)).cross(at(y) - at(u1));
+            if !(t2.contains(&x) && t2.contains(&y)) || normal.dot(at(u2) - at(u1)) != 0.0 {
+                continue;
+            }
+            (triangles[i], triangles[j]) = ([u1, x, u2], [u1, u2, y]);
+            quads += 1;
+        }
+    }
+    flipped[near].copy_from_slice(triangles.as_flattened());
+    assert!(quads >= 3, "the box's back faces pair into quads ({quads})");
+    let other = VolumeBuffers::from_parts(volume.vertices().to_vec(), flipped, volume.ranges()).unwrap();
+    let (mut pixels, mut differing) = (0, 0);
+    for size in [(160, 120), (203, 151), (256, 192)] {
+        let view = View::look_at(
+            Vec3::new(3.1, 2.7, 3.6),
+            Vec3::ZERO,
+            Vec3::Y,
+            0.9,
+            0.05,
+            400.0,
+            ProjectionKind::ReverseZ,
+            size.0,
+            size.1,
+        );
+        let (a, b) = (zfail_stencil(&caster, &view, &volume), zfail_stencil(&caster, &view, &other));
+        assert!(a.iter().any(|&s| s != 0), "the view shows a shadow");
+        pixels += a.len();
+        differing += a.iter().zip(&b).filter(|(x, y)| x != y).count();
+    }
+    println!("near cap on other triangles of the same faces: {differing} of {pixels} px change");
+    assert!(differing > 0, "re-triangulated near caps kept every tie");
+}

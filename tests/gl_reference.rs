@@ -52,12 +52,15 @@ fn expand(clip: &[Vec4], indices: &[u32]) -> Vec<[Vec4; 3]> {
 /// into the stencil, with the crate's own states for `view` and `method`.
 fn volume_scene(
     caster: &ShadowCaster,
-    ground: &Mesh,
+    ground: Option<&Mesh>,
     light: &Light,
     view: &View,
     method: Method,
 ) -> (Scene, Mesh, VolumeBuffers) {
-    let scene_mesh = Mesh::merge(&[caster.mesh().clone(), ground.clone()]).unwrap();
+    let scene_mesh = match ground {
+        Some(ground) => Mesh::merge(&[caster.mesh().clone(), ground.clone()]).unwrap(),
+        None => caster.mesh().clone(),
+    };
     let vp = view.view_projection();
     let clip: Vec<Vec4> = scene_mesh.positions().iter().map(|p| vp * p.extend(1.0)).collect();
     let indices: Vec<u32> = scene_mesh.triangles().iter().flatten().copied().collect();
@@ -123,7 +126,7 @@ fn cases(name: &str, mesh: &Mesh, width: u32, height: u32) -> Vec<Case> {
                 let view =
                     View::look_at(*eye, *target, Vec3::Y, fov, radius * 0.05, radius * 400.0, kind, width, height);
                 for method in [Method::ZPass, Method::ZFail] {
-                    let (scene, _, _) = volume_scene(&caster, &ground, light, &view, method);
+                    let (scene, _, _) = volume_scene(&caster, Some(&ground), light, &view, method);
                     out.push(Case {
                         name: format!("{name} {lname} light, {cname} camera, {kind:?} {method:?}"),
                         view,
@@ -136,16 +139,29 @@ fn cases(name: &str, mesh: &Mesh, width: u32, height: u32) -> Vec<Case> {
     out
 }
 
+/// The index of `case` in `cases`.
+fn gross_index(cases: &[Case], case: &Case) -> usize {
+    cases.iter().position(|c| std::ptr::eq(c, case)).unwrap_or(usize::MAX)
+}
+
 /// Differences allowed between CPU and GL stencils, as a fraction of all pixels. Every one must
 /// also be explained by a depth tie or an edge (see [`Sensitivity`]).
 const MAX_DIFFER_FRACTION: f64 = 1e-3;
 
 fn compare_cases(label: &str, cases: &[Case]) {
+    compare_cases_showing(label, cases, 1.0 / 20.0, &[]);
+}
+
+/// [`compare_cases`], asking that at least `shadowed_fraction` of all pixels be in shadow on
+/// the CPU (so that agreement is not vacuous), and that the cases whose masks differ grossly
+/// be exactly `known` (indices into `cases`, each a documented open finding).
+fn compare_cases_showing(label: &str, cases: &[Case], shadowed_fraction: f64, known: &[usize]) {
     let Some(exe) = gl() else { return };
     let scenes: Vec<&Scene> = cases.iter().map(|c| &c.scene).collect();
     let gl_images = run_gl(exe, &scenes).unwrap();
     let mut total = Agreement::default();
     let mut shadowed = 0usize;
+    let mut gross = Vec::new();
     for (case, gl) in cases.iter().zip(&gl_images) {
         let cpu = case.scene.cpu();
         let n = cpu.stencil.len();
@@ -170,8 +186,14 @@ fn compare_cases(label: &str, cases: &[Case]) {
                 a.mask_gross
             );
         }
-        assert_eq!(a.mask_gross, 0, "{}: shadow masks differ away from ties and mask boundaries: {a:?}", case.name);
-        total.add(&a);
+        let index = gross_index(cases, case);
+        if a.mask_gross > 0 {
+            gross.push((index, format!("{}: {a:?}", case.name)));
+        }
+        // The totals (and their 0.1% bound) are over the scenes that are not open findings.
+        if !known.contains(&index) {
+            total.add(&a);
+        }
     }
     eprintln!(
         "{label}: {} scenes, {} px ({} shadowed on the CPU); stencil exact at {} ({:.3}%), differs at {} \
@@ -189,7 +211,19 @@ fn compare_cases(label: &str, cases: &[Case]) {
         total.depth_exact,
         total.depth_close,
     );
-    assert!(shadowed > total.pixels / 20, "{label}: the scenes show shadows ({shadowed} px)");
+    let found: Vec<usize> = gross.iter().map(|(k, _)| *k).collect();
+    let listed: Vec<&str> = gross.iter().map(|(_, text)| text.as_str()).collect();
+    assert_eq!(
+        found,
+        known,
+        "{label}: the scenes whose shadow masks differ away from ties and mask boundaries (of {}):\n{}",
+        cases.len(),
+        listed.join("\n")
+    );
+    assert!(
+        shadowed as f64 > total.pixels as f64 * shadowed_fraction,
+        "{label}: the scenes show shadows ({shadowed} px)"
+    );
     let untied = (total.differ() - total.differ_tie) as f64 / total.pixels as f64;
     assert!(
         untied < MAX_DIFFER_FRACTION,
@@ -256,7 +290,7 @@ fn degenerate_light_volumes_match_llvmpipe_and_truth() {
         for kind in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp] {
             let view = View::look_at(eye, target, Vec3::Y, 0.8, 0.05, 400.0, kind, 160, 120);
             for method in [Method::ZPass, Method::ZFail] {
-                let (scene, scene_mesh, volume) = volume_scene(&caster, &ground, &light, &view, method);
+                let (scene, scene_mesh, volume) = volume_scene(&caster, Some(&ground), &light, &view, method);
                 assert!(volume.vertices().iter().all(|v| *v != [0.0; 4]), "{name}: a (0, 0, 0, 0) vertex");
                 let rays = RayScene::new(scene_mesh.positions(), scene_mesh.triangles()).unwrap();
                 let depth_range = if view.clip_control() == ClipControl::NegOneToOne {
@@ -288,6 +322,68 @@ fn degenerate_light_volumes_match_llvmpipe_and_truth() {
     }
 }
 
+/// Issue 10's stress generators through real GL: a fixed sample of closed meshes (coplanar
+/// staircases, slivers, needles, 1e-6 noise, offsets to 1e7 and scales to 1e-4) under
+/// adversarial lights (at a vertex, on an edge or face, in a face's plane, inside, 1e7 away,
+/// directional) and cameras (outside, in the volume, cut by the near plane, in the caster),
+/// each drawn with both methods. llvmpipe's stencil must equal the CPU rasterizer's under the
+/// same rule as the fixtures: no gross mask difference, and differences only at depth ties
+/// (at most 0.1% elsewhere, each explained by an edge). Deterministic: one seed.
+///
+/// Open findings (z-fail only; not yet explained, so listed rather than hidden: the test fails
+/// when any other scene differs, and when one of these is fixed):
+/// - case 19, sample 9: a tetrahedron, camera in the volume, depth clamp (1,380 gross px);
+/// - case 49, sample 24: a light in a face's plane, near plane cutting the volume, depth clamp
+///   (1,033 gross px, all near edges or ties);
+/// - case 59, sample 29: camera inside the caster, a light 2e7 away (2,790 gross px).
+#[cfg(feature = "proptest")]
+#[test]
+fn stress_sample_matches_llvmpipe() {
+    use proptest::prelude::{Just, Strategy};
+    use proptest::strategy::ValueTree;
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    use shadow_volume::testing;
+
+    const SAMPLES: usize = 30;
+    let seed = TestRng::from_seed(RngAlgorithm::ChaCha, &[10; 32]);
+    let mut runner = TestRunner::new_with_rng(Config::default(), seed);
+    let scene = testing::closed_mesh()
+        .prop_flat_map(|mesh| {
+            let light = testing::adversarial_light(&mesh);
+            (Just(mesh), light)
+        })
+        .prop_flat_map(|(mesh, light)| {
+            let camera = testing::adversarial_camera(&mesh, &light);
+            (Just(mesh), Just(light), camera)
+        });
+    let (mut cases, mut places, mut lit) = (Vec::new(), std::collections::BTreeMap::new(), 0);
+    for sample in 0..SAMPLES {
+        let (mesh, light, (view, place)) = scene.new_tree(&mut runner).unwrap().current();
+        let caster = ShadowCaster::new(&mesh);
+        // The ground as `testing::check_stencil` sets it: under the mesh, when the light is above.
+        let bounds = mesh.bounds();
+        let ground_y = default_ground_y(&bounds);
+        let l = light.homogeneous();
+        let above = if light.is_directional() { l.y > 0.0 } else { l.y > ground_y };
+        let extent = bounds.size().max_element().max(f32::MIN_POSITIVE) * 60.0;
+        let ground = above.then(|| ground_quad(bounds.center(), extent, ground_y)).and_then(Result::ok);
+        *places.entry(format!("{place:?}")).or_insert(0) += 1;
+        for method in [Method::ZPass, Method::ZFail] {
+            let (scene, _, _) = volume_scene(&caster, ground.as_ref(), &light, &view, method);
+            lit += scene.cpu().stencil.iter().any(|&s| s != 0) as usize;
+            let name = format!(
+                "stress sample {sample}: {} triangles, {light:?}, {place:?} camera, {:?} {method:?}",
+                mesh.triangles().len(),
+                view.kind
+            );
+            cases.push(Case { name, view, scene });
+        }
+    }
+    eprintln!("stress sample: {} scenes; cameras {places:?}; {lit} with some shadow", cases.len());
+    assert!(lit * 4 >= cases.len(), "most sampled scenes show no shadow ({lit} of {})", cases.len());
+    compare_cases_showing("stress sample", &cases, 0.0, &[19, 49, 59]);
+}
+
 /// The scenes above are what `verify` draws: the same stencil from the crate's own passes.
 #[test]
 fn scenes_are_what_the_verify_passes_draw() {
@@ -300,7 +396,7 @@ fn scenes_are_what_the_verify_passes_draw() {
         let view = View::look_at(eye, target, Vec3::Y, 0.8, 0.05, 400.0, kind, 64, 48);
         for method in [Method::ZPass, Method::ZFail] {
             let (scene, scene_mesh, volume) =
-                volume_scene(&caster, &ground, &default_light(&bounds).unwrap(), &view, method);
+                volume_scene(&caster, Some(&ground), &default_light(&bounds).unwrap(), &view, method);
             let mut fb = Framebuffer::new(64, 48).unwrap();
             let indices: Vec<u32> = scene_mesh.triangles().iter().flatten().copied().collect();
             depth_pass(&mut fb, &view, scene_mesh.positions(), &indices).unwrap();

@@ -15,13 +15,10 @@ use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
 use shadow_volume::mesh::weld::{Weld, weld};
 use shadow_volume::mesh::{Mesh, obj::parse_obj, shapes};
-use shadow_volume::verify::compare::{Figures, Method, ProjectionKind, View, depth_pass, volume_pass};
+use shadow_volume::verify::compare::{Figures, Method, ProjectionKind, depth_pass, volume_pass};
 use shadow_volume::verify::planar::{PlanarScene, planar_shadow_view};
 use shadow_volume::verify::raster::Framebuffer;
-use shadow_volume::verify::run::{
-    choose_method, default_camera, default_ground_y, default_light, figures_against_truth, ground_quad, scene_mesh,
-    verify_with,
-};
+use shadow_volume::verify::run::{choose_method, default_light, figures_against_truth, scene_mesh, verify_with};
 use shadow_volume::verify::shadow_map::{
     Bias, DEFAULT_CASCADES, Filter, PRACTICAL_SPLIT_LAMBDA, Pcf, ShadowMap, ShadowMapError,
 };
@@ -262,36 +259,15 @@ fn print_table(report: &Report, args: &CompareArgs) {
 fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
     let caster = ShadowCaster::new(&setup.mesh);
     let bounds = setup.mesh.bounds();
-    let radius = (bounds.size().length() * 0.5).max(1e-6);
     let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", setup.name));
     let light = match args.light.or(setup.light) {
         Some(light) => light,
         None => default_light(&bounds).map_err(|e| in_file(&e))?,
     };
-    let (eye, target, up, fov, near) = match args.camera.or(setup.camera) {
-        Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
-        None => {
-            let (eye, target) = default_camera(&bounds);
-            (eye, target, Vec3::Y, 45.0, radius * 0.05)
-        }
-    };
-    let forward = target - eye;
-    if forward.cross(up).length_squared() <= 1e-12 * forward.length_squared() * up.length_squared() {
-        return Err(CliError("--camera: eye and target coincide, or up is parallel to the view".into()));
-    }
+    let camera = super::Camera::resolve(args.camera.as_ref().or(setup.camera.as_ref()), &bounds)?;
     let (width, height) = args.size;
-    let view = View::look_at(
-        eye,
-        target,
-        up,
-        fov.to_radians(),
-        near,
-        radius * 1000.0,
-        ProjectionKind::ReverseZ,
-        width,
-        height,
-    );
-    let ground = ground_quad(bounds.center(), radius * 60.0, default_ground_y(&bounds)).map_err(|e| in_file(&e))?;
+    let view = camera.view(ProjectionKind::ReverseZ, None, args.size);
+    let (ground, ground_y) = camera.ground(&bounds).map_err(|e| in_file(&e))?;
     let scene = scene_mesh(&caster, Some(&ground));
     let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
 
@@ -335,7 +311,7 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
         caster_indices: &caster_indices,
         receiver_positions: ground.positions(),
         receiver_indices: &ground_indices,
-        plane: Vec4::new(0.0, 1.0, 0.0, -default_ground_y(&bounds)),
+        plane: Vec4::new(0.0, 1.0, 0.0, -ground_y),
     };
     let mut mask = Vec::new();
     let time = timed(|| Ok(planar_shadow_view(&mut fb, &view, &planar, light.homogeneous(), &mut mask)?))?;
@@ -348,7 +324,7 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
     let mut map = ShadowMap::new();
     let mut camera_fb = None;
     let occluders = caster.mesh().bounds();
-    let shadow_distance = (bounds.center() - eye).length() + radius * 30.0;
+    let shadow_distance = (bounds.center() - camera.eye).length() + camera.radius * 30.0;
     let render = |map: &mut ShadowMap, cascaded: bool, resolution: u32| -> Result<(), ShadowMapError> {
         if cascaded {
             let (c, l) = (DEFAULT_CASCADES, PRACTICAL_SPLIT_LAMBDA);

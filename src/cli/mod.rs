@@ -37,7 +37,9 @@ use glam::Vec3;
 use shadow_volume::Light;
 use shadow_volume::mesh::repair::{RepairOptions, RepairReport, repair};
 use shadow_volume::mesh::weld::{Weld, weld};
-use shadow_volume::mesh::{Mesh, load_path};
+use shadow_volume::mesh::{Bounds, Mesh, load_path};
+use shadow_volume::verify::compare::{ProjectionKind, View};
+use shadow_volume::verify::run::{VerifyError, bounds_radius, default_camera, default_ground_y, ground_quad};
 
 #[derive(Debug, Parser)]
 #[command(name = "shadow-volume", version, about = "Stencil shadow volumes: inspect, bake and verify.")]
@@ -190,6 +192,72 @@ pub fn load_and_weld(path: &Path, mode: Weld) -> Result<LoadedMesh, CliError> {
     })
 }
 
+/// The camera `verify` and `compare` draw from: `--camera` as given, or framed from the mesh's
+/// bounds (above and beside, 45°).
+pub struct Camera {
+    pub eye: Vec3,
+    pub target: Vec3,
+    pub up: Vec3,
+    pub fov_degrees: f32,
+    pub near: f32,
+    /// Half the bounds' diagonal, which scales the defaults, the far plane and the ground.
+    /// Finite for any f32 bounds, but it may not fit f32: then the view or ground is refused.
+    pub radius: f32,
+}
+
+impl Camera {
+    /// `camera`, or the default framing of `bounds`; the near plane defaults to 5% of the
+    /// radius. An eye on the target is refused. An `up` along the view direction frames the
+    /// same view up to a roll, so a perpendicular one is used, with a warning.
+    pub fn resolve(camera: Option<&verify::CameraArg>, bounds: &Bounds) -> Result<Camera, CliError> {
+        let radius = bounds_radius(bounds) as f32;
+        let (eye, target, up, fov_degrees, near) = match camera {
+            Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
+            None => {
+                let (eye, target) = default_camera(bounds);
+                (eye, target, Vec3::Y, 45.0, radius * 0.05)
+            }
+        };
+        // In f64, where these squares cannot overflow.
+        let (forward, up_64) = (target.as_dvec3() - eye.as_dvec3(), up.as_dvec3());
+        if forward.length_squared() == 0.0 {
+            return Err(CliError("--camera: eye and target coincide; move the eye away from the target".into()));
+        }
+        let up = if forward.cross(up_64).length_squared() <= 1e-12 * forward.length_squared() * up_64.length_squared() {
+            let fallback = if forward.normalize().z.abs() < 0.9 { Vec3::Z } else { Vec3::X };
+            errln!("warning: --camera: up {up:?} is parallel to the view direction; using up {fallback:?}");
+            fallback
+        } else {
+            up
+        };
+        Ok(Camera { eye, target, up, fov_degrees, near, radius })
+    }
+
+    /// The view of `width` × `height` pixels, with the far plane at `far` (default: 1000 radii)
+    /// where the projection has one.
+    pub fn view(&self, kind: ProjectionKind, far: Option<f32>, (width, height): (u32, u32)) -> View {
+        let far = far.unwrap_or(self.radius * 1000.0);
+        View::look_at(
+            self.eye,
+            self.target,
+            self.up,
+            self.fov_degrees.to_radians(),
+            self.near,
+            far,
+            kind,
+            width,
+            height,
+        )
+    }
+
+    /// The ground the commands set a mesh on: a quad 60 radii wide just under its lowest point,
+    /// and its height.
+    pub fn ground(&self, bounds: &Bounds) -> Result<(Mesh, f32), VerifyError> {
+        let y = default_ground_y(bounds);
+        Ok((ground_quad(bounds.center(), self.radius * 60.0, y)?, y))
+    }
+}
+
 pub fn milliseconds(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
@@ -235,4 +303,56 @@ pub fn stdout_failure() -> Option<String> {
         .as_ref()
         .filter(|e| e.kind() != std::io::ErrorKind::BrokenPipe)
         .map(|e| format!("cannot write to stdout: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run_args(args: &[&str]) -> Result<ExitCode, CliError> {
+        run(Cli::try_parse_from(args).map_err(|e| CliError(e.to_string()))?)
+    }
+
+    /// `verify` and `compare` frame the same camera the same way: looking straight down with the
+    /// default up (+Y) both take a perpendicular up, and both refuse an eye on the target.
+    #[test]
+    fn verify_and_compare_share_the_camera_rules() {
+        let dir = tempfile::tempdir().unwrap();
+        let cube = dir.path().join("cube.obj");
+        let mesh = shadow_volume::mesh::shapes::unit_cube();
+        let mut obj: String = mesh.positions().iter().map(|p| format!("v {} {} {}\n", p.x, p.y, p.z)).collect();
+        obj.extend(mesh.triangles().iter().map(|t| format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1)));
+        std::fs::write(&cube, obj).unwrap();
+        let cube = cube.to_str().unwrap();
+        let down = "eye=0.2,4,0.1,target=0.2,0,0.1";
+        let compare = ["shadow-volume", "compare", cube, "--size", "32x24", "--resolutions", "16", "--json"];
+        let verify = ["shadow-volume", "verify", cube, "--size", "32x24", "--json"];
+        for command in [&compare[..], &verify[..]] {
+            let along_up = [command, &["--camera", down]].concat();
+            let outcome = run_args(&along_up);
+            assert!(outcome.is_ok(), "{}: {:?}", command[1], outcome.err());
+            let on_target = [command, &["--camera", "eye=0,2,0,target=0,2,0"]].concat();
+            let error = run_args(&on_target).unwrap_err();
+            assert!(error.0.contains("eye and target coincide"), "{}: {error}", command[1]);
+        }
+    }
+
+    #[test]
+    fn the_camera_keeps_a_usable_up_and_a_default_framing() {
+        let bounds = Bounds { min: Vec3::ZERO, max: Vec3::ONE };
+        let arg = |up: Vec3| verify::CameraArg {
+            eye: Vec3::new(0.5, 5.0, 0.5),
+            target: Vec3::splat(0.5),
+            up,
+            fov_degrees: 45.0,
+            near: None,
+        };
+        let camera = Camera::resolve(Some(&arg(Vec3::NEG_Y)), &bounds).unwrap();
+        assert_eq!(camera.up, Vec3::Z);
+        let camera = Camera::resolve(Some(&arg(Vec3::X)), &bounds).unwrap();
+        assert_eq!(camera.up, Vec3::X);
+        let framed = Camera::resolve(None, &bounds).unwrap();
+        assert_eq!((framed.eye, framed.target), default_camera(&bounds));
+        assert_eq!((framed.up, framed.fov_degrees, framed.near), (Vec3::Y, 45.0, framed.radius * 0.05));
+    }
 }

@@ -12,12 +12,9 @@ use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::weld::Weld;
-use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind, View};
+use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind};
 use shadow_volume::verify::raster::{MAX_DIMENSION, MAX_PIXELS};
-use shadow_volume::verify::run::{
-    VerifyOutcome, bounds_radius, choose_method, default_camera, default_ground_y, default_light, ground_quad,
-    verify_with,
-};
+use shadow_volume::verify::run::{VerifyOutcome, choose_method, default_light, verify_with};
 use shadow_volume::volume::Extrusion;
 
 use super::{CliError, milliseconds, parse_light, parse_vec3, write_output};
@@ -179,8 +176,8 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
     let loaded = super::load_and_prepare(&args.mesh, args.weld, args.repair)?;
     let caster = ShadowCaster::new(&loaded.mesh);
     let bounds = loaded.mesh.bounds();
-    // Finite for any f32 bounds, but it may not fit f32: then the view or ground is refused.
-    let radius = bounds_radius(&bounds) as f32;
+    let camera = super::Camera::resolve(args.camera.as_ref(), &bounds)?;
+    let radius = camera.radius;
     let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
     let lights = match args.light.as_slice() {
         [] => vec![default_light(&bounds).map_err(|e| in_file(&e))?],
@@ -193,26 +190,6 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             .collect::<Result<Vec<_>, _>>()?,
         None => lights,
     };
-    let (eye, target, up, fov, near) = match args.camera {
-        Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
-        None => {
-            let (eye, target) = default_camera(&bounds);
-            (eye, target, Vec3::Y, 45.0, radius * 0.05)
-        }
-    };
-    // In f64, where these squares cannot overflow.
-    let (forward, up_64) = (target.as_dvec3() - eye.as_dvec3(), up.as_dvec3());
-    if forward.length_squared() == 0.0 {
-        return Err(CliError("--camera: eye and target coincide; move the eye away from the target".into()));
-    }
-    let up = if forward.cross(up_64).length_squared() <= 1e-12 * forward.length_squared() * up_64.length_squared() {
-        // Looking along `up`: any perpendicular up frames the same view, up to a roll.
-        let fallback = if forward.normalize().z.abs() < 0.9 { Vec3::Z } else { Vec3::X };
-        errln!("warning: --camera: up {up:?} is parallel to the view direction; using up {fallback:?}");
-        fallback
-    } else {
-        up
-    };
     let kind = match args.projection {
         ProjectionArg::ReverseZ => ProjectionKind::ReverseZ,
         ProjectionArg::GlInfinite => ProjectionKind::GlInfinite,
@@ -220,20 +197,10 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         ProjectionArg::Finite => ProjectionKind::FiniteUnclamped,
     };
     let (width, height) = args.size;
-    let view = View::look_at(
-        eye,
-        target,
-        up,
-        fov.to_radians(),
-        near,
-        args.far.unwrap_or(radius * 1000.0),
-        kind,
-        width,
-        height,
-    );
-    let ground_y = (!args.no_ground).then(|| default_ground_y(&bounds));
-    let ground =
-        ground_y.map(|y| ground_quad(bounds.center(), radius * 60.0, y)).transpose().map_err(|e| in_file(&e))?;
+    let view = camera.view(kind, args.far, args.size);
+    let ground = (!args.no_ground).then(|| camera.ground(&bounds)).transpose().map_err(|e| in_file(&e))?;
+    let ground_y = ground.as_ref().map(|&(_, y)| y);
+    let ground = ground.map(|(mesh, _)| mesh);
     let options = VolumeOptions {
         casting: if args.two_sided { Casting::TwoSided } else { Casting::Auto },
         extrusion: if args.finite_extrusion { Extrusion::ToRange } else { Extrusion::Infinite },

@@ -145,7 +145,7 @@ mod far_cap;
 pub use build::{Caps, Extrusion, finite_far_vertex, finite_reach};
 pub(crate) use build::{CpuNumbering, GpuNumbering, VertexMap, emit, finite_reach_f64};
 pub use far_cap::{FarCap, FarCapFallback};
-pub(crate) use far_cap::{compact_far_cap, direction_of_points, direction_past_bounds};
+pub(crate) use far_cap::{FarCapScratch, compact_far_cap, direction_of_points, direction_past_bounds};
 
 use crate::light::Light;
 use crate::mesh::Mesh;

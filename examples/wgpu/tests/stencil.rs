@@ -1,4 +1,6 @@
-//! The wgpu renderer's stencil against the crate's CPU rasterizer, on the welded bunny.
+//! The wgpu renderer's stencil against the crate's CPU rasterizer, on the repository's fixtures
+//! (the welded bunny, the elephant, the elephant with holes, which casts two-sided) and a torus
+//! (nested silhouette loops), for z-pass and z-fail.
 //!
 //! Both sides get the same input: the GPU extrudes the 2N-vertex layout in its vertex shader
 //! and multiplies by the view-projection; the CPU takes `ExtrusionVertices::shade` (the same
@@ -23,7 +25,7 @@ use glam::{Vec3, Vec4};
 use shadow_volume::Light;
 use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolFile, mesh_hash, save_svol_atomic};
 use shadow_volume::caster::{VolumeOptions, VolumeScratch};
-use shadow_volume::mesh::{load_path, weld};
+use shadow_volume::mesh::{load_path, shapes, weld};
 use shadow_volume::verify::compare::{Method, View, volume_state};
 use shadow_volume::verify::raster::project;
 use shadow_volume::verify::run::{default_camera, default_light};
@@ -51,9 +53,14 @@ fn gpu() -> Option<(Gpu, Renderer)> {
     }
 }
 
-fn bunny() -> ShadowScene {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/bunny.obj");
+/// A mesh of `fixtures/`, welded as the CLI does.
+fn fixture(name: &str) -> ShadowScene {
+    let path = format!("{}/../../fixtures/{name}", env!("CARGO_MANIFEST_DIR"));
     ShadowScene::new(&weld::weld(&load_path(path).unwrap(), weld::Weld::Exact).unwrap().mesh).unwrap()
+}
+
+fn bunny() -> ShadowScene {
+    fixture("bunny.obj")
 }
 
 fn expand(clip: &[Vec4], indices: &[u32]) -> Vec<[Vec4; 3]> {
@@ -164,24 +171,47 @@ fn cases(shadow: &ShadowScene) -> Vec<(String, Light, View)> {
     out
 }
 
-#[test]
-fn gpu_extruded_stencil_matches_the_cpu_rasterizer() {
+/// Every case of [`cases`], both methods, GPU-extruded, against the CPU.
+fn check_gpu_extrusion(label: &str, shadow: &ShadowScene) {
     let Some((gpu, renderer)) = gpu() else { return };
-    let shadow = bunny();
     let (mut total, mut shadowed) = (Agreement::default(), 0);
-    for (name, light, view) in cases(&shadow) {
+    for (name, light, view) in cases(shadow) {
         let shaded = shadow.shaded(&light);
         for method in [Method::ZPass, Method::ZFail] {
             let indices = shadow.volume_indices(&light, method).unwrap();
             let volume = Volume::GpuExtruded { vertices: shadow.extrusion.vertices(), indices: &indices };
             let frame = renderer.render(&gpu, WIDTH, HEIGHT, &shadow.scene(&view, light), volume, method).unwrap();
-            let scene = cpu_scene(&shadow, &view, &shaded, &indices, method);
-            let (a, s) = agreement(&format!("{name}, {method:?}"), &scene, &frame);
+            let scene = cpu_scene(shadow, &view, &shaded, &indices, method);
+            let (a, s) = agreement(&format!("{label}: {name}, {method:?}"), &scene, &frame);
             total.add(&a);
             shadowed += s;
         }
     }
-    check_total("bunny, GPU extrusion", &total, shadowed);
+    check_total(&format!("{label}, GPU extrusion"), &total, shadowed);
+}
+
+#[test]
+fn gpu_extruded_stencil_matches_the_cpu_rasterizer() {
+    check_gpu_extrusion("bunny", &bunny());
+}
+
+#[test]
+fn gpu_extruded_stencil_matches_the_cpu_rasterizer_on_the_elephant() {
+    check_gpu_extrusion("elephant", &fixture("elephant.off"));
+}
+
+/// An open scan: it casts two-sided, every face with its own sign.
+#[test]
+fn gpu_extruded_stencil_matches_the_cpu_rasterizer_on_the_elephant_with_holes() {
+    let shadow = fixture("elephant-with-holes.off");
+    assert!(!shadow.caster.is_closed(), "the fixture has holes");
+    check_gpu_extrusion("elephant with holes", &shadow);
+}
+
+/// Nested silhouette loops (rim and hole) and a light in the hole's axis.
+#[test]
+fn gpu_extruded_stencil_matches_the_cpu_rasterizer_on_a_torus() {
+    check_gpu_extrusion("torus", &ShadowScene::new(&shapes::torus(1.0, 0.35, 48, 24)).unwrap());
 }
 
 /// The `.svol` bake of the same lights, drawn from the loaded file's views (no copy on the CPU:
