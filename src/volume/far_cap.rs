@@ -21,7 +21,7 @@ use crate::silhouette::SilhouetteEdge;
 /// scans, README "Far caps and repair, measured"). The compact cap has 0.9–1.9 triangles per
 /// silhouette edge, 3–20× fewer than the full cap. But a full far cap costs only three index
 /// writes per casting face, made in the same pass as the near cap, so a compact build still
-/// takes 1.05–2.7× as long. Full suits per-frame rebuilds. Compact suits bakes and
+/// takes 1.3–2.8× as long (index layout). Full suits per-frame rebuilds. Compact suits bakes and
 /// upload-bound engines, and `bake` uses it by default.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum FarCap {
