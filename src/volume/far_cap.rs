@@ -93,6 +93,7 @@ impl FarCapFallback {
 
 /// Scratch storage of the compact far cap, reused across builds (no allocation once warm).
 #[derive(Clone, Debug, Default)]
+#[cfg_attr(not(feature = "compact-caps"), allow(dead_code))]
 pub(crate) struct FarCapScratch {
     /// Per mesh vertex: (generation stamp, slot in `ids`), so that no map is cleared per build.
     slots: Vec<[u32; 2]>,
