@@ -16,7 +16,7 @@ use std::fmt;
 use glam::{Mat4, Vec3};
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeBuildError, VolumeOptions, VolumeScratch};
-use shadow_volume::mesh::{Mesh, MeshError};
+use shadow_volume::mesh::Mesh;
 use shadow_volume::verify::compare::{Method, ProjectionKind, View, depth_pass, draw_volume};
 use shadow_volume::verify::raster::{Framebuffer, RasterError};
 use shadow_volume::verify::run::{default_ground_y, ground_quad};
@@ -574,11 +574,14 @@ pub struct ShadowScene {
 }
 
 impl ShadowScene {
-    pub fn new(mesh: &Mesh) -> Result<ShadowScene, MeshError> {
+    /// `mesh` on its ground. Fails if the ground does not fit f32, or the merged mesh is too
+    /// large.
+    pub fn new(mesh: &Mesh) -> Result<ShadowScene, GpuError> {
         let caster = ShadowCaster::new(mesh);
         let bounds = caster.mesh().bounds();
-        let ground = ground_quad(bounds.center(), bounds.size().length() * 30.0, default_ground_y(&bounds));
-        let merged = Mesh::merge(&[caster.mesh().clone(), ground])?;
+        let ground = ground_quad(bounds.center(), bounds.size().length() * 30.0, default_ground_y(&bounds))
+            .map_err(|e| GpuError(format!("the ground: {e}")))?;
+        let merged = Mesh::merge(&[caster.mesh().clone(), ground]).map_err(|e| GpuError(format!("the scene: {e}")))?;
         let indices = merged.triangles().iter().flatten().copied().collect();
         let extrusion = caster.extrusion_vertices();
         Ok(ShadowScene { positions: merged.positions().to_vec(), indices, caster, extrusion })

@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let shadow = ShadowScene::new(&mesh)?;
     let bounds = shadow.caster.mesh().bounds();
     let (eye, target) = default_camera(&bounds);
-    let light = default_light(&bounds);
+    let light = default_light(&bounds)?;
     let view = reverse_z_view(eye, target, 0.8, bounds.size().length() * 0.025, WIDTH, HEIGHT);
 
     let gpu = Gpu::new()?;

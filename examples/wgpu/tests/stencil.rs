@@ -141,7 +141,7 @@ fn cases(shadow: &ShadowScene) -> Vec<(String, Light, View)> {
     let bounds = shadow.caster.mesh().bounds();
     let radius = bounds.size().length() * 0.5;
     let lights = [
-        ("point", default_light(&bounds)),
+        ("point", default_light(&bounds).unwrap()),
         ("directional", Light::directional(Vec3::new(0.45, -1.0, -0.3)).unwrap()),
         ("inside", Light::point(bounds.center() + Vec3::new(0.013, 0.021, -0.007) * radius).unwrap()),
     ];
