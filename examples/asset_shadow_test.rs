@@ -25,18 +25,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let config = |cases| Config { cases, failure_persistence: None, ..Config::default() };
 
     // Cheap exact checks for many lights.
-    let (checked, unresolved) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
+    let (checked, snapped) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
     TestRunner::new(config(64)).run(&testing::adversarial_light(&asset), |light| {
-        if !testing::f32_resolves(&caster, &light) {
-            unresolved.set(unresolved.get() + 1); // within rounding of a face's plane: see docs/precision.md
-            return Ok(());
-        }
+        // Faces whose plane passes within f32 rounding of the light cast nothing: docs/precision.md.
+        snapped.set(snapped.get() + testing::snapped_faces(&caster, &light));
         let volume = testing::check_volume(&caster, &light, &VolumeOptions::default(), &points);
         volume.map_err(|e| TestCaseError::fail(format!("{light:?}: {e}")))?;
         checked.set(checked.get() + 1);
         Ok(())
     })?;
-    println!("volumes: {} lights checked, {} not resolved by f32", checked.get(), unresolved.get());
+    println!("volumes: {} lights checked, {} faces in-plane by the band", checked.get(), snapped.get());
 
     // The stencil against truth for a few lights and cameras (slower: a ray per pixel).
     let scene = testing::adversarial_light(&asset).prop_flat_map(|light| {
@@ -45,7 +43,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     });
     let stencils = std::cell::Cell::new(0);
     TestRunner::new(config(8)).run(&scene, |(light, (view, place))| {
-        if !testing::f32_resolves(&caster, &light) || place == CameraPlace::InCaster {
+        if place == CameraPlace::InCaster {
             return Ok(()); // inside a caster neither the stencil nor truth defines a shadow
         }
         match testing::check_stencil(&caster, &light, &view, Method::ZFail, Casting::Auto) {

@@ -1,50 +1,71 @@
 //! Stage 3, facing: how each face is turned to a light, decided once per face per light.
 //!
-//! Facing is three-valued ([`Facing`]): a face is *lit* when the light is strictly on its front
-//! side, *back* when strictly behind, and *in-plane* when its plane holds the light exactly
-//! (a zero-area face holds every light). Every later stage reads these values, so every edge
-//! sees the same decision and the volume stays closed whatever the numerics.
+//! Facing is three-valued ([`Facing`]): a face is *lit* when the light is clearly on its front
+//! side, *back* when clearly behind, and *in-plane* when the light lies in its plane or within
+//! a thin band about it (a zero-area face holds every light). Every later stage reads these
+//! values, so every edge sees the same decision and the volume stays closed whatever the
+//! numerics.
+//!
+//! # The rule
+//!
+//! For the face `a b c` with `n = (b − a) × (c − a)` and the light `L`, let `D = n·(L − a)`
+//! (`D = n·l` for a directional light `(l, 0)`), and
+//! `S = max over the corners v of |L − v|·|e₁(v)|·|e₂(v)|`, the product of the light's distance
+//! from `v` and the two edges at `v` (`|l|` in place of `|L − v|` for a directional light).
+//! `D / S` is at most the sine of the angle at which the face's plane passes the light, seen
+//! from the face. The face is
+//! - lit when `D > β·S`, back when `D < −β·S`, and in-plane otherwise, with `β = 2⁻¹⁸`
+//!   ([`IN_PLANE_BAND`]).
+//!
+//! Why a band, and why `2⁻¹⁸`: a face whose plane passes within `β` (relatively) of the light
+//! sweeps a prism whose far vertices `(v − L, 0)` lie within about `β` of one great circle.
+//! They are rounded to f32 (`2⁻²⁴` relative), and the view transform rounds them again
+//! (`γ₄ < 5·2⁻²⁴`), so each direction can turn by about `6·2⁻²⁴`, and the orientation of the
+//! prism at infinity, a determinant of three of them, is unreliable once `D/S` is below about
+//! `3·6·2⁻²⁴ ≈ 2⁻²⁰`. Its edges at infinity between nearly opposite directions can then take
+//! any great circle. No f32 volume is reliable there, so the band, four times wider than that
+//! error, takes such a face out of casting. `docs/precision.md` shows what that changes in the
+//! shadow: only points inside the flat prisms of those faces.
 //!
 //! # In-plane faces cast nothing
 //!
 //! A face casts by sweeping a prism away from the light: the points `v + t(v − L)`, `t ≥ 0`, for
 //! `v` in the face (for a directional light, `v + t·d`). When the face's plane `P` holds `L`
-//! (or is parallel to `d`), `v` and `L` are in `P`, so every swept point is in `P`: the prism is
-//! flat, of zero volume, and adds nothing to the winding of any point off `P`. So an in-plane
-//! face casts under *no* casting rule (back faces, lit faces or two-sided), and leaving it out
-//! changes the volume nowhere but on a null set. That choice is what keeps the volume
-//! non-degenerate:
+//! (or is parallel to `d`), every swept point is in `P`: the prism is flat, of zero volume, and
+//! adds nothing to the winding of any point off `P`. Within the band the prism is not flat but
+//! below what f32 resolves, and it is dropped the same way. So an in-plane face casts under
+//! *no* casting rule (back faces, lit faces or two-sided). That keeps the volume non-degenerate:
 //! - A silhouette edge has non-zero multiplicity, so some face on it casts, and that face's
-//!   plane misses the light. A light on the edge's line, or at one of its vertices, would lie in
-//!   the plane of every face on the edge: so it is on neither, the side quad `(a, b, b', a')`
-//!   spans a true plane (positive area), and no vertex at the light is ever extruded (no
-//!   `(0, 0, 0, 0)` far vertex).
+//!   plane clearly misses the light. A light on the edge's line, or at one of its vertices, or
+//!   within the band of them, lies in the band of every face on the edge, so the side quad
+//!   `(a, b, b', a')` spans a true plane (positive area), and no vertex at the light is ever
+//!   extruded (no `(0, 0, 0, 0)` far vertex).
 //! - Caps are casting faces, so the light is never a vertex of one, and a far cap triangle
-//!   `(a − L, b − L, c − L)` at infinity is non-degenerate, since those directions are
-//!   independent exactly when `L` is off the face's plane.
+//!   `(a − L, b − L, c − L)` at infinity is well-conditioned.
 //!
-//! The winding stays right. For a point `p` off every in-plane face's plane, `p` is in the prism
-//! of face `f` (with `L` off its plane) exactly when the segment `L → p` crosses `f`, so the
-//! volume's winding at `p` is the signed number of casting faces that segment crosses. With
-//! back-face casting on a closed mesh, that is the number of strictly-back faces crossed: each
-//! exit from the solid along the segment crosses one, whether `L` is outside, inside or on the
-//! surface, so `p` is shadowed exactly when the segment leaves the solid, that is, when it
-//! crosses the surface after `L`. Two-sided casting counts every crossed face that casts, which
-//! again misses only the null set of segments that lie in an in-plane face's plane. Lit-face
-//! casting already cast only strictly lit faces.
-//!
-//! In-plane comes only from the exact path: the fast path decides a face only when its value is
-//! provably non-zero.
+//! The winding stays right for the rule. For a point `p` off every in-plane face's prism, the
+//! volume's winding at `p` is the signed number of casting faces that the segment `L → p`
+//! crosses. With back-face casting on a closed mesh, that is the number of back faces crossed:
+//! each exit from the solid along the segment crosses one, so `p` is shadowed exactly when the
+//! segment leaves the solid. Two-sided casting counts every crossed face that casts; lit-face
+//! casting casts only lit faces. `testing::expected_winding` checks this independently.
 //!
 //! # The fast path and its error bound
 //!
-//! The fast path evaluates a precomputed f32 plane, `s = n·L.xyz + d·L.w`, and trusts its sign
-//! only when `|s|` exceeds a per-face error bound. Otherwise the exact path decides: Shewchuk's
-//! `orient3d` (the `robust` crate) for point lights, and an exact expansion sum of the triple
-//! product for directional lights. Both are exact for the f32 input, so the decision is the
-//! exact one for every face.
+//! The fast path evaluates a precomputed f32 plane, `s = n·L.xyz + d·L.w` (the plane scaled by
+//! a power of two, so `s` is `D` scaled), and a per-face error bound `e`. Each run of 64 faces
+//! also stores a bounding sphere and the range `[k_min, k_max]` of `2ᵐ·max_v |e₁(v)||e₂(v)|`
+//! (the edge products in the plane's scale), which bound the face's `S` between `k_min·near`
+//! and `k_max·far`, `near` and `far` the light's least and greatest distance to the sphere.
+//! So a face is decided without touching its vertices when `|s| > e + β·k_max·far` (lit or
+//! back) or `|s| ≤ β·k_min·near − e` (in-plane); otherwise (rarely: only faces whose plane
+//! passes near the band's edge, or meshes whose f32 planes cannot resolve the band) the rule is
+//! evaluated in f64 from the vertices. That evaluation errs by about `2⁻⁴⁹·S`, so it agrees
+//! with the rule except within `2⁻³¹` (relatively) of the band's edge, where either answer is
+//! right: the volume only needs every stage to read the same one. No allocation, no exact
+//! arithmetic: f64's error is far inside the band.
 //!
-//! The bound: planes are built in f64 from the f32 vertices and scaled by a power of two (an
+//! The bound `e`: planes are built in f64 from the f32 vertices and scaled by a power of two (an
 //! exact step) so that the largest normal component lies in [1, 2). With `u = 2⁻⁵³`, each
 //! f64 normal component is within `8u(|p|+|q|)` of the exact cross product (two rounded
 //! differences, two products and a subtraction, for the component `p − q`), and `d = −n·a`
@@ -52,30 +73,30 @@
 //! value (plus `2⁻¹⁵⁰` absolute for an offset that lands in the subnormal range), and the f32
 //! dot product of four terms adds at most `γ₄ Σ|terms|` (`γ₄ < 5·2⁻²⁴`). Folding the normal and
 //! offset terms into one per-face scalar `t` with the mesh's reach `R = max |v|₁` gives
-//! `|s − s_exact| ≤ t·S` with `S = |L.xyz|₁ + R·|L.w|`, and `t` is stored doubled to cover the
+//! `|s − s_exact| ≤ t·S'` with `S' = |L.xyz|₁ + R·|L.w|`, and `t` is stored doubled to cover the
 //! rounding of that product itself.
 //!
 //! That relative bound holds only without underflow and overflow. So the light is first scaled
 //! by a power of two `2ᵏ` (computed in f64, exact, and `s` is linear in `L`, so its sign is
-//! kept) that brings `S` into [1, 2). Then no product overflows (`|s| < 4`), the bound `t·S ≥
+//! kept) that brings `S'` into [1, 2). Then no product overflows (`|s| < 4`), the bound `t·S' ≥
 //! 2⁻²³` is a normal number, and what underflow remains is absolute: each of the four products
 //! errs by at most `2⁻¹⁵⁰` when it lands below the normal range, and each scaled light
 //! component by at most `2⁻¹⁵⁰` when scaling down makes it subnormal (times `|nᵢ| ≤ 2`; `w` is a
 //! power of two no smaller than `2⁻¹³⁰` and stays exact). Sums of subnormals are exact. So
-//! `|s − s_exact| ≤ t·S + 10·2⁻¹⁵⁰`, and the fast path uses `t·S + 2⁻¹⁴⁶`. The exact path always
-//! sees the light as given.
+//! `|s − s_exact| ≤ t·S' + 10·2⁻¹⁵⁰`, and the fast path uses `e = t·S' + 2⁻¹⁴⁶`. The band terms
+//! are rounded outwards (widened by `2⁻²⁰` relative, which also covers the f32 sums they enter).
 
 use glam::{DVec3, Vec4};
 
 /// How a face is turned to a light (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Facing {
-    /// The light is strictly on the face's front side.
+    /// The light is on the face's front side, outside the band (see the module docs).
     Lit,
-    /// The light is strictly behind the face.
+    /// The light is behind the face, outside the band.
     Back,
-    /// The face's plane holds the light (always so for a zero-area face): its prism is flat and
-    /// it casts under no rule.
+    /// The face's plane holds the light or passes within the band of it (always so for a
+    /// zero-area face): its prism is flat or below what f32 resolves, and it casts under no rule.
     InPlane,
 }
 
@@ -83,6 +104,10 @@ pub use crate::geometry::directional_facing_sign;
 use crate::geometry::triangle_distance;
 use crate::light::Light;
 use crate::mesh::Mesh;
+
+/// The relative band `β = 2⁻¹⁸` within which a face counts as holding the light (see the
+/// module docs).
+pub const IN_PLANE_BAND: f64 = 1.0 / (1u64 << 18) as f64;
 
 /// A face plane `n·x + d = 0` with `n` the outward (counter-clockwise) normal, scaled.
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
@@ -102,9 +127,45 @@ pub(crate) struct FacePlanes {
     /// Normal x, y, z and offset of every face.
     components: [Vec<f32>; 4],
     tolerances: Vec<f32>,
+    /// One per 64 faces: what bounds their band (see the module docs).
+    blocks: Vec<BandBlock>,
     /// `R = max |v|₁` over the vertices (at least the smallest normal f32), rounded up.
     reach: f64,
 }
+
+/// Bounds on the band's scale `S` for a run of 64 faces: a sphere holding their vertices and the
+/// range of their edge products `k` (in the scale of their stored planes), exactly degenerate
+/// faces left out (they are always in-plane).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct BandBlock {
+    center: DVec3,
+    radius: f64,
+    k_min: f64,
+    k_max: f64,
+}
+
+impl BandBlock {
+    /// The scaled band's outer edge `β·k_max·far` (rounded up) and inner edge `β·k_min·near`
+    /// (rounded down) for the light `l` (exact) scaled by `factor`.
+    fn band(&self, l: glam::DVec4, factor: f64) -> (f32, f32) {
+        let (near, far) = if l.w == 0.0 {
+            let length = l.truncate().length();
+            (length, length)
+        } else {
+            let distance = (l.truncate() - self.center).length();
+            ((distance - self.radius).max(0.0), distance + self.radius)
+        };
+        let (widen, narrow) = (1.0 + BAND_SLACK, 1.0 - BAND_SLACK);
+        let outer = round_up_f32(IN_PLANE_BAND * self.k_max * far * factor * widen);
+        let inner = round_down_f32(IN_PLANE_BAND * self.k_min * near * factor * narrow);
+        (outer, inner)
+    }
+}
+
+/// The relative widening of the band's edges in the fast path and in the cluster cones: it
+/// covers the f64 rounding of their terms, the f32 sums they enter, and the precise path's
+/// `2⁻⁴⁹·S` error (see the module docs).
+pub(crate) const BAND_SLACK: f64 = 1.0 / (1u64 << 20) as f64;
 
 const U64: f64 = f64::EPSILON / 2.0;
 const U32: f64 = f32::EPSILON as f64 / 2.0;
@@ -115,15 +176,37 @@ impl FacePlanes {
         let positions = mesh.positions();
         let reach64 =
             positions.iter().map(|p| p.abs().element_sum() as f64).fold(0.0, f64::max).max(f32::MIN_POSITIVE as f64);
-        let (planes, tolerances): (Vec<FacePlane>, Vec<f32>) = mesh
+        let corners = |t: &[u32; 3]| t.map(|i| positions[i as usize].as_dvec3());
+        let mut planes = Vec::with_capacity(mesh.triangles().len());
+        let mut tolerances = Vec::with_capacity(mesh.triangles().len());
+        let mut products = Vec::with_capacity(mesh.triangles().len());
+        for t in mesh.triangles() {
+            let (plane, tolerance, product) = plane_with_tolerance(corners(t), reach64);
+            planes.push(plane);
+            tolerances.push(tolerance);
+            products.push(product);
+        }
+        let blocks = mesh
             .triangles()
-            .iter()
-            .map(|t| plane_with_tolerance(t.map(|i| positions[i as usize].as_dvec3()), reach64))
-            .unzip();
+            .chunks(64)
+            .zip(products.chunks(64))
+            .map(|(triangles, products)| {
+                let points = || triangles.iter().flat_map(corners);
+                let (lo, hi) =
+                    points().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+                let center = (lo + hi) * 0.5;
+                let radius = points().map(|p| (p - center).length()).fold(0.0, f64::max) * (1.0 + 1e-12);
+                let known = || products.iter().flatten().copied();
+                let k_min = known().fold(f64::INFINITY, f64::min);
+                let k_max = known().fold(0.0, f64::max);
+                BandBlock { center, radius, k_min: if k_min.is_finite() { k_min } else { 0.0 }, k_max }
+            })
+            .collect();
         let component = |k: usize| planes.iter().map(|p| if k < 3 { p.normal[k] } else { p.offset }).collect();
         FacePlanes {
             components: [component(0), component(1), component(2), component(3)],
             tolerances,
+            blocks,
             reach: reach64 * (1.0 + 4.0 * U64),
         }
     }
@@ -139,7 +222,8 @@ impl FacePlanes {
     }
 
     /// Decides every face for `light` into `lit` (resized as needed, its storage reused) and
-    /// returns how many faces needed the exact path. `mesh` must be the mesh the planes came from.
+    /// returns how many faces the fast path left to the per-face f64 rule. `mesh` must be the
+    /// mesh the planes came from.
     pub(crate) fn classify(&self, mesh: &Mesh, light: &Light, lit: &mut FaceSet) -> usize {
         self.classify_range(mesh, light, 0..self.len(), lit)
     }
@@ -154,16 +238,18 @@ impl FacePlanes {
         lit: &mut FaceSet,
     ) -> usize {
         lit.resize(self.len());
-        let exact_light = light.homogeneous();
-        let (l, scale) = self.scaled_light(exact_light);
+        let exact_light = light.homogeneous().as_dvec4();
+        let (l, scale, factor) = self.scaled_light(exact_light);
+        let positions = mesh.positions();
         let mut fallbacks = 0;
-        // Whole 64-face words at a time: each face sets its lit bit and, when the bound cannot
-        // decide, its bit in an undecided mask, without branches; the rare undecided faces then
-        // go to the exact path.
+        // Whole 64-face words at a time: each face sets its lit and in-plane bits and, when the
+        // bounds cannot decide, its bit in an undecided mask, without branches; the rare
+        // undecided faces then go to the per-face rule.
         let mut face = faces.start;
         while face < faces.end {
             let word_end = ((face / 64 + 1) * 64).min(faces.end);
-            let (mut lit_bits, mut in_plane_bits, mut undecided) = (0u64, 0u64, 0u64);
+            let (outer, inner) = self.blocks[face / 64].band(exact_light, factor);
+            let (mut lit_bits, mut in_plane_bits, mut decided) = (0u64, 0u64, 0u64);
             let [x, y, z, d] = self.components();
             let (x, y, z, d) = (&x[face..word_end], &y[face..word_end], &z[face..word_end], &d[face..word_end]);
             let tolerances = &self.tolerances[face..word_end];
@@ -175,23 +261,27 @@ impl FacePlanes {
             }
             let shift = face % 64;
             for k in 0..x.len() {
-                lit_bits |= u64::from(values[k] > bounds[k]) << (shift + k);
-                // NaN (impossible for finite input) would be undecided too, so exact decides.
-                undecided |= u64::from(values[k].abs() <= bounds[k] || values[k].is_nan()) << (shift + k);
+                let (value, bound) = (values[k], bounds[k]);
+                let (clear, within) = (value.abs() > bound + outer, value.abs() <= inner - bound);
+                lit_bits |= u64::from(clear && value > 0.0) << (shift + k);
+                in_plane_bits |= u64::from(within) << (shift + k);
+                // NaN (impossible for finite input) is neither, so the per-face rule decides.
+                decided |= u64::from(clear || within) << (shift + k);
             }
-            let mut pending = undecided;
+            let range_bits =
+                if word_end - face == 64 { u64::MAX } else { ((1u64 << (word_end - face)) - 1) << (face % 64) };
+            let mut pending = range_bits & !decided;
             while pending != 0 {
                 let bit = pending.trailing_zeros() as usize;
                 pending &= pending - 1;
                 fallbacks += 1;
-                match exact_facing(mesh, face / 64 * 64 + bit, exact_light) {
+                let corners = mesh.triangles()[face / 64 * 64 + bit].map(|i| positions[i as usize].as_dvec3());
+                match precise_facing(corners, exact_light) {
                     Facing::Lit => lit_bits |= 1 << bit,
                     Facing::InPlane => in_plane_bits |= 1 << bit,
                     Facing::Back => {}
                 }
             }
-            let range_bits =
-                if word_end - face == 64 { u64::MAX } else { ((1u64 << (word_end - face)) - 1) << (face % 64) };
             lit.write_word(face / 64, range_bits, lit_bits, in_plane_bits);
             face = word_end;
         }
@@ -199,23 +289,24 @@ impl FacePlanes {
     }
 
     /// The light scaled by a power of two so that the bound's scale `|L.xyz|₁ + R·|L.w|` lies
-    /// in [1, 2), and that scale rounded up (see the module docs).
-    fn scaled_light(&self, l: Vec4) -> (Vec4, f32) {
-        let l64 = l.as_dvec4();
+    /// in [1, 2), that scale rounded up, and the power of two (see the module docs).
+    fn scaled_light(&self, l64: glam::DVec4) -> (Vec4, f32, f64) {
         let scale = (l64.truncate().abs().element_sum() + self.reach * l64.w.abs()) * (1.0 + 4.0 * U64);
         // A valid light is finite and non-zero, and R < 2¹³⁰, so the scale is a normal f64.
         let exponent = scale.log2().floor() as i32;
         let factor = 2f64.powi(-exponent);
         let scaled = (l64 * factor).as_vec4();
-        (scaled, (round_up_f32(scale * factor) * (1.0 + 4.0 * f32::EPSILON)).max(1.0))
+        (scaled, (round_up_f32(scale * factor) * (1.0 + 4.0 * f32::EPSILON)).max(1.0), factor)
     }
 }
 
 /// The absolute part of the fast path's bound, `2⁻¹⁴⁶ ≥ 10·2⁻¹⁵⁰` (see the module docs).
 const UNDERFLOW_SLACK: f32 = f32::from_bits(8);
 
-/// The plane of triangle `p` and its error-bound scalar (see the module docs).
-fn plane_with_tolerance(p: [DVec3; 3], reach: f64) -> (FacePlane, f32) {
+/// The plane of triangle `p`, its error-bound scalar, and its largest edge product
+/// `max_v |e₁(v)||e₂(v)|` in the plane's scale (`None` for an exactly degenerate face) (see the
+/// module docs).
+fn plane_with_tolerance(p: [DVec3; 3], reach: f64) -> (FacePlane, f32, Option<f64>) {
     let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
     let normal = e1.cross(e2);
     let terms = DVec3::new(
@@ -226,17 +317,18 @@ fn plane_with_tolerance(p: [DVec3; 3], reach: f64) -> (FacePlane, f32) {
     let normal_error = 8.0 * U64 * terms;
     let magnitude = normal.abs().max_element().max(normal_error.max_element());
     if magnitude == 0.0 {
-        // Exactly degenerate: the exact path will find the light in the plane.
-        return (FacePlane::default(), 0.0);
+        // Exactly degenerate: the zero plane and bound make it in-plane for every light.
+        return (FacePlane::default(), 0.0, None);
     }
     let scale = 2f64.powi(-magnitude.log2().floor() as i32);
+    let product = scale * edge_products(p).into_iter().fold(0.0, f64::max);
     let (normal, normal_error) = (normal * scale, normal_error * scale);
     let offset = -normal.dot(p[0]);
     let offset_error = normal_error.dot(p[0].abs()) + 4.0 * U64 * (normal * p[0]).abs().element_sum();
 
     let plane = FacePlane { normal: normal.as_vec3().to_array(), offset: offset as f32 };
     if !plane.offset.is_finite() || !normal.as_vec3().is_finite() {
-        return (plane, f32::INFINITY);
+        return (plane, f32::INFINITY, None);
     }
     let normal_f = normal.as_vec3().as_dvec3();
     let normal_total = (normal_error + U32 * normal.abs()).max_element() + 5.0 * U32 * normal_f.abs().max_element();
@@ -245,7 +337,14 @@ fn plane_with_tolerance(p: [DVec3; 3], reach: f64) -> (FacePlane, f32) {
         + U32 * offset.abs()
         + 5.0 * U32 * (plane.offset as f64).abs()
         + f64::from(f32::from_bits(1)) / 2.0;
-    (plane, round_up_f32(2.0 * normal_total.max(offset_total / reach)))
+    (plane, round_up_f32(2.0 * normal_total.max(offset_total / reach)), Some(product))
+}
+
+/// `|e₁(v)|·|e₂(v)|` at each corner `v` of triangle `p`: the lengths of the two edges there.
+pub(crate) fn edge_products(p: [DVec3; 3]) -> [f64; 3] {
+    let [a, b, c] = p;
+    let (ab, ac, bc) = ((b - a).length(), (c - a).length(), (c - b).length());
+    [ab * ac, ab * bc, ac * bc]
 }
 
 /// The smallest f32 not below `x` (for non-negative `x`), or infinity.
@@ -254,19 +353,30 @@ fn round_up_f32(x: f64) -> f32 {
     if (y as f64) < x { f32::from_bits(y.to_bits() + 1) } else { y }
 }
 
-/// The exact facing of face `f` for light `l`.
-fn exact_facing(mesh: &Mesh, f: usize, l: Vec4) -> Facing {
-    let [a, b, c] = mesh.triangles()[f].map(|i| mesh.positions()[i as usize]);
-    let sign = if l.w != 0.0 {
-        let coord = |v: glam::Vec3| robust::Coord3D { x: v.x, y: v.y, z: v.z };
-        // robust: positive when the fourth point is below, i.e. behind a counter-clockwise face.
-        -robust::orient3d(coord(a), coord(b), coord(c), robust::Coord3D { x: l.x, y: l.y, z: l.z })
+/// The largest finite f32 not above `x` (for non-negative `x`).
+fn round_down_f32(x: f64) -> f32 {
+    let y = (x as f32).min(f32::MAX);
+    if (y as f64) > x { f32::from_bits(y.to_bits() - 1) } else { y }
+}
+
+/// The rule of the module docs for triangle `p` and the homogeneous light `l`, in f64 (within
+/// `2⁻⁴⁹·S` of exact, far inside the band).
+pub(crate) fn precise_facing(p: [DVec3; 3], l: glam::DVec4) -> Facing {
+    let [a, b, c] = p;
+    let n = (b - a).cross(c - a);
+    let products = edge_products(p);
+    let (value, scale) = if l.w == 0.0 {
+        let towards = l.truncate();
+        (n.dot(towards), towards.length() * products.into_iter().fold(0.0, f64::max))
     } else {
-        directional_facing_sign(a.to_array(), b.to_array(), c.to_array(), l.truncate().to_array()) as f64
+        let q = l.truncate();
+        let reach = [(q - a).length(), (q - b).length(), (q - c).length()];
+        (n.dot(q - a), (0..3).map(|k| reach[k] * products[k]).fold(0.0, f64::max))
     };
-    if sign > 0.0 {
+    let band = IN_PLANE_BAND * scale;
+    if value > band {
         Facing::Lit
-    } else if sign < 0.0 {
+    } else if value < -band {
         Facing::Back
     } else {
         Facing::InPlane
@@ -425,5 +535,159 @@ impl RangeCull {
                 lit.set(f, self.mark_as_lit);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{DVec4, Vec3};
+
+    /// The triangle (0, 0, 0), (1, 0, 0), (0, 1, 0) scaled by `scale`, and its planes.
+    fn triangle(scale: f32) -> (Mesh, FacePlanes) {
+        let mesh = Mesh::new(vec![Vec3::ZERO, Vec3::X * scale, Vec3::Y * scale], vec![[0, 1, 2]]).unwrap();
+        let planes = FacePlanes::new(&mesh);
+        (mesh, planes)
+    }
+
+    fn classify_one(mesh: &Mesh, planes: &FacePlanes, light: &Light) -> (Facing, usize) {
+        let mut set = FaceSet::new();
+        let fallbacks = planes.classify(mesh, light, &mut set);
+        (set.facing(0), fallbacks)
+    }
+
+    /// Lights at relative heights `t·β` over the triangle's plane (beside it, at (2, 3)), for
+    /// scales from the subnormal range to near f32::MAX: in the band (`|t| < 1`) in-plane,
+    /// outside it lit or back, exactly as the rule says and whichever path decides.
+    #[test]
+    fn lights_in_on_and_outside_the_band() {
+        for k in [-120, -100, -60, -10, 0, 10, 60, 100, 120] {
+            let scale = 2f32.powi(k);
+            let (mesh, planes) = triangle(scale);
+            // S / scale³ for the light at (2, 3, h): the corners see it from |L − v|, and the
+            // edge products there are 1, √2 and √2.
+            let reach = (Vec3::new(2.0, 3.0, 0.0).length() as f64)
+                .max(Vec3::new(1.0, 3.0, 0.0).length() as f64 * 2f64.sqrt())
+                .max(Vec3::new(2.0, 2.0, 0.0).length() as f64 * 2f64.sqrt());
+            for t in [0.0, 0.25, -0.25, 0.5, -0.9, 1.1, -1.1, 2.0, -4.0, 64.0, -1e6] {
+                let h = t * IN_PLANE_BAND * reach;
+                let light = Light::point(Vec3::new(2.0 * scale, 3.0 * scale, (h * scale as f64) as f32)).unwrap();
+                let expected = if t.abs() < 1.0 {
+                    Facing::InPlane
+                } else if t > 0.0 {
+                    Facing::Lit
+                } else {
+                    Facing::Back
+                };
+                let corners = mesh.triangles()[0].map(|i| mesh.positions()[i as usize].as_dvec3());
+                assert_eq!(precise_facing(corners, light.homogeneous().as_dvec4()), expected, "2^{k}, t = {t}");
+                assert_eq!(classify_one(&mesh, &planes, &light).0, expected, "2^{k}, t = {t}");
+            }
+        }
+    }
+
+    /// The same for directional lights, with components down to subnormal: the direction
+    /// `(2, 3, h)` makes the relative measure `h / (|l|·√2)`.
+    #[test]
+    fn directions_in_on_and_outside_the_band() {
+        let (mesh, planes) = triangle(1.0);
+        for k in [-140, -126, -60, 0, 60, 120] {
+            for t in [0.0, 0.5, -0.5, 1.5, -1.5, 8.0, -300.0] {
+                let h = t * IN_PLANE_BAND * 13f64.sqrt() * 2f64.sqrt();
+                let towards = (glam::DVec3::new(2.0, 3.0, h) * 2f64.powi(k)).as_vec3();
+                let light = Light::from_homogeneous(towards.extend(0.0)).unwrap();
+                // Subnormal components round: judge by the direction as stored.
+                let stored = towards.as_dvec3();
+                let relative = stored.z / (stored.length() * 2f64.sqrt()) / IN_PLANE_BAND;
+                let expected = if relative.abs() <= 1.0 {
+                    Facing::InPlane
+                } else if relative > 0.0 {
+                    Facing::Lit
+                } else {
+                    Facing::Back
+                };
+                if k > -126 {
+                    assert_eq!(relative.abs() < 1.0, t.abs() < 1.0, "2^{k}, t = {t}");
+                }
+                assert_eq!(classify_one(&mesh, &planes, &light).0, expected, "2^{k}, t = {t}, {relative}");
+            }
+        }
+    }
+
+    /// Exactly in the plane, and a zero-area face, at any scale: in-plane, and no per-face work
+    /// for a light well away from the face.
+    #[test]
+    fn lights_exactly_in_the_plane_need_no_per_face_rule() {
+        for k in [-100, 0, 100] {
+            let scale = 2f32.powi(k);
+            let (mesh, planes) = triangle(scale);
+            let light = Light::point(Vec3::new(7.0, -5.0, 0.0) * scale).unwrap();
+            assert_eq!(classify_one(&mesh, &planes, &light), (Facing::InPlane, 0), "2^{k}");
+            let sun = Light::directional(Vec3::new(1.0, 2.0, 0.0)).unwrap();
+            assert_eq!(classify_one(&mesh, &planes, &sun), (Facing::InPlane, 0), "2^{k}");
+        }
+        let flat = Mesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0], vec![[0, 1, 2]]).unwrap();
+        let planes = FacePlanes::new(&flat);
+        for light in [Light::point(Vec3::new(0.3, 5.0, 1.0)).unwrap(), Light::directional(Vec3::Y).unwrap()] {
+            assert_eq!(classify_one(&flat, &planes, &light).0, Facing::InPlane);
+        }
+    }
+
+    /// Issue 11: a vertical sun over a row of boxes (walls parallel to it, tops and bottoms
+    /// facing it) is decided wholly in the fast path, as is a generic sun.
+    #[test]
+    fn an_axis_aligned_sun_over_boxes_needs_no_per_face_rule() {
+        let (mut positions, mut triangles) = (Vec::new(), Vec::new());
+        for i in 0..40 {
+            let min = Vec3::new(i as f32 * 3.1, 0.0, (i % 7) as f32 * 1.3);
+            let (p, t) = crate::mesh::shapes::cuboid(min, min + Vec3::new(2.3, 1.0 + i as f32 * 0.7, 1.7)).into_parts();
+            let base = positions.len() as u32;
+            positions.extend(p);
+            triangles.extend(t.into_iter().map(|t| t.map(|k| k + base)));
+        }
+        let mesh = Mesh::new(positions, triangles).unwrap();
+        let planes = FacePlanes::new(&mesh);
+        let mut set = FaceSet::new();
+        for sun in [Vec3::NEG_Y, Vec3::new(0.3, -1.0, 0.2), Vec3::NEG_X] {
+            let fallbacks = planes.classify(&mesh, &Light::directional(sun).unwrap(), &mut set);
+            assert_eq!(fallbacks, 0, "{sun}");
+        }
+        planes.classify(&mesh, &Light::directional(Vec3::NEG_Y).unwrap(), &mut set);
+        assert_eq!((set.count(), set.in_plane_count()), (80, 320), "tops lit, walls in-plane");
+    }
+
+    /// The fast path's decisions against the per-face rule on every face of a sphere, for
+    /// lights placed near face planes at many relative distances: they never differ.
+    #[test]
+    fn the_fast_path_agrees_with_the_per_face_rule() {
+        let mesh = crate::mesh::shapes::icosphere(Vec3::new(3.0, -1.0, 2.0), 1.5, 3);
+        let planes = FacePlanes::new(&mesh);
+        let mut set = FaceSet::new();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let positions = mesh.positions();
+        let mut in_plane = 0;
+        for _ in 0..300 {
+            let f = (next() * mesh.triangles().len() as f64) as usize;
+            let [a, b, c] = mesh.triangles()[f].map(|i| positions[i as usize].as_dvec3());
+            let n = (b - a).cross(c - a).normalize();
+            let along = a + (b - a) * (next() * 6.0 - 3.0) + (c - a) * (next() * 6.0 - 3.0);
+            let height = (next() * 2.0 - 1.0) * IN_PLANE_BAND * 2f64.powf(next() * 8.0 - 4.0) * 4.0;
+            let l = (along + n * height).as_vec3();
+            let light = Light::point(l).unwrap();
+            planes.classify(&mesh, &light, &mut set);
+            for (g, t) in mesh.triangles().iter().enumerate() {
+                let corners = t.map(|i| positions[i as usize].as_dvec3());
+                let expected = precise_facing(corners, DVec4::from((l.as_dvec3(), 1.0)));
+                assert_eq!(set.facing(g as u32), expected, "face {g}, light {l}");
+            }
+            in_plane += set.in_plane_count();
+        }
+        assert!(in_plane > 100, "the lights fall in the band of some faces: {in_plane}");
     }
 }

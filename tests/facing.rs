@@ -1,17 +1,53 @@
-//! Facing decisions: the fast f32 path must never disagree with the exact predicate, checked
-//! on adversarial lights placed within a few ulps of face planes.
+//! Facing decisions: the fast f32 path must never disagree with the facing rule (lit, back, or
+//! in-plane within the band `β = 2⁻¹⁸` of a face's plane; see `shadow_volume::facing`), here
+//! written from its definition with the exact orientation, checked on adversarial lights placed
+//! within a few ulps of face planes.
 
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Vec3, Vec4};
 use proptest::prelude::*;
 use shadow_volume::Casting;
 use shadow_volume::caster::{ShadowCaster, SilhouetteMethod, VolumeOptions, VolumeScratch};
-use shadow_volume::facing::{FaceSet, directional_facing_sign};
+use shadow_volume::facing::{FaceSet, Facing, IN_PLANE_BAND, directional_facing_sign};
 use shadow_volume::volume::VolumeBuffers;
 use shadow_volume::{Light, Mesh, mesh::shapes};
 
 fn exact_point_lit(a: Vec3, b: Vec3, c: Vec3, l: Vec3) -> bool {
     let k = |v: Vec3| robust::Coord3D { x: v.x as f64, y: v.y as f64, z: v.z as f64 };
     robust::orient3d(k(a), k(b), k(c), k(l)) < 0.0
+}
+
+/// The facing rule for triangle `a b c` and the homogeneous light `l`: `D` exact for point
+/// lights (orient3d), in f64 for directional ones (within 2⁻⁵⁰·S); `None` within 2⁻²⁴
+/// (relatively) of the band's edge, where either answer is right.
+fn rule(a: Vec3, b: Vec3, c: Vec3, l: Vec4) -> Option<Facing> {
+    let (a, b, c) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3());
+    let k = |v: DVec3| robust::Coord3D { x: v.x, y: v.y, z: v.z };
+    let q = l.truncate().as_dvec3();
+    let d = if l.w == 0.0 { (b - a).cross(c - a).dot(q) } else { -robust::orient3d(k(a), k(b), k(c), k(q)) };
+    let reach = |v: DVec3| if l.w == 0.0 { q.length() } else { (q - v).length() };
+    let (ab, ac, bc) = ((b - a).length(), (c - a).length(), (c - b).length());
+    let scale = (reach(a) * ab * ac).max(reach(b) * ab * bc).max(reach(c) * ac * bc);
+    let band = IN_PLANE_BAND * scale;
+    if (d.abs() - band).abs() <= band * 2f64.powi(-24) {
+        None
+    } else if d > band {
+        Some(Facing::Lit)
+    } else if d < -band {
+        Some(Facing::Back)
+    } else {
+        Some(Facing::InPlane)
+    }
+}
+
+/// Every face of `mesh` as the rule says (faces at the band's edge skipped).
+fn assert_rule(mesh: &Mesh, lit: &FaceSet, l: Vec4) -> Result<(), TestCaseError> {
+    for (f, t) in mesh.triangles().iter().enumerate() {
+        let [a, b, c] = t.map(|i| mesh.positions()[i as usize]);
+        if let Some(expected) = rule(a, b, c, l) {
+            prop_assert_eq!(lit.facing(f as u32), expected, "face {} {:?}", f, l);
+        }
+    }
+    Ok(())
 }
 
 /// Exact sign of ((b-a)x(c-a))·l for integer-valued input, in i128.
@@ -84,7 +120,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
     #[test]
-    fn fast_path_agrees_with_exact_near_planes(
+    fn fast_path_agrees_with_the_rule_near_planes(
         level in 0u32..3,
         scale in prop_oneof![Just(1e-3f32), Just(1.0f32), Just(1e4f32)],
         offset in prop_oneof![Just(Vec3::ZERO), Just(Vec3::new(1e3, -2e3, 5e2)), Just(Vec3::splat(1e6))],
@@ -99,37 +135,34 @@ proptest! {
         prop_assume!(l.is_finite());
         let light = Light::point(l).unwrap();
         caster.classify(&light, &mut lit);
-        for (f, t) in sphere.triangles().iter().enumerate() {
-            let [a, b, c] = t.map(|i| sphere.positions()[i as usize]);
-            prop_assert_eq!(lit.contains(f as u32), exact_point_lit(a, b, c, l), "face {}", f);
-        }
+        assert_rule(sphere, &lit, light.homogeneous())?;
         // The same face against directions nearly in its plane.
         let [a, b, c] = sphere.triangles()[face].map(|i| sphere.positions()[i as usize]);
         let dir = ((b - a) * u + (c - a) * v).as_dvec3() + DVec3::splat(ulps as f64 * 1e-12);
         if let Ok(light) = Light::directional(-dir.as_vec3()) {
             caster.classify(&light, &mut lit);
-            for (f, t) in sphere.triangles().iter().enumerate() {
-                let [a, b, c] = t.map(|i| sphere.positions()[i as usize].to_array());
-                let exact = directional_facing_sign(a, b, c, light.homogeneous().truncate().to_array()) > 0;
-                prop_assert_eq!(lit.contains(f as u32), exact, "face {}", f);
-            }
+            assert_rule(sphere, &lit, light.homogeneous())?;
         }
     }
 }
 
+/// Issue 11: coplanar lights no longer leave faces to a slow path; the band's inner edge
+/// decides them in the fast path.
 #[test]
-fn exact_fallbacks_are_rare_for_generic_lights_and_counted_for_coplanar_ones() {
+fn fast_path_decides_generic_and_coplanar_lights() {
     let mesh = shapes::icosphere(Vec3::ZERO, 1.0, 4);
     let caster = ShadowCaster::new(&mesh);
     let mesh = caster.mesh();
     let mut lit = FaceSet::new();
     let generic = caster.classify(&Light::point(Vec3::new(3.1, 2.7, -1.3)).unwrap(), &mut lit);
     assert!(generic <= mesh.triangles().len() / 1000, "{generic} fallbacks");
-    // A light in the plane of a face of a cube must go to the exact path for that face.
+    // A light in the plane of a face of a cube: that face's two triangles are in-plane, decided
+    // without the per-face rule.
     let cube = shapes::unit_cube();
     let caster = ShadowCaster::new(&cube);
     let fallbacks = caster.classify(&Light::point(Vec3::new(0.5, 3.0, 2.0)).unwrap(), &mut lit);
-    assert!(fallbacks >= 2, "the +x face's two triangles are coplanar with the light");
+    assert_eq!(lit.in_plane_count(), 2, "the +x face's two triangles are coplanar with the light");
+    assert_eq!(fallbacks, 0);
 }
 
 /// Issue 8, item 4: with L = (ε, ε, ε, 0), ε = 2⁻¹⁴⁹, every product of the f32 dot product
@@ -168,7 +201,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(1000))]
 
     /// Directional lights of any magnitude, from subnormal to near f32::MAX, and point lights at
-    /// huge or tiny coordinates: the fast path never disagrees with the exact predicate.
+    /// huge or tiny coordinates: the fast path never disagrees with the rule.
     #[test]
     fn tiny_and_huge_lights_agree_with_exact(
         corners in prop::collection::vec(-4i32..5, 9),
@@ -193,18 +226,12 @@ proptest! {
         let d = (raw * scale).as_vec3();
         if let Ok(light) = Light::from_homogeneous(d.extend(0.0)) {
             caster.classify(&light, &mut lit);
-            for (f, t) in mesh.triangles().iter().enumerate() {
-                let [p, q, r] = t.map(|i| mesh.positions()[i as usize].to_array());
-                prop_assert_eq!(lit.contains(f as u32), directional_facing_sign(p, q, r, d.to_array()) > 0, "face {} {:?}", f, d);
-            }
+            assert_rule(mesh, &lit, light.homogeneous())?;
         }
         let l = Vec3::new(point.0, point.1, point.2);
         let light = Light::point(l).unwrap();
         caster.classify(&light, &mut lit);
-        for (f, t) in mesh.triangles().iter().enumerate() {
-            let [p, q, r] = t.map(|i| mesh.positions()[i as usize]);
-            prop_assert_eq!(lit.contains(f as u32), exact_point_lit(p, q, r, l), "face {} {:?}", f, l);
-        }
+        assert_rule(mesh, &lit, light.homogeneous())?;
     }
 }
 
@@ -219,23 +246,27 @@ fn clustered_and_linear(mesh: &Mesh, light: &Light) -> [(shadow_volume::facing::
 }
 
 /// Issue 8, item 3: two faces, one tilted 1e-8 rad, and a sun grazing both. `acos` near 1 made
-/// the tilt vanish, the cone said "all lit", and clustered and linear volumes differed.
+/// the tilt vanish, the cone said "all lit", and clustered and linear volumes differed. With the
+/// in-plane band (2⁻¹⁸ ≈ 3.8e-6) both faces are now in-plane; the same scene scaled up to a
+/// 1e-4 tilt (outside the band) again has one face lit and one not.
 #[test]
 fn grazing_sun_two_faces_clustered_equals_linear() {
-    let positions = vec![
-        Vec3::ZERO,
-        Vec3::X,
-        Vec3::Z,
-        Vec3::new(2.0, 0.0, 0.0),
-        Vec3::new(3.0, 1e-8, 0.0),
-        Vec3::new(2.0, 0.0, 1.0),
-    ];
-    let mesh = Mesh::new(positions, vec![[0, 1, 2], [3, 4, 5]]).unwrap();
-    let sun = Light::from_homogeneous(glam::Vec4::new(-1.0, -8e-9, 0.0, 0.0)).unwrap();
-    let [(linear_lit, linear), (clustered_lit, clustered)] = clustered_and_linear(&mesh, &sun);
-    assert_eq!(linear_lit.count(), 1, "one face lit, one not");
-    assert_eq!(clustered_lit, linear_lit);
-    assert_eq!(clustered, linear);
+    for (tilt, expected) in [(1e-8f32, (0, 2)), (1e-4, (1, 0))] {
+        let positions = vec![
+            Vec3::ZERO,
+            Vec3::X,
+            Vec3::Z,
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(3.0, tilt, 0.0),
+            Vec3::new(2.0, 0.0, 1.0),
+        ];
+        let mesh = Mesh::new(positions, vec![[0, 1, 2], [3, 4, 5]]).unwrap();
+        let sun = Light::from_homogeneous(glam::Vec4::new(-1.0, -0.8 * tilt, 0.0, 0.0)).unwrap();
+        let [(linear_lit, linear), (clustered_lit, clustered)] = clustered_and_linear(&mesh, &sun);
+        assert_eq!((linear_lit.count(), linear_lit.in_plane_count()), expected, "tilt {tilt}");
+        assert_eq!(clustered_lit, linear_lit);
+        assert_eq!(clustered, linear);
+    }
 }
 
 proptest! {
@@ -258,6 +289,31 @@ proptest! {
         let sun = Light::from_homogeneous(glam::Vec4::new(azimuth.cos(), elevation, azimuth.sin(), 0.0)).unwrap();
         let [(linear_lit, linear), (clustered_lit, clustered)] = clustered_and_linear(&mesh, &sun);
         prop_assert_eq!(clustered_lit, linear_lit);
+        prop_assert_eq!(clustered, linear);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// A flat grid (every cluster's cone has a near-zero half-angle) under lights whose height
+    /// over it is about the in-plane band (`t·β` of their distance, `t` from 1/8 to 8): the
+    /// cones must leave a cluster mixed whenever the band takes some of its faces, so the
+    /// clustered facing and volume equal the linear ones.
+    #[test]
+    fn lights_at_the_bands_edge_clustered_equals_linear(
+        x in -3.0f64..3.0, z in -3.0f64..3.0, t in -3.0f64..3.0, directional in any::<bool>(),
+    ) {
+        let mesh = shapes::grid(32, 2.0, 0.0);
+        let relative = IN_PLANE_BAND * 2f64.powf(t);
+        let light = if directional {
+            let towards = DVec3::new(x, 0.0, z).normalize_or(DVec3::X) + DVec3::Y * relative * 1.5;
+            Light::from_homogeneous(towards.as_vec3().extend(0.0)).unwrap()
+        } else {
+            Light::point(DVec3::new(x, relative * DVec3::new(x, 0.0, z).length().max(0.5), z).as_vec3()).unwrap()
+        };
+        let [(linear_lit, linear), (clustered_lit, clustered)] = clustered_and_linear(&mesh, &light);
+        prop_assert_eq!(&clustered_lit, &linear_lit);
         prop_assert_eq!(clustered, linear);
     }
 }

@@ -25,6 +25,13 @@ fn casting() -> impl Strategy<Value = Casting> {
     prop_oneof![Just(Casting::Auto), Just(Casting::BackFaces), Just(Casting::LitFaces), Just(Casting::TwoSided)]
 }
 
+/// Adds to `total` (cases, faces) the faces that the in-plane band takes for `light`.
+fn count_snapped(total: &Cell<(usize, usize)>, caster: &ShadowCaster, light: &Light) {
+    let faces = testing::snapped_faces(caster, light);
+    let (cases, sum) = total.get();
+    total.set((cases + (faces > 0) as usize, sum + faces));
+}
+
 /// The largest number of volume triangles seen, with the case that had it.
 #[derive(Default)]
 struct Worst {
@@ -43,7 +50,7 @@ impl Worst {
 #[test]
 fn closed_meshes_under_adversarial_lights() {
     let cases = 8000;
-    let (passes, unresolved) = (Cell::new(0), Cell::new(0));
+    let (passes, snapped) = (Cell::new(0), Cell::new((0, 0)));
     let worst = RefCell::new(Worst::default());
     let scene = testing::closed_mesh().prop_flat_map(|mesh| {
         let light = testing::adversarial_light(&mesh);
@@ -53,10 +60,7 @@ fn closed_meshes_under_adversarial_lights() {
         .run(&scene, |(mesh, light, casting, seed)| {
             let caster = ShadowCaster::new(&mesh);
             prop_assert!(caster.is_closed());
-            if !testing::f32_resolves(&caster, &light) {
-                unresolved.set(unresolved.get() + 1);
-                return Ok(());
-            }
+            count_snapped(&snapped, &caster, &light);
             let points = testing::sample_points(&mesh.bounds(), 12, seed);
             let options = VolumeOptions { casting, ..VolumeOptions::default() };
             let volume = testing::check_volume(&caster, &light, &options, &points);
@@ -69,20 +73,21 @@ fn closed_meshes_under_adversarial_lights() {
         })
         .unwrap();
     let worst = worst.into_inner();
+    let (snapped_cases, snapped_faces) = snapped.get();
     println!(
-        "closed: {cases} cases, {} passed, {} not resolved by f32 (skipped); largest volume {} triangles ({})",
+        "closed: {cases} cases, {} passed (none skipped); {snapped_cases} cases with {snapped_faces} faces in-plane by the band; largest volume {} triangles ({})",
         passes.get(),
-        unresolved.get(),
         worst.triangles,
         worst.case
     );
+    assert_eq!(passes.get(), cases);
 }
 
 #[test]
 fn defective_meshes_get_the_documented_two_sided_volume() {
     let cases = 2000;
     let counts: RefCell<HashMap<Defect, usize>> = RefCell::default();
-    let unresolved = Cell::new(0);
+    let snapped = Cell::new((0, 0));
     let scene = testing::defective_mesh().prop_flat_map(|(mesh, defect)| {
         let light = testing::adversarial_light(&mesh);
         (Just(mesh), Just(defect), light, any::<u64>())
@@ -92,10 +97,7 @@ fn defective_meshes_get_the_documented_two_sided_volume() {
             let caster = ShadowCaster::new(&mesh);
             // Sealed T-junctions stay closed; everything else falls back to two-sided casting.
             prop_assert_eq!(caster.is_closed(), defect == Defect::ZeroAreaSeal, "{:?}", defect);
-            if !testing::f32_resolves(&caster, &light) {
-                unresolved.set(unresolved.get() + 1);
-                return Ok(());
-            }
+            count_snapped(&snapped, &caster, &light);
             let points = testing::sample_points(&mesh.bounds(), 12, seed);
             let checked = testing::check_volume(&caster, &light, &VolumeOptions::default(), &points);
             checked.map_err(|e| TestCaseError::fail(format!("{defect:?} {light:?}: {e}")))?;
@@ -104,11 +106,12 @@ fn defective_meshes_get_the_documented_two_sided_volume() {
         })
         .unwrap();
     let counts = counts.into_inner();
+    let (snapped_cases, snapped_faces) = snapped.get();
     println!(
-        "defective: {cases} cases, {} passed {counts:?}, {} not resolved by f32 (skipped)",
+        "defective: {cases} cases, {} passed {counts:?} (none skipped); {snapped_cases} cases with {snapped_faces} faces in-plane by the band",
         counts.values().sum::<usize>(),
-        unresolved.get()
     );
+    assert_eq!(counts.values().sum::<usize>(), cases as usize);
 }
 
 /// A point light 1e7 sizes away casts what the directional light from there casts, everywhere
@@ -215,8 +218,8 @@ mod rasterized {
         println!("offset and gross pixels uncentred (the view transform's rounding): {uncentred:?}");
     }
 
-    /// Rasterized against truth on a sample of unplaced shapes (f32 resolves them), with every
-    /// kind of camera; the counting method is the conservative automatic choice.
+    /// Rasterized against truth on a sample of unplaced shapes, with every kind of camera; the
+    /// counting method is the conservative automatic choice.
     #[test]
     fn a_rasterized_sample_matches_truth() {
         let cases = 80;
@@ -233,9 +236,6 @@ mod rasterized {
         runner(cases)
             .run(&scene, |(mesh, light, (view, place))| {
                 let caster = ShadowCaster::new(&mesh);
-                if !testing::f32_resolves(&caster, &light) {
-                    return Ok(());
-                }
                 let bounds = mesh.bounds();
                 let ground =
                     ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds))

@@ -2,15 +2,16 @@
 //!
 //! Faces are numbered so that cluster `k` is faces `k·CLUSTER_FACES ..` (the caster sorts
 //! them along a Morton curve first). A cluster whose faces provably all face the same way for
-//! a light has no silhouette among its interior edges, so only edges on cluster borders and
-//! inside mixed clusters are tested. The proof is conservative in f64 against the real geometry
-//! of the f32 vertices, so it agrees with the exact per-face decision, and the output equals the
+//! a light, outside the in-plane band (see [`crate::facing`]), has no silhouette among its
+//! interior edges, so only edges on cluster borders and inside mixed clusters are tested. The
+//! proof is conservative in f64 against the real geometry of the f32 vertices, with slack that
+//! covers the band's edge, so it agrees with the per-face decision, and the output equals the
 //! linear scan's, record for record.
 
 use glam::{DVec3, Vec4};
 
 use super::{CastingRule, SilhouetteEdge};
-use crate::facing::{FacePlanes, FaceSet, RangeCull};
+use crate::facing::{BAND_SLACK, FacePlanes, FaceSet, IN_PLANE_BAND, RangeCull, edge_products};
 use crate::light::Light;
 use crate::mesh::Mesh;
 use crate::topology::{Edge, Topology};
@@ -35,6 +36,9 @@ pub struct NormalCone {
     /// cos and sin of the cone's half-angle; `cos_half_angle <= 0` means the cone is useless.
     pub cos_half_angle: f64,
     pub sin_half_angle: f64,
+    /// An upper bound on `max_v |e₁(v)||e₂(v)| / |n|` over the cluster's faces: the band's
+    /// scale `S` of a face is at most this times `|n|` times the light's greatest distance.
+    pub band_factor: f64,
 }
 
 impl NormalCone {
@@ -56,6 +60,12 @@ impl NormalCone {
     /// ulp each (`2u`, so `4uV` over both products), and the two products and their difference by
     /// `γ₂·2V`. The total is under `30uV`; the margin `64u(V + r) + r` covers it, and the radius's
     /// own rounding is inside the `1 + 10⁻¹²` it was widened by.
+    ///
+    /// The band: a face is lit by the rule only when `D = |n|·n̂·(L − a) > β·S`, and
+    /// `S ≤ |n|·band_factor·(V + r)` (every corner is within `V + r` of the light), so the cluster
+    /// is all lit when `n̂·(L − a)` exceeds `β·band_factor·(V + r)` as well; that term is widened
+    /// by `2·BAND_SLACK`, more than the fast path's and the per-face rule's own slack, so that no
+    /// face of a uniform cluster is near the band's edge.
     pub fn facing(&self, light: Vec4) -> ClusterFacing {
         if self.cos_half_angle <= 0.0 {
             return ClusterFacing::Mixed;
@@ -68,7 +78,8 @@ impl NormalCone {
         }
         let (c, s) = (self.axis.dot(v), self.axis.cross(v).length());
         let (ca, sa) = (self.cos_half_angle, self.sin_half_angle);
-        let margin = 64.0 * U * (length + r) + r;
+        let band = IN_PLANE_BAND * (1.0 + 2.0 * BAND_SLACK) * self.band_factor * (length + r);
+        let margin = 64.0 * U * (length + r) + r + band;
         if c * ca - s * sa > margin {
             ClusterFacing::AllLit
         } else if c * ca + s * sa < -margin {
@@ -225,7 +236,7 @@ impl ClusteredEdges {
     }
 
     /// Linear facing: classifies every face into `lit`, then culls by range. Returns how many
-    /// faces needed the exact predicate.
+    /// faces the fast path left to the per-face rule.
     pub(crate) fn classify_linear(
         &self,
         planes: &FacePlanes,
@@ -261,7 +272,7 @@ impl ClusteredEdges {
     /// Cluster-accelerated facing: the same `lit` as [`classify_linear`](Self::classify_linear).
     /// Faces of uniform clusters get their bits without a per-face test; `scratch` records
     /// which clusters are mixed for [`scan_clustered`](Self::scan_clustered). Returns how many
-    /// faces needed the exact predicate.
+    /// faces the fast path left to the per-face rule.
     pub(crate) fn classify_clustered(
         &self,
         planes: &FacePlanes,
@@ -380,14 +391,18 @@ fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
     let (lo, hi) = corners().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
     let center = (lo + hi) * 0.5;
     let radius = corners().map(|p| (p - center).length()).fold(0.0, f64::max) * (1.0 + 1e-12);
-    let useless = NormalCone { center, radius, axis: DVec3::Z, cos_half_angle: -1.0, sin_half_angle: 0.0 };
+    let useless =
+        NormalCone { center, radius, axis: DVec3::Z, cos_half_angle: -1.0, sin_half_angle: 0.0, band_factor: 0.0 };
 
     // Unit normals with their direction error: for a sliver the rounded cross product is
     // imprecise relative to its length, so such faces widen the cone (or disable it). The f64
     // edges of f32 vertices err by u|e| each and the cross product adds γ₂ per component, so
     // |n − N| ≤ 8u|e1||e2| ≤ `error`; with |N| ≥ length − error ≥ 0.999·length, N's direction
     // is within arcsin(error / |N|) < 2·error/length of n's.
+    // The band factor: the edge products over the normal's length, which is within 0.1% of
+    // the exact one here, so doubling covers every rounding.
     let mut normals = Vec::with_capacity(triangles.len());
+    let mut band_factor: f64 = 0.0;
     for t in triangles {
         let [a, b, c] = t.map(|i| positions[i as usize].as_dvec3());
         let (e1, e2) = (b - a, c - a);
@@ -398,6 +413,7 @@ fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
             return useless;
         }
         normals.push((n / length, error / length));
+        band_factor = band_factor.max(2.0 * edge_products([a, b, c]).into_iter().fold(0.0, f64::max) / length);
     }
     let axis = normals.iter().fold(DVec3::ZERO, |s, (n, _)| s + *n).normalize_or_zero();
     if axis == DVec3::ZERO {
@@ -418,5 +434,5 @@ fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
     if half_angle >= std::f64::consts::FRAC_PI_2 {
         return useless;
     }
-    NormalCone { center, radius, axis, cos_half_angle: half_angle.cos(), sin_half_angle: half_angle.sin() }
+    NormalCone { center, radius, axis, cos_half_angle: half_angle.cos(), sin_half_angle: half_angle.sin(), band_factor }
 }

@@ -7,6 +7,7 @@ use glam::{DVec3, Vec3};
 
 use crate::caster::{Casting, CastingRule};
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions, VolumeScratch};
+use crate::facing::IN_PLANE_BAND;
 use crate::light::Light;
 use crate::mesh::Bounds;
 use crate::volume::{Caps, HVertex, VolumeBuffers};
@@ -118,26 +119,54 @@ fn light_scale(light: &Light, u: DVec3, v: DVec3, p: DVec3) -> f64 {
     to_light.length() * (p - v).length() * (u - v).length()
 }
 
-/// Whether f32 output resolves the volume for `light`: the light is exactly in the plane of
-/// each face or clearly off it (relative distance above 2⁻¹⁸). A light within rounding of a
-/// face's plane, but not in it, makes that face cast a prism of near-zero thickness whose far
-/// vertices `v − L` point in nearly opposite directions; rounded to f32, the edges at infinity
-/// between them can take any great circle, and no f32 volume is then reliable near that face.
-pub fn f32_resolves(caster: &ShadowCaster, light: &Light) -> bool {
+/// How the facing rule classifies triangle `a b c` for `light`, written independently of
+/// [`crate::facing`] from its definition: with the exact `side = −orient(L, b, c, a)` (positive
+/// when the light is behind) and `S` the largest product of the light's distance from a corner
+/// and the two edges there (`|l|` for a directional light), the face is in-plane when
+/// `|side| ≤ β·S` ([`IN_PLANE_BAND`]), else back (`1`) or lit (`−1`) by the sign. `None` within
+/// `2⁻³⁰` (relatively) of the band's edge, where the facing code's f64 evaluation may go either
+/// way.
+fn rule_facing(light: &Light, a: DVec3, b: DVec3, c: DVec3) -> Option<i32> {
+    let side = -orient_light(light, b, c, a);
+    let l = light.homogeneous().truncate().as_dvec3();
+    let edges =
+        [(b - a).length() * (c - a).length(), (b - a).length() * (c - b).length(), (c - a).length() * (c - b).length()];
+    let reach = |v: DVec3| if light.is_directional() { l.length() } else { (l - v).length() };
+    let scale = [a, b, c].iter().zip(edges).map(|(&v, e)| reach(v) * e).fold(0.0, f64::max);
+    let band = IN_PLANE_BAND * scale;
+    if (side.abs() - band).abs() <= band * EDGE_OF_BAND {
+        None
+    } else if side.abs() <= band {
+        Some(0)
+    } else {
+        Some(side.signum() as i32)
+    }
+}
+
+/// The relative width about the band's edge within which [`rule_facing`] gives no answer.
+const EDGE_OF_BAND: f64 = 1.0 / (1u64 << 30) as f64;
+
+/// How many faces the facing rule takes as in-plane for `light` although their plane misses it
+/// (the band's doing; faces exactly in a plane with the light are not counted).
+pub fn snapped_faces(caster: &ShadowCaster, light: &Light) -> usize {
     let mesh = caster.mesh();
-    mesh.triangles().iter().all(|t| {
-        let [a, b, c] = t.map(|i| mesh.positions()[i as usize].as_dvec3());
-        let side = orient_light(light, b, c, a);
-        side == 0.0 || side.abs() > SIDE_TOLERANCE * light_scale(light, b, c, a).max(light_scale(light, c, a, b))
-    })
+    mesh.triangles()
+        .iter()
+        .filter(|t| {
+            let [a, b, c] = t.map(|i| mesh.positions()[i as usize].as_dvec3());
+            rule_facing(light, a, b, c) == Some(0) && orient_light(light, b, c, a) != 0.0
+        })
+        .count()
 }
 
 /// The winding number the casting rule gives at `point`: the number of casting faces that the
-/// segment from `point` to the light crosses (a face casts when it is strictly back-facing,
-/// strictly lit, or either, by `casting` resolved for the mesh). Decided with exact
-/// predicates on the mesh alone, independently of the volume code. `None` when `point` lies on
-/// the boundary of a face's shadow prism, where the winding is undefined, or so near a side
-/// plane (relative distance below 2⁻¹⁸) that the f32 rounding of far vertices decides it.
+/// segment from `point` to the light crosses (a face casts when the facing rule of
+/// [`crate::facing`] makes it back-facing, lit, or either, by `casting` resolved for the mesh;
+/// in-plane faces, the light in or within the band of their plane, never cast). Decided with
+/// exact predicates on the mesh alone, independently of the volume code. `None` when `point`
+/// lies on the boundary of a face's shadow prism, where the winding is undefined, so near a
+/// side plane (relative distance below 2⁻¹⁸) that the f32 rounding of far vertices decides it,
+/// or in the prism of a face at the band's very edge.
 pub fn expected_winding(caster: &ShadowCaster, light: &Light, point: Vec3, casting: Casting) -> Option<i32> {
     let casting = casting.resolve(caster.is_closed());
     let mesh = caster.mesh();
@@ -150,12 +179,15 @@ pub fn expected_winding(caster: &ShadowCaster, light: &Light, point: Vec3, casti
         let [a, b, c] = t.map(|i| mesh.positions()[i as usize].as_dvec3());
         // orient(a, b, c, L) = −orient(L, b, c, a): positive when the light is behind the face.
         let side = -orient_light(light, b, c, a);
-        let casts = match casting {
-            CastingRule::LitFaces => side < 0.0,
-            CastingRule::TwoSided => side != 0.0,
-            _ => side > 0.0,
+        let facing = rule_facing(light, a, b, c);
+        let casts = |facing: i32| match casting {
+            CastingRule::LitFaces => facing < 0,
+            CastingRule::TwoSided => facing != 0,
+            _ => facing > 0,
         };
-        if !casts {
+        // At the band's edge the face may cast or not: points in its prism are undecided.
+        let undecided = facing.is_none() && casts(side.signum() as i32);
+        if !undecided && !casts(facing.unwrap_or(0)) {
             continue;
         }
         let beyond = orient(a, b, c, p);
@@ -175,7 +207,11 @@ pub fn expected_winding(caster: &ShadowCaster, light: &Light, point: Vec3, casti
         if !inside && !outside || inside && beyond == 0.0 {
             return None;
         }
-        count += (inside && side * beyond < 0.0) as i32;
+        let crosses = inside && side * beyond < 0.0;
+        if crosses && undecided {
+            return None;
+        }
+        count += crosses as i32;
     }
     Some(count)
 }
