@@ -85,6 +85,23 @@ fn cube_lights_within_and_just_outside_the_band() {
     }
 }
 
+/// The case the stress suite found once it skipped nothing: a light "on a face" of a 3 × 3
+/// torus, rounded to within a few ulps of that face's plane. The face cast a prism of near-zero
+/// thickness whose far vertices pointed in nearly opposite directions, and the volume wound
+/// 0.5 where the segment tests say 1. The band now takes that face as in-plane.
+#[test]
+fn torus_light_within_rounding_of_a_face_plane() {
+    let torus = shapes::torus(1.0, 0.4, 3, 3);
+    let caster = ShadowCaster::new(&torus);
+    let light = Light::point(Vec3::new(0.5, -0.173_205_09, 0.346_410_19)).unwrap();
+    let mut points = testing::sample_points(&torus.bounds(), 64, 3);
+    points.push(Vec3::new(-1.694_603_6, 0.345_071_5, 1.471_058_2));
+    for casting in [Casting::Auto, Casting::TwoSided, Casting::LitFaces] {
+        let options = VolumeOptions { casting, ..VolumeOptions::default() };
+        testing::check_volume(&caster, &light, &options, &points).unwrap_or_else(|e| panic!("{casting:?}: {e}"));
+    }
+}
+
 /// A closed voxel staircase: columns of height 1, 2 and 3, two voxels deep.
 fn staircase() -> Mesh {
     testing::staircase(&[1, 2, 3], 2)

@@ -225,6 +225,8 @@ mod rasterized {
         let cases = 80;
         // Per camera place: cases, and cases with gross mismatches.
         let places: RefCell<HashMap<CameraPlace, (usize, usize)>> = RefCell::default();
+        // Lights the band puts on the surface: cases, and cases with gross mismatches.
+        let on_surface = Cell::new((0usize, 0usize));
         let scene = testing::closed_shape().prop_flat_map(|mesh| {
             let light = testing::adversarial_light(&mesh);
             (Just(mesh), light)
@@ -243,6 +245,20 @@ mod rasterized {
                 // Conservative with the ground in the scene, whether or not the check keeps it.
                 let method = choose_method(&caster, Some(&ground), &light, &view).unwrap();
                 let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);
+                // A light within the band of a face it nearly touches is taken as on the surface
+                // (docs/precision.md); truth takes it as given, on one side: counted, not held
+                // to truth.
+                if testing::light_on_surface_by_the_band(&caster, &light) {
+                    let gross = match figures {
+                        Ok(_) => 0,
+                        Err(testing::VolumeDefect::Gross { figures }) => figures.gross,
+                        Err(testing::VolumeDefect::Verify(VerifyError::NothingCovered)) => 0,
+                        Err(e) => return Err(TestCaseError::fail(format!("{light:?} {method:?}: {e}"))),
+                    };
+                    let (cases, with_gross) = on_surface.get();
+                    on_surface.set((cases + 1, with_gross + (gross > 0) as usize));
+                    return Ok(());
+                }
                 let gross = match figures {
                     // Inside a caster the camera sees faces from behind, where neither the
                     // stencil nor truth defines a shadow: counted, not held to truth.
@@ -264,6 +280,10 @@ mod rasterized {
                 Ok(())
             })
             .unwrap();
-        println!("rasterized: {cases} cases, (cases, with gross) per camera: {:?}", places.into_inner());
+        println!(
+            "rasterized: {cases} cases, (cases, with gross) per camera: {:?}; light on the surface by the band (cases, with gross): {:?}",
+            places.into_inner(),
+            on_surface.get()
+        );
     }
 }

@@ -8,6 +8,7 @@ use glam::{DVec3, Vec3};
 use crate::caster::{Casting, CastingRule};
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions, VolumeScratch};
 use crate::facing::IN_PLANE_BAND;
+use crate::geometry::triangle_distance;
 use crate::light::Light;
 use crate::mesh::Bounds;
 use crate::volume::{Caps, HVertex, VolumeBuffers};
@@ -157,6 +158,31 @@ pub fn snapped_faces(caster: &ShadowCaster, light: &Light) -> usize {
             rule_facing(light, a, b, c) == Some(0) && orient_light(light, b, c, a) != 0.0
         })
         .count()
+}
+
+/// Whether `light` lies in the band of a face whose prism is not thin: the band takes the face
+/// as in-plane although its plane misses the light, and the face is so near the light that its
+/// prism spreads wider than 2⁻¹⁰ rad seen from the light (its plane's distance from the light
+/// above 2⁻¹⁰ of the face's). The volume then treats the light as on the surface there
+/// (`docs/precision.md`), while ray-traced truth takes it exactly as given, on one side: the two
+/// disagree wherever that face hides something from the light. Only a point light within
+/// about 2⁻¹⁸ of a face's size from the face itself does this.
+pub fn light_on_surface_by_the_band(caster: &ShadowCaster, light: &Light) -> bool {
+    if light.is_directional() {
+        return false;
+    }
+    let mesh = caster.mesh();
+    let l = light.homogeneous().truncate().as_dvec3();
+    mesh.triangles().iter().any(|t| {
+        let [a, b, c] = t.map(|i| mesh.positions()[i as usize].as_dvec3());
+        let normal = (b - a).cross(c - a);
+        let side = orient_light(light, b, c, a);
+        if rule_facing(light, a, b, c) != Some(0) || side == 0.0 || normal == DVec3::ZERO {
+            return false;
+        }
+        let plane_distance = (l - a).dot(normal.normalize()).abs();
+        plane_distance > triangle_distance([a, b, c], l) / 1024.0
+    })
 }
 
 /// The winding number the casting rule gives at `point`: the number of casting faces that the

@@ -28,7 +28,7 @@ mod strategies;
 
 pub use checks::{
     VolumeDefect, check_closed, check_triangles, check_vertices, check_volume, check_winding, expected_winding,
-    sample_points, snapped_faces, winding_number,
+    light_on_surface_by_the_band, sample_points, snapped_faces, winding_number,
 };
 #[cfg(feature = "truth")]
 pub use stencil::check_stencil;
