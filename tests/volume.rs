@@ -515,14 +515,16 @@ fn finite_extrusion_errors_are_typed_in_both_layouts() {
     let caster = ShadowCaster::new(&shapes::cuboid(Vec3::ZERO, Vec3::ONE));
     let unranged = Light::point(Vec3::new(0.5, 3.0, 0.5)).unwrap();
     let ranged = unranged.with_range(5.0).unwrap();
-    // Inside, 2^-24 below the top face: no finite far cap of that face clears the range.
+    // Inside, 2^-24 below the top face: no finite far cap of that face could clear the range,
+    // but the in-plane band (2^-18, see `facing`) takes the face as in-plane, so it casts
+    // nothing and the volume builds.
     let touching = Light::point(Vec3::new(0.5, 0.4, 1.0 - f32::EPSILON / 2.0)).unwrap().with_range(5.0).unwrap();
     let finite = VolumeOptions { extrusion: Extrusion::ToRange, ..Default::default() };
     let cpu = |light: &Light| caster.build(light, &finite, &mut VolumeScratch::new(), &mut VolumeBuffers::new());
     let gpu =
         |light: &Light| caster.build_indices(light, &finite, &mut VolumeScratch::new(), &mut VolumeIndexBuffer::new());
     assert_eq!(cpu(&unranged).unwrap_err(), VolumeBuildError::ExtrusionNeedsRange);
-    assert_eq!(cpu(&touching).unwrap_err(), VolumeBuildError::FiniteExtrusionImpossible);
+    cpu(&touching).unwrap();
     cpu(&ranged).unwrap();
     // The GPU layout's far vertices are light-independent and extrude to infinity: it never
     // returns a volume for finite extrusion, whatever the light.
