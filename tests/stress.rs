@@ -263,9 +263,10 @@ mod rasterized {
                     // Inside a caster the camera sees faces from behind, where neither the
                     // stencil nor truth defines a shadow: counted, not held to truth.
                     Err(testing::VolumeDefect::Gross { figures }) if place == CameraPlace::InCaster => figures.gross,
-                    // ... and may see no pixel truth counts as covered at all.
+                    // ... and may see no pixel truth counts as covered at all; so may a near plane
+                    // that cuts away a needle: nothing to compare, no mismatch.
                     Err(testing::VolumeDefect::Verify(VerifyError::NothingCovered))
-                        if place == CameraPlace::InCaster =>
+                        if matches!(place, CameraPlace::InCaster | CameraPlace::NearPlaneCuts) =>
                     {
                         0
                     }
