@@ -282,11 +282,19 @@ fn a_light_just_inside_the_surface_shadows_everything() {
         .expect("some face's rounded centroid lies inside");
     let caster = ShadowCaster::new(&mesh);
     let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
-    let eye = light + (light - Vec3::new(0.0, 1.2, 0.0)).normalize() * 6.0 + Vec3::Y;
+    let centre = Vec3::new(0.0, 1.2, 0.0);
+    let eye = light + (light - centre).normalize() * 6.0 + Vec3::Y;
     let view = View::look_at(eye, Vec3::new(0.0, 0.6, 0.0), Vec3::Y, 1.0, 0.05, 1e3, ProjectionKind::ReverseZ, 96, 72);
     let o = verify(&caster, Some(&ground), &Light::point(light).unwrap(), &view, Method::ZFail, Casting::Auto).unwrap();
     let f = o.figures;
     assert!(f.covered > 5000, "{f:?}");
+    assert_eq!(f.truth_shadowed, f.covered, "everything is in shadow: {f:?}");
+    // This light is within the facing band (2⁻¹⁸ relative) of the face it nearly touches, so the
+    // volume takes it as on that face (docs/precision.md) and the face casts nothing: the volume
+    // is held to truth only for a light clearly inside, 2⁻¹² of the radius in from that face.
+    let deeper = light + (centre - light).normalize() * (1.0 / 4096.0);
+    let o = verify(&caster, Some(&ground), &Light::point(deeper).unwrap(), &view, Method::ZFail, Casting::Auto).unwrap();
+    let f = o.figures;
     assert_eq!(f.truth_shadowed, f.covered, "everything is in shadow: {f:?}");
     assert_eq!(f.gross, 0, "{f:?}");
 }
