@@ -293,7 +293,8 @@ fn a_light_just_inside_the_surface_shadows_everything() {
     // volume takes it as on that face (docs/precision.md) and the face casts nothing: the volume
     // is held to truth only for a light clearly inside, 2⁻¹² of the radius in from that face.
     let deeper = light + (centre - light).normalize() * (1.0 / 4096.0);
-    let o = verify(&caster, Some(&ground), &Light::point(deeper).unwrap(), &view, Method::ZFail, Casting::Auto).unwrap();
+    let o =
+        verify(&caster, Some(&ground), &Light::point(deeper).unwrap(), &view, Method::ZFail, Casting::Auto).unwrap();
     let f = o.figures;
     assert_eq!(f.truth_shadowed, f.covered, "everything is in shadow: {f:?}");
     assert_eq!(f.gross, 0, "{f:?}");
