@@ -15,8 +15,8 @@ use crate::silhouette::clusters::{CLUSTER_FACES, ClusterFacing, ClusterScratch, 
 use crate::topology::{EdgeCounts, Topology};
 pub use crate::volume::{Caps, Extrusion};
 use crate::volume::{
-    CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, FarCapScratch, GpuNumbering, VertexMap, VolumeBuffers,
-    VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
+    CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, FarCapScratch, GpuNumbering, IndexSink, VertexMap,
+    VolumeBuffers, VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
     finite_reach_f64,
 };
 
@@ -181,6 +181,10 @@ pub enum VolumeBuildError {
         "the GPU layout's extrusion v - L overflows f32 at vertex {vertex}, so a shader would output infinity; use the CPU layout (ShadowCaster::build), which rescales it exactly"
     )]
     GpuExtrusionOverflow { vertex: u32 },
+    /// The sink given to [`ShadowCaster::build_indices_into`] has no room for the volume's
+    /// `needed` indices; nothing was written.
+    #[error("the index sink has no room for the volume's {needed} indices")]
+    IndexSinkFull { needed: usize },
 }
 
 /// Per-stage wall times of one build, when [`VolumeOptions::timings`] asks for them.
@@ -486,7 +490,8 @@ impl ShadowCaster {
             far_cap.compact.then_some(&scratch.cap_triangles[..]),
             &mut numbering,
             &mut out.indices,
-        );
+        )
+        .map_err(|needed| VolumeBuildError::IndexSinkFull { needed })?;
         out.ranges = ranges;
         let far_cap = far_cap.settled(compact_used);
         let overflow = numbering.overflow.map(|vertex| VolumeBuildError::FiniteFarVertexOverflow { vertex });
@@ -513,14 +518,36 @@ impl ShadowCaster {
         scratch: &mut VolumeScratch,
         out: &mut VolumeIndexBuffer,
     ) -> Result<VolumeStats, VolumeBuildError> {
+        out.indices.clear();
+        out.ranges = VolumeRanges::default();
+        let (stats, ranges) = self.build_indices_into(light, options, scratch, &mut out.indices)?;
+        out.ranges = ranges;
+        Ok(stats)
+    }
+
+    /// Builds the per-light indices of the GPU layout straight into `sink`, after what it
+    /// already holds: a mapped GPU index buffer through [`SliceSink`](crate::volume::SliceSink),
+    /// say, or several casters' volumes one after another in one buffer. Returns the stats and
+    /// the volume's ranges, counted from where it starts (`sink.len()` before the call).
+    ///
+    /// The rules of [`build_indices`](Self::build_indices) apply. The volume is sized before
+    /// anything is written: a sink without room for all of it gets nothing and
+    /// [`VolumeBuildError::IndexSinkFull`]. On any error the sink is left as it was.
+    pub fn build_indices_into<S: IndexSink>(
+        &self,
+        light: &Light,
+        options: &VolumeOptions,
+        scratch: &mut VolumeScratch,
+        sink: &mut S,
+    ) -> Result<(VolumeStats, VolumeRanges), VolumeBuildError> {
         if options.extrusion == Extrusion::ToRange {
             return Err(VolumeBuildError::FiniteExtrusionNeedsCpuLayout);
         }
         self.check_vertex_count()?;
         let pass = self.silhouette(light, options, scratch)?;
-        out.indices.clear();
         let far_cap = self.plan_far_cap(light, options, pass.casting, scratch);
         let mut numbering = GpuNumbering { vertex_count: self.mesh.positions().len() as u32 };
+        let start = sink.len();
         let (ranges, compact_used) = emit(
             &self.mesh,
             &scratch.silhouette,
@@ -530,18 +557,18 @@ impl ShadowCaster {
             light.is_directional(),
             far_cap.compact.then_some(&scratch.cap_triangles[..]),
             &mut numbering,
-            &mut out.indices,
-        );
-        out.ranges = ranges;
+            sink,
+        )
+        .map_err(|needed| VolumeBuildError::IndexSinkFull { needed })?;
         let far_cap = far_cap.settled(compact_used);
-        let overflow =
-            self.shader_overflow(light, &out.indices).map(|vertex| VolumeBuildError::GpuExtrusionOverflow { vertex });
-        if let Some(error) = overflow.or(check_index_count(out.indices.len()).err()) {
-            out.indices.clear();
-            out.ranges = VolumeRanges::default();
+        let overflow = self
+            .shader_overflow(light, &sink.written()[start..])
+            .map(|vertex| VolumeBuildError::GpuExtrusionOverflow { vertex });
+        if let Some(error) = overflow.or(check_index_count(sink.len() - start).err()) {
+            sink.truncate(start);
             return Err(error);
         }
-        Ok(pass.stats(&scratch.silhouette, out.ranges, far_cap))
+        Ok((pass.stats(&scratch.silhouette, ranges, far_cap), ranges))
     }
 
     /// Decides the far cap, and builds the compact one into `scratch.cap_triangles`.

@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 
-use super::{HVertex, VolumeRanges};
+use super::{HVertex, IndexSink, VolumeRanges};
 use crate::facing::FaceSet;
 use crate::light::Light;
 use crate::mesh::Mesh;
@@ -134,10 +134,39 @@ pub(crate) fn emit<N: VertexNumbering>(
     directional: bool,
     compact_far_cap: Option<&[[u32; 3]]>,
     numbering: &mut N,
-    indices: &mut Vec<u32>,
-) -> (VolumeRanges, bool) {
+    indices: &mut impl IndexSink,
+) -> Result<(VolumeRanges, bool), usize> {
     let positions = mesh.positions();
     let start = indices.len();
+    // The whole volume is sized first, so a fixed sink either takes all of it or nothing.
+    let per_edge = if directional { 3 } else { 6 };
+    let sides: usize = silhouette.iter().map(|e| per_edge * e.multiplicity.unsigned_abs() as usize).sum();
+    let triangles = mesh.triangles();
+    let casting_mask = |w: usize, word: u64| {
+        let valid = if (w + 1) * 64 <= triangles.len() { u64::MAX } else { (1u64 << (triangles.len() % 64)) - 1 };
+        valid
+            & !lit.in_plane_words()[w]
+            & match casting {
+                CastingRule::LitFaces => word,
+                CastingRule::TwoSided => u64::MAX,
+                _ => !word,
+            }
+    };
+    let count: usize = if caps == Caps::ZFail {
+        lit.words().iter().enumerate().map(|(w, &word)| casting_mask(w, word).count_ones() as usize).sum()
+    } else {
+        0
+    };
+    let compact_far_cap = compact_far_cap.filter(|cap| cap.len() < count.max(1));
+    let far_len = match compact_far_cap {
+        _ if directional || caps != Caps::ZFail => 0,
+        Some(cap) => 3 * cap.len(),
+        None => 3 * count,
+    };
+    let total = sides + far_len + 3 * count;
+    if !indices.reserve(total) {
+        return Err(total);
+    }
     for (k, edge) in silhouette.iter().enumerate() {
         if let Some(ahead) = silhouette.get(k + LOOKAHEAD) {
             numbering.warm(ahead.v[0]);
@@ -164,32 +193,10 @@ pub(crate) fn emit<N: VertexNumbering>(
     if caps == Caps::ZFail {
         // One pass over the casting faces, by whole bitset words: back faces are the clear bits,
         // lit faces the set bits, two-sided casting takes every face with its own sign; in-plane
-        // faces never cast. Both caps are sized up front from the popcount and filled together.
-        let triangles = mesh.triangles();
-        let casting_mask = |w: usize, word: u64| {
-            let valid = if (w + 1) * 64 <= triangles.len() { u64::MAX } else { (1u64 << (triangles.len() % 64)) - 1 };
-            valid
-                & !lit.in_plane_words()[w]
-                & match casting {
-                    CastingRule::LitFaces => word,
-                    CastingRule::TwoSided => u64::MAX,
-                    _ => !word,
-                }
-        };
-        let count: usize =
-            lit.words().iter().enumerate().map(|(w, &word)| casting_mask(w, word).count_ones() as usize).sum();
-        let far_start = indices.len();
-        let compact_far_cap = compact_far_cap.filter(|cap| cap.len() < count.max(1));
+        // faces never cast. Both caps were sized up front from the popcount and fill together.
         compact_used = compact_far_cap.is_some() && !directional;
         let full_far_cap = !directional && compact_far_cap.is_none();
-        let far_len = match compact_far_cap {
-            _ if directional => 0,
-            Some(cap) => 3 * cap.len(),
-            None => 3 * count,
-        };
-        let near_start = far_start + far_len;
-        indices.resize(near_start + 3 * count, 0);
-        let (far, near) = indices[far_start..].split_at_mut(far_len);
+        let (far, near) = indices.grow(far_len + 3 * count).split_at_mut(far_len);
         if let (Some(cap), false) = (compact_far_cap, directional) {
             for (slot, triangle) in far.chunks_exact_mut(3).zip(cap) {
                 slot.copy_from_slice(&triangle.map(|v| numbering.far(v)));
@@ -210,7 +217,8 @@ pub(crate) fn emit<N: VertexNumbering>(
         far_cap_indices: far_cap_indices as u32,
         near_cap_indices: near_cap_indices as u32,
     };
-    (ranges, compact_used)
+    debug_assert_eq!(indices.len() - start, total);
+    Ok((ranges, compact_used))
 }
 
 /// The faces of a word of 64 that are swept as back faces (near cap as is, far cap reversed),
