@@ -330,12 +330,14 @@ fn degenerate_light_volumes_match_llvmpipe_and_truth() {
 /// same rule as the fixtures: no gross mask difference, and differences only at depth ties
 /// (at most 0.1% elsewhere, each explained by an edge). Deterministic: one seed.
 ///
-/// Open findings (z-fail only; not yet explained, so listed rather than hidden: the test fails
-/// when any other scene differs, and when one of these is fixed):
-/// - case 19, sample 9: a tetrahedron, camera in the volume, depth clamp (1,380 gross px);
-/// - case 49, sample 24: a light in a face's plane, near plane cutting the volume, depth clamp
-///   (1,033 gross px, all near edges or ties);
-/// - case 59, sample 29: camera inside the caster, a light 2e7 away (2,790 gross px).
+/// Open finding (z-fail; listed rather than hidden: the test fails when any other scene
+/// differs, and when this one is fixed):
+/// - case 59, sample 29: camera inside the caster (documented behaviour: no method is right
+///   there), a light 2e7 away (2,790 gross px).
+///
+/// Cases 19 (a tetrahedron, camera in the volume, depth clamp: 1,380 gross px) and 49 (a light
+/// within rounding of a face's plane, near plane cutting the volume: 1,033) differed before the
+/// facing band (`facing::IN_PLANE_BAND`); with it they agree.
 #[cfg(feature = "proptest")]
 #[test]
 fn stress_sample_matches_llvmpipe() {
@@ -381,7 +383,7 @@ fn stress_sample_matches_llvmpipe() {
     }
     eprintln!("stress sample: {} scenes; cameras {places:?}; {lit} with some shadow", cases.len());
     assert!(lit * 4 >= cases.len(), "most sampled scenes show no shadow ({lit} of {})", cases.len());
-    compare_cases_showing("stress sample", &cases, 0.0, &[19, 49, 59]);
+    compare_cases_showing("stress sample", &cases, 0.0, &[59]);
 }
 
 /// The scenes above are what `verify` draws: the same stencil from the crate's own passes.
