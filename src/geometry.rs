@@ -105,3 +105,20 @@ pub(crate) fn triangle_distance(p: [DVec3; 3], q: DVec3) -> f64 {
     let (v, w) = (vb / denominator, vc / denominator);
     (q - (a + ab * v + ac * w)).length()
 }
+
+/// A point projected to a plane for spade's triangulations, keeping its mesh vertex id (spade
+/// merges duplicate positions, so triangles are read back by id).
+#[cfg(any(feature = "repair", feature = "compact-caps"))]
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ProjectedVertex {
+    pub position: spade::Point2<f64>,
+    pub id: u32,
+}
+
+#[cfg(any(feature = "repair", feature = "compact-caps"))]
+impl spade::HasPosition for ProjectedVertex {
+    type Scalar = f64;
+    fn position(&self) -> spade::Point2<f64> {
+        self.position
+    }
+}

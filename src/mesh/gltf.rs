@@ -56,12 +56,15 @@ pub use scene::{
 /// Reads a `.gltf` or `.glb` file; external buffers are resolved next to it.
 pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh, MeshError> {
     let path = path.as_ref();
-    let bytes = super::load::read_file(path)?;
-    let dir = match path.parent() {
+    parse_gltf(&super::load::read_file(path)?, Some(buffer_dir(path)), path)
+}
+
+/// Where a glTF file's external buffers are resolved: its own directory.
+pub(super) fn buffer_dir(path: &Path) -> &Path {
+    match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
-    };
-    parse_gltf(&bytes, Some(dir), path)
+    }
 }
 
 /// Parses glTF JSON or GLB bytes (told apart by the `glTF` magic). External buffer files are

@@ -426,23 +426,12 @@ pub(crate) fn direction_of_points(light: Vec3, points: impl Iterator<Item = Vec3
 #[cfg(feature = "compact-caps")]
 mod triangulate {
     use spade::handles::{FixedVertexHandle, OUTER_FACE};
-    use spade::{ConstrainedDelaunayTriangulation, HasPosition, Point2, Triangulation};
+    use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 
     use super::FarCapFallback;
 
-    /// A projected silhouette vertex, keeping its mesh vertex id (spade merges duplicates).
-    #[derive(Clone, Copy, Debug)]
-    struct CapVertex {
-        position: Point2<f64>,
-        id: u32,
-    }
-
-    impl HasPosition for CapVertex {
-        type Scalar = f64;
-        fn position(&self) -> Point2<f64> {
-            self.position
-        }
-    }
+    /// A projected silhouette vertex, keeping its mesh vertex id.
+    use crate::geometry::ProjectedVertex as CapVertex;
 
     /// The constrained Delaunay triangulation of the silhouette (mesh vertices `ids`, projected
     /// to `points`, by slot; `edges` between slots), each triangle with the orientation and as

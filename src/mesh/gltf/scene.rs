@@ -116,12 +116,7 @@ impl GltfCamera {
 /// Reads a `.gltf` or `.glb` file as a scene; external buffers are resolved next to it.
 pub fn load_gltf_scene(path: impl AsRef<Path>) -> Result<GltfScene, MeshError> {
     let path = path.as_ref();
-    let bytes = crate::mesh::load::read_file(path)?;
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    parse_gltf_scene(&bytes, Some(dir), path)
+    parse_gltf_scene(&crate::mesh::load::read_file(path)?, Some(super::buffer_dir(path)), path)
 }
 
 /// Parses glTF JSON or GLB bytes as a scene, with the same checks and budget as

@@ -16,7 +16,7 @@
 //! The fill adds no vertices: a loop of n vertices gets n − 2 triangles.
 
 use spade::handles::FixedVertexHandle;
-use spade::{ConstrainedDelaunayTriangulation, HasPosition, Point2, Triangulation};
+use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 
 use super::{EdgeTable, Mesh, edge_key};
 use glam::DVec3;
@@ -184,19 +184,8 @@ fn boundary_loops(table: &EdgeTable, triangles: &[[u32; 3]], vertex_count: usize
     loops
 }
 
-/// A loop vertex on the projection plane, with its id in the mesh (spade merges duplicates).
-#[derive(Clone, Copy, Debug)]
-struct LoopVertex {
-    position: Point2<f64>,
-    id: u32,
-}
-
-impl HasPosition for LoopVertex {
-    type Scalar = f64;
-    fn position(&self) -> Point2<f64> {
-        self.position
-    }
-}
+/// A loop vertex on the projection plane, with its id in the mesh.
+use crate::geometry::ProjectedVertex as LoopVertex;
 
 /// The n − 2 triangles filling a loop, counter-clockwise seen from the side its Newell normal
 /// points to (which continues the surface's winding).
