@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let start = Instant::now();
     let mesh = weld::weld(&shapes::large_torus(200_000), weld::Weld::Exact)?.mesh;
     let caster = ShadowCaster::new(&mesh);
-    let gpu_vertices = caster.extrusion_vertices(); // uploaded once; the shader extrudes
+    let gpu_vertices = caster.to_extrusion_vertices(); // uploaded once; the shader extrudes
     println!(
         "prepared {} triangles in {:.1} ms ({} shared GPU vertices)",
         mesh.triangles().len(),

@@ -369,9 +369,21 @@ impl ShadowCaster {
         self.topology.is_closed()
     }
 
-    /// The light-independent vertices of the GPU layout, in caster vertex order (see
-    /// [`mesh`](Self::mesh)).
-    pub fn extrusion_vertices(&self) -> ExtrusionVertices {
+    /// Builds a new buffer of the light-independent vertices of the GPU layout, in caster vertex
+    /// order (see [`mesh`](Self::mesh)). It allocates `2N` vertices on every call; to refill a
+    /// buffer you keep, use [`write_extrusion_vertices`](Self::write_extrusion_vertices).
+    ///
+    /// ```
+    /// use shadow_volume::{ShadowCaster, glam::Vec3, mesh::shapes};
+    ///
+    /// let caster = ShadowCaster::new(&shapes::cuboid(Vec3::ZERO, Vec3::ONE));
+    /// let built = caster.to_extrusion_vertices();
+    /// let mut kept = Vec::new();
+    /// caster.write_extrusion_vertices(&mut kept);
+    /// assert_eq!(built.vertices(), &kept[..]);
+    /// assert_eq!(kept.len(), 2 * caster.mesh().positions().len());
+    /// ```
+    pub fn to_extrusion_vertices(&self) -> ExtrusionVertices {
         ExtrusionVertices::new(&self.mesh)
     }
 

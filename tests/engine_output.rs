@@ -48,7 +48,7 @@ fn extrusion_vertices_are_written_into_the_callers_buffer() {
         assert_eq!(out[i], p.extend(1.0).to_array());
         assert_eq!(out[n + i], p.extend(0.0).to_array());
     }
-    assert_eq!(out, caster.extrusion_vertices().vertices());
+    assert_eq!(out, caster.to_extrusion_vertices().vertices());
     // Rewriting reuses the storage.
     let storage = out.as_ptr();
     caster.write_extrusion_vertices(&mut out);

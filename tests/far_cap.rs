@@ -59,7 +59,7 @@ fn check(caster: &ShadowCaster, light: &Light, view: &View, casting: Casting) ->
             (s.far_cap, s.far_cap_fallback, s.far_cap_triangles)
         );
         assert_eq!(gpu.ranges(), volume.ranges(), "the layouts agree part by part");
-        let shared = caster.extrusion_vertices();
+        let shared = caster.to_extrusion_vertices();
         let shaded: Vec<HVertex> = (0..shared.vertices().len() as u32).map(|i| shared.shade(i, light)).collect();
         images.push(stencil(caster, view, |fb| {
             draw_volume(fb, view, &shaded, &gpu.indices()[gpu.ranges().zfail()], Method::ZFail).unwrap();

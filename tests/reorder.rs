@@ -123,7 +123,7 @@ fn scrambled_numbering_gives_the_same_volume_triangles_by_position() {
 fn the_gpu_layout_indexes_the_casters_numbering() {
     let mesh = scrambled(&elephant(), 7);
     let caster = ShadowCaster::new(&mesh);
-    let extrusion = caster.extrusion_vertices();
+    let extrusion = caster.to_extrusion_vertices();
     assert_eq!(extrusion.vertices().len(), 2 * caster.mesh().positions().len());
     for (j, p) in caster.mesh().positions().iter().enumerate() {
         assert_eq!(extrusion.vertices()[j], [p.x, p.y, p.z, 1.0]);

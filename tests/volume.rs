@@ -164,7 +164,7 @@ proptest! {
         let mut gpu = VolumeIndexBuffer::new();
         caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
         prop_assert_eq!(cpu.ranges(), gpu.ranges());
-        let shared = caster.extrusion_vertices();
+        let shared = caster.to_extrusion_vertices();
         let gpu_triangles: Vec<[HVertex; 3]> = gpu.indices().chunks_exact(3).map(|t| [0, 1, 2].map(|k| shared.shade(t[k], &light))).collect();
         let cpu_triangles: Vec<[HVertex; 3]> = cpu.triangles(cpu.ranges().zfail()).collect();
         prop_assert_eq!(cpu_triangles, gpu_triangles);

@@ -5,7 +5,7 @@
 //!
 //! Volumes come in two layouts, both drawn as they are:
 //! - [`Volume::GpuExtruded`]: the light-independent 2N vertices of
-//!   `ShadowCaster::extrusion_vertices` (w = 1 copies, then w = 0 copies) and per-light indices
+//!   `ShadowCaster::write_extrusion_vertices` (w = 1 copies, then w = 0 copies) and per-light indices
 //!   from `ShadowCaster::build_indices`; the vertex shader extrudes.
 //! - [`Volume::Extruded`]: vertices already extruded on the CPU (`VolumeBuffers`, or a `.svol`
 //!   entry's zero-copy views).
@@ -583,7 +583,7 @@ impl ShadowScene {
             .map_err(|e| GpuError(format!("the ground: {e}")))?;
         let merged = Mesh::merge(&[caster.mesh().clone(), ground]).map_err(|e| GpuError(format!("the scene: {e}")))?;
         let indices = merged.triangles().iter().flatten().copied().collect();
-        let extrusion = caster.extrusion_vertices();
+        let extrusion = caster.to_extrusion_vertices();
         Ok(ShadowScene { positions: merged.positions().to_vec(), indices, caster, extrusion })
     }
 
