@@ -250,9 +250,6 @@ fn fill_caps<N: VertexNumbering, const FULL_FAR_CAP: bool>(
         while mask != 0 {
             let bit = mask.trailing_zeros() as usize;
             mask &= mask - 1;
-            if let Some(ahead) = triangles.get(w * 64 + bit + LOOKAHEAD) {
-                ahead.iter().for_each(|&v| numbering.warm(v));
-            }
             let [a, b, c] = faces[bit];
             let [(na, fa), (nb, fb), (nc, fc)] = [a, b, c].map(|v| numbering.pair(v));
             let back = back >> bit & 1 == 1;
