@@ -42,7 +42,7 @@ fn broad_phase(c: &mut Criterion) {
     let mut medians = Vec::new();
     for side in [32usize, 100, 317] {
         let scene = grid(side);
-        let light = scene.light(shadow_volume::scene::LightId(0)).unwrap().clone();
+        let light = *scene.light(shadow_volume::scene::LightId(0)).unwrap();
         let n = scene.instance_count();
         let (mut with, mut without) = (FramePlan::new(), FramePlan::new());
         scene.plan(&camera, Skips::ALL, &mut with).unwrap();

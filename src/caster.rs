@@ -638,7 +638,7 @@ impl ShadowCaster {
     }
 
     /// Builds one volume per light in parallel (rayon), into `outputs` (resized to the light
-    /// count; each buffer's storage reused), with one [`VolumeScratch`] per worker thread from
+    /// count; each buffer's storage reused), with one [`VolumeScratch`] per run of lights from
     /// `pool`. Returns each light's result, in light order, from storage in `pool`. Keep `pool`
     /// and `outputs` across frames: once warm, a rebuild allocates nothing.
     ///
@@ -667,29 +667,38 @@ impl ShadowCaster {
     ) -> &'pool [Result<VolumeStats, VolumeBuildError>] {
         use rayon::prelude::*;
         outputs.resize_with(lights.len(), VolumeBuffers::new);
-        let VolumeScratchPool { per_thread, results } = pool;
-        per_thread.resize_with(rayon::current_num_threads(), Default::default);
+        let VolumeScratchPool { per_chunk, results } = pool;
         results.resize_with(lights.len(), || Ok(VolumeStats::default()));
-        let per_thread = &per_thread[..];
-        lights.par_iter().zip(outputs.par_iter_mut()).zip(results.par_iter_mut()).for_each(|((light, out), result)| {
-            // Each worker takes its own scratch, so the lock is never contended; a call from
-            // outside this pool's workers (none in practice) gets fresh scratch.
-            let slot = rayon::current_thread_index().and_then(|k| per_thread.get(k)).and_then(|m| m.try_lock().ok());
-            *result = match slot {
-                Some(mut scratch) => self.build(light, options, &mut scratch, out),
-                None => self.build(light, options, &mut VolumeScratch::new(), out),
-            };
-        });
+        if lights.is_empty() {
+            return results;
+        }
+        // Fixed runs of lights, each with its own scratch: the same light always meets the same
+        // scratch, so after one frame with these lights no scratch grows again (a scratch per
+        // worker thread would meet whichever lights work stealing hands it, and could grow on
+        // any later frame). Four runs per thread keep the work balanced.
+        let runs = (4 * rayon::current_num_threads()).min(lights.len());
+        let run_length = lights.len().div_ceil(runs);
+        per_chunk.resize_with(lights.len().div_ceil(run_length), VolumeScratch::new);
+        lights
+            .par_chunks(run_length)
+            .zip(outputs.par_chunks_mut(run_length))
+            .zip(results.par_chunks_mut(run_length))
+            .zip(per_chunk.par_iter_mut())
+            .for_each(|(((lights, outs), results), scratch)| {
+                for ((light, out), result) in lights.iter().zip(outs).zip(results) {
+                    *result = self.build(light, options, scratch, out);
+                }
+            });
         results
     }
 }
 
-/// Scratch for [`ShadowCaster::build_many`]: a [`VolumeScratch`] per worker thread and the
+/// Scratch for [`ShadowCaster::build_many`]: a [`VolumeScratch`] per run of lights and the
 /// per-light results, kept by the caller across frames so that a warm rebuild allocates nothing.
 #[cfg(feature = "parallel")]
 #[derive(Debug, Default)]
 pub struct VolumeScratchPool {
-    per_thread: Vec<std::sync::Mutex<VolumeScratch>>,
+    per_chunk: Vec<VolumeScratch>,
     results: Vec<Result<VolumeStats, VolumeBuildError>>,
 }
 

@@ -43,22 +43,32 @@ fn warm_build_many_allocates_nothing() {
         .collect();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     let (mut scratch, mut outputs): (VolumeScratchPool, Vec<VolumeBuffers>) = (VolumeScratchPool::new(), Vec::new());
-    for (k, options) in [VolumeOptions::zfail(), VolumeOptions::zpass(), VolumeOptions::two_sided()].iter().enumerate()
-    {
+    let frames = |scratch: &mut VolumeScratchPool, outputs: &mut Vec<VolumeBuffers>, options: &VolumeOptions| {
         // The frame loop: the same lights every frame, so the buffers stop growing after one.
-        let counts: Vec<usize> = pool.install(|| {
+        pool.install(|| {
             (0..4)
                 .map(|_| {
                     let before = ALLOCATIONS.load(Ordering::SeqCst);
-                    let results = caster.build_many(&lights, options, &mut scratch, &mut outputs);
+                    let results = caster.build_many(&lights, options, scratch, outputs);
                     assert!(results.iter().all(|r| r.is_ok()));
                     ALLOCATIONS.load(Ordering::SeqCst) - before
                 })
-                .collect()
-        });
+                .collect::<Vec<usize>>()
+        })
+    };
+    let all_options = [VolumeOptions::zfail(), VolumeOptions::zpass(), VolumeOptions::two_sided()];
+    // A first pass warms rayon too: its threads make some state of their own lazily (two
+    // allocations, once per process, on whichever early frame a worker first steals work).
+    for (k, options) in all_options.iter().enumerate() {
+        let counts = frames(&mut scratch, &mut outputs, options);
         if k == 0 {
             assert!(counts[0] > 0, "the cold build allocates (so the counter counts): {counts:?}");
         }
+    }
+    for options in &all_options {
+        let (mut scratch, mut outputs) = (VolumeScratchPool::new(), Vec::new());
+        let counts = frames(&mut scratch, &mut outputs, options);
+        assert!(counts[0] > 0, "a new pool allocates on its first frame: {counts:?}");
         assert_eq!(&counts[1..], &[0, 0, 0], "warm builds allocated ({options:?}): {counts:?}");
     }
 }

@@ -251,7 +251,8 @@ fn fill_caps<N: VertexNumbering, const FULL_FAR_CAP: bool>(
             let bit = mask.trailing_zeros() as usize;
             mask &= mask - 1;
             let [a, b, c] = faces[bit];
-            let [(na, fa), (nb, fb), (nc, fc)] = [a, b, c].map(|v| numbering.pair(v));
+            // Three calls, not `[a, b, c].map(..)`, which does not inline.
+            let ((na, fa), (nb, fb), (nc, fc)) = (numbering.pair(a), numbering.pair(b), numbering.pair(c));
             let back = back >> bit & 1 == 1;
             let (near_second, near_third) = if back { (nc, nb) } else { (nb, nc) };
             if let Some(slot) = near_slots.next() {
@@ -317,30 +318,37 @@ pub(crate) struct CpuNumbering<'a> {
 }
 
 impl CpuNumbering<'_> {
-    #[inline]
+    /// The vertex's output slot; most lookups hit, so only the hit is inlined.
+    #[inline(always)]
     fn slot(&mut self, vertex: u32) -> u32 {
+        let entry = self.map.entries[vertex as usize];
+        if entry[0] == self.map.generation { entry[1] } else { self.first_use(vertex) }
+    }
+
+    /// Makes the near (and far) copies of a vertex seen for the first time.
+    #[inline(never)]
+    fn first_use(&mut self, vertex: u32) -> u32 {
         let v = vertex as usize;
-        let generation = self.map.generation;
-        let entry = &mut self.map.entries[v];
-        if entry[0] != generation {
-            *entry = [generation, self.vertices.len() as u32];
-            let p = self.positions[v];
-            self.vertices.push(p.extend(1.0).to_array());
-            if self.apex.is_none() {
-                let far = match self.finite_reach {
-                    Some(reach) => {
-                        let far = far_vertex_f64(p, self.light.homogeneous().truncate(), reach);
-                        if !far.iter().all(|c| c.is_finite()) {
-                            self.overflow.get_or_insert(vertex);
-                        }
-                        far
+        let slot = self.vertices.len() as u32;
+        self.map.entries[v] = [self.map.generation, slot];
+        let p = self.positions[v];
+        let near = p.extend(1.0).to_array();
+        if self.apex.is_some() {
+            self.vertices.push(near);
+        } else {
+            let far = match self.finite_reach {
+                Some(reach) => {
+                    let far = far_vertex_f64(p, self.light.homogeneous().truncate(), reach);
+                    if !far.iter().all(|c| c.is_finite()) {
+                        self.overflow.get_or_insert(vertex);
                     }
-                    None => self.light.extrude(p).to_array(),
-                };
-                self.vertices.push(far);
-            }
+                    far
+                }
+                None => self.light.extrude(p).to_array(),
+            };
+            self.vertices.extend_from_slice(&[near, far]);
         }
-        self.map.entries[v][1]
+        slot
     }
 }
 
