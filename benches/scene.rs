@@ -58,7 +58,10 @@ fn scene() -> (Scene, Mesh) {
     let spot = SceneLight::spot(Vec3::new(4.0, 8.0, -4.0), Vec3::new(-0.2, -1.0, 0.1), 0.5).unwrap();
     scene.add_light(spot.with_range(16.0).unwrap());
     scene.add_light(SceneLight::directional(Vec3::new(0.4, -1.0, 0.3)).unwrap());
-    (scene, ground_quad(Vec3::ZERO, 60.0, -0.01).unwrap())
+    let ground = ground_quad(Vec3::ZERO, 60.0, -0.01).unwrap();
+    // The ground and the instances receive every shadow: volumes are clamped to them.
+    scene.set_receiver_bounds(Some(ground.bounds())).unwrap();
+    (scene, ground)
 }
 
 /// From high above the scene down among the instances, through their shadows.

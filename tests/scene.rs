@@ -47,7 +47,10 @@ fn scene(options: VolumeOptions) -> (Scene, Mesh) {
     let spot = SceneLight::spot(Vec3::new(1.1, 7.0, 0.3), Vec3::new(0.1, -1.0, -0.2), 0.45).unwrap();
     scene.add_light(spot.with_range(12.0).unwrap());
     scene.add_light(SceneLight::directional(Vec3::new(0.35, -1.0, 0.25)).unwrap());
-    (scene, ground_quad(Vec3::ZERO, 40.0, -0.01).unwrap())
+    let ground = ground_quad(Vec3::ZERO, 40.0, -0.01).unwrap();
+    // The ground and the instances receive every shadow, so plans clamp volumes to them.
+    scene.set_receiver_bounds(Some(ground.bounds())).unwrap();
+    (scene, ground)
 }
 
 fn view(eye: Vec3, target: Vec3, kind: ProjectionKind) -> View {
@@ -143,6 +146,33 @@ fn camera_path_through_volumes_keeps_every_mask() {
     }
     assert!(zpass > 0, "some draws are z-pass");
     assert!(all < none, "the skips save fill: {all} vs {none} fragments");
+}
+
+/// Declaring where the receivers are clamps volumes to them: the masks stay those of the
+/// unclamped plan, with less fill, and a caster whose clamped shadow is off screen is culled.
+#[test]
+fn receiver_bounds_clamp_volumes_and_keep_every_mask() {
+    let (clamped, ground) = scene(VolumeOptions::default());
+    let (mut unclamped, _) = scene(VolumeOptions::default());
+    unclamped.set_receiver_bounds(None).unwrap();
+    let mut plan = FramePlan::new();
+    let (mut with, mut without, mut culled_with, mut culled_without) = (0, 0, 0, 0);
+    for (i, eye) in [Vec3::new(-7.0, 6.0, 8.0), Vec3::new(3.0, 2.5, 6.0), Vec3::new(0.2, 9.0, 0.3)].iter().enumerate() {
+        let kind = [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp][i];
+        let view = view(*eye, Vec3::new(0.5, 0.0, -1.0), kind);
+        let mut check = SceneCheck::new(&clamped, Some(&ground), &view).unwrap();
+        let a = check.render(&clamped, Skips::ALL, &mut plan).unwrap();
+        let b = check.render(&unclamped, Skips::ALL, &mut FramePlan::new()).unwrap();
+        for (light, (a, b)) in a.lights.iter().zip(&b.lights).enumerate() {
+            let differ = check.differences_in_reach(light, &a.mask, &b.mask);
+            assert_eq!(differ, 0, "eye {eye}, light {light}: clamping changed {differ} pixels");
+            culled_with += a.counts.culled();
+            culled_without += b.counts.culled();
+        }
+        (with, without) = (with + a.volume_fragments(), without + b.volume_fragments());
+    }
+    assert!(with < without, "clamping saves fill: {with} vs {without} fragments");
+    assert!(culled_with > culled_without, "clamped shadows off screen are culled: {culled_with} vs {culled_without}");
 }
 
 #[test]

@@ -133,11 +133,13 @@ pub fn in_reach(light: &SceneLight, bounds: &Bounds) -> bool {
 }
 
 /// The instance's shadow volume, bounded: points and directions to infinity whose hull holds
-/// every point of it that the light reaches. `None` when no bound short of everything is known
-/// (a light without range inside the bounds).
+/// every point of it that the light reaches and that lies in `receivers` (when given: outside
+/// every receiver a volume darkens nothing). `None` when no bound short of everything is known
+/// (a light without range inside the bounds, and no receiver box that ends the sweep).
 pub(crate) fn volume_hull(
     light: &SceneLight,
     instance: &Instance,
+    receivers: Option<&Bounds>,
     points: &mut Vec<DVec3>,
     directions: &mut Vec<DVec3>,
 ) -> bool {
@@ -146,24 +148,37 @@ pub(crate) fn volume_hull(
     let h = light.light().homogeneous().as_dvec4();
     points.extend_from_slice(&instance.corners);
     if h.w == 0.0 {
-        directions.push(-h.truncate());
+        // The volume lies in the sweep of the box along d; past `t` it has left the receivers.
+        let d = -h.truncate();
+        match receivers.and_then(|r| sweep_exit(r, |k, side| side_travel_directional(d, &instance.bounds, k, side))) {
+            Some(t) => points.extend(instance.corners.iter().map(|&c| c + d * t)),
+            None => directions.push(d),
+        }
         return true;
     }
     let l = h.truncate();
     let distance = distance_to_bounds(l, &instance.bounds);
-    match light.light().range().map(f64::from) {
-        // Every lit volume point is L + s (b − L) with s >= 1 and |s (b − L)| <= r, so
-        // s <= r / distance: the corners scaled about L by that hold it.
-        Some(r) if distance > 1e-6 * r => {
-            let s = (r / distance) * (1.0 + SLACK);
-            for i in 0..8 {
-                let c = instance.corners[i];
-                points.push(l + (c - l) * s);
-            }
+    // Every volume point is L + s (b − L) for a box point b and s >= 1, which lies on the
+    // segment from b to L + s_max (b − L) for s <= s_max: the corners scaled about L by s_max
+    // hold the part with s <= s_max.
+    let from_receivers = receivers
+        .filter(|_| distance > 0.0)
+        .and_then(|r| sweep_exit(r, |k, side| side_travel_point(l, &instance.bounds, k, side)))
+        .map(|t| 1.0 + t);
+    // With a range r, |s (b − L)| <= r gives s <= r / distance.
+    let from_range = light.light().range().map(f64::from).filter(|&r| distance > 1e-6 * r).map(|r| r / distance);
+    let scale = match (from_receivers, from_range) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    };
+    match (scale, light.light().range().map(f64::from)) {
+        (Some(s), _) => {
+            let s = s * (1.0 + SLACK);
+            points.extend(instance.corners.iter().map(|&c| l + (c - l) * s));
             true
         }
         // The light is in (or on) the box: the range sphere's box holds what it lights.
-        Some(r) => {
+        (None, Some(r)) => {
             let r = r * (1.0 + SLACK);
             for i in 0..8 {
                 let sign = DVec3::new(
@@ -175,14 +190,66 @@ pub(crate) fn volume_hull(
             }
             true
         }
-        None if distance > 0.0 => {
+        (None, None) if distance > 0.0 => {
             directions.extend(instance.corners.iter().map(|&c| c - l));
             true
         }
-        None => false,
+        (None, None) => false,
     }
 }
 
+/// Which end of an interval, and which face of the receiver box it must pass.
+#[derive(Clone, Copy)]
+enum Side {
+    /// The interval's low end moving up past the receivers' max.
+    Up,
+    /// The interval's high end moving down past the receivers' min.
+    Down,
+}
+
+/// For a box swept along `d`: on axis `k`, the given end's position at `t = 0` and its rate,
+/// if it moves that way.
+fn side_travel_directional(d: DVec3, bounds: &Bounds, k: usize, side: Side) -> Option<(f64, f64)> {
+    match side {
+        Side::Up if d[k] > 0.0 => Some((f64::from(bounds.min[k]), d[k])),
+        Side::Down if d[k] < 0.0 => Some((f64::from(bounds.max[k]), d[k])),
+        _ => None,
+    }
+}
+
+/// For a box scaled about `l` by `1 + t`: on axis `k`, the given end's position at `t = 0` and
+/// its rate (its offset from `l`), if the box lies wholly on that side of `l`.
+fn side_travel_point(l: DVec3, bounds: &Bounds, k: usize, side: Side) -> Option<(f64, f64)> {
+    let (lo, hi) = (f64::from(bounds.min[k]) - l[k], f64::from(bounds.max[k]) - l[k]);
+    match side {
+        Side::Up if lo > 0.0 => Some((l[k] + lo, lo)),
+        Side::Down if hi < 0.0 => Some((l[k] + hi, hi)),
+        _ => None,
+    }
+}
+
+/// The least sweep parameter `t >= 0` past which the swept box lies wholly outside
+/// `receivers` on some axis (so it meets no receiver again): `travel(k, side)` gives the
+/// moving end's position at `t = 0` and its rate. `None` if no axis separates it for good.
+fn sweep_exit(receivers: &Bounds, travel: impl Fn(usize, Side) -> Option<(f64, f64)>) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    for k in 0..3 {
+        for side in [Side::Up, Side::Down] {
+            let Some((start, rate)) = travel(k, side) else { continue };
+            let target = match side {
+                Side::Up => f64::from(receivers.max[k]),
+                Side::Down => f64::from(receivers.min[k]),
+            };
+            let t = ((target - start) / rate).max(0.0);
+            // Relative slack against rounding in the draw, and an absolute one for tiny scenes.
+            let t = t * (1.0 + SLACK) + SLACK;
+            if t.is_finite() {
+                best = Some(best.map_or(t, |b: f64| b.min(t)));
+            }
+        }
+    }
+    best
+}
 /// A BVH over instance bounds (obvhs), rebuilt when instances change.
 #[derive(Default)]
 pub(crate) struct BroadPhase {

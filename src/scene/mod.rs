@@ -92,6 +92,8 @@ pub enum SceneError {
     ObjectLightOutOfRange { instance: u32, light: u32 },
     #[error("the volume of instance {instance} for light {light}: {error}")]
     Volume { instance: u32, light: u32, error: VolumeBuildError },
+    #[error("receiver bounds must be finite with min <= max")]
+    InvalidReceiverBounds,
 }
 
 /// A caster added to a [`Scene`]; instances refer to it.
@@ -390,6 +392,9 @@ pub struct Scene {
     /// The version of the last change to any instance (the broad phase rebuilds then).
     instances_version: u64,
     options_version: u64,
+    /// Where every surface that receives shadows lies, if the caller said (see
+    /// [`Scene::set_receiver_bounds`]).
+    receivers: Option<Bounds>,
 }
 
 impl Default for Scene {
@@ -416,6 +421,7 @@ impl Scene {
             version: 0,
             instances_version: 0,
             options_version: 0,
+            receivers: None,
         }
     }
 
@@ -485,6 +491,45 @@ impl Scene {
         let entry = self.lights.get_mut(id.0 as usize).ok_or(SceneError::UnknownLight(id.0))?;
         *entry = SceneLightEntry { light, version };
         Ok(())
+    }
+
+    /// Declares that every surface that receives shadows (a ground, walls, the level) lies inside
+    /// `bounds`; the instances always count as receivers too. Plans then clamp each volume's
+    /// hull to these bounds together with the instances' ones, as culled-and-clamped shadow
+    /// volumes do: a shadow beyond every receiver darkens nothing, so casters whose clamped
+    /// shadow misses the view are culled, and scissor rectangles and depth bounds shrink to the
+    /// clamped hull. `None` (the default) makes no such promise: volumes reach to infinity.
+    ///
+    /// ```
+    /// use shadow_volume::glam::Vec3;
+    /// use shadow_volume::mesh::Bounds;
+    /// use shadow_volume::scene::Scene;
+    ///
+    /// let mut scene = Scene::new();
+    /// let ground = Bounds { min: Vec3::new(-50.0, -0.1, -50.0), max: Vec3::new(50.0, 0.0, 50.0) };
+    /// scene.set_receiver_bounds(Some(ground))?;
+    /// assert_eq!(scene.receiver_bounds(), Some(ground));
+    /// assert!(scene.set_receiver_bounds(Some(Bounds { min: Vec3::ONE, max: Vec3::ZERO })).is_err());
+    /// # Ok::<(), shadow_volume::scene::SceneError>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`SceneError::InvalidReceiverBounds`] for non-finite bounds or `min > max` on an axis.
+    pub fn set_receiver_bounds(&mut self, bounds: Option<Bounds>) -> Result<(), SceneError> {
+        if let Some(b) = bounds
+            && !(b.min.is_finite() && b.max.is_finite() && b.min.cmple(b.max).all())
+        {
+            return Err(SceneError::InvalidReceiverBounds);
+        }
+        self.receivers = bounds;
+        // Clamped hulls change what is culled and drawn, not the volumes themselves.
+        self.instances_version = self.bump();
+        Ok(())
+    }
+
+    /// The bounds given to [`set_receiver_bounds`](Self::set_receiver_bounds).
+    pub fn receiver_bounds(&self) -> Option<Bounds> {
+        self.receivers
     }
 
     /// Changes the volume options of every instance (all volumes are rebuilt).

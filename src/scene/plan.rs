@@ -13,6 +13,7 @@ use super::scissor::{DepthInterval, ScreenRect, hull_bounds, sphere_bounds};
 use super::{Camera, Instance, InstanceId, LightId, Scene, SceneError, SceneLight, Skips, light_h};
 use crate::caster::{VolumeOptions, VolumeScratch, VolumeStats};
 use crate::light::Light;
+use crate::mesh::Bounds;
 use crate::volume::{Caps, FarCap, VolumeBuffers};
 
 /// What a plan (or one light of it) drew and skipped.
@@ -126,6 +127,9 @@ pub struct FramePlan {
     directions: Vec<DVec3>,
     broad: BroadPhase,
     totals: PlanCounts,
+    /// The receiver box volumes are clamped to (the declared receivers and every instance), and
+    /// the scene and instances version it was made for.
+    receivers: Option<((u64, u64), Bounds)>,
 }
 
 impl FramePlan {
@@ -175,6 +179,18 @@ impl FramePlan {
             self.layout = layout;
         }
         let frustum = Frustum::new(camera);
+        let key = (scene.id, scene.instances_version);
+        match scene.receivers {
+            Some(declared) if self.receivers.is_none_or(|(built_for, _)| built_for != key) => {
+                let union = scene
+                    .instances
+                    .iter()
+                    .fold(declared, |b, i| Bounds { min: b.min.min(i.bounds.min), max: b.max.max(i.bounds.max) });
+                self.receivers = Some((key, union));
+            }
+            Some(_) => {}
+            None => self.receivers = None,
+        }
         if skips.culling {
             self.broad.update((scene.id, scene.instances_version), &scene.instances);
         }
@@ -232,7 +248,8 @@ impl FramePlan {
                 plan.counts.culled_out_of_reach += 1;
                 continue;
             }
-            let bounded = volume_hull(light, instance, &mut self.points, &mut self.directions);
+            let receivers = self.receivers.as_ref().map(|(_, bounds)| bounds);
+            let bounded = volume_hull(light, instance, receivers, &mut self.points, &mut self.directions);
             if skips.culling && bounded && !frustum.may_meet_hull(&self.points, &self.directions) {
                 plan.counts.culled_off_screen += 1;
                 continue;
