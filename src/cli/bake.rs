@@ -34,82 +34,85 @@ mod shard;
 use shard::{ShardArg, Source};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
-enum CapsArg {
+pub(super) enum CapsArg {
     Zfail,
     Zpass,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
-enum FarCapArg {
+pub(super) enum FarCapArg {
     Compact,
     Full,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
-enum SilhouetteArg {
+pub(super) enum SilhouetteArg {
     Linear,
     Clustered,
 }
 
 #[derive(Debug, Args)]
 pub struct BakeArgs {
-    /// The mesh file (.obj, .gltf, .glb or .off). A glTF scene bakes as one mesh: every node of
-    /// the default scene, with its transform.
-    mesh: PathBuf,
+    /// The mesh file (.obj, .gltf, .glb or .off). With --light or --lights, a glTF scene bakes
+    /// as one mesh: every node of the default scene, with its transform. Without them, a .gltf
+    /// or .glb with KHR_lights_punctual lights bakes as a scene: one entry per mesh node and
+    /// light (nodes in depth-first order, then lights in file order), each the node's mesh in
+    /// its own space with the light brought there (M⁻¹·L; draw it with the node's transform).
+    pub(super) mesh: PathBuf,
     /// A light: `point:X,Y,Z`, or `dir:X,Y,Z` for the direction the light travels. Repeatable.
-    #[arg(long = "light", value_parser = parse_light, required_unless_present = "lights_file")]
-    lights: Vec<Light>,
+    #[arg(long = "light", value_parser = parse_light)]
+    pub(super) lights: Vec<Light>,
     /// A lights file (.json or .toml): a list of `{kind = "point"|"dir", position|direction =
     /// [x, y, z], range = r}`. Its lights come after any --light ones.
     #[arg(long = "lights", value_name = "FILE")]
-    lights_file: Option<PathBuf>,
+    pub(super) lights_file: Option<PathBuf>,
     /// A range for every point light that has none of its own: volumes then extrude only as far
     /// as the light reaches.
     #[arg(long)]
-    range: Option<f32>,
+    pub(super) range: Option<f32>,
     /// zfail (sides and caps, right wherever the camera is) or zpass (sides only).
     #[arg(long, value_enum, default_value = "zfail")]
-    caps: CapsArg,
+    pub(super) caps: CapsArg,
     /// z-fail far caps of point lights: compact (the silhouette triangulated, where that is
     /// exact) or full (one triangle per casting face).
     #[arg(long, value_enum, default_value = "compact")]
-    far_cap: FarCapArg,
+    pub(super) far_cap: FarCapArg,
     /// Every face casts: for open meshes, leaves, single-sided walls, scans with holes.
     #[arg(long)]
-    two_sided: bool,
+    pub(super) two_sided: bool,
     /// Silhouette method (default: whichever is faster for the mesh).
     #[arg(long, value_enum)]
-    silhouette: Option<SilhouetteArg>,
+    pub(super) silhouette: Option<SilhouetteArg>,
     /// Position welding: `exact`, `off`, or a tolerance relative to the bounding-box diagonal.
     #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
-    weld: Weld,
+    pub(super) weld: Weld,
     #[command(flatten)]
-    repair: super::RepairArgs,
+    pub(super) repair: super::RepairArgs,
     /// Write the bake as a `.svol` file (atomically): one entry per light.
     #[arg(short = 'o', long = "output", value_name = "OUT.svol")]
-    output: Option<PathBuf>,
+    pub(super) output: Option<PathBuf>,
     /// Write a GLB copy for glTF viewers, vertices at infinity brought to a finite distance.
     #[arg(long, value_name = "OUT.glb")]
-    glb: Option<PathBuf>,
+    pub(super) glb: Option<PathBuf>,
     /// Write the volumes as Wavefront OBJ with homogeneous `v x y z w` lines.
     #[arg(long)]
-    obj: Option<PathBuf>,
+    pub(super) obj: Option<PathBuf>,
     /// Bake only shard I of N: the I-th of N contiguous blocks of the lights (`merge` of the
     /// shards in order gives the unsharded bake). `auto` takes I and N from a Slurm job array;
     /// `auto/N` takes I from a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX`) or a Slurm array.
     /// Output paths may hold `{shard}`, replaced by I. See docs/cluster.md.
     #[arg(long, value_name = "I/N|auto|auto/N")]
-    shard: Option<ShardArg>,
+    pub(super) shard: Option<ShardArg>,
     /// Worker threads (default: `RAYON_NUM_THREADS` if set, else one per core). `--threads 1`
     /// gives single-thread per-light timings.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
-    threads: Option<u16>,
+    pub(super) threads: Option<u16>,
     /// No progress bar, warnings or summary (errors still go to stderr; --json still prints).
     #[arg(long, short = 'q')]
-    quiet: bool,
+    pub(super) quiet: bool,
     /// Print one JSON object.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
 }
 
 pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
@@ -125,6 +128,15 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
 }
 
 fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
+    if let Some(exit) = super::scene::bake(&args)? {
+        return Ok(exit);
+    }
+    if args.lights.is_empty() && args.lights_file.is_none() {
+        return Err(CliError(format!(
+            "{}: give --light or --lights (a .gltf or .glb with KHR_lights_punctual lights bakes its own)",
+            args.mesh.display()
+        )));
+    }
     let shard = args.shard.map(|s| s.resolve(|name| std::env::var(name).ok())).transpose()?;
     // Every task of a job array runs the same command line: one -o path would be overwritten.
     let shared_output = matches!(shard, Some((s, Source::Kubernetes | Source::Slurm)) if s.count > 1)
@@ -176,20 +188,10 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
     }
     let options = VolumeOptions {
         casting,
-        caps: match args.caps {
-            CapsArg::Zfail => Caps::ZFail,
-            CapsArg::Zpass => Caps::ZPass,
-        },
+        caps: caps_option(args.caps),
         extrusion: Extrusion::Infinite,
-        far_cap: match args.far_cap {
-            FarCapArg::Compact => FarCap::Compact,
-            FarCapArg::Full => FarCap::Full,
-        },
-        silhouette: match args.silhouette {
-            None => SilhouetteMethod::Auto,
-            Some(SilhouetteArg::Linear) => SilhouetteMethod::Linear,
-            Some(SilhouetteArg::Clustered) => SilhouetteMethod::Clustered,
-        },
+        far_cap: far_cap_option(args.far_cap),
+        silhouette: silhouette_option(args.silhouette),
         // Both the summary and --json report per-light stage times.
         timings: args.json || !args.quiet,
         ..Default::default()
@@ -354,15 +356,37 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
+pub(super) fn caps_option(arg: CapsArg) -> Caps {
+    match arg {
+        CapsArg::Zfail => Caps::ZFail,
+        CapsArg::Zpass => Caps::ZPass,
+    }
+}
+
+pub(super) fn far_cap_option(arg: FarCapArg) -> FarCap {
+    match arg {
+        FarCapArg::Compact => FarCap::Compact,
+        FarCapArg::Full => FarCap::Full,
+    }
+}
+
+pub(super) fn silhouette_option(arg: Option<SilhouetteArg>) -> SilhouetteMethod {
+    match arg {
+        None => SilhouetteMethod::Auto,
+        Some(SilhouetteArg::Linear) => SilhouetteMethod::Linear,
+        Some(SilhouetteArg::Clustered) => SilhouetteMethod::Clustered,
+    }
+}
+
 /// Ranged lights extrude to their range; the others to infinity.
-fn extrusion_for(light: &Light) -> Extrusion {
+pub(super) fn extrusion_for(light: &Light) -> Extrusion {
     if light.range().is_some() { Extrusion::ToRange } else { Extrusion::Infinite }
 }
 
 /// Bakes the lights in order, in batches of one light per thread built in parallel, and hands
 /// each volume to `sink` (in light order) before the next batch reuses its buffers. Returns each
 /// light's statistics; `fail` turns a failed build (position in `lights`) into the error.
-fn bake_lights(
+pub(super) fn bake_lights(
     caster: &ShadowCaster,
     lights: &[Light],
     options: VolumeOptions,

@@ -23,6 +23,7 @@ mod demo;
 mod inspect;
 mod merge;
 mod repair;
+mod scene;
 mod verify;
 
 use std::fmt;

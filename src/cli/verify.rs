@@ -1,6 +1,7 @@
 //! `shadow-volume verify <MESH> [--light ...]... [--camera ...] [--size WxH] [--method ...]
 //! [--projection ...] [--far F] [--range R] [--finite-extrusion] [--two-sided] [--no-ground]
-//! [--png OUT] [--stencil-out FILE] [--json] [--max-gross N]`
+//! [--png OUT] [--stencil-out FILE] [--json] [--max-gross N]`, and for glTF scenes
+//! `[--skip all|none|LIST] [--ground Y] [--reach-out FILE]` (see [`super::scene`]).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -12,7 +13,7 @@ use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::weld::Weld;
-use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind};
+use shadow_volume::verify::compare::{Figures, Method, PixelClass, ProjectionKind};
 use shadow_volume::verify::raster::{MAX_DIMENSION, MAX_PIXELS};
 use shadow_volume::verify::run::{VerifyOutcome, choose_method, default_light, verify_with};
 use shadow_volume::volume::Extrusion;
@@ -79,6 +80,13 @@ pub(super) fn parse_camera(text: &str) -> Result<CameraArg, String> {
     Ok(camera)
 }
 
+fn parse_finite(text: &str) -> Result<f32, String> {
+    match text.parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("{text:?} is not a finite number")),
+    }
+}
+
 fn parse_positive(text: &str) -> Result<f32, String> {
     match text.parse::<f32>() {
         Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
@@ -101,56 +109,74 @@ pub(super) fn parse_size(text: &str) -> Result<(u32, u32), String> {
 
 #[derive(Debug, Args)]
 pub struct VerifyArgs {
-    /// The mesh file (.obj, .gltf, .glb or .off).
-    mesh: PathBuf,
+    /// The mesh file (.obj, .gltf, .glb or .off). A .gltf or .glb with KHR_lights_punctual
+    /// lights and no --light is verified as a scene (so is one with --skip or --ground): every
+    /// mesh node casts and receives, nodes sharing a mesh share one caster, each light of the
+    /// file gets its own mask, and the camera is the file's first (else framed). Otherwise the
+    /// file is one mesh, its nodes merged.
+    pub(super) mesh: PathBuf,
     /// `point:X,Y,Z` or `dir:X,Y,Z`; repeat for several lights, each verified and reported in
     /// turn (one line, or one JSON object a line). Default: a point light above the mesh.
     #[arg(long, value_parser = parse_light)]
-    light: Vec<Light>,
+    pub(super) light: Vec<Light>,
     /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds).
     #[arg(long, value_parser = parse_camera)]
-    camera: Option<CameraArg>,
+    pub(super) camera: Option<CameraArg>,
     #[arg(long, default_value = "512x384", value_parser = parse_size)]
-    size: (u32, u32),
+    pub(super) size: (u32, u32),
     /// `auto` takes z-pass only when no near-plane point can be in a shadow volume (the eye and
     /// near-plane corners see the light, and no caster triangle touches the hull of the near
     /// rectangle and the light), z-fail otherwise.
     #[arg(long, value_enum, default_value = "auto")]
-    method: MethodArg,
-    #[arg(long, value_enum, default_value = "reverse-z")]
-    projection: ProjectionArg,
+    pub(super) method: MethodArg,
+    /// Default: reverse-z; for a scene camera with `zfar`, depth-clamp at its far plane.
+    #[arg(long, value_enum)]
+    pub(super) projection: Option<ProjectionArg>,
     /// Far-plane distance of the finite projections (default: 1000 × the mesh radius).
     #[arg(long, value_parser = parse_positive)]
-    far: Option<f32>,
+    pub(super) far: Option<f32>,
     /// Give the (point) light this range.
     #[arg(long, value_parser = parse_positive)]
-    range: Option<f32>,
+    pub(super) range: Option<f32>,
     /// Extrude volumes to `FINITE_REACH` × the light's range (w = 1) instead of infinity: the
     /// lecture's attenuated-light remedy for the far plane. Needs `--range`.
     #[arg(long)]
-    finite_extrusion: bool,
+    pub(super) finite_extrusion: bool,
     #[arg(long)]
-    two_sided: bool,
+    pub(super) two_sided: bool,
     /// No ground plane under the mesh.
     #[arg(long)]
-    no_ground: bool,
+    pub(super) no_ground: bool,
     /// Write the shaded scene and a diff image (leaks red, false shadows blue) side by side.
     /// With several lights, light `i` goes to `OUT` with `-i` before the extension.
     #[arg(long)]
-    png: Option<PathBuf>,
+    pub(super) png: Option<PathBuf>,
     /// Write the final stencil buffer: W×H bytes, row 0 at the top (named per light as `--png`).
+    /// For a scene, one file of K×W×H bytes, lights in file order: 1 where the pixel is in
+    /// shadow as verify compares it (stencil non-zero, or facing away from the light), else 0.
     #[arg(long)]
-    stencil_out: Option<PathBuf>,
+    pub(super) stencil_out: Option<PathBuf>,
+    /// Scene: write K×W×H bytes, 1 where the pixel is covered and within the light's reach
+    /// (range sphere and spot cone), where verify compares the mask with truth.
     #[arg(long)]
-    json: bool,
+    pub(super) reach_out: Option<PathBuf>,
+    /// Scene: which savings the frame plan makes: `all` (default), `none` (the baseline: every
+    /// caster, every light, z-fail, full caps), or a comma list of culling,method,scissor,caps.
+    #[arg(long, value_parser = super::scene::parse_skips, value_name = "all|none|LIST")]
+    pub(super) skip: Option<shadow_volume::scene::Skips>,
+    /// Scene: add a ground quad at height Y under the scene (none by default).
+    #[arg(long, value_name = "Y", allow_negative_numbers = true, value_parser = parse_finite)]
+    pub(super) ground: Option<f32>,
+    #[arg(long)]
+    pub(super) json: bool,
     /// Exit 1 when proven gross mismatches exceed N, or when the refinement budget ran out
     /// before it could show that they do not.
     #[arg(long)]
-    max_gross: Option<usize>,
+    pub(super) max_gross: Option<usize>,
     #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
-    weld: Weld,
+    pub(super) weld: Weld,
     #[command(flatten)]
-    repair: super::RepairArgs,
+    pub(super) repair: super::RepairArgs,
 }
 
 /// The name clap accepts for `value`: what the JSON report prints, so it reads back as a flag.
@@ -160,7 +186,7 @@ fn flag_value(value: impl ValueEnum) -> String {
 
 /// `path` for the light at `index` of `count`: as given for one light, with `-{index}` before
 /// the extension for several.
-fn per_light_path(path: &Path, index: usize, count: usize) -> PathBuf {
+pub(super) fn per_light_path(path: &Path, index: usize, count: usize) -> PathBuf {
     if count == 1 {
         return path.to_path_buf();
     }
@@ -173,6 +199,9 @@ fn per_light_path(path: &Path, index: usize, count: usize) -> PathBuf {
 }
 
 pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
+    if let Some(exit) = super::scene::verify(&args)? {
+        return Ok(exit);
+    }
     let loaded = super::load_and_prepare(&args.mesh, args.weld, args.repair)?;
     let caster = ShadowCaster::new(&loaded.mesh);
     let bounds = loaded.mesh.bounds();
@@ -190,7 +219,8 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             .collect::<Result<Vec<_>, _>>()?,
         None => lights,
     };
-    let kind = match args.projection {
+    let projection = args.projection.unwrap_or(ProjectionArg::ReverseZ);
+    let kind = match projection {
         ProjectionArg::ReverseZ => ProjectionKind::ReverseZ,
         ProjectionArg::GlInfinite => ProjectionKind::GlInfinite,
         ProjectionArg::DepthClamp => ProjectionKind::DepthClamp,
@@ -233,14 +263,9 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
                 "method": if method == Method::ZPass { "zpass" } else { "zfail" },
                 "method_requested": flag_value(args.method),
                 "extrusion": if args.finite_extrusion { "to-range" } else { "infinite" },
-                "projection_kind": flag_value(args.projection),
+                "projection_kind": flag_value(projection),
                 "casting": format!("{:?}", outcome.stats.casting),
-                "figures": {
-                    "covered": f.covered, "truth_shadowed": f.truth_shadowed, "shadowed": f.shadowed,
-                    "false_shadow": f.false_shadow, "leak": f.leak, "gross": f.gross,
-                    "gross_upper_bound": f.gross_upper_bound, "truth_corrected": f.truth_corrected,
-                    "false_shadow_percent": f.false_shadow_percent(), "leak_percent": f.leak_percent(),
-                },
+                "figures": figures_json(&f),
                 "timings_ms": {
                     "depth_pass": milliseconds(outcome.timings.depth_pass),
                     "volume_pass": milliseconds(outcome.timings.volume_pass),
@@ -268,6 +293,16 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         }
     }
     Ok(exit)
+}
+
+/// The figures of a check, as the JSON reports spell them.
+pub(super) fn figures_json(f: &Figures) -> serde_json::Value {
+    json!({
+        "covered": f.covered, "truth_shadowed": f.truth_shadowed, "shadowed": f.shadowed,
+        "false_shadow": f.false_shadow, "leak": f.leak, "gross": f.gross,
+        "gross_upper_bound": f.gross_upper_bound, "truth_corrected": f.truth_corrected,
+        "false_shadow_percent": f.false_shadow_percent(), "leak_percent": f.leak_percent(),
+    })
 }
 
 /// A light as `--light` spells it (`point:X,Y,Z` or `dir:X,Y,Z`), with its range if any.

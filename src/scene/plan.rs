@@ -70,6 +70,8 @@ pub struct LightPlan {
     pub counts: PlanCounts,
     /// Time spent building its volumes this frame.
     pub build_time: Duration,
+    /// Time spent planning it this frame, its builds included.
+    pub plan_time: Duration,
     draws: Range<usize>,
 }
 
@@ -179,7 +181,9 @@ impl FramePlan {
             self.broad.update((scene.id, scene.instances_version), &scene.instances);
         }
         for index in 0..lights {
-            let plan = self.plan_light(scene, camera, &frustum, skips, index)?;
+            let start = Instant::now();
+            let mut plan = self.plan_light(scene, camera, &frustum, skips, index)?;
+            plan.plan_time = start.elapsed();
             self.totals.add(&plan.counts);
             self.lights.push(plan);
         }
@@ -314,6 +318,18 @@ fn intersect_depths(a: Option<DepthInterval>, b: Option<DepthInterval>) -> Optio
     match (a, b) {
         (Some(a), Some(b)) => Some(a.intersect(&b).unwrap_or(b)),
         (a, b) => a.or(b),
+    }
+}
+
+impl Scene {
+    /// Light `light` in instance `instance`'s object space, as the plan builds that instance's
+    /// volume (and as a bake of it records the light): `M⁻¹·L`, a range grown so that the
+    /// object-space sphere holds the world sphere's image. A spot light is its point light.
+    pub fn object_space_light(&self, instance: InstanceId, light: LightId) -> Result<Light, SceneError> {
+        let entry = self.instances.get(instance.0 as usize).ok_or(SceneError::UnknownInstance(instance.0))?;
+        let scene_light = self.light(light).ok_or(SceneError::UnknownLight(light.0))?;
+        object_space_light(scene_light, entry)
+            .ok_or(SceneError::ObjectLightOutOfRange { instance: instance.0, light: light.0 })
     }
 }
 

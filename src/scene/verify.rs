@@ -64,6 +64,9 @@ pub enum SceneCheckError {
 /// Wall times of one light's part of a frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct LightTimings {
+    /// Planning it, its builds included (the frame's plan spends a little more, outside
+    /// any light: the broad phase's update).
+    pub plan: Duration,
     /// Building its volumes (within the plan).
     pub build: Duration,
     /// Drawing them into the stencil.
@@ -225,7 +228,7 @@ impl SceneCheck {
                 counts: light_plan.counts,
                 scissor: light_plan.scissor,
                 depth_bounds: light_plan.depth_bounds,
-                timings: LightTimings { build: light_plan.build_time, volume_pass },
+                timings: LightTimings { plan: light_plan.plan_time, build: light_plan.build_time, volume_pass },
             });
         }
         Ok(SceneRender { lights, plan_time })

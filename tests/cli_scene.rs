@@ -1,0 +1,451 @@
+//! `verify SCENE` and `bake SCENE` on glTF scenes written here at run time (not fixtures): two
+//! meshes, one placed by several nodes, a mirrored node, a point light with a range, a spot, a
+//! sun and a camera.
+#![cfg(feature = "cli")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::{Value, json};
+use shadow_volume::bake::svol::{SvolFile, mesh_hash};
+use shadow_volume::glam::{Mat4, Quat, Vec3};
+use shadow_volume::mesh::shapes;
+use shadow_volume::mesh::weld::{Weld, weld};
+
+const W: usize = 96;
+const H: usize = 64;
+const SIZE: &str = "96x64";
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shadow-volume")).args(args).output().expect("the binary runs")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = run(args);
+    assert_eq!(out.status.code(), Some(0), "{args:?}: {}", stderr(&out));
+    out
+}
+
+fn json_of(out: &Output) -> Value {
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+fn look_at(eye: Vec3, target: Vec3, up: Vec3) -> Mat4 {
+    shadow_volume::glam::camera::rh::view::look_at_mat4(eye, target, up)
+}
+
+fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// A mesh node: mesh index, translation, rotation (x, y, z, w) and scale.
+struct Node {
+    mesh: usize,
+    at: Vec3,
+    rotation: Quat,
+    scale: Vec3,
+}
+
+fn node(mesh: usize, at: Vec3) -> Node {
+    Node { mesh, at, rotation: Quat::IDENTITY, scale: Vec3::ONE }
+}
+
+/// What goes into a scene file.
+struct SceneSpec {
+    nodes: Vec<Node>,
+    /// `KHR_lights_punctual` light definitions and the node placing each: (light, translation,
+    /// rotation).
+    lights: Vec<(Value, Vec3, Quat)>,
+    /// Eye and target of the one camera, if any.
+    camera: Option<(Vec3, Vec3)>,
+}
+
+/// Turns −Z (how lights and cameras look) towards `direction`.
+fn looking(direction: Vec3) -> Quat {
+    Quat::from_rotation_arc(Vec3::NEG_Z, direction.normalize())
+}
+
+/// The scene the tests share: a cube placed by three nodes (one far out of the point light's
+/// range), an icosphere placed plain and mirrored, on a ground slab, with a
+/// ranged point light, a spot and a sun, and a camera above and beside.
+fn standard() -> SceneSpec {
+    let nodes = vec![
+        node(0, Vec3::new(0.0, 0.5, 0.0)),
+        Node { rotation: Quat::from_rotation_y(0.6), ..node(0, Vec3::new(2.4, 0.5, -1.2)) },
+        node(0, Vec3::new(40.0, 0.5, 0.0)),
+        node(1, Vec3::new(-2.0, 0.7, 0.8)),
+        // Mirrored, over the first cube: their shadows overlap, where a mirrored volume drawn
+        // with the plain winding would cancel the cube's.
+        Node {
+            scale: Vec3::new(-0.7, 0.5, 0.8),
+            rotation: Quat::from_rotation_y(0.3),
+            ..node(1, Vec3::new(0.3, 1.75, 0.2))
+        },
+        node(2, Vec3::ZERO),
+    ];
+    let lights = vec![
+        (json!({"type": "point", "range": 6.0}), Vec3::new(0.4, 3.0, 0.3), Quat::IDENTITY),
+        (
+            json!({"type": "spot", "range": 12.0, "spot": {"innerConeAngle": 0.2, "outerConeAngle": 0.75}}),
+            Vec3::new(-1.8, 4.5, 0.9),
+            looking(Vec3::new(0.05, -1.0, -0.1)),
+        ),
+        (json!({"type": "directional"}), Vec3::ZERO, looking(Vec3::new(0.35, -1.0, 0.3))),
+    ];
+    SceneSpec { nodes, lights, camera: Some((Vec3::new(5.0, 6.0, 8.0), Vec3::new(0.0, 0.0, 0.0))) }
+}
+
+/// The meshes: a unit cube, an icosphere (radius 0.6) and a ground slab 16 wide, its top at 0.
+fn meshes() -> Vec<shadow_volume::mesh::Mesh> {
+    vec![
+        shapes::unit_cube(),
+        shapes::icosphere(Vec3::ZERO, 0.6, 1),
+        shapes::cuboid(Vec3::new(-8.0, -0.3, -8.0), Vec3::new(8.0, 0.0, 8.0)),
+    ]
+}
+
+/// The glTF JSON and its binary buffer (`uri`: where the JSON says the buffer is; `None` for
+/// a GLB's own chunk).
+fn gltf_parts(spec: &SceneSpec, uri: Option<&str>) -> (Value, Vec<u8>) {
+    let mut bin = Vec::new();
+    let (mut views, mut accessors, mut gltf_meshes) = (vec![], vec![], vec![]);
+    for mesh in meshes() {
+        let (start, positions) = (bin.len(), mesh.positions());
+        for p in positions {
+            bin.extend(p.to_array().iter().flat_map(|c| c.to_le_bytes()));
+        }
+        views.push(json!({"buffer": 0, "byteOffset": start, "byteLength": bin.len() - start}));
+        let b = mesh.bounds();
+        accessors.push(json!({"bufferView": views.len() - 1, "componentType": 5126, "count": positions.len(),
+            "type": "VEC3", "min": b.min.to_array(), "max": b.max.to_array()}));
+        let start = bin.len();
+        for t in mesh.triangles() {
+            bin.extend(t.iter().flat_map(|i| i.to_le_bytes()));
+        }
+        views.push(json!({"buffer": 0, "byteOffset": start, "byteLength": bin.len() - start}));
+        accessors.push(json!({"bufferView": views.len() - 1, "componentType": 5125,
+            "count": mesh.triangles().len() * 3, "type": "SCALAR"}));
+        gltf_meshes.push(json!({"primitives": [{"attributes": {"POSITION": accessors.len() - 2},
+            "indices": accessors.len() - 1}]}));
+    }
+    let mut nodes: Vec<Value> = spec
+        .nodes
+        .iter()
+        .map(|n| {
+            json!({"mesh": n.mesh, "translation": n.at.to_array(), "rotation": n.rotation.to_array(),
+                "scale": n.scale.to_array()})
+        })
+        .collect();
+    for (k, (_, at, rotation)) in spec.lights.iter().enumerate() {
+        nodes.push(json!({"translation": at.to_array(), "rotation": rotation.to_array(),
+            "extensions": {"KHR_lights_punctual": {"light": k}}}));
+    }
+    if let Some((eye, target)) = spec.camera {
+        // The camera's −Z towards the target, +Y as near world up as it can be.
+        let (_, rotation, _) = look_at(eye, target, Vec3::Y).inverse().to_scale_rotation_translation();
+        nodes.push(json!({"camera": 0, "translation": eye.to_array(), "rotation": rotation.to_array()}));
+    }
+    let mut buffer = json!({"byteLength": bin.len()});
+    if let Some(uri) = uri {
+        buffer["uri"] = json!(uri);
+    }
+    let mut root = json!({
+        "asset": {"version": "2.0"},
+        "buffers": [buffer],
+        "bufferViews": views,
+        "accessors": accessors,
+        "meshes": gltf_meshes,
+        "nodes": nodes,
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.9, "znear": 0.1}}],
+        "scenes": [{"nodes": (0..spec.nodes.len() + spec.lights.len() + usize::from(spec.camera.is_some())).collect::<Vec<_>>()}],
+        "scene": 0,
+    });
+    if !spec.lights.is_empty() {
+        root["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+        let lights: Vec<&Value> = spec.lights.iter().map(|(l, _, _)| l).collect();
+        root["extensions"] = json!({"KHR_lights_punctual": {"lights": lights}});
+    }
+    (root, bin)
+}
+
+/// Writes `spec` as a GLB: header, JSON chunk (space-padded), BIN chunk (zero-padded).
+fn write_glb(dir: &Path, name: &str, spec: &SceneSpec) -> PathBuf {
+    let (root, mut bin) = gltf_parts(spec, None);
+    let mut text = root.to_string().into_bytes();
+    text.resize(text.len().next_multiple_of(4), b' ');
+    bin.resize(bin.len().next_multiple_of(4), 0);
+    let total = 12 + 8 + text.len() + 8 + bin.len();
+    let mut glb = Vec::with_capacity(total);
+    glb.extend(b"glTF");
+    glb.extend(2u32.to_le_bytes());
+    glb.extend((total as u32).to_le_bytes());
+    glb.extend((text.len() as u32).to_le_bytes());
+    glb.extend(b"JSON");
+    glb.extend(text);
+    glb.extend((bin.len() as u32).to_le_bytes());
+    glb.extend(b"BIN\0");
+    glb.extend(bin);
+    let path = dir.join(name);
+    std::fs::write(&path, glb).unwrap();
+    path
+}
+
+/// Writes `spec` as a `.gltf` with its buffer in a `.bin` file next to it.
+fn write_gltf(dir: &Path, name: &str, spec: &SceneSpec) -> PathBuf {
+    let bin_name = format!("{name}.bin");
+    let (root, bin) = gltf_parts(spec, Some(&bin_name));
+    std::fs::write(dir.join(&bin_name), bin).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, root.to_string()).unwrap();
+    path
+}
+
+/// One `verify` of `scene` with `extra` flags: the JSON, the masks and the reach (K×W×H each).
+fn verify(scene: &Path, extra: &[&str]) -> (Value, Vec<u8>, Vec<u8>) {
+    let dir = scene.parent().unwrap();
+    let tag: String = extra.concat().chars().filter(char::is_ascii_alphanumeric).collect();
+    let (masks, reach) = (dir.join(format!("masks-{tag}.bin")), dir.join(format!("reach-{tag}.bin")));
+    let mut args = vec!["verify", s(scene), "--size", SIZE, "--json", "--max-gross", "0"];
+    args.extend(["--stencil-out", s(&masks), "--reach-out", s(&reach)]);
+    args.extend(extra);
+    let out = ok(&args);
+    (json_of(&out), std::fs::read(&masks).unwrap(), std::fs::read(&reach).unwrap())
+}
+
+/// Pixels within reach where two masks differ, per light.
+fn differences_in_reach(a: &[u8], b: &[u8], reach: &[u8]) -> Vec<usize> {
+    reach
+        .chunks(W * H)
+        .zip(a.chunks(W * H).zip(b.chunks(W * H)))
+        .map(|(r, (a, b))| r.iter().zip(a.iter().zip(b)).filter(|&(&r, (x, y))| r == 1 && x != y).count())
+        .collect()
+}
+
+fn gross(report: &Value) -> Vec<u64> {
+    report["lights"].as_array().unwrap().iter().map(|l| l["figures"]["gross_upper_bound"].as_u64().unwrap()).collect()
+}
+
+#[test]
+fn skip_all_matches_the_baseline_inside_each_lights_reach() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_glb(dir.path(), "scene.glb", &standard());
+    let (none, none_masks, reach) = verify(&scene, &["--skip", "none"]);
+    let (all, all_masks, all_reach) = verify(&scene, &["--skip", "all"]);
+    assert_eq!(reach, all_reach, "the reach does not depend on the skips");
+    assert_eq!(none_masks.len(), 3 * W * H, "K × W × H bytes");
+    assert!(none_masks.iter().all(|&b| b <= 1), "the masks are 0 or 1");
+    assert_eq!(differences_in_reach(&none_masks, &all_masks, &reach), [0, 0, 0]);
+    assert_eq!(gross(&none), [0, 0, 0]);
+    assert_eq!(gross(&all), [0, 0, 0]);
+    for (light, (a, n)) in all["lights"].as_array().unwrap().iter().zip(none["lights"].as_array().unwrap()).enumerate()
+    {
+        // Not vacuous: every light shadows something inside its reach, in the mask and in truth.
+        let in_reach: usize = reach[light * W * H..][..W * H].iter().map(|&r| r as usize).sum();
+        assert!(in_reach > 200, "light {light}: {in_reach} pixels in reach");
+        assert!(a["figures"]["truth_shadowed"].as_u64().unwrap() > 50, "light {light}: {a}");
+        assert_eq!(a["figures"]["shadowed"], n["figures"]["shadowed"], "light {light}");
+        assert_eq!(n["casters_culled"], 0, "the baseline draws every caster");
+        assert_eq!(n["casters_zpass"], 0, "the baseline is z-fail");
+    }
+    // The ranged point light culls the far cube; the savings cut the fill.
+    assert!(all["lights"][0]["casters_culled"].as_u64().unwrap() >= 1, "{}", all["lights"][0]);
+    assert!(all["lights"][0]["scissor"].is_object() && none["lights"][0]["scissor"].is_null());
+    let fragments = |r: &Value| r["volume_fragments"].as_u64().unwrap();
+    assert!(fragments(&all) < fragments(&none), "{} vs {}", fragments(&all), fragments(&none));
+    assert!(all["lights"].as_array().unwrap().iter().any(|l| l["casters_zpass"].as_u64().unwrap() > 0));
+}
+
+#[test]
+fn each_skip_alone_keeps_the_masks() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_glb(dir.path(), "scene.glb", &standard());
+    let (_, baseline, reach) = verify(&scene, &["--skip", "none"]);
+    for skip in ["culling", "method", "scissor", "caps", "culling,caps"] {
+        let (report, masks, _) = verify(&scene, &["--skip", skip]);
+        assert_eq!(differences_in_reach(&baseline, &masks, &reach), [0, 0, 0], "--skip {skip}");
+        assert_eq!(gross(&report), [0, 0, 0], "--skip {skip}");
+        let skips = &report["skips"];
+        for name in ["culling", "method", "scissor", "caps"] {
+            assert_eq!(skips[name], skip.contains(name), "--skip {skip}: {skips}");
+        }
+    }
+    let out = run(&["verify", s(&scene), "--size", SIZE, "--skip", "culling,shadows"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("culling, method, scissor, caps"), "{}", stderr(&out));
+}
+
+#[test]
+fn the_json_has_per_light_and_total_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_gltf(dir.path(), "scene.gltf", &standard());
+    let (report, _, _) = verify(&scene, &[]);
+    assert_eq!(report["instances"], 6);
+    assert_eq!(report["meshes"], 3, "nodes sharing a mesh share one caster");
+    let lights = report["lights"].as_array().unwrap();
+    let kinds: Vec<&str> = lights.iter().map(|l| l["kind"].as_str().unwrap()).collect();
+    assert_eq!(kinds, ["point", "spot", "directional"], "lights in file order");
+    let figure_keys = [
+        "covered",
+        "truth_shadowed",
+        "shadowed",
+        "false_shadow",
+        "leak",
+        "gross",
+        "gross_upper_bound",
+        "truth_corrected",
+        "false_shadow_percent",
+        "leak_percent",
+    ];
+    for light in lights {
+        for key in figure_keys {
+            assert!(light["figures"][key].is_number(), "{key}: {light}");
+        }
+        for key in
+            ["volume_fragments", "casters_total", "casters_culled", "casters_zpass", "cap_triangles", "side_triangles"]
+        {
+            assert!(light[key].is_u64(), "{key}: {light}");
+        }
+        assert!(light.get("scissor").is_some() && light.get("depth_bounds").is_some(), "{light}");
+        for key in ["plan", "build", "volume_pass"] {
+            assert!(light["timings_ms"][key].as_f64().unwrap() >= 0.0, "{key}: {light}");
+        }
+        assert_eq!(light["casters_total"], 6);
+    }
+    // The sun has no range: no scissor or depth bounds of its own.
+    assert!(lights[2]["scissor"].is_null() && lights[0]["depth_bounds"].is_object(), "{}", lights[0]);
+    let total: u64 = lights.iter().map(|l| l["figures"]["covered"].as_u64().unwrap()).sum();
+    assert_eq!(report["figures"]["covered"], total);
+    let fragments: u64 = lights.iter().map(|l| l["volume_fragments"].as_u64().unwrap()).sum();
+    assert_eq!(report["volume_fragments"], fragments);
+    assert_eq!(report["camera"], format!("node {}", 6 + 3), "the file's camera node");
+    assert!(report["ground"].is_null(), "no ground unless asked");
+}
+
+#[test]
+fn a_scene_without_lights_is_refused_unless_given_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = SceneSpec { lights: vec![], ..standard() };
+    let scene = write_glb(dir.path(), "dark.glb", &spec);
+    for flag in [["--skip", "all"], ["--ground", "-0.5"]] {
+        let out = run(&["verify", s(&scene), "--size", SIZE, flag[0], flag[1]]);
+        assert_eq!(out.status.code(), Some(2), "{flag:?}");
+        assert!(stderr(&out).contains("no KHR_lights_punctual light"), "{flag:?}: {}", stderr(&out));
+        assert!(!stderr(&out).contains("panicked"));
+    }
+    let out = run(&["bake", s(&scene), "-o", s(&dir.path().join("dark.svol"))]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("--light"), "{}", stderr(&out));
+    // As before scenes: with no scene flag, the file is one mesh under a default light, and
+    // with --light, a scene file is one mesh too.
+    let flat = json_of(&ok(&["verify", s(&scene), "--size", SIZE, "--json"]));
+    assert!(flat["light"].is_array() && flat.get("lights").is_none(), "{flat}");
+    let lit = write_glb(dir.path(), "lit.glb", &standard());
+    let flat = json_of(&ok(&["verify", s(&lit), "--size", SIZE, "--json", "--light", "point:0,3,0"]));
+    assert!(flat.get("lights").is_none(), "{flat}");
+    // Scene flags on a mesh that is not a scene are refused, not ignored.
+    let out = run(&["verify", s(&lit), "--light", "point:0,3,0", "--skip", "none"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("--skip"), "{}", stderr(&out));
+}
+
+#[test]
+fn camera_flag_overrides_the_files_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_glb(dir.path(), "scene.glb", &standard());
+    let (file, _, _) = verify(&scene, &[]);
+    let (given, _, _) = verify(&scene, &["--camera", "eye=-6,4,5,target=0,0.5,0,fov=50,near=0.1"]);
+    assert_eq!(given["camera"], "--camera");
+    let view =
+        |r: &Value| -> Vec<f32> { r["view"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect() };
+    let expected = look_at(Vec3::new(-6.0, 4.0, 5.0), Vec3::new(0.0, 0.5, 0.0), Vec3::Y);
+    let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
+    assert!(close(&view(&given), &expected.to_cols_array()), "{:?}", view(&given));
+    let file_view = look_at(Vec3::new(5.0, 6.0, 8.0), Vec3::ZERO, Vec3::Y);
+    assert!(close(&view(&file), &file_view.to_cols_array()), "{:?}", view(&file));
+    assert_eq!(gross(&given), [0, 0, 0]);
+}
+
+#[test]
+fn ground_flag_adds_a_ground() {
+    let dir = tempfile::tempdir().unwrap();
+    // No slab: the casters float over nothing, unless --ground puts a quad under them.
+    let mut spec = standard();
+    spec.nodes.retain(|n| n.mesh != 2);
+    let scene = write_glb(dir.path(), "floating.glb", &spec);
+    let (bare, _, _) = verify(&scene, &[]);
+    let (grounded, _, _) = verify(&scene, &["--ground", "-0.2"]);
+    assert!((grounded["ground"]["y"].as_f64().unwrap() + 0.2).abs() < 1e-6, "{}", grounded["ground"]);
+    let covered = |r: &Value| r["figures"]["covered"].as_u64().unwrap();
+    let shadowed = |r: &Value| r["lights"][2]["figures"]["truth_shadowed"].as_u64().unwrap();
+    assert!(covered(&grounded) > covered(&bare) + 1000, "{} vs {}", covered(&grounded), covered(&bare));
+    assert!(shadowed(&grounded) > shadowed(&bare), "the sun casts onto the ground");
+}
+
+#[test]
+fn corrupt_and_truncated_scenes_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_glb(dir.path(), "scene.glb", &standard());
+    let bytes = std::fs::read(&scene).unwrap();
+    let broken = dir.path().join("broken.glb");
+    let mut flipped = bytes.clone();
+    flipped[30] ^= 0x5a; // inside the JSON chunk
+    for (name, damaged) in
+        [("truncated", bytes[..bytes.len() / 2].to_vec()), ("header", bytes[..10].to_vec()), ("json", flipped)]
+    {
+        std::fs::write(&broken, &damaged).unwrap();
+        for command in ["verify", "bake"] {
+            let out =
+                run(&[command, s(&broken), "-o", s(&dir.path().join("x.svol"))]
+                    [..if command == "bake" { 4 } else { 2 }]);
+            assert_eq!(out.status.code(), Some(2), "{command} {name}: {}", stderr(&out));
+            assert!(stderr(&out).contains("broken.glb"), "{command} {name}: {}", stderr(&out));
+            assert!(!stderr(&out).contains("panicked"), "{command} {name}: {}", stderr(&out));
+        }
+    }
+    // A spot cone past 90° is the file's error, named.
+    let mut spec = standard();
+    spec.lights[1].0["spot"]["outerConeAngle"] = json!(2.0);
+    let bad = write_glb(dir.path(), "wide.glb", &spec);
+    let out = run(&["verify", s(&bad), "--size", SIZE]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("outer"), "{}", stderr(&out));
+}
+
+#[test]
+fn bake_writes_one_entry_per_instance_and_light_in_object_space() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = standard();
+    let scene = write_glb(dir.path(), "scene.glb", &spec);
+    let output = dir.path().join("scene.svol");
+    let report = json_of(&ok(&["bake", s(&scene), "-o", s(&output), "--json"]));
+    let file = SvolFile::open(&output).unwrap();
+    assert_eq!(file.len(), 6 * 3, "instances × lights");
+    assert_eq!(report["entries"], 18);
+    let hashes: Vec<u64> = meshes().iter().map(|m| mesh_hash(&weld(m, Weld::Exact).unwrap().mesh)).collect();
+    let world_lights = [Vec3::new(0.4, 3.0, 0.3), Vec3::new(-1.8, 4.5, 0.9)];
+    for (i, n) in spec.nodes.iter().enumerate() {
+        let instance = &report["instances"][i];
+        assert_eq!(instance["mirrored"], n.scale.x < 0.0, "{instance}");
+        let world = Mat4::from_scale_rotation_translation(n.scale, n.rotation, n.at);
+        for (l, expected) in world_lights.iter().enumerate() {
+            let entry = file.entry(i * 3 + l).unwrap();
+            assert_eq!(entry.mesh_hash(), hashes[n.mesh], "node {i}: nodes sharing a mesh share its hash");
+            // The light in the node's object space: M⁻¹·L.
+            let object = world.inverse().transform_point3(*expected);
+            let got = entry.light().homogeneous();
+            assert!((got.truncate() - object).length() < 1e-4 && got.w == 1.0, "node {i} light {l}: {got} vs {object}");
+            assert!(!entry.indices().is_empty() || n.at.x > 30.0, "node {i} light {l}");
+        }
+        // The sun: a direction, brought there by the inverse's linear part.
+        let sun = file.entry(i * 3 + 2).unwrap().light().homogeneous();
+        assert_eq!(sun.w, 0.0);
+    }
+    // With --light, a scene bakes as one mesh, as before.
+    let flat = dir.path().join("flat.svol");
+    ok(&["bake", s(&scene), "--light", "point:0,3,0", "-o", s(&flat)]);
+    assert_eq!(SvolFile::open(&flat).unwrap().len(), 1);
+}
