@@ -9,8 +9,8 @@ use std::process::{Command, Output};
 use serde_json::{Value, json};
 use shadow_volume::bake::svol::{SvolFile, mesh_hash};
 use shadow_volume::glam::{Mat4, Quat, Vec3};
-use shadow_volume::mesh::shapes;
 use shadow_volume::mesh::weld::{Weld, weld};
+use shadow_volume::mesh::{Mesh, shapes};
 
 const W: usize = 96;
 const H: usize = 64;
@@ -62,6 +62,8 @@ struct SceneSpec {
     lights: Vec<(Value, Vec3, Quat)>,
     /// Eye and target of the one camera, if any.
     camera: Option<(Vec3, Vec3)>,
+    /// The camera's far plane (`None`: infinite).
+    zfar: Option<f32>,
 }
 
 /// Turns −Z (how lights and cameras look) towards `direction`.
@@ -96,11 +98,11 @@ fn standard() -> SceneSpec {
         ),
         (json!({"type": "directional"}), Vec3::ZERO, looking(Vec3::new(0.35, -1.0, 0.3))),
     ];
-    SceneSpec { nodes, lights, camera: Some((Vec3::new(5.0, 6.0, 8.0), Vec3::new(0.0, 0.0, 0.0))) }
+    SceneSpec { nodes, lights, camera: Some((Vec3::new(5.0, 6.0, 8.0), Vec3::new(0.0, 0.0, 0.0))), zfar: None }
 }
 
 /// The meshes: a unit cube, an icosphere (radius 0.6) and a ground slab 16 wide, its top at 0.
-fn meshes() -> Vec<shadow_volume::mesh::Mesh> {
+fn meshes() -> Vec<Mesh> {
     vec![
         shapes::unit_cube(),
         shapes::icosphere(Vec3::ZERO, 0.6, 1),
@@ -110,10 +112,10 @@ fn meshes() -> Vec<shadow_volume::mesh::Mesh> {
 
 /// The glTF JSON and its binary buffer (`uri`: where the JSON says the buffer is; `None` for
 /// a GLB's own chunk).
-fn gltf_parts(spec: &SceneSpec, uri: Option<&str>) -> (Value, Vec<u8>) {
+fn gltf_parts(spec: &SceneSpec, meshes: &[Mesh], uri: Option<&str>) -> (Value, Vec<u8>) {
     let mut bin = Vec::new();
     let (mut views, mut accessors, mut gltf_meshes) = (vec![], vec![], vec![]);
-    for mesh in meshes() {
+    for mesh in meshes {
         let (start, positions) = (bin.len(), mesh.positions());
         for p in positions {
             bin.extend(p.to_array().iter().flat_map(|c| c.to_le_bytes()));
@@ -160,7 +162,10 @@ fn gltf_parts(spec: &SceneSpec, uri: Option<&str>) -> (Value, Vec<u8>) {
         "accessors": accessors,
         "meshes": gltf_meshes,
         "nodes": nodes,
-        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.9, "znear": 0.1}}],
+        "cameras": [{"type": "perspective", "perspective": match spec.zfar {
+            Some(zfar) => json!({"yfov": 0.9, "znear": 0.1, "zfar": zfar}),
+            None => json!({"yfov": 0.9, "znear": 0.1}),
+        }}],
         "scenes": [{"nodes": (0..spec.nodes.len() + spec.lights.len() + usize::from(spec.camera.is_some())).collect::<Vec<_>>()}],
         "scene": 0,
     });
@@ -174,7 +179,7 @@ fn gltf_parts(spec: &SceneSpec, uri: Option<&str>) -> (Value, Vec<u8>) {
 
 /// Writes `spec` as a GLB: header, JSON chunk (space-padded), BIN chunk (zero-padded).
 fn write_glb(dir: &Path, name: &str, spec: &SceneSpec) -> PathBuf {
-    let (root, mut bin) = gltf_parts(spec, None);
+    let (root, mut bin) = gltf_parts(spec, &meshes(), None);
     let mut text = root.to_string().into_bytes();
     text.resize(text.len().next_multiple_of(4), b' ');
     bin.resize(bin.len().next_multiple_of(4), 0);
@@ -197,7 +202,7 @@ fn write_glb(dir: &Path, name: &str, spec: &SceneSpec) -> PathBuf {
 /// Writes `spec` as a `.gltf` with its buffer in a `.bin` file next to it.
 fn write_gltf(dir: &Path, name: &str, spec: &SceneSpec) -> PathBuf {
     let bin_name = format!("{name}.bin");
-    let (root, bin) = gltf_parts(spec, Some(&bin_name));
+    let (root, bin) = gltf_parts(spec, &meshes(), Some(&bin_name));
     std::fs::write(dir.join(&bin_name), bin).unwrap();
     let path = dir.join(name);
     std::fs::write(&path, root.to_string()).unwrap();
@@ -269,6 +274,7 @@ fn each_skip_alone_keeps_the_masks() {
         assert_eq!(differences_in_reach(&baseline, &masks, &reach), [0, 0, 0], "--skip {skip}");
         assert_eq!(gross(&report), [0, 0, 0], "--skip {skip}");
         let skips = &report["skips"];
+        assert_eq!(skips["name"], skip, "--skip {skip}");
         for name in ["culling", "method", "scissor", "caps"] {
             assert_eq!(skips[name], skip.contains(name), "--skip {skip}: {skips}");
         }
@@ -367,6 +373,14 @@ fn camera_flag_overrides_the_files_camera() {
     let file_view = look_at(Vec3::new(5.0, 6.0, 8.0), Vec3::ZERO, Vec3::Y);
     assert!(close(&view(&file), &file_view.to_cols_array()), "{:?}", view(&file));
     assert_eq!(gross(&given), [0, 0, 0]);
+    assert_eq!(file["projection_kind"], "ReverseZ", "no zfar: infinite");
+    // A far plane: kept, with depth clamp so that far caps are not clipped.
+    let finite = write_glb(dir.path(), "finite.glb", &SceneSpec { zfar: Some(40.0), ..standard() });
+    let (report, _, _) = verify(&finite, &[]);
+    assert_eq!(report["projection_kind"], "DepthClamp");
+    assert_eq!(gross(&report), [0, 0, 0]);
+    let (report, _, _) = verify(&finite, &["--projection", "reverse-z"]);
+    assert_eq!(report["projection_kind"], "ReverseZ", "--projection overrides");
 }
 
 #[test]

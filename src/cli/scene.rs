@@ -51,8 +51,24 @@ pub fn parse_skips(text: &str) -> Result<Skips, String> {
     Ok(skips)
 }
 
+/// `skips` as `--skip` spells it.
+fn skips_name(skips: Skips) -> String {
+    match skips {
+        Skips::ALL => "all".into(),
+        Skips::NONE => "none".into(),
+        s => [(s.culling, "culling"), (s.method, "method"), (s.scissor, "scissor"), (s.caps, "caps")]
+            .iter()
+            .filter_map(|&(on, name)| on.then_some(name))
+            .collect::<Vec<_>>()
+            .join(","),
+    }
+}
+
 fn skips_json(skips: Skips) -> Value {
-    json!({ "culling": skips.culling, "method": skips.method, "scissor": skips.scissor, "caps": skips.caps })
+    json!({
+        "name": skips_name(skips),
+        "culling": skips.culling, "method": skips.method, "scissor": skips.scissor, "caps": skips.caps,
+    })
 }
 
 fn is_gltf(path: &Path) -> bool {
@@ -339,12 +355,12 @@ fn scene_json(
 fn print_scene(path: &Path, loaded: &LoadedScene, skips: Skips, render: &SceneRender, figures: &[Figures]) {
     let total = loaded.scene.instance_count();
     outln!(
-        "{}: {} meshes, {} instances, {} lights; skips {}; {} volume fragments, plan {:.1} ms, frame {:.1} ms",
+        "{}: {} meshes, {} instances, {} lights; --skip {}: {} volume fragments, plan {:.1} ms, frame {:.1} ms",
         path.display(),
         loaded.scene.caster_count(),
         total,
         render.lights.len(),
-        skips_json(skips),
+        skips_name(skips),
         render.volume_fragments(),
         milliseconds(render.plan_time),
         milliseconds(render.frame_time())

@@ -110,10 +110,11 @@ pub(super) fn parse_size(text: &str) -> Result<(u32, u32), String> {
 #[derive(Debug, Args)]
 pub struct VerifyArgs {
     /// The mesh file (.obj, .gltf, .glb or .off). A .gltf or .glb with KHR_lights_punctual
-    /// lights and no --light is verified as a scene (so is one with --skip or --ground): every
-    /// mesh node casts and receives, nodes sharing a mesh share one caster, each light of the
-    /// file gets its own mask, and the camera is the file's first (else framed). Otherwise the
-    /// file is one mesh, its nodes merged.
+    /// lights and no --light is verified as a scene (so is one with --skip, --ground or
+    /// --reach-out): every mesh node casts and receives, nodes sharing a mesh share one caster,
+    /// each light of the file gets its own mask, the camera is the file's first (else framed
+    /// from the bounds; the image's aspect is --size's), and --json prints one object with
+    /// `lights[]`. Otherwise the file is one mesh, its nodes merged.
     pub(super) mesh: PathBuf,
     /// `point:X,Y,Z` or `dir:X,Y,Z`; repeat for several lights, each verified and reported in
     /// turn (one line, or one JSON object a line). Default: a point light above the mesh.
