@@ -420,6 +420,13 @@ fn corrupt_and_truncated_scenes_fail_cleanly() {
             assert!(!stderr(&out).contains("panicked"), "{command} {name}: {}", stderr(&out));
         }
     }
+    // A node flattened to a plane cannot take the light into its space: named, not a panic.
+    let mut spec = standard();
+    spec.nodes[1].scale = Vec3::new(1.0, 0.0, 1.0);
+    let flat = write_glb(dir.path(), "flat.glb", &spec);
+    let out = run(&["verify", s(&flat), "--size", SIZE]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("node 1") && stderr(&out).contains("singular"), "{}", stderr(&out));
     // A spot cone past 90° is the file's error, named.
     let mut spec = standard();
     spec.lights[1].0["spot"]["outerConeAngle"] = json!(2.0);
