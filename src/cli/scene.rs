@@ -24,7 +24,10 @@ use shadow_volume::verify::compare::{Figures, ProjectionKind, View};
 use shadow_volume::verify::run::{bounds_radius, ground_quad};
 
 use super::bake::{BakeArgs, bake_lights, caps_option, extrusion_for, far_cap_option, silhouette_option};
-use super::verify::{MethodArg, ProjectionArg, VerifyArgs, figures_json, per_light_path, write_png};
+use super::verify::{
+    MethodArg, ProjectionArg, UNCOVERED, VerifyArgs, exceeds_max_gross, figures_json, per_light_path, side_by_side,
+    write_png,
+};
 use super::{CliError, milliseconds, write_output};
 
 /// `--skip all|none|LIST`, `LIST` a comma list of `culling`, `method`, `scissor`, `caps`.
@@ -253,19 +256,10 @@ pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
         print_scene(&args.mesh, &loaded, skips, &render, &figures);
     }
     let mut exit = ExitCode::SUCCESS;
-    if let Some(limit) = args.max_gross {
-        for (light, f) in figures.iter().enumerate() {
-            if f.gross > limit {
-                exit = ExitCode::from(1);
-            } else if f.gross_upper_bound > limit {
-                // Not proven either way: a pass would vouch for unchecked pixels.
-                errln!(
-                    "{} light {light}: {} gross candidates were not refined (budget spent); cannot show gross <= {limit}",
-                    args.mesh.display(),
-                    f.gross_upper_bound - f.gross
-                );
-                exit = ExitCode::from(1);
-            }
+    for (light, f) in figures.iter().enumerate() {
+        let name = || format!("{} light {light}", args.mesh.display());
+        if args.max_gross.is_some_and(|limit| exceeds_max_gross(f, limit, name)) {
+            exit = ExitCode::from(1);
         }
     }
     Ok(Some(exit))
@@ -396,34 +390,25 @@ fn print_scene(path: &Path, loaded: &LoadedScene, skips: Skips, render: &SceneRe
 /// The scene lit by one light (left; unlit where the mask shadows it or out of the light's
 /// reach) and the diff inside its reach (right: leaks red, false shadows blue).
 fn render_rgb(check: &SceneCheck, light: usize, mask: &[bool], scene: &Scene, width: u32, height: u32) -> Vec<u8> {
-    let (w, h) = (width as usize, height as usize);
     let l = scene.light(LightId(light as u32)).map(|s| s.light().homogeneous()).unwrap_or_default();
     let (truth, reach) = (check.truth(light).pixels(), check.reach(light));
-    let mut rgb = vec![0u8; 2 * w * h * 3];
-    for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
-            let p = &truth[i];
-            let (left, right) = if !p.covered {
-                ([46, 52, 64], [24, 24, 24])
-            } else {
-                let to_light = (l.truncate() - p.position * l.w).normalize_or_zero();
-                let lit = reach[i] && !mask[i];
-                let diffuse = if lit { p.normal.dot(to_light).max(0.0) } else { 0.0 };
-                let color = Vec3::new(0.80, 0.74, 0.66) * (0.22 + 0.78 * diffuse);
-                let shaded = color.to_array().map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
-                let diff = match (reach[i], mask[i], p.shadowed) {
-                    (true, false, true) => [255, 0, 0],
-                    (true, true, false) => [0, 90, 255],
-                    _ => shaded.map(|c| c / 3),
-                };
-                (shaded, diff)
-            };
-            rgb[(y * 2 * w + x) * 3..][..3].copy_from_slice(&left);
-            rgb[(y * 2 * w + w + x) * 3..][..3].copy_from_slice(&right);
+    side_by_side(width, height, |i| {
+        let p = &truth[i];
+        if !p.covered {
+            return UNCOVERED;
         }
-    }
-    rgb
+        let to_light = (l.truncate() - p.position * l.w).normalize_or_zero();
+        let lit = reach[i] && !mask[i];
+        let diffuse = if lit { p.normal.dot(to_light).max(0.0) } else { 0.0 };
+        let color = Vec3::new(0.80, 0.74, 0.66) * (0.22 + 0.78 * diffuse);
+        let shaded = color.to_array().map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
+        let diff = match (reach[i], mask[i], p.shadowed) {
+            (true, false, true) => [255, 0, 0],
+            (true, true, false) => [0, 90, 255],
+            _ => shaded.map(|c| c / 3),
+        };
+        (shaded, diff)
+    })
 }
 
 /// `bake` on a scene, or `None` when the file is not one. Each instance × light is one entry

@@ -278,22 +278,30 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         } else {
             print_figures(&format!("{} light {}", args.mesh.display(), light_arg(light)), method, &outcome);
         }
-        match args.max_gross {
-            Some(limit) if f.gross > limit => exit = ExitCode::from(1),
-            Some(limit) if f.gross_upper_bound > limit => {
-                // Not proven either way: a pass would vouch for unchecked pixels.
-                errln!(
-                    "{} light {}: {} gross candidates were not refined (budget spent); cannot show gross <= {limit}",
-                    args.mesh.display(),
-                    light_arg(light),
-                    f.gross_upper_bound - f.gross
-                );
-                exit = ExitCode::from(1);
-            }
-            _ => {}
+        let name = || format!("{} light {}", args.mesh.display(), light_arg(light));
+        if args.max_gross.is_some_and(|limit| exceeds_max_gross(&f, limit, name)) {
+            exit = ExitCode::from(1);
         }
     }
     Ok(exit)
+}
+
+/// Whether `f` fails `--max-gross limit`: more proven gross mismatches, or candidates left
+/// unrefined that could be (said on stderr, naming `name()`: a pass would vouch for unchecked
+/// pixels).
+pub(super) fn exceeds_max_gross(f: &Figures, limit: usize, name: impl Fn() -> String) -> bool {
+    if f.gross > limit {
+        return true;
+    }
+    if f.gross_upper_bound > limit {
+        errln!(
+            "{}: {} gross candidates were not refined (budget spent); cannot show gross <= {limit}",
+            name(),
+            f.gross_upper_bound - f.gross
+        );
+        return true;
+    }
+    false
 }
 
 /// The figures of a check, as the JSON reports spell them.
@@ -356,36 +364,45 @@ pub fn render_rgb(
     mesh_triangles: usize,
     cell: f32,
 ) -> Vec<u8> {
-    let (w, h) = (width as usize, height as usize);
     let l = light.homogeneous();
+    side_by_side(width, height, |i| {
+        let p = &o.truth.pixels()[i];
+        if !p.covered {
+            return UNCOVERED;
+        }
+        let ground = p.triangle.is_some_and(|t| t as usize >= mesh_triangles);
+        let albedo = if ground {
+            let checker = ((p.position.x / cell).floor() as i64 + (p.position.z / cell).floor() as i64) & 1;
+            if checker == 0 { Vec3::new(0.78, 0.78, 0.74) } else { Vec3::new(0.62, 0.63, 0.60) }
+        } else {
+            Vec3::new(0.86, 0.70, 0.52)
+        };
+        let to_light = (l.truncate() - p.position * l.w).normalize_or_zero();
+        let diffuse = if o.mask[i] { 0.0 } else { p.normal.dot(to_light).max(0.0) };
+        let color = albedo * (0.22 + 0.78 * diffuse);
+        let scene = color.to_array().map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
+        let diff = match (o.classes[i], o.gross[i]) {
+            (PixelClass::Leak, true) => [255, 0, 0],
+            (PixelClass::Leak, false) => [190, 40, 40],
+            (PixelClass::FalseShadow, true) => [0, 90, 255],
+            (PixelClass::FalseShadow, false) => [40, 70, 190],
+            _ => scene.map(|c| c / 3),
+        };
+        (scene, diff)
+    })
+}
+
+/// The left and right colours of an uncovered pixel.
+pub(super) const UNCOVERED: ([u8; 3], [u8; 3]) = ([46, 52, 64], [24, 24, 24]);
+
+/// Two `width` × `height` RGB images side by side, `pixel(i)` giving pixel `i`'s left and right
+/// colours.
+pub(super) fn side_by_side(width: u32, height: u32, pixel: impl Fn(usize) -> ([u8; 3], [u8; 3])) -> Vec<u8> {
+    let (w, h) = (width as usize, height as usize);
     let mut rgb = vec![0u8; 2 * w * h * 3];
     for y in 0..h {
         for x in 0..w {
-            let i = y * w + x;
-            let p = &o.truth.pixels()[i];
-            let (left, right) = if !p.covered {
-                ([46, 52, 64], [24, 24, 24])
-            } else {
-                let ground = p.triangle.is_some_and(|t| t as usize >= mesh_triangles);
-                let albedo = if ground {
-                    let checker = ((p.position.x / cell).floor() as i64 + (p.position.z / cell).floor() as i64) & 1;
-                    if checker == 0 { Vec3::new(0.78, 0.78, 0.74) } else { Vec3::new(0.62, 0.63, 0.60) }
-                } else {
-                    Vec3::new(0.86, 0.70, 0.52)
-                };
-                let to_light = (l.truncate() - p.position * l.w).normalize_or_zero();
-                let diffuse = if o.mask[i] { 0.0 } else { p.normal.dot(to_light).max(0.0) };
-                let color = albedo * (0.22 + 0.78 * diffuse);
-                let scene = color.to_array().map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
-                let diff = match (o.classes[i], o.gross[i]) {
-                    (PixelClass::Leak, true) => [255, 0, 0],
-                    (PixelClass::Leak, false) => [190, 40, 40],
-                    (PixelClass::FalseShadow, true) => [0, 90, 255],
-                    (PixelClass::FalseShadow, false) => [40, 70, 190],
-                    _ => scene.map(|c| c / 3),
-                };
-                (scene, diff)
-            };
+            let (left, right) = pixel(y * w + x);
             rgb[(y * 2 * w + x) * 3..][..3].copy_from_slice(&left);
             rgb[(y * 2 * w + w + x) * 3..][..3].copy_from_slice(&right);
         }
