@@ -329,6 +329,15 @@ fn the_json_has_per_light_and_total_figures() {
     assert_eq!(report["volume_fragments"], fragments);
     assert_eq!(report["camera"], format!("node {}", 6 + 3), "the file's camera node");
     assert!(report["ground"].is_null(), "no ground unless asked");
+    // --png: one picture per light, scene and diff side by side.
+    let png = dir.path().join("shadow.png");
+    ok(&["verify", s(&scene), "--size", SIZE, "--png", s(&png)]);
+    for light in 0..3 {
+        let bytes = std::fs::read(dir.path().join(format!("shadow-{light}.png"))).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        let (width, height) = (&bytes[16..20], &bytes[20..24]);
+        assert_eq!((width, height), (&(2 * W as u32).to_be_bytes()[..], &(H as u32).to_be_bytes()[..]));
+    }
 }
 
 #[test]
