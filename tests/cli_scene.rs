@@ -461,6 +461,12 @@ fn bake_writes_one_entry_per_instance_and_light_in_object_space() {
         let instance = &report["instances"][i];
         assert_eq!(instance["mirrored"], n.scale.x < 0.0, "{instance}");
         let world = Mat4::from_scale_rotation_translation(n.scale, n.rotation, n.at);
+        let reported: Vec<f32> =
+            instance["world"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect();
+        assert!(
+            reported.iter().zip(world.to_cols_array()).all(|(a, b)| (a - b).abs() < 1e-5),
+            "node {i}: {reported:?}"
+        );
         for (l, expected) in world_lights.iter().enumerate() {
             let entry = file.entry(i * 3 + l).unwrap();
             assert_eq!(entry.mesh_hash(), hashes[n.mesh], "node {i}: nodes sharing a mesh share its hash");

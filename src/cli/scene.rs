@@ -482,6 +482,7 @@ pub fn bake(args: &BakeArgs) -> Result<Option<ExitCode>, CliError> {
             "mesh": loaded.gltf.meshes[placed.mesh].index,
             "mesh_hash": format!("{:#018x}", hashes[caster_id.0 as usize]),
             "entries": [i * light_count, (i + 1) * light_count],
+            "world": glam::Mat4::from(transform).to_cols_array(),
             "mirrored": transform.matrix3.determinant() < 0.0,
             "side_triangles": triangles.0,
             "cap_triangles": triangles.1,
