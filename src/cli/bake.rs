@@ -128,15 +128,6 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
 }
 
 fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
-    if let Some(exit) = super::scene::bake(&args)? {
-        return Ok(exit);
-    }
-    if args.lights.is_empty() && args.lights_file.is_none() {
-        return Err(CliError(format!(
-            "{}: give --light or --lights (a .gltf or .glb with KHR_lights_punctual lights bakes its own)",
-            args.mesh.display()
-        )));
-    }
     let shard = args.shard.map(|s| s.resolve(|name| std::env::var(name).ok())).transpose()?;
     // Every task of a job array runs the same command line: one -o path would be overwritten.
     let shared_output = matches!(shard, Some((s, Source::Kubernetes | Source::Slurm)) if s.count > 1)
@@ -153,6 +144,15 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
             }
             None => {}
         }
+    }
+    if let Some(exit) = super::scene::bake(&args)? {
+        return Ok(exit);
+    }
+    if args.lights.is_empty() && args.lights_file.is_none() {
+        return Err(CliError(format!(
+            "{}: give --light or --lights (a .gltf or .glb with KHR_lights_punctual lights bakes its own)",
+            args.mesh.display()
+        )));
     }
     let loaded = super::load_and_prepare(&args.mesh, args.weld, args.repair)?;
     let start = Instant::now();
