@@ -17,7 +17,7 @@ pub use crate::volume::{Caps, Extrusion};
 use crate::volume::{
     CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, FarCapScratch, GpuNumbering, IndexSink, VertexMap,
     VolumeBuffers, VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
-    finite_reach_f64,
+    finite_reach_f64, split_long_far_edges,
 };
 
 /// How the silhouette is found.
@@ -495,6 +495,9 @@ impl ShadowCaster {
         out.ranges = ranges;
         let far_cap = far_cap.settled(compact_used);
         let overflow = numbering.overflow.map(|vertex| VolumeBuildError::FiniteFarVertexOverflow { vertex });
+        if finite_reach.is_none() {
+            split_long_far_edges(out, light, &self.bounds, &mut scratch.vertex_map);
+        }
         if let Some(error) = overflow.or(check_index_count(out.indices.len()).err()) {
             out.clear();
             return Err(error);

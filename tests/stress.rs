@@ -170,12 +170,14 @@ mod rasterized {
         })
     }
 
-    /// Open defect found by the rasterized sample with CI's pinned seed: a light exactly on the
-    /// bottom face of a thin box (in its plane, inside it). Truth lights the ground below; the
-    /// z-fail volume with depth clamp shadows 1,559 ground pixels (256 gross). Ignored until it
-    /// is fixed; the sample counts such lights instead of holding them to truth.
+    /// Found by the rasterized sample with CI's pinned seed: a light exactly on the bottom face
+    /// of a thin box (in its plane, inside it). Every other face is back, so the silhouette is
+    /// that face's boundary and its sides lie in the light's plane, reaching from the long edges
+    /// (4 units, the light 0.005 from them) to far vertices 179.7° apart. With depth clamp and a
+    /// finite far plane, the clipper's vertex where such a far edge crosses w = 0 had noise for
+    /// depth, which tilted the sides behind the ground just below: 1,559 false-shadow ground
+    /// pixels (256 gross) with z-fail. Far edges wider than 90° are now split at their bisector.
     #[test]
-    #[ignore = "open defect: a light exactly on a face of a thin box gives false shadow (z-fail, depth clamp)"]
     fn a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow() {
         let (lo, hi) = (Vec3::new(1.3493937, 0.0, 0.0), Vec3::new(5.349394, 0.009838603, 0.009838603));
         let caster = ShadowCaster::new(&shapes::cuboid(lo, hi));
@@ -298,6 +300,8 @@ mod rasterized {
         let places: RefCell<HashMap<CameraPlace, (usize, usize)>> = RefCell::default();
         // Lights the band puts on the surface: cases, and cases with gross mismatches.
         let on_surface = Cell::new((0usize, 0usize));
+        // Lights exactly on a face (held to truth).
+        let on_face = Cell::new(0usize);
         // Views in which the mesh covers no pixel centre.
         let uncovered = Cell::new(0usize);
         let scene = testing::closed_shape().prop_flat_map(|mesh| {
@@ -320,9 +324,8 @@ mod rasterized {
                 let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);
                 // A light within the band of a face it nearly touches is taken as on the surface
                 // (docs/precision.md); truth takes it as given, on one side: counted, not held
-                // to truth. So is a light exactly on a face: an open defect (see
-                // `a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow`, ignored).
-                if testing::light_on_surface_by_the_band(&caster, &light) || light_on_a_face(&caster, &light) {
+                // to truth. A light exactly on a face is held to truth like any other.
+                if testing::light_on_surface_by_the_band(&caster, &light) {
                     let gross = match figures {
                         Ok(_) => 0,
                         Err(testing::VolumeDefect::Gross { figures }) => figures.gross,
@@ -333,6 +336,7 @@ mod rasterized {
                     on_surface.set((cases + 1, with_gross + (gross > 0) as usize));
                     return Ok(());
                 }
+                on_face.set(on_face.get() + light_on_a_face(&caster, &light) as usize);
                 let gross = match figures {
                     // Inside a caster the camera sees faces from behind, where neither the
                     // stencil nor truth defines a shadow: counted, not held to truth.
@@ -356,8 +360,9 @@ mod rasterized {
             })
             .unwrap();
         println!(
-            "rasterized: {cases} cases, (cases, with gross) per camera: {:?}; light on the surface (cases, with gross): {:?}; covering no pixel: {}",
+            "rasterized: {cases} cases, (cases, with gross) per camera: {:?}; light exactly on a face (held to truth): {}; light on the surface by the band (cases, with gross): {:?}; covering no pixel: {}",
             places.into_inner(),
+            on_face.get(),
             on_surface.get(),
             uncovered.get()
         );

@@ -293,6 +293,10 @@ pub(crate) struct VertexMap {
     /// cache line.
     entries: Vec<[u32; 2]>,
     generation: u32,
+    /// The bisector vertex of each split far edge (see [`split_long_far_edges`]).
+    bisectors: std::collections::HashMap<[u32; 2], u32>,
+    /// The index buffer rebuilt with split far edges, swapped in (storage reused).
+    rebuilt: Vec<u32>,
 }
 
 impl VertexMap {
@@ -387,5 +391,119 @@ impl VertexNumbering for GpuNumbering {
     #[inline]
     fn far(&mut self, vertex: u32) -> u32 {
         vertex + self.vertex_count
+    }
+}
+
+/// Splits every edge at infinity that spans more than a right angle, in a CPU-extruded volume
+/// for a point light, so that no far edge joins nearly opposite directions.
+///
+/// Why: a far edge `(u₁, 0) → (u₂, 0)` is the great-circle arc of the directions `αu₁ + βu₂`
+/// (α, β ≥ 0). When `u₁` and `u₂` point nearly opposite ways (a light close to an edge's line
+/// compared with its length: a light on or near a face, beside a long edge), the clip-space
+/// vectors along that segment pass close to zero where the arc crosses the camera's `w = 0`
+/// plane. A finite far plane with depth clamp maps every far point to one depth
+/// `z/w = (f + n)/(f − n)` only up to the f32 rounding of the clip transform, and the clipper's
+/// new vertex there divides that rounding by a clip vector of nearly zero size: its depth is
+/// noise, and the depth plane of the whole triangle (a side reaching from the near edge to
+/// infinity) tilts with it, by far more than the gap to a receiver just beyond. GL does the
+/// same. Splitting each such arc at its bisector keeps every far segment within 45° of its
+/// chord's ends, so the clip vectors along it stay at least `cos 45°` of their ends' size.
+///
+/// Each split far edge gets one bisector vertex, shared by the side quad and the far cap
+/// triangle on that edge (or two far cap triangles), so the volume stays closed; the region
+/// each triangle covers is unchanged (the bisector lies on the edge's arc).
+///
+/// Nothing happens when no two far directions can be more than 90° apart: a light farther
+/// than `√2` times the bounding sphere's radius from its centre sees the mesh within a cone of
+/// half-angle below 45°. The GPU layout cannot split (its far vertices are the mesh's own,
+/// light-independent) and keeps such edges: see `docs/precision.md`.
+pub(crate) fn split_long_far_edges(
+    volume: &mut super::VolumeBuffers,
+    light: &Light,
+    bounds: &crate::mesh::Bounds,
+    scratch: &mut VertexMap,
+) {
+    let l = light.homogeneous();
+    if l.w == 0.0 || volume.ranges.far_cap_indices == 0 && volume.ranges.side_indices == 0 {
+        return;
+    }
+    let (centre, radius) = (bounds.center().as_dvec3(), bounds.size().as_dvec3().length() / 2.0);
+    if (l.truncate().as_dvec3() - centre).length() > radius * std::f64::consts::SQRT_2 * (1.0 + 1e-6) {
+        return;
+    }
+    let cast = volume.ranges.far_cap().end;
+    let vertices = &volume.vertices;
+    if !volume.indices[..cast].chunks_exact(3).any(|t| (0..3).any(|e| is_long(vertices, t[e], t[(e + 1) % 3]))) {
+        return;
+    }
+    let VertexMap { bisectors, rebuilt, .. } = scratch;
+    bisectors.clear();
+    rebuilt.clear();
+    let mut bisector = |vertices: &mut Vec<HVertex>, i: u32, j: u32| -> u32 {
+        let key = [i.min(j), i.max(j)];
+        *bisectors.entry(key).or_insert_with(|| {
+            let (p, q) = (far_direction(vertices[i as usize]), far_direction(vertices[j as usize]));
+            // On the arc between them, at the mean of their lengths.
+            let m = (p.normalize() + q.normalize()).normalize() * ((p.length() + q.length()) / 2.0);
+            vertices.push(m.as_vec3().extend(0.0).to_array());
+            (vertices.len() - 1) as u32
+        })
+    };
+    let ranges = volume.ranges;
+    let mut side_indices = 0;
+    for (part, range) in [ranges.sides(), ranges.far_cap()].into_iter().enumerate() {
+        let start = rebuilt.len();
+        for k in range.step_by(3) {
+            let t = [volume.indices[k], volume.indices[k + 1], volume.indices[k + 2]];
+            let split = [0, 1, 2].map(|e| is_long(&volume.vertices, t[e], t[(e + 1) % 3]));
+            let m = [0, 1, 2].map(|e| split[e].then(|| bisector(&mut volume.vertices, t[e], t[(e + 1) % 3])));
+            fan_split(t, m, rebuilt);
+        }
+        if part == 0 {
+            side_indices = rebuilt.len() - start;
+        }
+    }
+    let far_cap_indices = rebuilt.len() - side_indices;
+    rebuilt.extend_from_slice(&volume.indices[ranges.near_cap()]);
+    std::mem::swap(&mut volume.indices, rebuilt);
+    volume.ranges = VolumeRanges {
+        side_indices: side_indices as u32,
+        far_cap_indices: far_cap_indices as u32,
+        near_cap_indices: ranges.near_cap_indices,
+    };
+}
+
+/// Whether `i → j` is an edge at infinity spanning more than a right angle.
+#[inline]
+fn is_long(vertices: &[HVertex], i: u32, j: u32) -> bool {
+    let (p, q) = (vertices[i as usize], vertices[j as usize]);
+    p[3] == 0.0 && q[3] == 0.0 && far_direction(p).dot(far_direction(q)) < 0.0
+}
+
+/// The direction of a far vertex `(x, y, z, 0)`, in f64.
+#[inline]
+fn far_direction(v: HVertex) -> glam::DVec3 {
+    glam::DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+}
+
+/// Triangle `t` with bisector `m[e]` on those of its edges `t[e] → t[e + 1]` that are split,
+/// as triangles of the same orientation into `out`, none with three corners on one arc.
+fn fan_split(t: [u32; 3], m: [Option<u32>; 3], out: &mut Vec<u32>) {
+    match m {
+        [None, None, None] => out.extend_from_slice(&t),
+        [Some(a), Some(b), Some(c)] => {
+            out.extend_from_slice(&[a, t[1], b, b, t[2], c, c, t[0], a, a, b, c]);
+        }
+        _ => {
+            // Rotate so that the split edges come first: edge 0, or edges 0 and 1.
+            let first = (0..3).find(|&e| m[e].is_some() && m[(e + 2) % 3].is_none()).unwrap_or(0);
+            let [v0, v1, v2] = [0, 1, 2].map(|k| t[(first + k) % 3]);
+            let [m0, m1] = [0, 1].map(|k| m[(first + k) % 3]);
+            let m0 = m0.expect("edge `first` is split");
+            match m1 {
+                None => out.extend_from_slice(&[m0, v1, v2, m0, v2, v0]),
+                Some(m1) => out.extend_from_slice(&[m0, v1, m1, m0, m1, v2, m0, v2, v0]),
+            }
+        }
     }
 }

@@ -144,7 +144,7 @@ mod far_cap;
 mod sink;
 
 pub use build::{Caps, Extrusion, finite_far_vertex, finite_reach};
-pub(crate) use build::{CpuNumbering, GpuNumbering, VertexMap, emit, finite_reach_f64};
+pub(crate) use build::{CpuNumbering, GpuNumbering, VertexMap, emit, finite_reach_f64, split_long_far_edges};
 pub use far_cap::{FarCap, FarCapFallback};
 pub(crate) use far_cap::{FarCapScratch, compact_far_cap, direction_of_points, direction_past_bounds};
 pub use sink::{IndexSink, SliceSink};
