@@ -216,6 +216,10 @@ pub struct VolumeStats {
     pub far_cap_fallback: Option<FarCapFallback>,
     /// The stages' wall times, if [`VolumeOptions::timings`] asked for them.
     pub timings: Option<StageTimings>,
+    /// Edges at infinity wider than 120° that the CPU layout split at their bisector (each adds
+    /// one far vertex and one triangle on either side of the edge); the GPU layout keeps them
+    /// whole. See `docs/precision.md`.
+    pub far_edges_split: usize,
 }
 
 /// Scratch storage reused across builds (no allocation once warm).
@@ -495,14 +499,15 @@ impl ShadowCaster {
         out.ranges = ranges;
         let far_cap = far_cap.settled(compact_used);
         let overflow = numbering.overflow.map(|vertex| VolumeBuildError::FiniteFarVertexOverflow { vertex });
-        if finite_reach.is_none() {
-            split_long_far_edges(out, light, &self.bounds, &mut scratch.vertex_map);
-        }
+        let far_edges_split = match finite_reach {
+            None => split_long_far_edges(out, light, &self.bounds, &mut scratch.vertex_map),
+            Some(_) => 0,
+        };
         if let Some(error) = overflow.or(check_index_count(out.indices.len()).err()) {
             out.clear();
             return Err(error);
         }
-        Ok(pass.stats(&scratch.silhouette, out.ranges, far_cap))
+        Ok(VolumeStats { far_edges_split, ..pass.stats(&scratch.silhouette, out.ranges, far_cap) })
     }
 
     /// Builds the per-light indices of the GPU layout into `out` (cleared first, storage
@@ -750,6 +755,7 @@ impl SilhouettePass {
                 silhouette: silhouette_done - facing_done,
                 extrude: silhouette_done.elapsed(),
             }),
+            far_edges_split: 0,
         }
     }
 }

@@ -160,3 +160,77 @@ mod against_truth {
         no_gross(&staircase(), Vec3::new(2.0, 3.0, 2.0));
     }
 }
+
+/// The widest angle, in degrees, between the two directions of an edge at infinity (both
+/// vertices with w = 0) of any triangle of `volume`; 0 when there is none.
+fn widest_far_edge(volume: &VolumeBuffers) -> f64 {
+    let direction = |v: [f32; 4]| glam::DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+    volume
+        .triangles(0..volume.indices().len())
+        .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+        .filter(|(p, q)| p[3] == 0.0 && q[3] == 0.0)
+        .map(|(p, q)| direction(p).angle_between(direction(q)).to_degrees())
+        .fold(0.0, f64::max)
+}
+
+/// A light on a thin box's face, or just off a long edge, sees that edge's ends in nearly
+/// opposite directions. Under depth clamp with a finite far plane, such an edge at infinity
+/// gets noise for depth where it crosses the camera's w = 0 plane (see
+/// `a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow` in `tests/stress.rs`), so the
+/// CPU layout splits every far edge wider than 120° at its bisector. The volume stays closed,
+/// well-formed and winds as the segment tests say; the GPU layout (which cannot split) keeps
+/// the edges whole, with a triangle fewer on either side of each.
+#[test]
+fn far_edges_wider_than_a_right_angle_are_split() {
+    let thin = shapes::cuboid(Vec3::new(1.3493937, 0.0, 0.0), Vec3::new(5.349394, 0.009838603, 0.009838603));
+    let needle = shapes::cuboid(Vec3::ZERO, Vec3::new(4.0, 0.01, 0.01));
+    let cases = [
+        (&thin, Vec3::new(3.3493938, 0.0, 0.0049193017), "on the thin box's bottom face"),
+        (&needle, Vec3::new(2.0, 0.0167, 0.005), "0.0067 above a needle"),
+        (&needle, Vec3::new(1.0, -0.003, -0.002), "beside a needle's edge"),
+    ];
+    for (mesh, light, what) in cases {
+        let caster = ShadowCaster::new(mesh);
+        let light = Light::point(light).unwrap();
+        // Points about the box's cube, not its thin bounds (nearly all of those lie within a
+        // rounding of some prism's side plane, where the winding is undefined).
+        let bounds = mesh.bounds();
+        let half = Vec3::splat(bounds.size().max_element() / 2.0);
+        let cube = shadow_volume::mesh::Bounds { min: bounds.center() - half, max: bounds.center() + half };
+        let points = testing::sample_points(&cube, 300, 7);
+        for casting in [Casting::BackFaces, Casting::LitFaces, Casting::TwoSided] {
+            for caps in [Caps::ZFail, Caps::ZPass] {
+                let options = VolumeOptions { casting, caps, ..VolumeOptions::default() };
+                let (mut cpu, mut gpu) = (VolumeBuffers::new(), shadow_volume::volume::VolumeIndexBuffer::new());
+                let stats = caster.build(&light, &options, &mut VolumeScratch::new(), &mut cpu).unwrap();
+                let gpu_stats = caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
+                let widest = widest_far_edge(&cpu);
+                assert!(widest <= 120.0 + 1e-4, "{what}, {casting:?}, {caps:?}: a far edge spans {widest}°");
+                testing::check_vertices(&cpu).unwrap_or_else(|e| panic!("{what}: {e}"));
+                testing::check_triangles(&cpu).unwrap_or_else(|e| panic!("{what}: {e}"));
+                if caps == Caps::ZFail {
+                    testing::check_closed(&cpu).unwrap_or_else(|e| panic!("{what}, {casting:?}: {e}"));
+                    let checked = testing::check_winding(&caster, &light, casting, &cpu, &points);
+                    checked.unwrap_or_else(|e| panic!("{what}, {casting:?}: {e}"));
+                    let decided =
+                        points.iter().filter(|&&p| testing::expected_winding(&caster, &light, p, casting).is_some());
+                    assert!(decided.count() >= 250, "{what}: the segment tests decide most points");
+                }
+                // One more triangle on either side of a split edge (z-pass has only the side);
+                // two-sided casting can put more triangles on one edge.
+                let per_split = if caps == Caps::ZFail { 2 } else { 1 };
+                let gpu_triangles = gpu_stats.side_triangles + gpu_stats.far_cap_triangles;
+                let cpu_triangles = stats.side_triangles + stats.far_cap_triangles;
+                if casting == Casting::TwoSided {
+                    assert!(cpu_triangles >= gpu_triangles + per_split * stats.far_edges_split, "{what}, {caps:?}");
+                } else {
+                    let expected = gpu_triangles + per_split * stats.far_edges_split;
+                    assert_eq!(cpu_triangles, expected, "{what}, {casting:?}, {caps:?}");
+                }
+                if casting == Casting::BackFaces && caps == Caps::ZFail {
+                    assert!(stats.far_edges_split > 0, "{what}: the light sees an edge's ends > 120° apart");
+                }
+            }
+        }
+    }
+}

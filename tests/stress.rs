@@ -176,7 +176,7 @@ mod rasterized {
     /// (4 units, the light 0.005 from them) to far vertices 179.7° apart. With depth clamp and a
     /// finite far plane, the clipper's vertex where such a far edge crosses w = 0 had noise for
     /// depth, which tilted the sides behind the ground just below: 1,559 false-shadow ground
-    /// pixels (256 gross) with z-fail. Far edges wider than 90° are now split at their bisector.
+    /// pixels (256 gross) with z-fail. Far edges wider than 120° are now split at their bisector.
     #[test]
     fn a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow() {
         let (lo, hi) = (Vec3::new(1.3493937, 0.0, 0.0), Vec3::new(5.349394, 0.009838603, 0.009838603));

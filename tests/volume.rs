@@ -160,14 +160,25 @@ proptest! {
     fn both_layouts_describe_the_same_triangles(mesh_index in 0usize..4, light in random_light(), zfail in any::<bool>()) {
         let caster = ShadowCaster::new(&meshes()[mesh_index]);
         let options = VolumeOptions { caps: if zfail { Caps::ZFail } else { Caps::ZPass }, ..Default::default() };
-        let cpu = build(&caster, &light, options);
+        let mut cpu = VolumeBuffers::new();
+        let stats = caster.build(&light, &options, &mut VolumeScratch::new(), &mut cpu).unwrap();
         let mut gpu = VolumeIndexBuffer::new();
         caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
-        prop_assert_eq!(cpu.ranges(), gpu.ranges());
         let shared = caster.extrusion_vertices();
         let gpu_triangles: Vec<[HVertex; 3]> = gpu.indices().chunks_exact(3).map(|t| [0, 1, 2].map(|k| shared.shade(t[k], &light))).collect();
         let cpu_triangles: Vec<[HVertex; 3]> = cpu.triangles(cpu.ranges().zfail()).collect();
-        prop_assert_eq!(cpu_triangles, gpu_triangles);
+        if stats.far_edges_split == 0 {
+            prop_assert_eq!(cpu.ranges(), gpu.ranges());
+            prop_assert_eq!(cpu_triangles, gpu_triangles);
+        } else {
+            // The CPU layout split far edges wider than 120° (at least one more triangle either
+            // side, the side alone for z-pass);
+            // the near caps are the same.
+            let (c, g) = (cpu.ranges(), gpu.ranges());
+            let per_split = if zfail { 6 } else { 3 };
+            prop_assert!(c.side_indices + c.far_cap_indices >= g.side_indices + g.far_cap_indices + per_split * stats.far_edges_split as u32);
+            prop_assert_eq!(&cpu_triangles[c.near_cap().start / 3..], &gpu_triangles[g.near_cap().start / 3..]);
+        }
     }
 }
 

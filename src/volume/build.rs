@@ -394,47 +394,48 @@ impl VertexNumbering for GpuNumbering {
     }
 }
 
-/// Splits every edge at infinity that spans more than a right angle, in a CPU-extruded volume
-/// for a point light, so that no far edge joins nearly opposite directions.
+/// Splits every edge at infinity wider than 120° at its bisector, in a CPU-extruded volume
+/// for a point light, so that no far edge joins nearly opposite directions; returns how many.
 ///
 /// Why: a far edge `(u₁, 0) → (u₂, 0)` is the great-circle arc of the directions `αu₁ + βu₂`
 /// (α, β ≥ 0). When `u₁` and `u₂` point nearly opposite ways (a light close to an edge's line
-/// compared with its length: a light on or near a face, beside a long edge), the clip-space
-/// vectors along that segment pass close to zero where the arc crosses the camera's `w = 0`
-/// plane. A finite far plane with depth clamp maps every far point to one depth
-/// `z/w = (f + n)/(f − n)` only up to the f32 rounding of the clip transform, and the clipper's
-/// new vertex there divides that rounding by a clip vector of nearly zero size: its depth is
-/// noise, and the depth plane of the whole triangle (a side reaching from the near edge to
-/// infinity) tilts with it, by far more than the gap to a receiver just beyond. GL does the
-/// same. Splitting each such arc at its bisector keeps every far segment within 45° of its
-/// chord's ends, so the clip vectors along it stay at least `cos 45°` of their ends' size.
+/// compared with its length: on or near a face, beside a long edge), the clip-space vectors
+/// along that segment pass close to zero where the arc crosses the camera's `w = 0` plane. A
+/// finite far plane with depth clamp maps every far point to one depth `z/w = (f + n)/(f − n)`
+/// only up to the f32 rounding of the clip transform, and the clipper's new vertex there
+/// divides that rounding by a clip vector of nearly zero size: its depth is noise, and the
+/// depth plane of a side reaching from its near edge to infinity tilts with it, by far more
+/// than the gap to a receiver just beyond. GL clips the same way. An edge of at most 120° keeps
+/// the clip vectors along it at least `cos 60° = ½` of its ends' size; the halves of a split
+/// edge keep `cos 45°`. (An infinite far plane or reverse-Z maps far points to their depth
+/// exactly, `z = w` or `z = 0`, so there the noise is zero whatever the angle.)
 ///
-/// Each split far edge gets one bisector vertex, shared by the side quad and the far cap
-/// triangle on that edge (or two far cap triangles), so the volume stays closed; the region
-/// each triangle covers is unchanged (the bisector lies on the edge's arc).
+/// Each split edge gets one bisector vertex, shared by the two triangles on it (a side and a
+/// far cap triangle, or two far cap triangles), so the volume stays closed, and each triangle
+/// covers what it covered (the bisector lies on its arc).
 ///
-/// Nothing happens when no two far directions can be more than 90° apart: a light farther
-/// than `√2` times the bounding sphere's radius from its centre sees the mesh within a cone of
-/// half-angle below 45°. The GPU layout cannot split (its far vertices are the mesh's own,
-/// light-independent) and keeps such edges: see `docs/precision.md`.
+/// Nothing happens when no two far directions can be more than 120° apart: a light farther
+/// than `2/√3` times the bounding sphere's radius from its centre sees the mesh within a cone
+/// of half-angle below 60°. The GPU layout cannot split (its far vertices are the mesh's own,
+/// light-independent) and keeps such edges whole: see `docs/precision.md`.
 pub(crate) fn split_long_far_edges(
     volume: &mut super::VolumeBuffers,
     light: &Light,
     bounds: &crate::mesh::Bounds,
     scratch: &mut VertexMap,
-) {
+) -> usize {
     let l = light.homogeneous();
     if l.w == 0.0 || volume.ranges.far_cap_indices == 0 && volume.ranges.side_indices == 0 {
-        return;
+        return 0;
     }
     let (centre, radius) = (bounds.center().as_dvec3(), bounds.size().as_dvec3().length() / 2.0);
-    if (l.truncate().as_dvec3() - centre).length() > radius * std::f64::consts::SQRT_2 * (1.0 + 1e-6) {
-        return;
+    if (l.truncate().as_dvec3() - centre).length() > radius * 2.0 / 3f64.sqrt() * (1.0 + 1e-6) {
+        return 0;
     }
     let cast = volume.ranges.far_cap().end;
     let vertices = &volume.vertices;
     if !volume.indices[..cast].chunks_exact(3).any(|t| (0..3).any(|e| is_long(vertices, t[e], t[(e + 1) % 3]))) {
-        return;
+        return 0;
     }
     let VertexMap { bisectors, rebuilt, .. } = scratch;
     bisectors.clear();
@@ -471,13 +472,18 @@ pub(crate) fn split_long_far_edges(
         far_cap_indices: far_cap_indices as u32,
         near_cap_indices: ranges.near_cap_indices,
     };
+    bisectors.len()
 }
 
-/// Whether `i → j` is an edge at infinity spanning more than a right angle.
+/// Whether `i → j` is an edge at infinity spanning more than 120°.
 #[inline]
 fn is_long(vertices: &[HVertex], i: u32, j: u32) -> bool {
     let (p, q) = (vertices[i as usize], vertices[j as usize]);
-    p[3] == 0.0 && q[3] == 0.0 && far_direction(p).dot(far_direction(q)) < 0.0
+    if p[3] != 0.0 || q[3] != 0.0 {
+        return false;
+    }
+    let (p, q) = (far_direction(p), far_direction(q));
+    p.dot(q) < -0.5 * p.length() * q.length()
 }
 
 /// The direction of a far vertex `(x, y, z, 0)`, in f64.
