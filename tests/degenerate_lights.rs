@@ -181,7 +181,7 @@ fn widest_far_edge(volume: &VolumeBuffers) -> f64 {
 /// well-formed and winds as the segment tests say; the GPU layout (which cannot split) keeps
 /// the edges whole, with a triangle fewer on either side of each.
 #[test]
-fn far_edges_wider_than_a_right_angle_are_split() {
+fn far_edges_wider_than_120_degrees_are_split() {
     let thin = shapes::cuboid(Vec3::new(1.3493937, 0.0, 0.0), Vec3::new(5.349394, 0.009838603, 0.009838603));
     let needle = shapes::cuboid(Vec3::ZERO, Vec3::new(4.0, 0.01, 0.01));
     let cases = [

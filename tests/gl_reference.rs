@@ -572,3 +572,60 @@ fn external_meshes_match_llvmpipe() {
         compare_cases(&name, &cases(&name, &mesh, 160, 120));
     }
 }
+
+/// `tests/stress.rs`'s light exactly on a thin box's bottom face, on llvmpipe. The GPU layout
+/// keeps the sides' far edges whole (179.7° wide); with depth clamp and a finite far plane GL,
+/// like the CPU rasterizer, shadows the ground just below them (the clipper's vertex where
+/// such an edge crosses w = 0 has noise for depth). The CPU layout's split edges give GL the
+/// true shadow: the 6 pixels truth shadows, and GL 2 of them (`docs/precision.md`).
+#[test]
+fn a_light_on_a_thin_boxs_face_needs_split_far_edges_on_llvmpipe() {
+    use shadow_volume::volume::VolumeIndexBuffer;
+    let caster = ShadowCaster::new(&shapes::cuboid(
+        Vec3::new(1.3493937, 0.0, 0.0),
+        Vec3::new(5.349394, 0.009838603, 0.009838603),
+    ));
+    let light = Light::point(Vec3::new(3.3493938, 0.0, 0.0049193017)).unwrap();
+    #[rustfmt::skip]
+    let view = View {
+        view: glam::Mat4::from_cols_array(&[
+            0.7873748, -0.35417646, 0.50457895, 0.0, 0.0, 0.81849116, 0.57451916, 0.0,
+            -0.61647457, -0.4523619, 0.6444593, 0.0, -2.6341958, 1.1844753, -8.096069, 1.0,
+        ]),
+        projection: glam::Mat4::from_cols_array(&[
+            1.3728657, 0.0, 0.0, 0.0, 0.0, 1.8304876, 0.0, 0.0,
+            0.0, 0.0, -1.000125, -1.0, 0.0, 0.0, -0.100013115, 0.0,
+        ]),
+        kind: ProjectionKind::DepthClamp,
+        width: 96,
+        height: 72,
+    };
+    let bounds = caster.mesh().bounds();
+    let ground = ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds)).unwrap();
+    let (split, _, _) = volume_scene(&caster, Some(&ground), &light, &view, Method::ZFail);
+    // The same scene with the GPU layout's volume, as its reference shader extrudes it.
+    let mut gpu = VolumeIndexBuffer::new();
+    let options = VolumeOptions { far_cap: shadow_volume::volume::FarCap::Compact, ..VolumeOptions::zfail() };
+    caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
+    let shared = caster.extrusion_vertices();
+    let shaded: Vec<_> = (0..shared.vertices().len() as u32).map(|i| shared.shade(i, &light)).collect();
+    let clip = project(view.view_projection(), &shaded);
+    let whole = Scene {
+        draws: vec![
+            Draw { state: split.draws[0].state, tris: split.draws[0].tris.clone() },
+            Draw { state: split.draws[1].state, tris: expand(&clip, &gpu.indices()[gpu.ranges().zfail()]) },
+        ],
+        ..split
+    };
+    let Some(exe) = gl() else { return };
+    let images = run_gl(exe, &[&split, &whole]).unwrap();
+    let shadowed = |stencil: &[u8]| stencil.iter().filter(|&&s| s != 0).count();
+    let (split_cpu, whole_cpu) = (shadowed(&split.cpu().stencil), shadowed(&whole.cpu().stencil));
+    let (split_gl, whole_gl) = (shadowed(&images[0].stencil), shadowed(&images[1].stencil));
+    eprintln!(
+        "thin box: shadowed pixels, split edges CPU {split_cpu} GL {split_gl}; whole edges CPU {whole_cpu} GL {whole_gl}"
+    );
+    assert!(split_cpu <= 8 && split_gl <= 8, "split: CPU {split_cpu}, GL {split_gl}");
+    // Measured: 1,565 on the CPU and 404 on llvmpipe, whose clipper rounds differently.
+    assert!(whole_cpu > 1000 && whole_gl > 100, "whole: CPU {whole_cpu}, GL {whole_gl}");
+}
