@@ -226,6 +226,19 @@ mod rasterized {
         };
         let figures = testing::check_stencil(&caster, &light, &view, Method::ZFail, Casting::Auto);
         assert!(figures.is_ok(), "{figures:?}");
+        // The same pose under the other projections (the camera is in the shadowed half-space
+        // above the face's plane, so z-fail), and every casting rule.
+        let forward = -view.view.row(2).truncate();
+        let fovy = 2.0 * (1.0 / view.projection.col(1).y).atan();
+        for kind in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp] {
+            let eye = view.eye();
+            let posed = View::look_at(eye, eye + forward, Vec3::Y, fovy, 0.1, 1600.0, kind, 96, 72);
+            for casting in [Casting::BackFaces, Casting::LitFaces, Casting::TwoSided] {
+                let figures = testing::check_stencil(&caster, &light, &posed, Method::ZFail, casting);
+                let figures = figures.unwrap_or_else(|e| panic!("{kind:?} {casting:?}: {e}"));
+                assert!(figures.false_shadow + figures.leak <= 4, "{kind:?} {casting:?}: {figures:?}");
+            }
+        }
     }
 
     /// The case the rasterized sample found: a light 2.4e7 above a torus, the camera outside.

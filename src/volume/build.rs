@@ -483,7 +483,9 @@ fn is_long(vertices: &[HVertex], i: u32, j: u32) -> bool {
         return false;
     }
     let (p, q) = (far_direction(p), far_direction(q));
-    p.dot(q) < -0.5 * p.length() * q.length()
+    // cos < −½, without square roots: most far edges join nearby directions (dot > 0).
+    let dot = p.dot(q);
+    dot < 0.0 && 4.0 * dot * dot > p.length_squared() * q.length_squared()
 }
 
 /// The direction of a far vertex `(x, y, z, 0)`, in f64.
