@@ -295,7 +295,7 @@ pub(crate) struct VertexMap {
     generation: u32,
     /// The bisector vertex of each split far edge (see [`split_long_far_edges`]).
     bisectors: std::collections::HashMap<[u32; 2], u32>,
-    /// The index buffer rebuilt with split far edges, swapped in (storage reused).
+    /// The index buffer rebuilt with split far edges, copied back (storage reused).
     rebuilt: Vec<u32>,
 }
 
@@ -407,8 +407,8 @@ impl VertexNumbering for GpuNumbering {
 /// depth plane of a side reaching from its near edge to infinity tilts with it, by far more
 /// than the gap to a receiver just beyond. GL clips the same way. An edge of at most 120° keeps
 /// the clip vectors along it at least `cos 60° = ½` of its ends' size; the halves of a split
-/// edge keep `cos 45°`. (An infinite far plane or reverse-Z maps far points to their depth
-/// exactly, `z = w` or `z = 0`, so there the noise is zero whatever the angle.)
+/// edge keep `cos 45°`. (Reverse-Z puts far points at `z = 0` exactly, so there the noise is
+/// zero whatever the angle; the ε-nudged GL infinite projection has it, against a margin ε.)
 ///
 /// Each split edge gets one bisector vertex, shared by the two triangles on it (a side and a
 /// far cap triangle, or two far cap triangles), so the volume stays closed, and each triangle
@@ -466,7 +466,9 @@ pub(crate) fn split_long_far_edges(
     }
     let far_cap_indices = rebuilt.len() - side_indices;
     rebuilt.extend_from_slice(&volume.indices[ranges.near_cap()]);
-    std::mem::swap(&mut volume.indices, rebuilt);
+    // Copied back rather than swapped, so each buffer keeps its own storage across builds.
+    volume.indices.clear();
+    volume.indices.extend_from_slice(rebuilt);
     volume.ranges = VolumeRanges {
         side_indices: side_indices as u32,
         far_cap_indices: far_cap_indices as u32,
@@ -511,6 +513,58 @@ fn fan_split(t: [u32; 3], m: [Option<u32>; 3], out: &mut Vec<u32>) {
             match m1 {
                 None => out.extend_from_slice(&[m0, v1, v2, m0, v2, v0]),
                 Some(m1) => out.extend_from_slice(&[m0, v1, m1, m0, m1, v2, m0, v2, v0]),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The directed edges that do not cancel among `triangles` (a flat list of index triples).
+    fn boundary(triangles: &[u32]) -> Vec<[u32; 2]> {
+        let mut count = std::collections::HashMap::<[u32; 2], i32>::new();
+        for t in triangles.chunks_exact(3) {
+            for e in 0..3 {
+                let (p, q) = (t[e], t[(e + 1) % 3]);
+                *count.entry([p.min(q), p.max(q)]).or_default() += if p < q { 1 } else { -1 };
+            }
+        }
+        let mut edges: Vec<[u32; 2]> = count
+            .into_iter()
+            .flat_map(|([p, q], n)| std::iter::repeat_n(if n > 0 { [p, q] } else { [q, p] }, n.unsigned_abs() as usize))
+            .collect();
+        edges.sort();
+        edges
+    }
+
+    /// Every choice of split edges of a triangle gives triangles whose outline is the triangle's
+    /// with the bisectors inserted, in the same direction, and none with three corners on one
+    /// split edge.
+    #[test]
+    fn a_split_triangle_keeps_its_outline_and_orientation() {
+        let t = [0, 1, 2];
+        for mask in 0..8u32 {
+            let m = [0, 1, 2].map(|e| (mask >> e & 1 == 1).then_some(10 + e as u32));
+            let mut out = Vec::new();
+            fan_split(t, m, &mut out);
+            let mut expected = Vec::new();
+            for e in 0..3 {
+                let (p, q) = (t[e], t[(e + 1) % 3]);
+                match m[e] {
+                    Some(b) => expected.extend([[p, b], [b, q]]),
+                    None => expected.push([p, q]),
+                }
+            }
+            expected.sort();
+            assert_eq!(boundary(&out), expected, "splits {mask:03b}");
+            assert_eq!(out.len() / 3, 1 + mask.count_ones() as usize, "splits {mask:03b}");
+            for tri in out.chunks_exact(3) {
+                for e in 0..3 {
+                    let on_edge = |v: u32| v == t[e] || v == t[(e + 1) % 3] || Some(v) == m[e];
+                    assert!(!(m[e].is_some() && tri.iter().all(|&v| on_edge(v))), "{tri:?} lies on edge {e}");
+                }
             }
         }
     }
