@@ -170,6 +170,21 @@ mod rasterized {
         })
     }
 
+    /// log2 of the smallest non-zero `|D|/S` (the facing rule's measure, `src/facing.rs`) over
+    /// the faces within the band (`2⁻¹⁸`) of a point light: how far off the face, relatively.
+    fn nearest_band_plane(caster: &ShadowCaster, light: &Light) -> f64 {
+        let mesh = caster.mesh();
+        let l = light.homogeneous().truncate().as_dvec3();
+        let relative = mesh.triangles().iter().map(|t| {
+            let [a, b, c] = t.map(|i| mesh.positions()[i as usize].as_dvec3());
+            let (ab, ac, bc) = ((b - a).length(), (c - a).length(), (c - b).length());
+            let corners = [(a, ab * ac), (b, ab * bc), (c, ac * bc)];
+            let scale = corners.iter().map(|&(v, edges)| (l - v).length() * edges).fold(0.0, f64::max);
+            (b - a).cross(c - a).dot(l - a).abs() / scale
+        });
+        relative.filter(|&r| r > 0.0 && r <= 2f64.powi(-18)).fold(f64::INFINITY, f64::min).log2()
+    }
+
     /// Found by the rasterized sample with CI's pinned seed: a light exactly on the bottom face
     /// of a thin box (in its plane, inside it). Every other face is back, so the silhouette is
     /// that face's boundary and its sides lie in the light's plane, reaching from the long edges
@@ -313,6 +328,8 @@ mod rasterized {
         let places: RefCell<HashMap<CameraPlace, (usize, usize)>> = RefCell::default();
         // Lights the band puts on the surface: cases, and cases with gross mismatches.
         let on_surface = Cell::new((0usize, 0usize));
+        // Per band light: log2 of D/S for its nearest band face, and gross pixels.
+        let band_heights: RefCell<Vec<(f64, usize)>> = RefCell::default();
         // Lights exactly on a face (held to truth).
         let on_face = Cell::new(0usize);
         // Views in which the mesh covers no pixel centre.
@@ -347,6 +364,7 @@ mod rasterized {
                     };
                     let (cases, with_gross) = on_surface.get();
                     on_surface.set((cases + 1, with_gross + (gross > 0) as usize));
+                    band_heights.borrow_mut().push((nearest_band_plane(&caster, &light), gross));
                     return Ok(());
                 }
                 on_face.set(on_face.get() + light_on_a_face(&caster, &light) as usize);
@@ -379,6 +397,9 @@ mod rasterized {
             on_surface.get(),
             uncovered.get()
         );
+        let heights: Vec<String> =
+            band_heights.into_inner().iter().map(|(h, gross)| format!("2^{h:.1}: {gross}")).collect();
+        println!("band lights, D/S of the nearest band face: gross pixels: {}", heights.join(", "));
         assert!(
             uncovered.get() * 4 < cases as usize,
             "most views must cover the mesh: {} of {cases} did not",
