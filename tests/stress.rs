@@ -170,12 +170,29 @@ mod rasterized {
         })
     }
 
-    /// Open defect found by the rasterized sample with CI's pinned seed: a light exactly on the
-    /// bottom face of a thin box (in its plane, inside it). Truth lights the ground below; the
-    /// z-fail volume with depth clamp shadows 1,559 ground pixels (256 gross). Ignored until it
-    /// is fixed; the sample counts such lights instead of holding them to truth.
+    /// log2 of the smallest non-zero `|D|/S` (the facing rule's measure, `src/facing.rs`) over
+    /// the faces within the band (`2⁻¹⁸`) of a point light: how far off the face, relatively.
+    fn nearest_band_plane(caster: &ShadowCaster, light: &Light) -> f64 {
+        let mesh = caster.mesh();
+        let l = light.homogeneous().truncate().as_dvec3();
+        let relative = mesh.triangles().iter().map(|t| {
+            let [a, b, c] = t.map(|i| mesh.positions()[i as usize].as_dvec3());
+            let (ab, ac, bc) = ((b - a).length(), (c - a).length(), (c - b).length());
+            let corners = [(a, ab * ac), (b, ab * bc), (c, ac * bc)];
+            let scale = corners.iter().map(|&(v, edges)| (l - v).length() * edges).fold(0.0, f64::max);
+            (b - a).cross(c - a).dot(l - a).abs() / scale
+        });
+        relative.filter(|&r| r > 0.0 && r <= 2f64.powi(-18)).fold(f64::INFINITY, f64::min).log2()
+    }
+
+    /// Found by the rasterized sample with CI's pinned seed: a light exactly on the bottom face
+    /// of a thin box (in its plane, inside it). Every other face is back, so the silhouette is
+    /// that face's boundary and its sides lie in the light's plane, reaching from the long edges
+    /// (4 units, the light 0.005 from them) to far vertices 179.7° apart. With depth clamp and a
+    /// finite far plane, the clipper's vertex where such a far edge crosses w = 0 had noise for
+    /// depth, which tilted the sides behind the ground just below: 1,559 false-shadow ground
+    /// pixels (256 gross) with z-fail. Far edges wider than 120° are now split at their bisector.
     #[test]
-    #[ignore = "open defect: a light exactly on a face of a thin box gives false shadow (z-fail, depth clamp)"]
     fn a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow() {
         let (lo, hi) = (Vec3::new(1.3493937, 0.0, 0.0), Vec3::new(5.349394, 0.009838603, 0.009838603));
         let caster = ShadowCaster::new(&shapes::cuboid(lo, hi));
@@ -224,6 +241,19 @@ mod rasterized {
         };
         let figures = testing::check_stencil(&caster, &light, &view, Method::ZFail, Casting::Auto);
         assert!(figures.is_ok(), "{figures:?}");
+        // The same pose under the other projections (the camera is in the shadowed half-space
+        // above the face's plane, so z-fail), and every casting rule.
+        let forward = -view.view.row(2).truncate();
+        let fovy = 2.0 * (1.0 / view.projection.col(1).y).atan();
+        for kind in [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp] {
+            let eye = view.eye();
+            let posed = View::look_at(eye, eye + forward, Vec3::Y, fovy, 0.1, 1600.0, kind, 96, 72);
+            for casting in [Casting::BackFaces, Casting::LitFaces, Casting::TwoSided] {
+                let figures = testing::check_stencil(&caster, &light, &posed, Method::ZFail, casting);
+                let figures = figures.unwrap_or_else(|e| panic!("{kind:?} {casting:?}: {e}"));
+                assert!(figures.false_shadow + figures.leak <= 4, "{kind:?} {casting:?}: {figures:?}");
+            }
+        }
     }
 
     /// The case the rasterized sample found: a light 2.4e7 above a torus, the camera outside.
@@ -298,6 +328,10 @@ mod rasterized {
         let places: RefCell<HashMap<CameraPlace, (usize, usize)>> = RefCell::default();
         // Lights the band puts on the surface: cases, and cases with gross mismatches.
         let on_surface = Cell::new((0usize, 0usize));
+        // Per band light: log2 of D/S for its nearest band face, and gross pixels.
+        let band_heights: RefCell<Vec<(f64, usize)>> = RefCell::default();
+        // Lights exactly on a face (held to truth).
+        let on_face = Cell::new(0usize);
         // Views in which the mesh covers no pixel centre.
         let uncovered = Cell::new(0usize);
         let scene = testing::closed_shape().prop_flat_map(|mesh| {
@@ -320,9 +354,8 @@ mod rasterized {
                 let figures = testing::check_stencil(&caster, &light, &view, method, Casting::Auto);
                 // A light within the band of a face it nearly touches is taken as on the surface
                 // (docs/precision.md); truth takes it as given, on one side: counted, not held
-                // to truth. So is a light exactly on a face: an open defect (see
-                // `a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow`, ignored).
-                if testing::light_on_surface_by_the_band(&caster, &light) || light_on_a_face(&caster, &light) {
+                // to truth. A light exactly on a face is held to truth like any other.
+                if testing::light_on_surface_by_the_band(&caster, &light) {
                     let gross = match figures {
                         Ok(_) => 0,
                         Err(testing::VolumeDefect::Gross { figures }) => figures.gross,
@@ -331,8 +364,10 @@ mod rasterized {
                     };
                     let (cases, with_gross) = on_surface.get();
                     on_surface.set((cases + 1, with_gross + (gross > 0) as usize));
+                    band_heights.borrow_mut().push((nearest_band_plane(&caster, &light), gross));
                     return Ok(());
                 }
+                on_face.set(on_face.get() + light_on_a_face(&caster, &light) as usize);
                 let gross = match figures {
                     // Inside a caster the camera sees faces from behind, where neither the
                     // stencil nor truth defines a shadow: counted, not held to truth.
@@ -356,11 +391,15 @@ mod rasterized {
             })
             .unwrap();
         println!(
-            "rasterized: {cases} cases, (cases, with gross) per camera: {:?}; light on the surface (cases, with gross): {:?}; covering no pixel: {}",
+            "rasterized: {cases} cases, (cases, with gross) per camera: {:?}; light exactly on a face (held to truth): {}; light on the surface by the band (cases, with gross): {:?}; covering no pixel: {}",
             places.into_inner(),
+            on_face.get(),
             on_surface.get(),
             uncovered.get()
         );
+        let heights: Vec<String> =
+            band_heights.into_inner().iter().map(|(h, gross)| format!("2^{h:.1}: {gross}")).collect();
+        println!("band lights, D/S of the nearest band face: gross pixels: {}", heights.join(", "));
         assert!(
             uncovered.get() * 4 < cases as usize,
             "most views must cover the mesh: {} of {cases} did not",
