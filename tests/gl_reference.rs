@@ -607,7 +607,7 @@ fn a_light_on_a_thin_boxs_face_needs_split_far_edges_on_llvmpipe() {
     let mut gpu = VolumeIndexBuffer::new();
     let options = VolumeOptions { far_cap: shadow_volume::volume::FarCap::Compact, ..VolumeOptions::zfail() };
     caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
-    let shared = caster.extrusion_vertices();
+    let shared = caster.to_extrusion_vertices();
     let shaded: Vec<_> = (0..shared.vertices().len() as u32).map(|i| shared.shade(i, &light)).collect();
     let clip = project(view.view_projection(), &shaded);
     let whole = Scene {
