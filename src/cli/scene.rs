@@ -213,11 +213,14 @@ pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
         return Err(CliError(format!("{}: {flag} does not apply to a glTF scene", args.mesh.display())));
     }
     let casting = if args.two_sided { Casting::TwoSided } else { Casting::Auto };
-    let loaded = load_scene(&args.mesh, gltf, args.weld, VolumeOptions { casting, ..VolumeOptions::default() })?;
+    let mut loaded = load_scene(&args.mesh, gltf, args.weld, VolumeOptions { casting, ..VolumeOptions::default() })?;
     let (view, camera_source) = scene_view(args, &loaded)?;
     let radius = bounds_radius(&loaded.bounds) as f32;
     let ground = args.ground.map(|y| ground_quad(loaded.bounds.center(), radius * 60.0, y)).transpose()?;
     let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
+    // Every receiver is known here (the meshes and the ground), so volumes can be clamped to them.
+    let receivers = ground.as_ref().map_or(loaded.bounds, |g| g.bounds());
+    loaded.scene.set_receiver_bounds(Some(receivers)).map_err(|e| in_file(&e))?;
     let mut check = SceneCheck::new(&loaded.scene, ground.as_ref(), &view).map_err(|e| in_file(&e))?;
     let skips = args.skip.unwrap_or(Skips::ALL);
     let render = check.render(&loaded.scene, skips, &mut FramePlan::new()).map_err(|e| in_file(&e))?;

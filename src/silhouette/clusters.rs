@@ -341,23 +341,46 @@ impl ClusteredEdges {
 /// in-plane face that is `lit(f1) − lit(f0)` for one-sided casting and twice that for two-sided.
 #[inline]
 fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
-    if lit.in_plane_count() != 0 {
-        for e in records {
-            let m = casting.sign(lit.facing(e.faces[0])) - casting.sign(lit.facing(e.faces[1]));
-            if m != 0 {
-                out.push(SilhouetteEdge { v: e.v, multiplicity: m });
+    let words = lit.words();
+    let in_plane = lit.in_plane_words();
+    let bit = |face: u32| (words[face as usize >> 6] >> (face & 63)) & 1;
+    match casting {
+        // One-sided casting is one bit per face, `m = c(f1) − c(f0)` with c the bit of the
+        // faces that do not cast: for lit-face casting the lit bit (in-plane faces cast no more
+        // than back ones), for back-face casting the lit or in-plane bit. Most records are not
+        // silhouettes: one XOR decides, the rare hit does the rest.
+        CastingRule::LitFaces | CastingRule::BackFaces => {
+            let with_in_plane = casting == CastingRule::BackFaces && lit.in_plane_count() != 0;
+            let mask = |w: usize| if with_in_plane { words[w] | in_plane[w] } else { words[w] };
+            let c = |face: u32| (mask(face as usize >> 6) >> (face & 63)) & 1;
+            for e in records {
+                let (c0, c1) = (c(e.faces[0]), c(e.faces[1]));
+                if c0 ^ c1 != 0 {
+                    out.push(SilhouetteEdge { v: e.v, multiplicity: c1 as i32 - c0 as i32 });
+                }
             }
         }
-        return;
-    }
-    let factor = if casting == CastingRule::TwoSided { 2 } else { 1 };
-    let words = lit.words();
-    let bit = |face: u32| (words[face as usize >> 6] >> (face & 63)) & 1;
-    for e in records {
-        // Most records are not silhouettes: one XOR decides, the rare hit does the rest.
-        let (l0, l1) = (bit(e.faces[0]), bit(e.faces[1]));
-        if l0 ^ l1 != 0 {
-            out.push(SilhouetteEdge { v: e.v, multiplicity: factor * (l1 as i32 - l0 as i32) });
+        // Two-sided without in-plane faces: sign 1 − 2·lit, so m = 2 (lit(f1) − lit(f0)).
+        CastingRule::TwoSided if lit.in_plane_count() == 0 => {
+            for e in records {
+                let (l0, l1) = (bit(e.faces[0]), bit(e.faces[1]));
+                if l0 ^ l1 != 0 {
+                    out.push(SilhouetteEdge { v: e.v, multiplicity: 2 * (l1 as i32 - l0 as i32) });
+                }
+            }
+        }
+        // Faces with the same lit and in-plane bits face alike; the rest take the per-face rule.
+        CastingRule::TwoSided => {
+            let in_plane_bit = |face: u32| (in_plane[face as usize >> 6] >> (face & 63)) & 1;
+            for e in records {
+                let [f0, f1] = e.faces;
+                if (bit(f0) ^ bit(f1)) | (in_plane_bit(f0) ^ in_plane_bit(f1)) != 0 {
+                    let m = casting.sign(lit.facing(f0)) - casting.sign(lit.facing(f1));
+                    if m != 0 {
+                        out.push(SilhouetteEdge { v: e.v, multiplicity: m });
+                    }
+                }
+            }
         }
     }
 }
