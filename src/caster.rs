@@ -282,8 +282,7 @@ impl ShadowCaster {
     pub fn new(mesh: &Mesh) -> ShadowCaster {
         let Reordered { mesh, face_order, vertex_order } = reorder::for_locality(mesh);
         let topology = Topology::build(&mesh);
-        let planes = FacePlanes::new(&mesh);
-        let edges = ClusteredEdges::new(&mesh, &topology);
+        let (edges, planes) = ClusteredEdges::new(&mesh, &topology);
         let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
         let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
         let bounds = mesh.bounds();

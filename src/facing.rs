@@ -171,44 +171,17 @@ const U64: f64 = f64::EPSILON / 2.0;
 const U32: f64 = f32::EPSILON as f64 / 2.0;
 
 impl FacePlanes {
-    /// Planes of every face of `mesh`.
+    /// Planes of every face of `mesh`, one run of 64 faces at a time (see [`FacePlanesBuilder`]).
+    /// The caster builds its planes together with the cluster cones, in `ClusteredEdges::new`.
+    #[cfg(test)]
     pub fn new(mesh: &Mesh) -> FacePlanes {
-        let positions = mesh.positions();
-        let reach64 =
-            positions.iter().map(|p| p.abs().element_sum() as f64).fold(0.0, f64::max).max(f32::MIN_POSITIVE as f64);
-        let corners = |t: &[u32; 3]| t.map(|i| positions[i as usize].as_dvec3());
-        let mut planes = Vec::with_capacity(mesh.triangles().len());
-        let mut tolerances = Vec::with_capacity(mesh.triangles().len());
-        let mut products = Vec::with_capacity(mesh.triangles().len());
-        for t in mesh.triangles() {
-            let (plane, tolerance, product) = plane_with_tolerance(corners(t), reach64);
-            planes.push(plane);
-            tolerances.push(tolerance);
-            products.push(product);
+        let mut builder = FacePlanesBuilder::new(mesh);
+        let mut run = [FaceGeometry::default(); 64];
+        for (start, faces) in (0..).step_by(64).zip(mesh.triangles().chunks(64)) {
+            FaceGeometry::gather(mesh, start..start + faces.len(), &mut run);
+            builder.push_run(&run[..faces.len()]);
         }
-        let blocks = mesh
-            .triangles()
-            .chunks(64)
-            .zip(products.chunks(64))
-            .map(|(triangles, products)| {
-                let points = || triangles.iter().flat_map(corners);
-                let (lo, hi) =
-                    points().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
-                let center = (lo + hi) * 0.5;
-                let radius = points().map(|p| (p - center).length()).fold(0.0, f64::max) * (1.0 + 1e-12);
-                let known = || products.iter().flatten().copied();
-                let k_min = known().fold(f64::INFINITY, f64::min);
-                let k_max = known().fold(0.0, f64::max);
-                BandBlock { center, radius, k_min: if k_min.is_finite() { k_min } else { 0.0 }, k_max }
-            })
-            .collect();
-        let component = |k: usize| planes.iter().map(|p| if k < 3 { p.normal[k] } else { p.offset }).collect();
-        FacePlanes {
-            components: [component(0), component(1), component(2), component(3)],
-            tolerances,
-            blocks,
-            reach: reach64 * (1.0 + 4.0 * U64),
-        }
+        builder.finish()
     }
 
     /// Normal x, y, z and offset arrays, one entry per face.
@@ -300,15 +273,118 @@ impl FacePlanes {
     }
 }
 
+/// One face's corners and what its plane and its cluster's cone share, computed once.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct FaceGeometry {
+    pub corners: [DVec3; 3],
+    /// `(b − a) × (c − a)`, unscaled.
+    pub normal: DVec3,
+    /// The largest of [`edge_products`], as the root of the product of the two longest edges'
+    /// squares: a few `u` (`2⁻⁵³`) off, which the band's slack (`BAND_SLACK`, `2⁻²⁰`) covers
+    /// wherever it bounds the band.
+    pub largest_edge_product: f64,
+    /// `|b − a|·|c − a|`, as the root of the squares' product (a few `u` off).
+    pub first_edges_product: f64,
+}
+
+impl FaceGeometry {
+    /// The geometry of faces `faces` of `mesh`, into the front of `out` (at least as long).
+    pub fn gather(mesh: &Mesh, faces: std::ops::Range<usize>, out: &mut [FaceGeometry]) {
+        let positions = mesh.positions();
+        for (t, g) in mesh.triangles()[faces].iter().zip(out) {
+            *g = FaceGeometry::new(t.map(|i| positions[i as usize].as_dvec3()));
+        }
+    }
+
+    pub fn new(corners: [DVec3; 3]) -> FaceGeometry {
+        let [a, b, c] = corners;
+        let (e1, e2) = (b - a, c - a);
+        let (ab, ac, bc) = (e1.length_squared(), e2.length_squared(), (c - b).length_squared());
+        FaceGeometry {
+            corners,
+            normal: e1.cross(e2),
+            largest_edge_product: (ab * ac).max(ab * bc).max(ac * bc).sqrt(),
+            first_edges_product: (ab * ac).sqrt(),
+        }
+    }
+}
+
+/// Builds [`FacePlanes`] run by run (64 faces, the last one possibly shorter), so that a caller
+/// that also needs the faces' geometry (the cluster cones) computes it once.
+pub(crate) struct FacePlanesBuilder {
+    components: [Vec<f32>; 4],
+    tolerances: Vec<f32>,
+    blocks: Vec<BandBlock>,
+    reach: f64,
+    inverse_reach: f64,
+}
+
+impl FacePlanesBuilder {
+    pub fn new(mesh: &Mesh) -> FacePlanesBuilder {
+        let faces = mesh.triangles().len();
+        let reach = mesh
+            .positions()
+            .iter()
+            .map(|p| p.abs().element_sum() as f64)
+            .fold(0.0, f64::max)
+            .max(f32::MIN_POSITIVE as f64);
+        FacePlanesBuilder {
+            components: std::array::from_fn(|_| Vec::with_capacity(faces)),
+            tolerances: Vec::with_capacity(faces),
+            blocks: Vec::with_capacity(faces.div_ceil(64)),
+            reach,
+            inverse_reach: inverse_rounded_up(reach),
+        }
+    }
+
+    /// The planes and the band block of the next run of faces, in face order.
+    pub fn push_run(&mut self, run: &[FaceGeometry]) {
+        debug_assert!(run.len() <= 64 && self.tolerances.len().is_multiple_of(64));
+        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        let (mut k_min, mut k_max) = (f64::INFINITY, 0.0f64);
+        for face in run {
+            for q in face.corners {
+                (lo, hi) = (lo.min(q), hi.max(q));
+            }
+            let (plane, tolerance, product) = plane_with_tolerance(face, self.inverse_reach);
+            let [x, y, z] = plane.normal;
+            for (component, value) in self.components.iter_mut().zip([x, y, z, plane.offset]) {
+                component.push(value);
+            }
+            self.tolerances.push(tolerance);
+            if let Some(k) = product {
+                (k_min, k_max) = (k_min.min(k), k_max.max(k));
+            }
+        }
+        let center = (lo + hi) * 0.5;
+        // sqrt is monotone and correctly rounded: the root of the largest square is the
+        // largest distance, for one root per run.
+        let mut farthest = 0.0f64;
+        for q in run.iter().flat_map(|face| face.corners) {
+            farthest = farthest.max((q - center).length_squared());
+        }
+        let radius = farthest.sqrt() * (1.0 + 1e-12);
+        self.blocks.push(BandBlock { center, radius, k_min: if k_min.is_finite() { k_min } else { 0.0 }, k_max });
+    }
+
+    pub fn finish(self) -> FacePlanes {
+        let FacePlanesBuilder { components, tolerances, blocks, reach, .. } = self;
+        FacePlanes { components, tolerances, blocks, reach: reach * (1.0 + 4.0 * U64) }
+    }
+}
+
 /// The absolute part of the fast path's bound, `2⁻¹⁴⁶ ≥ 10·2⁻¹⁵⁰` (see the module docs).
 const UNDERFLOW_SLACK: f32 = f32::from_bits(8);
 
 /// The plane of triangle `p`, its error-bound scalar, and its largest edge product
 /// `max_v |e₁(v)||e₂(v)|` in the plane's scale (`None` for an exactly degenerate face) (see the
 /// module docs).
-fn plane_with_tolerance(p: [DVec3; 3], reach: f64) -> (FacePlane, f32, Option<f64>) {
+/// `inverse_reach` is `1/R` rounded up ([`inverse_rounded_up`]): a product where a quotient
+/// would stall every face on a division.
+fn plane_with_tolerance(face: &FaceGeometry, inverse_reach: f64) -> (FacePlane, f32, Option<f64>) {
+    let p = face.corners;
     let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
-    let normal = e1.cross(e2);
+    let normal = face.normal;
     let terms = DVec3::new(
         (e1.y * e2.z).abs() + (e1.z * e2.y).abs(),
         (e1.z * e2.x).abs() + (e1.x * e2.z).abs(),
@@ -320,8 +396,8 @@ fn plane_with_tolerance(p: [DVec3; 3], reach: f64) -> (FacePlane, f32, Option<f6
         // Exactly degenerate: the zero plane and bound make it in-plane for every light.
         return (FacePlane::default(), 0.0, None);
     }
-    let scale = 2f64.powi(-magnitude.log2().floor() as i32);
-    let product = scale * edge_products(p).into_iter().fold(0.0, f64::max);
+    let scale = inverse_binade(magnitude);
+    let product = scale * face.largest_edge_product;
     let (normal, normal_error) = (normal * scale, normal_error * scale);
     let offset = -normal.dot(p[0]);
     let offset_error = normal_error.dot(p[0].abs()) + 4.0 * U64 * (normal * p[0]).abs().element_sum();
@@ -337,7 +413,64 @@ fn plane_with_tolerance(p: [DVec3; 3], reach: f64) -> (FacePlane, f32, Option<f6
         + U32 * offset.abs()
         + 5.0 * U32 * (plane.offset as f64).abs()
         + f64::from(f32::from_bits(1)) / 2.0;
-    (plane, round_up_f32(2.0 * normal_total.max(offset_total / reach)), Some(product))
+    (plane, round_up_f32(2.0 * normal_total.max(offset_total * inverse_reach)), Some(product))
+}
+
+/// An upper bound on `1/x` for a positive normal `x`, such that `y·bound`, rounded, is still at
+/// least the exact `y/x`: `fl(1/x)` is within `u` of it, and the factor `1 + 8u` lifts both
+/// roundings (of the bound and of the product) above it.
+fn inverse_rounded_up(x: f64) -> f64 {
+    (1.0 / x) * (1.0 + 8.0 * U64)
+}
+
+/// `2^−⌊log₂ x⌋`, read from the bits of `x`, so that `x` times it lies in [1, 2) exactly: no
+/// rounding of a logarithm near a power of two. `x` must be a normal f64 below `2¹⁰²³`, as every
+/// plane magnitude is (products of f32 differences lie in `[2⁻²⁹⁸, 2²⁵⁹]`).
+fn inverse_binade(x: f64) -> f64 {
+    debug_assert!(x.is_normal() && x > 0.0 && x < 2f64.powi(1023));
+    let exponent = (x.to_bits() >> 52) as i64 - 1023;
+    f64::from_bits(((1023 - exponent) as u64) << 52)
+}
+
+#[cfg(test)]
+mod plane_scale_tests {
+    use super::*;
+
+    #[test]
+    fn the_binade_scale_brings_every_magnitude_into_one_two() {
+        let below_two = 2.0 - f64::EPSILON; // log2 rounds this to exactly 1
+        for x in [1.0, 1.5, below_two, 2.0, 3.0, 1e-90, 2f64.powi(-298), 2f64.powi(259), 7.5e77, 0.75] {
+            for binade in [-200, -1, 0, 1, 200] {
+                let x = x * 2f64.powi(binade);
+                let scaled = x * inverse_binade(x);
+                assert!((1.0..2.0).contains(&scaled), "{x:e} scaled to {scaled}");
+                assert_eq!(scaled / inverse_binade(x), x, "a power of two: exact");
+            }
+        }
+    }
+
+    /// Subnormal and huge f32 coordinates: the stored normal's largest component is in [1, 2).
+    #[test]
+    fn planes_of_subnormal_and_huge_triangles_are_scaled_exactly() {
+        let tiny = f32::from_bits(1); // the smallest subnormal
+        let huge = f32::MAX / 2.0;
+        let near_two = 1.0 - f32::EPSILON / 2.0; // cross products just below a power of two
+        for (a, b, c) in [
+            (0.0, tiny, tiny),
+            (0.0, 3.0 * tiny, 5.0 * tiny),
+            (-huge, huge, huge),
+            (0.0, 1.0, near_two),
+            (0.0, f32::MIN_POSITIVE, 1e-20),
+        ] {
+            let p = [DVec3::new(a as f64, 0.0, 0.0), DVec3::new(b as f64, 0.0, 0.0), DVec3::new(0.0, c as f64, 0.0)];
+            let reach = p.iter().map(|v| v.abs().element_sum()).fold(f32::MIN_POSITIVE as f64, f64::max);
+            let (plane, tolerance, product) = plane_with_tolerance(&FaceGeometry::new(p), inverse_rounded_up(reach));
+            // The f64 normal is scaled into [1, 2); rounding to f32 may reach 2.
+            let largest = plane.normal.map(f32::abs).into_iter().fold(0.0, f32::max);
+            assert!((1.0..=2.0).contains(&largest), "{a:e} {b:e} {c:e}: {:?}", plane.normal);
+            assert!(tolerance.is_finite() && product.is_some_and(f64::is_finite));
+        }
+    }
 }
 
 /// `|e₁(v)|·|e₂(v)|` at each corner `v` of triangle `p`: the lengths of the two edges there.
@@ -350,7 +483,8 @@ pub(crate) fn edge_products(p: [DVec3; 3]) -> [f64; 3] {
 /// The smallest f32 not below `x` (for non-negative `x`), or infinity.
 fn round_up_f32(x: f64) -> f32 {
     let y = x as f32;
-    if (y as f64) < x { f32::from_bits(y.to_bits() + 1) } else { y }
+    // Branchless: the comparison goes either way at random, face after face.
+    f32::from_bits(y.to_bits() + u32::from((y as f64) < x))
 }
 
 /// The largest finite f32 not above `x` (for non-negative `x`).

@@ -81,13 +81,19 @@ pub fn morton_face_order(mesh: &Mesh) -> Vec<u32> {
     // Halves so that an extent near f32::MAX does not overflow to infinity.
     let half_extent = (bounds.max * 0.5 - bounds.min * 0.5).max_element().max(f32::MIN_POSITIVE);
     let to_cell = scale / half_extent;
-    // Each vertex's cell, once: a face's centroid cell is then the mean of its corners' cells
-    // (integer arithmetic, no float work per face).
-    let cells: Vec<[u32; 3]> = mesh
+    // Each vertex's cell, once, its three coordinates packed in one u32 (a third of the bytes
+    // that the per-face reads gather): a face's centroid cell is then the mean of its corners'
+    // cells (integer arithmetic, no float work per face).
+    const FIELD: u32 = (1 << MORTON_BITS) - 1;
+    let cells: Vec<u32> = mesh
         .positions()
         .iter()
         .map(|&p| {
-            ((p * 0.5 - bounds.min * 0.5) * to_cell).clamp(Vec3::ZERO, Vec3::splat(scale)).to_array().map(|c| c as u32)
+            let [x, y, z] = ((p * 0.5 - bounds.min * 0.5) * to_cell)
+                .clamp(Vec3::ZERO, Vec3::splat(scale))
+                .to_array()
+                .map(|c| c as u32);
+            x | y << MORTON_BITS | z << (2 * MORTON_BITS)
         })
         .collect();
     let spread = spread_table();
@@ -97,8 +103,11 @@ pub fn morton_face_order(mesh: &Mesh) -> Vec<u32> {
         .zip(0u32..)
         .map(|(t, face)| {
             let [a, b, c] = t.map(|i| cells[i as usize]);
-            let axis = |k: usize| spread[((a[k] + b[k] + c[k]) / 3) as usize];
-            let key = axis(0) | axis(1) << 1 | axis(2) << 2;
+            let axis = |shift: u32| {
+                let field = |cell: u32| (cell >> shift) & FIELD;
+                spread[((field(a) + field(b) + field(c)) / 3) as usize]
+            };
+            let key = axis(0) | axis(MORTON_BITS) << 1 | axis(2 * MORTON_BITS) << 2;
             u64::from(key) << 32 | u64::from(face)
         })
         .collect();

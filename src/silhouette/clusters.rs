@@ -11,7 +11,7 @@
 use glam::{DVec3, Vec4};
 
 use super::{CastingRule, SilhouetteEdge};
-use crate::facing::{BAND_SLACK, FacePlanes, FaceSet, IN_PLANE_BAND, RangeCull, edge_products};
+use crate::facing::{BAND_SLACK, FaceGeometry, FacePlanes, FacePlanesBuilder, FaceSet, IN_PLANE_BAND, RangeCull};
 use crate::light::Light;
 use crate::mesh::Mesh;
 use crate::topology::{Edge, Topology};
@@ -136,17 +136,49 @@ impl ClusteredEdges {
     /// Record ends are stored in `u32`: there are at most three records per face (each takes at
     /// least one of its three half-edges), and a [`Mesh`] has at most [`Mesh::MAX_TRIANGLES`]
     /// `= ⌊(2³² − 1) / 3⌋` faces, so every end is at most `u32::MAX`.
-    pub fn new(mesh: &Mesh, topology: &Topology) -> ClusteredEdges {
+    ///
+    /// The face planes are built in the same pass (see [`FacePlanesBuilder`]): each cluster's
+    /// faces are gathered once, for their planes and for the cone.
+    pub fn new(mesh: &Mesh, topology: &Topology) -> (ClusteredEdges, FacePlanes) {
         let face_count = mesh.triangles().len();
+        let mut planes = FacePlanesBuilder::new(mesh);
+        let mut geometry = [FaceGeometry::default(); CLUSTER_FACES];
+        let cones = (0..face_count.div_ceil(CLUSTER_FACES))
+            .map(|k| {
+                let faces = k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(face_count);
+                let geometry = &mut geometry[..faces.len()];
+                FaceGeometry::gather(mesh, faces, geometry);
+                for run in geometry.chunks(64) {
+                    planes.push_run(run);
+                }
+                cone_of(geometry)
+            })
+            .collect();
+        (ClusteredEdges::regroup(face_count, topology, cones), planes.finish())
+    }
+
+    /// `topology`'s records regrouped by cluster, with the clusters' cones.
+    fn regroup(face_count: usize, topology: &Topology, cones: Vec<NormalCone>) -> ClusteredEdges {
         let cluster_count = face_count.div_ceil(CLUSTER_FACES);
         let cluster = |face: u32| face as usize / CLUSTER_FACES;
+        // Border records grouped by cluster pair, ordered by (smaller, larger) cluster and
+        // stably within a pair: a pair of uniform clusters that agree can then be skipped as a
+        // whole. Two counting sorts, least significant key first, linear in the records.
+        let pair = |e: &Edge| {
+            let (a, b) = (cluster(e.faces[0]) as u32, cluster(e.faces[1]) as u32);
+            [a.min(b), a.max(b)]
+        };
+        // Per cluster: interior records, border records by larger and by smaller cluster.
         let mut interior_ends = vec![0u32; cluster_count];
-        let mut border = Vec::new();
+        let mut by_larger = vec![0u32; cluster_count + 1];
+        let mut by_smaller = vec![0u32; cluster_count + 1];
         for e in topology.manifold_edges() {
-            if cluster(e.faces[0]) == cluster(e.faces[1]) {
-                interior_ends[cluster(e.faces[0])] += 1;
+            let [a, b] = pair(e);
+            if a == b {
+                interior_ends[a as usize] += 1;
             } else {
-                border.push(*e);
+                by_larger[b as usize + 1] += 1;
+                by_smaller[a as usize + 1] += 1;
             }
         }
         let mut start = 0;
@@ -156,37 +188,44 @@ impl ClusteredEdges {
             start += *end;
             *end = start;
         }
-        let mut records = vec![Edge { v: [0; 2], faces: [0; 2] }; start as usize];
+        for k in 0..cluster_count {
+            by_larger[k + 1] += by_larger[k];
+            by_smaller[k + 1] += by_smaller[k];
+        }
+        let interior_end = start as usize;
+        let unset = Edge { v: [0; 2], faces: [0; 2] };
+        // Every record once, with no reallocation as the runs are appended.
+        let mut records = Vec::with_capacity(topology.edges().len());
+        records.resize(topology.manifold_edges().len(), unset);
+        let mut border_by_larger = vec![unset; topology.manifold_edges().len() - interior_end];
         for e in topology.manifold_edges() {
-            let k = cluster(e.faces[0]);
-            if k == cluster(e.faces[1]) {
-                records[cursor[k] as usize] = *e;
-                cursor[k] += 1;
+            let [a, b] = pair(e).map(|k| k as usize);
+            if a == b {
+                records[cursor[a] as usize] = *e;
+                cursor[a] += 1;
+            } else {
+                border_by_larger[by_larger[b] as usize] = *e;
+                by_larger[b] += 1;
             }
         }
-        // Border records grouped by cluster pair (stable, so the order within a pair is kept):
-        // a pair of uniform clusters that agree can then be skipped as a whole.
-        let pair = |e: &Edge| {
-            let (a, b) = (cluster(e.faces[0]) as u32, cluster(e.faces[1]) as u32);
-            [a.min(b), a.max(b)]
-        };
-        border.sort_by_key(pair);
+        for e in &border_by_larger {
+            let slot = &mut by_smaller[pair(e)[0] as usize];
+            records[interior_end + *slot as usize] = *e;
+            *slot += 1;
+        }
+        drop(border_by_larger);
         let mut border_runs: Vec<BorderRun> = Vec::new();
-        for (i, e) in border.iter().enumerate() {
-            let end = u32::try_from(records.len() + i + 1).expect("at most 3 × Mesh::MAX_TRIANGLES records");
+        for (i, e) in records.iter().enumerate().skip(interior_end) {
+            let end = u32::try_from(i + 1).expect("at most 3 × Mesh::MAX_TRIANGLES records");
             match border_runs.last_mut() {
                 Some(run) if run.clusters == pair(e) => run.end = end,
                 _ => border_runs.push(BorderRun { clusters: pair(e), end }),
             }
         }
-        records.extend_from_slice(&border);
         let border_manifold_end = records.len();
         records.extend_from_slice(topology.inconsistent_edges());
         let inconsistent_end = records.len();
         records.extend_from_slice(topology.boundary_like_edges());
-        let cones = (0..cluster_count)
-            .map(|k| cone_of(mesh, k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(face_count)))
-            .collect();
         ClusteredEdges { records, interior_ends, border_manifold_end, border_runs, inconsistent_end, cones, face_count }
     }
 
@@ -382,15 +421,20 @@ fn scan_single(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut 
     }
 }
 
-/// The bounding sphere and normal cone of faces `faces`, widened for rounding so that every
+/// The bounding sphere and normal cone of a cluster's faces, widened for rounding so that every
 /// face's exact normal lies inside it.
-fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
-    let positions = mesh.positions();
-    let triangles = &mesh.triangles()[faces];
-    let corners = || triangles.iter().flat_map(|t| t.iter().map(|&i| positions[i as usize].as_dvec3()));
-    let (lo, hi) = corners().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+fn cone_of(faces: &[FaceGeometry]) -> NormalCone {
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for q in faces.iter().flat_map(|face| face.corners) {
+        (lo, hi) = (lo.min(q), hi.max(q));
+    }
     let center = (lo + hi) * 0.5;
-    let radius = corners().map(|p| (p - center).length()).fold(0.0, f64::max) * (1.0 + 1e-12);
+    // sqrt is monotone and correctly rounded: one root of the largest square is the largest distance.
+    let mut farthest = 0.0f64;
+    for q in faces.iter().flat_map(|face| face.corners) {
+        farthest = farthest.max((q - center).length_squared());
+    }
+    let radius = farthest.sqrt() * (1.0 + 1e-12);
     let useless =
         NormalCone { center, radius, axis: DVec3::Z, cos_half_angle: -1.0, sin_half_angle: 0.0, band_factor: 0.0 };
 
@@ -401,38 +445,145 @@ fn cone_of(mesh: &Mesh, faces: std::ops::Range<usize>) -> NormalCone {
     // is within arcsin(error / |N|) < 2·error/length of n's.
     // The band factor: the edge products over the normal's length, which is within 0.1% of
     // the exact one here, so doubling covers every rounding.
-    let mut normals = Vec::with_capacity(triangles.len());
-    let mut band_factor: f64 = 0.0;
-    for t in triangles {
-        let [a, b, c] = t.map(|i| positions[i as usize].as_dvec3());
-        let (e1, e2) = (b - a, c - a);
-        let n = e1.cross(e2);
-        let length = n.length();
-        let error = 16.0 * f64::EPSILON * e1.length() * e2.length();
+    let mut normals = [DVec3::ZERO; CLUSTER_FACES];
+    let (mut widest_error, mut band_factor) = (0.0f64, 0.0f64);
+    for (face, unit) in faces.iter().zip(&mut normals) {
+        let length = face.normal.length();
+        // |e1||e2| as one root of the squares' product (a few u off: `error` has a factor 4 to
+        // spare, and the band factor 2).
+        let error = 16.0 * f64::EPSILON * face.first_edges_product;
         if length <= 1e3 * error || !length.is_finite() {
             return useless;
         }
-        normals.push((n / length, error / length));
-        band_factor = band_factor.max(2.0 * edge_products([a, b, c]).into_iter().fold(0.0, f64::max) / length);
+        // One division: normalizing by the reciprocal turns n by 3u at most, inside the slack.
+        let inverse = 1.0 / length;
+        *unit = face.normal * inverse;
+        widest_error = widest_error.max(error * inverse);
+        band_factor = band_factor.max(2.0 * face.largest_edge_product * inverse);
     }
-    let axis = normals.iter().fold(DVec3::ZERO, |s, (n, _)| s + *n).normalize_or_zero();
+    let normals = &normals[..faces.len()];
+    let axis = normals.iter().fold(DVec3::ZERO, |s, n| s + *n).normalize_or_zero();
     if axis == DVec3::ZERO {
         return useless;
     }
-    // The angle from the axis by atan2(|n × axis|, n·axis), well-conditioned everywhere (acos
-    // near 1 loses half the digits: a 1e-8 rad tilt came out as 0). Both arguments are within
-    // about 4u of their exact values for the stored unit vectors (lengths within 3u of 1), which
-    // moves the angle by at most √2·4u/(1 − 8u); atan2 adds an ulp of a value below π (2πu), and
-    // normalizing n turns it by at most 2u: under 12u in all, and the slack is 32u. The face's
-    // true normal is then within 2·err more (err: its direction error, bounded above), and the
-    // maximum is widened by 4u for the additions themselves.
-    let half_angle = normals
-        .iter()
-        .map(|(n, err)| n.cross(axis).length().atan2(n.dot(axis)) + err * 2.0 + 32.0 * U)
-        .fold(0.0, f64::max)
-        * (1.0 + 4.0 * U);
+    // The widest normal, by the tangent of its angle from the axis: `|n × axis| / (n·axis)`,
+    // compared squared and cross-multiplied (no root, division or atan2 per face). A normal at
+    // or beyond a right angle (`n·axis ≤ 0`) makes the cone useless, as its angle would.
+    let mut widest = (0.0f64, 1.0f64); // (|n × axis|², n·axis) of the widest so far
+    for n in normals {
+        let (sine_squared, cosine) = (n.cross(axis).length_squared(), n.dot(axis));
+        if cosine <= 0.0 {
+            return useless;
+        }
+        if sine_squared * (widest.1 * widest.1) > widest.0 * (cosine * cosine) {
+            widest = (sine_squared, cosine);
+        }
+    }
+    // Its angle by atan2(|n × axis|, n·axis), well-conditioned everywhere (acos near 1 loses
+    // half the digits: a 1e-8 rad tilt came out as 0). Both arguments are within about 4u of
+    // their exact values for the stored unit vectors (lengths within 3u of 1), which moves the
+    // angle by at most √2·4u/(1 − 8u); atan2 adds an ulp of a value below π (2πu), and
+    // normalizing n (by a reciprocal) turns it by at most 3u: under 13u in all, and the slack is 32u. The
+    // comparison above rounds each side by under 3u, so every other normal's squared tangent
+    // (from the same computed floats) is within 6u of the widest's, its angle within 1.5u,
+    // and with the root and both atan2 ulps its computed angle is within 9u: 16u covers it. Every
+    // face's true normal is then within 2·err more (err: its direction error, bounded above,
+    // taken at its largest over the cluster), and the maximum is widened by 4u for the
+    // additions themselves.
+    let widest_angle = widest.0.sqrt().atan2(widest.1);
+    let half_angle = (widest_angle + widest_error * 2.0 + 48.0 * U) * (1.0 + 4.0 * U);
     if half_angle >= std::f64::consts::FRAC_PI_2 {
         return useless;
     }
     NormalCone { center, radius, axis, cos_half_angle: half_angle.cos(), sin_half_angle: half_angle.sin(), band_factor }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 128-face patch of a height field over an 8 × 8 grid, with heights from `height`.
+    fn patch(height: impl Fn(u32, u32) -> f32) -> Vec<FaceGeometry> {
+        let p = |x: u32, y: u32| DVec3::new(x as f64 * 0.25, height(x, y) as f64, y as f64 * 0.25);
+        let corners = |x: u32, y: u32| [p(x, y), p(x, y + 1), p(x + 1, y + 1), p(x + 1, y)];
+        (0..64)
+            .flat_map(|cell| {
+                let [a, b, c, d] = corners(cell % 8, cell / 8);
+                [FaceGeometry::new([a, b, c]), FaceGeometry::new([a, c, d])]
+            })
+            .collect()
+    }
+
+    /// The cone's half-angle is at least what every face asks for on its own: the angle of its
+    /// normal from the axis by atan2, plus its own rounding terms (the per-face formula that the
+    /// single widest-face atan2 replaced).
+    #[test]
+    fn the_cone_holds_every_face_normal() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f32 / (1u64 << 53) as f32
+        };
+        let rough: Vec<f32> = (0..81).map(|_| next()).collect();
+        let patches = [
+            patch(|x, y| 0.1 * rough[(x * 9 + y) as usize]),  // bumpy
+            patch(|x, y| 1e-7 * rough[(x * 9 + y) as usize]), // nearly flat: tiny angles
+            patch(|x, y| (x * x) as f32 * 0.05 + 1e-3 * rough[(y * 9 + x) as usize]), // curved
+        ];
+        let mut checked = 0;
+        for faces in &patches {
+            let cone = cone_of(faces);
+            assert!(cone.cos_half_angle > 0.0, "these patches have useful cones");
+            let mut asked: f64 = 0.0;
+            for face in faces {
+                let length = face.normal.length();
+                let err = 16.0 * f64::EPSILON * face.first_edges_product / length;
+                let n = face.normal / length;
+                let angle = n.cross(cone.axis).length().atan2(n.dot(cone.axis));
+                asked = asked.max(angle + err * 2.0 + 32.0 * U);
+            }
+            let asked = asked * (1.0 + 4.0 * U);
+            assert!(cone.cos_half_angle <= asked.cos(), "{} > {}", cone.cos_half_angle, asked.cos());
+            assert!(cone.sin_half_angle >= asked.sin());
+            checked += 1;
+        }
+        assert_eq!(checked, 3);
+    }
+
+    /// The regrouping keeps every record once; border runs come in increasing cluster pairs,
+    /// each pair once, and keep the topology's order within a pair.
+    #[test]
+    fn border_runs_group_records_by_cluster_pair() {
+        let mesh = crate::mesh::reorder::for_locality(&crate::mesh::shapes::large_torus(20_000)).mesh;
+        let topology = Topology::build(&mesh);
+        let (edges, _) = ClusteredEdges::new(&mesh, &topology);
+        let mut ours = edges.records.clone();
+        let mut theirs = topology.edges().to_vec();
+        ours.sort_by_key(|e| (e.v, e.faces));
+        theirs.sort_by_key(|e| (e.v, e.faces));
+        assert_eq!(ours, theirs);
+        let cluster = |face: u32| face / CLUSTER_FACES as u32;
+        let index: std::collections::HashMap<Edge, usize> =
+            topology.manifold_edges().iter().enumerate().map(|(i, e)| (*e, i)).collect();
+        let position = |e: &Edge| index[e];
+        let mut start = edges.interior_ends.last().copied().unwrap() as usize;
+        assert!(edges.border_runs.len() > 10);
+        for pair in edges.border_runs.windows(2) {
+            assert!(pair[0].clusters < pair[1].clusters);
+        }
+        for run in &edges.border_runs {
+            let records = &edges.records[start..run.end as usize];
+            for e in records {
+                let mut clusters = e.faces.map(cluster);
+                clusters.sort_unstable();
+                assert_eq!(clusters, run.clusters);
+            }
+            let order: Vec<usize> = records.iter().map(position).collect();
+            assert!(order.windows(2).all(|w| w[0] < w[1]), "stable within a pair");
+            start = run.end as usize;
+        }
+        assert_eq!(start, edges.border_manifold_end);
+    }
 }

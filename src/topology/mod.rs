@@ -111,7 +111,8 @@ impl Topology {
     /// triangles is [`TopologyError::TooLarge`] (see [`check_face_count`]).
     pub fn from_triangles(vertex_count: usize, triangles: &[[u32; 3]]) -> Result<Topology, TopologyError> {
         check_face_count(triangles.len())?;
-        // Star offsets: half-edges filed under their smaller vertex.
+        // Star ends: half-edges filed under their smaller vertex, counted, then summed so that
+        // `offsets[v]` is one past the end of v's star.
         let mut offsets = vec![0u32; vertex_count + 1];
         let mut index_degenerate_faces = 0;
         for t in triangles {
@@ -120,15 +121,16 @@ impl Topology {
                 continue;
             }
             for k in 0..3 {
-                offsets[t[k].min(t[(k + 1) % 3]) as usize + 1] += 1;
+                offsets[t[k].min(t[(k + 1) % 3]) as usize] += 1;
             }
         }
         for i in 0..vertex_count {
             offsets[i + 1] += offsets[i];
         }
         // Star entries: (other vertex << 32) | (face << 1) | reversed, reversed when the face
-        // traverses the edge from the larger vertex to the smaller.
-        let mut cursor = offsets.clone();
+        // traverses the edge from the larger vertex to the smaller. Each star fills from its
+        // end down, which leaves `offsets[v]` at its start (stars are sorted below, so the
+        // filling order does not matter).
         let mut stars = vec![0u64; offsets[vertex_count] as usize];
         for (face, t) in triangles.iter().enumerate() {
             if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
@@ -137,12 +139,11 @@ impl Topology {
             for k in 0..3 {
                 let (a, b) = (t[k], t[(k + 1) % 3]);
                 let (lo, hi, reversed) = if a < b { (a, b, 0) } else { (b, a, 1) };
-                let slot = &mut cursor[lo as usize];
+                let slot = &mut offsets[lo as usize];
+                *slot -= 1;
                 stars[*slot as usize] = (u64::from(hi) << 32) | ((face as u64) << 1) | reversed;
-                *slot += 1;
             }
         }
-        drop(cursor);
 
         let mut edges = Vec::with_capacity(stars.len() / 2 + 16);
         let mut inconsistent = Vec::new();
