@@ -47,17 +47,16 @@ pub fn for_locality(mesh: &Mesh) -> Reordered {
     // new_id[old] = new number, u32::MAX until first used.
     let mut new_id = vec![u32::MAX; vertex_count];
     let mut vertex_order = Vec::with_capacity(vertex_count);
-    let mut renumbered = Vec::with_capacity(triangles.len());
-    for &face in &face_order {
-        let t = triangles[face as usize].map(|old| {
-            let id = &mut new_id[old as usize];
-            if *id == u32::MAX {
-                *id = vertex_order.len() as u32;
-                vertex_order.push(old);
-            }
-            *id
-        });
-        renumbered.push(t);
+    // The faces in their new order first (a pure gather: its reads, scattered in a scanned
+    // mesh, overlap), then renumbered in place.
+    let mut renumbered: Vec<[u32; 3]> = face_order.iter().map(|&face| triangles[face as usize]).collect();
+    for old in renumbered.as_flattened_mut() {
+        let id = &mut new_id[*old as usize];
+        if *id == u32::MAX {
+            *id = vertex_order.len() as u32;
+            vertex_order.push(*old);
+        }
+        *old = *id;
     }
     if vertex_order.len() < vertex_count {
         let unused = (0..vertex_count as u32).filter(|&v| new_id[v as usize] == u32::MAX);
