@@ -280,9 +280,13 @@ impl ShadowCaster {
     /// the new numbers back), then topology, planes and clusters are built. The mesh should be
     /// welded (see [`crate::mesh::weld`]) so that seams do not open it.
     pub fn new(mesh: &Mesh) -> ShadowCaster {
-        let Reordered { mesh, face_order, vertex_order } = reorder::for_locality(mesh);
-        let topology = Topology::build(&mesh);
-        let (edges, planes) = ClusteredEdges::new(&mesh, &topology);
+        // One buffer for the stages' temporaries (sort keys, vertex stars, border records):
+        // its pages are touched once, not once per stage.
+        let mut scratch = Vec::new();
+        let Reordered { mesh, face_order, vertex_order } = reorder::for_locality_in(mesh, &mut scratch);
+        let topology = Topology::build_in(&mesh, &mut scratch);
+        let (edges, planes) = ClusteredEdges::new(&mesh, &topology, &mut scratch);
+        drop(scratch);
         let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
         let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
         let bounds = mesh.bounds();

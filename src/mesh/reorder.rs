@@ -41,7 +41,14 @@ pub struct Reordered {
 /// assert_eq!(out.mesh.triangles()[0], [0, 1, 2]); // first use numbers the first face's corners
 /// ```
 pub fn for_locality(mesh: &Mesh) -> Reordered {
-    let face_order = morton_face_order(mesh);
+    for_locality_in(mesh, &mut Vec::new())
+}
+
+/// [`for_locality`] with the sort's working memory in `scratch` (its contents are overwritten),
+/// so that the next preparation stages reuse pages that are already touched: a fresh page
+/// costs more than the writes that fill it.
+pub(crate) fn for_locality_in(mesh: &Mesh, scratch: &mut Vec<u64>) -> Reordered {
+    let face_order = morton_face_order_in(mesh, scratch);
     let triangles = mesh.triangles();
     let vertex_count = mesh.positions().len();
     // new_id[old] = new number, u32::MAX until first used.
@@ -75,6 +82,11 @@ const MORTON_BITS: u32 = 10;
 
 /// The faces of `mesh` in the order of the Morton codes of their centroids (stable).
 pub fn morton_face_order(mesh: &Mesh) -> Vec<u32> {
+    morton_face_order_in(mesh, &mut Vec::new())
+}
+
+/// [`morton_face_order`], sorting in `scratch` (resized, its contents overwritten).
+fn morton_face_order_in(mesh: &Mesh, scratch: &mut Vec<u64>) -> Vec<u32> {
     let bounds = mesh.bounds();
     let scale = (1u32 << MORTON_BITS) as f32 - 1.0;
     // Halves so that an extent near f32::MAX does not overflow to infinity.
@@ -96,21 +108,19 @@ pub fn morton_face_order(mesh: &Mesh) -> Vec<u32> {
         })
         .collect();
     let spread = spread_table();
-    let keyed: Vec<u64> = mesh
-        .triangles()
-        .iter()
-        .zip(0u32..)
-        .map(|(t, face)| {
-            let [a, b, c] = t.map(|i| cells[i as usize]);
-            let axis = |shift: u32| {
-                let field = |cell: u32| (cell >> shift) & FIELD;
-                spread[((field(a) + field(b) + field(c)) / 3) as usize]
-            };
-            let key = axis(0) | axis(MORTON_BITS) << 1 | axis(2 * MORTON_BITS) << 2;
-            u64::from(key) << 32 | u64::from(face)
-        })
-        .collect();
-    radix_sort_high_keys(keyed).into_iter().map(|entry| entry as u32).collect()
+    let faces = mesh.triangles().len();
+    scratch.resize(2 * faces, 0);
+    let (keyed, spare) = scratch.split_at_mut(faces);
+    for ((t, face), entry) in mesh.triangles().iter().zip(0u32..).zip(keyed.iter_mut()) {
+        let [a, b, c] = t.map(|i| cells[i as usize]);
+        let axis = |shift: u32| {
+            let field = |cell: u32| (cell >> shift) & FIELD;
+            spread[((field(a) + field(b) + field(c)) / 3) as usize]
+        };
+        let key = axis(0) | axis(MORTON_BITS) << 1 | axis(2 * MORTON_BITS) << 2;
+        *entry = u64::from(key) << 32 | u64::from(face);
+    }
+    radix_sort_high_keys(keyed, spare).iter().map(|&entry| entry as u32).collect()
 }
 
 /// `morton3` of every cell coordinate.
@@ -133,32 +143,34 @@ const PASSES: u32 = (3 * MORTON_BITS).div_ceil(DIGIT_BITS);
 
 /// Sorts entries by their upper 32 bits (the key), stably: a least-significant-digit radix sort,
 /// linear where a comparison sort is O(n log n), with every pass's histogram counted at once.
-fn radix_sort_high_keys(mut entries: Vec<u64>) -> Vec<u64> {
+/// The passes alternate between `entries` and `scratch` (as long): the sorted entries end in
+/// one of them, returned.
+fn radix_sort_high_keys<'a>(entries: &'a mut [u64], scratch: &'a mut [u64]) -> &'a [u64] {
     const BUCKETS: usize = 1 << DIGIT_BITS;
     let digit = |entry: u64, pass: u32| ((entry >> (32 + pass * DIGIT_BITS)) as usize) & (BUCKETS - 1);
     let mut counts = vec![[0u32; BUCKETS]; PASSES as usize];
-    for &entry in &entries {
+    for &entry in entries.iter() {
         for (pass, histogram) in (0..PASSES).zip(counts.iter_mut()) {
             histogram[digit(entry, pass)] += 1;
         }
     }
-    let mut scratch = vec![0u64; entries.len()];
+    let (mut from, mut to) = (entries, scratch);
     for (pass, histogram) in (0..PASSES).zip(counts.iter_mut()) {
-        if histogram.iter().any(|&n| n as usize == entries.len()) {
+        if histogram.iter().any(|&n| n as usize == from.len()) {
             continue; // one bucket holds everything: this digit is already in order
         }
         let mut start = 0;
         for n in histogram.iter_mut() {
             start += std::mem::replace(n, start);
         }
-        for &entry in &entries {
+        for &entry in from.iter() {
             let slot = &mut histogram[digit(entry, pass)];
-            scratch[*slot as usize] = entry;
+            to[*slot as usize] = entry;
             *slot += 1;
         }
-        std::mem::swap(&mut entries, &mut scratch);
+        std::mem::swap(&mut from, &mut to);
     }
-    entries
+    from
 }
 
 #[cfg(test)]
@@ -190,12 +202,12 @@ mod tests {
         };
         // Few distinct keys (ties must keep their order) and keys of all 30 bits.
         for key_mask in [0x7u64, 0x3fff_ffff] {
-            let entries: Vec<u64> = (0..5000u64).map(|i| ((next() & key_mask) << 32) | i).collect();
+            let mut entries: Vec<u64> = (0..5000u64).map(|i| ((next() & key_mask) << 32) | i).collect();
             let mut expected = entries.clone();
             expected.sort_by_key(|&e| e >> 32);
-            assert_eq!(radix_sort_high_keys(entries), expected);
+            assert_eq!(radix_sort_high_keys(&mut entries, &mut [0; 5000]), expected);
         }
-        assert_eq!(radix_sort_high_keys(vec![]), Vec::<u64>::new());
+        assert_eq!(radix_sort_high_keys(&mut [], &mut []), Vec::<u64>::new());
     }
 
     #[test]

@@ -139,7 +139,11 @@ impl ClusteredEdges {
     ///
     /// The face planes are built in the same pass (see [`FacePlanesBuilder`]): each cluster's
     /// faces are gathered once, for their planes and for the cone.
-    pub fn new(mesh: &Mesh, topology: &Topology) -> (ClusteredEdges, FacePlanes) {
+    ///
+    /// `scratch` holds the border records while they are sorted (resized, its contents
+    /// overwritten): preparation passes one buffer through its stages, so that their
+    /// temporaries reuse pages already touched.
+    pub fn new(mesh: &Mesh, topology: &Topology, scratch: &mut Vec<u64>) -> (ClusteredEdges, FacePlanes) {
         let face_count = mesh.triangles().len();
         let mut planes = FacePlanesBuilder::new(mesh);
         let mut geometry = [FaceGeometry::default(); CLUSTER_FACES];
@@ -154,11 +158,16 @@ impl ClusteredEdges {
                 cone_of(geometry)
             })
             .collect();
-        (ClusteredEdges::regroup(face_count, topology, cones), planes.finish())
+        (ClusteredEdges::regroup(face_count, topology, cones, scratch), planes.finish())
     }
 
     /// `topology`'s records regrouped by cluster, with the clusters' cones.
-    fn regroup(face_count: usize, topology: &Topology, cones: Vec<NormalCone>) -> ClusteredEdges {
+    fn regroup(
+        face_count: usize,
+        topology: &Topology,
+        cones: Vec<NormalCone>,
+        scratch: &mut Vec<u64>,
+    ) -> ClusteredEdges {
         let cluster_count = face_count.div_ceil(CLUSTER_FACES);
         let cluster = |face: u32| face as usize / CLUSTER_FACES;
         // Border records grouped by cluster pair, ordered by (smaller, larger) cluster and
@@ -197,7 +206,10 @@ impl ClusteredEdges {
         // Every record once, with no reallocation as the runs are appended.
         let mut records = Vec::with_capacity(topology.edges().len());
         records.resize(topology.manifold_edges().len(), unset);
-        let mut border_by_larger = vec![unset; topology.manifold_edges().len() - interior_end];
+        // Two u64 per record: an `Edge` is 16 bytes, aligned to 4.
+        let border = topology.manifold_edges().len() - interior_end;
+        scratch.resize(scratch.len().max(2 * border), 0);
+        let border_by_larger: &mut [Edge] = bytemuck::cast_slice_mut(&mut scratch[..2 * border]);
         for e in topology.manifold_edges() {
             let [a, b] = pair(e).map(|k| k as usize);
             if a == b {
@@ -208,12 +220,11 @@ impl ClusteredEdges {
                 by_larger[b] += 1;
             }
         }
-        for e in &border_by_larger {
+        for e in border_by_larger.iter() {
             let slot = &mut by_smaller[pair(e)[0] as usize];
             records[interior_end + *slot as usize] = *e;
             *slot += 1;
         }
-        drop(border_by_larger);
         let mut border_runs: Vec<BorderRun> = Vec::new();
         for (i, e) in records.iter().enumerate().skip(interior_end) {
             let end = u32::try_from(i + 1).expect("at most 3 × Mesh::MAX_TRIANGLES records");
@@ -558,7 +569,7 @@ mod tests {
     fn border_runs_group_records_by_cluster_pair() {
         let mesh = crate::mesh::reorder::for_locality(&crate::mesh::shapes::large_torus(20_000)).mesh;
         let topology = Topology::build(&mesh);
-        let (edges, _) = ClusteredEdges::new(&mesh, &topology);
+        let (edges, _) = ClusteredEdges::new(&mesh, &topology, &mut vec![7; 3]);
         let mut ours = edges.records.clone();
         let mut theirs = topology.edges().to_vec();
         ours.sort_by_key(|e| (e.v, e.faces));

@@ -110,6 +110,21 @@ impl Topology {
     /// below `vertex_count` (a [`Mesh`] guarantees it); more than [`Mesh::MAX_TRIANGLES`]
     /// triangles is [`TopologyError::TooLarge`] (see [`check_face_count`]).
     pub fn from_triangles(vertex_count: usize, triangles: &[[u32; 3]]) -> Result<Topology, TopologyError> {
+        Topology::from_triangles_in(vertex_count, triangles, &mut Vec::new())
+    }
+
+    /// [`Topology::build`] with the vertex stars in `scratch` (resized, its contents
+    /// overwritten), so that preparation reuses pages that an earlier stage touched.
+    pub(crate) fn build_in(mesh: &Mesh, scratch: &mut Vec<u64>) -> Topology {
+        Topology::from_triangles_in(mesh.positions().len(), mesh.triangles(), scratch)
+            .expect("a Mesh holds at most Mesh::MAX_TRIANGLES triangles")
+    }
+
+    fn from_triangles_in(
+        vertex_count: usize,
+        triangles: &[[u32; 3]],
+        scratch: &mut Vec<u64>,
+    ) -> Result<Topology, TopologyError> {
         check_face_count(triangles.len())?;
         // Star ends: half-edges filed under their smaller vertex, counted, then summed so that
         // `offsets[v]` is one past the end of v's star.
@@ -131,7 +146,9 @@ impl Topology {
         // traverses the edge from the larger vertex to the smaller. Each star fills from its
         // end down, which leaves `offsets[v]` at its start (stars are sorted below, so the
         // filling order does not matter).
-        let mut stars = vec![0u64; offsets[vertex_count] as usize];
+        // Every slot is written below, so the scratch's old contents need no clearing.
+        scratch.resize(offsets[vertex_count] as usize, 0);
+        let stars = scratch.as_mut_slice();
         for (face, t) in triangles.iter().enumerate() {
             if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
                 continue;
