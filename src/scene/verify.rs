@@ -253,6 +253,12 @@ impl SceneCheck {
     /// Mismatches of `mask` against light `light`'s truth, over the pixels within its reach
     /// (gross candidates refined by sub-pixel truth as in [`crate::verify::run`]).
     pub fn figures(&self, light: usize, mask: &[bool]) -> Result<Figures, SceneCheckError> {
+        self.figures_and_gross(light, mask).map(|(figures, _)| figures)
+    }
+
+    /// [`SceneCheck::figures`] and the proven gross pixels (one flag per pixel, row 0 at the
+    /// top), to find them.
+    pub fn figures_and_gross(&self, light: usize, mask: &[bool]) -> Result<(Figures, Vec<bool>), SceneCheckError> {
         let truth = self.truths[light].pixels();
         let truth_mask: Vec<Option<bool>> =
             truth.iter().zip(&self.reach[light]).map(|(t, &r)| (t.covered && r).then_some(t.shadowed)).collect();
@@ -261,6 +267,6 @@ impl SceneCheck {
             let sampler = TruthSampler::new(&self.rays, &self.params[light])?;
             refine_gross(&sampler, self.view.width as usize, &truth_mask, &mut gross, &mut figures);
         }
-        Ok(figures)
+        Ok((figures, gross))
     }
 }

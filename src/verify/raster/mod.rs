@@ -41,9 +41,13 @@
 //! round-robin to several threads. Each band sees the primitives in order and every value is a
 //! function of the pixel alone, so results do not depend on the thread count.
 //!
-//! Depth is evaluated per fragment in f64 from the plane through the snapped vertices, then
-//! rounded to f32; GPU rasterizers (llvmpipe included) evaluate in f32, so depth-test outcomes
-//! can differ from theirs where the two depths are within an f32 rounding of each other.
+//! Depth is evaluated per fragment in f64 from the plane through the window-space vertices
+//! before snapping (snapping decides coverage only; llvmpipe too sets up its interpolants from
+//! the float positions), then rounded to f32. Through the snapped vertices a small triangle's
+//! plane would tilt by up to 1/512 px over its size, enough to swap a receiver and a volume side
+//! that leaves it at a grazing angle. GPU rasterizers (llvmpipe included) evaluate in f32, so
+//! depth-test outcomes can differ from theirs where the two depths are within an f32 rounding
+//! of each other.
 //!
 //! # Example
 //! ```

@@ -15,12 +15,15 @@ const SNAP_LIMIT: f64 = (1u64 << 28) as f64;
 const DEPTH_LIMIT: f32 = 1e30;
 
 /// A vertex in window space. `x` and `y` are snapped, in 1/256 pixel, relative to the grid of
-/// pixel centres: pixel column `i` has its centre at `x = i · 256` (GL y-up for `y`).
+/// pixel centres: pixel column `i` has its centre at `x = i · 256` (GL y-up for `y`). `fx` and
+/// `fy` are the same position unsnapped, in pixels (centre of column `i` at `fx = i`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct WinVertex {
     x: i64,
     y: i64,
     z: f32,
+    fx: f64,
+    fy: f64,
 }
 
 /// The viewport transform for a full-framebuffer viewport and depth range [0, 1].
@@ -48,7 +51,13 @@ impl Viewport {
         let x = p.x * inv_w * self.half_width + self.half_width;
         let y = p.y * inv_w * self.half_height + self.half_height;
         let z = p.z * inv_w * self.z_scale + self.z_bias;
-        Some(WinVertex { x: snap(x)?, y: snap(y)?, z: z.clamp(-DEPTH_LIMIT, DEPTH_LIMIT) })
+        Some(WinVertex {
+            x: snap(x)?,
+            y: snap(y)?,
+            z: z.clamp(-DEPTH_LIMIT, DEPTH_LIMIT),
+            fx: f64::from(x) - 0.5,
+            fy: f64::from(y) - 0.5,
+        })
     }
 }
 
@@ -221,18 +230,32 @@ pub(super) fn setup(
         Edge { a: a * ONE, b: b * ONE, c: -(a * p.x + b * p.y) - i64::from(!covered_on_edge), inv_a }
     });
 
-    // Depth plane through the snapped vertices, in pixel units, in f64.
-    let px = v.map(|p| p.x as f64 / ONE as f64);
-    let py = v.map(|p| p.y as f64 / ONE as f64);
-    let pz = v.map(|p| f64::from(p.z));
-    let (dx1, dy1, dz1) = (px[1] - px[0], py[1] - py[0], pz[1] - pz[0]);
-    let (dx2, dy2, dz2) = (px[2] - px[0], py[2] - py[0], pz[2] - pz[0]);
+    // The depth plane through the vertices as the vertex stage placed them (as llvmpipe sets
+    // up its interpolants from the float positions): through the snapped ones, a small
+    // triangle's plane tilts by up to 1/512 px over its size, enough to put a volume side that
+    // leaves its receiver at a grazing angle in front of it. A sliver that is flat before
+    // snapping takes the snapped vertices' plane.
+    let unsnapped = depth_plane(v.map(|p| (p.fx, p.fy, p.z)));
+    let snapped = || depth_plane(v.map(|p| (p.x as f64 / ONE as f64, p.y as f64 / ONE as f64, p.z)));
+    let Some((z_origin, dzdx, dzdy)) = unsnapped.or_else(snapped) else {
+        stats.degenerate += 1;
+        return;
+    };
+
+    out.push(Triangle { edges, rect: bbox, z_origin, dzdx, dzdy, front, id });
+}
+
+/// The plane `z = z_origin + dzdx·i + dzdy·j` through three window-space points (pixel units
+/// on the centre grid), in f64; `None` if they are collinear.
+fn depth_plane(p: [(f64, f64, f32); 3]) -> Option<(f64, f64, f64)> {
+    let [(x0, y0, z0), (x1, y1, z1), (x2, y2, z2)] = p.map(|(x, y, z)| (x, y, f64::from(z)));
+    let (dx1, dy1, dz1) = (x1 - x0, y1 - y0, z1 - z0);
+    let (dx2, dy2, dz2) = (x2 - x0, y2 - y0, z2 - z0);
     let det = dx1 * dy2 - dx2 * dy1;
     let dzdx = (dz1 * dy2 - dz2 * dy1) / det;
     let dzdy = (dx1 * dz2 - dx2 * dz1) / det;
-    let z_origin = pz[0] - dzdx * px[0] - dzdy * py[0];
-
-    out.push(Triangle { edges, rect: bbox, z_origin, dzdx, dzdy, front, id });
+    let z_origin = z0 - dzdx * x0 - dzdy * y0;
+    (det != 0.0 && z_origin.is_finite() && dzdx.is_finite() && dzdy.is_finite()).then_some((z_origin, dzdx, dzdy))
 }
 
 #[cfg(test)]
@@ -267,6 +290,8 @@ mod tests {
                 x: 32 * 256 + rnd(range) * scale,
                 y: 24 * 256 + rnd(range) * scale,
                 z: 0.5,
+                fx: 0.0,
+                fy: 0.0,
             });
             let mut out = Vec::new();
             setup(v, 0, CullMode::None, rect, &mut out, &mut DrawStats::default());
