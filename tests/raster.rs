@@ -748,69 +748,54 @@ fn indexed_plain_and_homogeneous_draws_agree() {
     assert!(a.stencil().contains(&1));
 }
 
-/// Depth comes from the plane through the window-space vertices as the vertex stage gave
-/// them; only coverage uses the vertices snapped to 1/256 px. (A plane through the snapped
-/// vertices is off by up to 1/512 px times the depth gradient.)
-#[test]
-fn depth_is_the_plane_through_the_unsnapped_vertices() {
-    let (w, h) = (8, 8);
-    // Off the 1/256 grid, with a steep depth gradient (about 0.1 per pixel along x).
-    let v = [(0.3 + 0.3 / 256.0, 0.2, 0.1), (7.6 - 0.4 / 256.0, 1.1, 0.8), (2.2, 7.8 + 0.45 / 256.0, 0.3)];
-    let tri = [v[0], v[1], v[2]].map(|(x, y, z)| win(x, y, z, w, h));
-    let mut fb = Framebuffer::new(w, h).unwrap();
-    fb.clear_depth(1.0);
-    let state = RasterState { depth_test: true, depth_func: CompareFunc::Always, ..RasterState::default() };
-    let stats = rasterize(&mut fb, &state, &[tri]).unwrap();
-    // The plane z = a + b·x + c·y through the three vertices, in f64.
-    let [(x0, y0, z0), (x1, y1, z1), (x2, y2, z2)] = v.map(|(x, y, z)| (f64::from(x), f64::from(y), f64::from(z)));
-    let det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0);
-    let b = ((z1 - z0) * (y2 - y0) - (z2 - z0) * (y1 - y0)) / det;
-    let c = ((x1 - x0) * (z2 - z0) - (x2 - x0) * (z1 - z0)) / det;
-    let mut checked = 0;
-    for j in 0..h {
-        for i in 0..w {
-            let got = fb.depth_at(i, h - 1 - j).unwrap();
-            if got == 1.0 {
-                continue;
-            }
-            let (cx, cy) = (f64::from(i) + 0.5, f64::from(j) + 0.5);
-            let want = z0 + b * (cx - x0) + c * (cy - y0);
-            // The vertex stage's f32 rounding (about 1e-7 px and 1e-7 in depth) and the final
-            // rounding to f32: a few 1e-7 at most.
-            assert!((f64::from(got) - want).abs() < 1e-6, "pixel {i}, GL row {j}: {got} vs {want}");
-            checked += 1;
-        }
-    }
-    assert_eq!(checked, stats.fragments_rasterized);
-    assert!(checked > 15, "only {checked} pixels covered");
-}
-
 /// A volume side that leaves its receiver at a grazing angle along a shared edge (a silhouette
 /// edge of a face lit at a grazing angle) must keep its depth order with the receiver at every
-/// pixel: here the side is behind the receiver by at least 1e-5 in depth, a hundred f32 ulps,
-/// but snapping the third vertices to 1/256 px (one rounds right, one left, onto the same
-/// point) would put it in front.
+/// pixel: here the side is behind the receiver by at least 1e-5 in depth, a hundred f32 ulps.
+/// At GL's usual 8 sub-pixel bits both third vertices (one a little right of x = 7, one a little
+/// left) snap onto x = 7, which puts the side in front; at the verification's 12 bits they stay
+/// apart and the order holds.
 #[test]
-fn a_grazing_side_keeps_its_depth_order_with_the_receiver() {
+fn a_grazing_side_keeps_its_depth_order_with_the_receiver_at_verification_precision() {
+    use shadow_volume::verify::compare::VERIFY_SUBPIXEL_BITS;
     let (w, h) = (8, 8);
     let (z0, z1, eps) = (0.25f32, 0.75f32, 0.49 / 256.0);
     // Receiver: its tip at x = 7 + ε; the side: at 7 − ε, deeper there by −Δε/6 (Δ = z1 − z0).
     // Exactly, the side is behind by (x − 1)·Δε/36 ≈ 1.3e-5 per pixel from the shared edge x = 1;
-    // through the snapped tips (both at x = 7) it would be in front by as much.
+    // through tips snapped together it is in front by as much.
     let m = -(z1 - z0) * eps / 6.0;
     let edge = [win(1.0, 0.0, z0, w, h), win(1.0, 8.0, z0, w, h)];
     let receiver = [edge[0], win(7.0 + eps, 4.0, z1, w, h), edge[1]];
     let side = [edge[0], win(7.0 - eps, 4.0, z1 + m, w, h), edge[1]];
-    let mut fb = Framebuffer::new(w, h).unwrap();
-    fb.clear_depth(1.0);
-    let depth = RasterState { depth_test: true, depth_func: CompareFunc::Less, ..RasterState::default() };
-    let drawn = rasterize(&mut fb, &depth, &[receiver]).unwrap().fragments_rasterized;
-    let mut state = counting_state(StencilOp::IncrWrap, StencilOp::IncrWrap);
-    state.depth_test = true;
-    state.depth_func = CompareFunc::Less;
-    state.depth_write = false;
-    let stats = rasterize(&mut fb, &state, &[side]).unwrap();
-    assert!(drawn > 10 && stats.fragments_rasterized == drawn, "{drawn} vs {stats:?}");
-    assert_eq!(stats.fragments_passed, 0, "the side passed the depth test in front of the receiver");
-    assert!(fb.stencil().iter().all(|&s| s == 0));
+    let passed_in_front = |subpixel_bits: u32| {
+        let mut fb = Framebuffer::new(w, h).unwrap();
+        fb.clear_depth(1.0);
+        let depth =
+            RasterState { depth_test: true, depth_func: CompareFunc::Less, subpixel_bits, ..RasterState::default() };
+        let drawn = rasterize(&mut fb, &depth, &[receiver]).unwrap().fragments_rasterized;
+        let mut state = counting_state(StencilOp::IncrWrap, StencilOp::IncrWrap);
+        state.subpixel_bits = subpixel_bits;
+        state.depth_test = true;
+        state.depth_func = CompareFunc::Less;
+        state.depth_write = false;
+        let stats = rasterize(&mut fb, &state, &[side]).unwrap();
+        assert!(drawn > 10 && stats.fragments_rasterized == drawn, "{drawn} vs {stats:?}");
+        assert_eq!(fb.stencil().iter().map(|&s| u64::from(s)).sum::<u64>(), stats.fragments_passed);
+        stats.fragments_passed
+    };
+    assert_eq!(passed_in_front(VERIFY_SUBPIXEL_BITS), 0, "the side passed the depth test in front of the receiver");
+    // The 8-bit swap this precision exists for (not a property of GL, only of this setup).
+    assert!(passed_in_front(8) > 10);
+}
+
+#[test]
+fn subpixel_bits_out_of_range_are_an_error() {
+    let mut fb = Framebuffer::new(4, 4).unwrap();
+    for bits in [0, 13, 64] {
+        let state = RasterState { subpixel_bits: bits, ..RasterState::default() };
+        assert!(
+            matches!(rasterize(&mut fb, &state, &quad(0.5)), Err(RasterError::InvalidSubpixelBits(b)) if b == bits)
+        );
+    }
+    let state = RasterState { subpixel_bits: 12, ..RasterState::default() };
+    assert_eq!(rasterize(&mut fb, &state, &quad(0.5)).unwrap().fragments_rasterized, 16);
 }

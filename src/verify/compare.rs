@@ -25,6 +25,14 @@ pub enum ProjectionKind {
     FiniteUnclamped,
 }
 
+/// The sub-pixel precision of verification draws ([`View::depth_state`], [`volume_state`]).
+/// Snapping tilts each triangle's depth plane by up to half a snap step over its size; at
+/// GL's usual 8 bits that swapped a receiver lit at a grazing angle (n·L ≈ 1e-3, triangles
+/// about 1.5 px) with the volume side leaving it along a silhouette edge: whole pixels lit
+/// inside a shadow. 12 bits shrink the tilt 16-fold while coverage and depth still come from
+/// the same snapped vertices, so closed volumes still cancel exactly.
+pub const VERIFY_SUBPIXEL_BITS: u32 = 12;
+
 /// The ε of [`ProjectionKind::GlInfinite`].
 pub const GL_INFINITE_EPSILON: f32 = 1.0 / (1 << 20) as f32;
 
@@ -120,9 +128,10 @@ impl View {
         if self.kind == ProjectionKind::ReverseZ { 0.0 } else { 1.0 }
     }
 
-    /// Depth state shared by both passes.
+    /// Depth state shared by both passes, at [`VERIFY_SUBPIXEL_BITS`].
     pub fn depth_state(&self) -> RasterState {
         RasterState {
+            subpixel_bits: VERIFY_SUBPIXEL_BITS,
             depth_test: true,
             depth_func: if self.kind == ProjectionKind::ReverseZ { CompareFunc::Greater } else { CompareFunc::Less },
             depth_clamp: self.kind == ProjectionKind::DepthClamp,

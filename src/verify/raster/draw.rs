@@ -5,7 +5,7 @@ use glam::Vec4;
 
 use super::clip::{Clipped, Clipper};
 use super::setup::{self, Rect, Triangle, Viewport};
-use super::{CompareFunc, DrawStats, Framebuffer, RasterError, RasterState, StencilFace};
+use super::{CompareFunc, DrawStats, Framebuffer, MAX_SUBPIXEL_BITS, RasterError, RasterState, StencilFace};
 
 /// Triangles set up at a time (bounds the setup buffer).
 const CHUNK: usize = 8192;
@@ -22,7 +22,7 @@ pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
 ) -> Result<DrawStats, RasterError> {
     let pipeline = Pipeline::new(state)?;
     let clipper = Clipper::new(state.clip_control, state.depth_clamp);
-    let viewport = Viewport::new(fb.width, fb.height, state.clip_control);
+    let viewport = Viewport::new(fb.width, fb.height, state.clip_control, state.subpixel_bits);
     let rect = draw_rect(fb, state);
     let mut stats = DrawStats { triangles: count as u64, ..DrawStats::default() };
     let mut tris = Vec::with_capacity(CHUNK.min(count));
@@ -40,7 +40,9 @@ pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
             match clipper.clip(&tri) {
                 Clipped::Outside => stats.clipped_away += 1,
                 Clipped::Inside => match tri.map(|p| viewport.window(p)) {
-                    [Some(a), Some(b), Some(c)] => setup::setup([a, b, c], id, state.cull, rect, &mut tris, &mut stats),
+                    [Some(a), Some(b), Some(c)] => {
+                        setup::setup([a, b, c], viewport.one, id, state.cull, rect, &mut tris, &mut stats)
+                    }
                     _ => stats.clipped_away += 1,
                 },
                 Clipped::Polygon(poly) => {
@@ -56,7 +58,7 @@ pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
                     // A fan from the first vertex, each piece set up (and faced) on its own.
                     for k in 1..win.len() - 1 {
                         if let (Some(a), Some(b), Some(c)) = (win[0], win[k], win[k + 1]) {
-                            setup::setup([a, b, c], id, state.cull, rect, &mut tris, &mut stats);
+                            setup::setup([a, b, c], viewport.one, id, state.cull, rect, &mut tris, &mut stats);
                         }
                     }
                 }
@@ -133,6 +135,9 @@ struct Pipeline {
 
 impl Pipeline {
     fn new(state: &RasterState) -> Result<Pipeline, RasterError> {
+        if !(1..=MAX_SUBPIXEL_BITS).contains(&state.subpixel_bits) {
+            return Err(RasterError::InvalidSubpixelBits(state.subpixel_bits));
+        }
         let bounds = match state.depth_bounds {
             Some(b) if !(b.min.is_finite() && b.max.is_finite() && b.min <= b.max) => {
                 return Err(RasterError::InvalidDepthBounds { min: b.min, max: b.max });

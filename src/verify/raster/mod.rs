@@ -18,7 +18,8 @@
 //!   `height - 1 - j`. Fragment depth is `z/w` (`ZeroToOne`) or `(z/w + 1)/2` (`NegOneToOne`),
 //!   interpolated linearly in window space, clamped to `[0, 1]`, compared and stored as `f32`.
 //! - Window coordinates are `x_ndc · w/2 + w/2` (f32, GL y up). Vertices are then shifted by half
-//!   a pixel and snapped to 1/256 pixel (8 sub-pixel bits, round half to even), so pixel centres
+//!   a pixel and snapped to 1/256 pixel (8 sub-pixel bits by default, see
+//!   [`RasterState::subpixel_bits`]; round half to even), so pixel centres
 //!   are exact grid points, and coverage is decided with exact `i64` edge functions there. Each
 //!   row's covered span is solved per edge (a floating-point guess settled by integer tests), so
 //!   the inner loop only runs the fragment tests.
@@ -41,13 +42,9 @@
 //! round-robin to several threads. Each band sees the primitives in order and every value is a
 //! function of the pixel alone, so results do not depend on the thread count.
 //!
-//! Depth is evaluated per fragment in f64 from the plane through the window-space vertices
-//! before snapping (snapping decides coverage only; llvmpipe too sets up its interpolants from
-//! the float positions), then rounded to f32. Through the snapped vertices a small triangle's
-//! plane would tilt by up to 1/512 px over its size, enough to swap a receiver and a volume side
-//! that leaves it at a grazing angle. GPU rasterizers (llvmpipe included) evaluate in f32, so
-//! depth-test outcomes can differ from theirs where the two depths are within an f32 rounding
-//! of each other.
+//! Depth is evaluated per fragment in f64 from the plane through the snapped vertices, then
+//! rounded to f32; GPU rasterizers (llvmpipe included) evaluate in f32, so depth-test outcomes
+//! can differ from theirs where the two depths are within an f32 rounding of each other.
 //!
 //! # Example
 //! ```
@@ -75,8 +72,13 @@ mod setup;
 
 use glam::{Mat4, Vec4};
 
-/// Sub-pixel precision of snapped vertex positions, in bits (as GL implementations use).
+/// Sub-pixel precision of snapped vertex positions, in bits, by default (`GL_SUBPIXEL_BITS` of
+/// llvmpipe and most GPUs).
 pub const SUBPIXEL_BITS: u32 = 8;
+/// The finest precision [`RasterState::subpixel_bits`] accepts: snapped coordinates within the
+/// guard band of a [`MAX_DIMENSION`] framebuffer then stay below 2^28, and every edge-function
+/// term well inside `i64`.
+pub const MAX_SUBPIXEL_BITS: u32 = 12;
 /// The side clip planes are `|x|, |y| <= GUARD_BAND · w`: triangles reaching past the viewport are
 /// clipped only far outside it, so clipping never changes coverage inside it.
 pub const GUARD_BAND: f32 = 2.0;
@@ -124,6 +126,9 @@ pub enum RasterError {
     /// The index count is not a multiple of three.
     #[error("index count {0} is not a multiple of 3")]
     PartialTriangle(usize),
+    /// [`RasterState::subpixel_bits`] is outside `1..=MAX_SUBPIXEL_BITS`.
+    #[error("subpixel bits {0} are outside 1..={MAX_SUBPIXEL_BITS}")]
+    InvalidSubpixelBits(u32),
     /// Depth bounds must be finite with `min <= max` (GL reports `GL_INVALID_VALUE` otherwise).
     #[error("depth bounds [{min}, {max}] are invalid: they must be finite with min <= max")]
     InvalidDepthBounds {
@@ -342,6 +347,10 @@ pub struct RasterState {
     /// Not GL state: the primitive id written for the draw's triangle `i` is
     /// `primitive_id_base + i` (wrapping), where primitive ids are enabled.
     pub primitive_id_base: u32,
+    /// The implementation's `GL_SUBPIXEL_BITS`: vertices snap to 1/2^bits pixel, for coverage
+    /// and the depth plane alike (1..=[`MAX_SUBPIXEL_BITS`], default [`SUBPIXEL_BITS`]). Every
+    /// draw of one frame must use the same precision, or shared edges no longer match.
+    pub subpixel_bits: u32,
 }
 
 impl Default for RasterState {
@@ -359,6 +368,7 @@ impl Default for RasterState {
             scissor: None,
             depth_bounds: None,
             primitive_id_base: 0,
+            subpixel_bits: SUBPIXEL_BITS,
         }
     }
 }

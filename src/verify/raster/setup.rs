@@ -3,9 +3,12 @@
 
 use glam::Vec4;
 
-use super::{ClipControl, CullMode, DrawStats, SUBPIXEL_BITS};
+#[cfg(test)]
+use super::SUBPIXEL_BITS;
+use super::{ClipControl, CullMode, DrawStats};
 
-/// One pixel in snapped units.
+/// One pixel in snapped units, at the default precision.
+#[cfg(test)]
 const ONE: i64 = 1 << SUBPIXEL_BITS;
 /// Snapped coordinates beyond this are rejected. The guard band keeps real ones below about
 /// 2^23; this bound keeps every edge-function term well inside `i64`.
@@ -15,15 +18,12 @@ const SNAP_LIMIT: f64 = (1u64 << 28) as f64;
 const DEPTH_LIMIT: f32 = 1e30;
 
 /// A vertex in window space. `x` and `y` are snapped, in 1/256 pixel, relative to the grid of
-/// pixel centres: pixel column `i` has its centre at `x = i · 256` (GL y-up for `y`). `fx` and
-/// `fy` are the same position unsnapped, in pixels (centre of column `i` at `fx = i`).
+/// pixel centres: pixel column `i` has its centre at `x = i · 256` (GL y-up for `y`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct WinVertex {
     x: i64,
     y: i64,
     z: f32,
-    fx: f64,
-    fy: f64,
 }
 
 /// The viewport transform for a full-framebuffer viewport and depth range [0, 1].
@@ -33,15 +33,18 @@ pub(super) struct Viewport {
     half_height: f32,
     z_scale: f32,
     z_bias: f32,
+    /// One pixel in snapped units: `2^subpixel_bits`.
+    pub(super) one: i64,
 }
 
 impl Viewport {
-    pub(super) fn new(width: u32, height: u32, clip_control: ClipControl) -> Viewport {
+    pub(super) fn new(width: u32, height: u32, clip_control: ClipControl, subpixel_bits: u32) -> Viewport {
         let (z_scale, z_bias) = match clip_control {
             ClipControl::ZeroToOne => (1.0, 0.0),
             ClipControl::NegOneToOne => (0.5, 0.5),
         };
-        Viewport { half_width: width as f32 * 0.5, half_height: height as f32 * 0.5, z_scale, z_bias }
+        let one = 1 << subpixel_bits;
+        Viewport { half_width: width as f32 * 0.5, half_height: height as f32 * 0.5, z_scale, z_bias, one }
     }
 
     /// Divides by w (which clipping made >= W_MIN), maps to window space and snaps, in f32 as
@@ -51,20 +54,14 @@ impl Viewport {
         let x = p.x * inv_w * self.half_width + self.half_width;
         let y = p.y * inv_w * self.half_height + self.half_height;
         let z = p.z * inv_w * self.z_scale + self.z_bias;
-        Some(WinVertex {
-            x: snap(x)?,
-            y: snap(y)?,
-            z: z.clamp(-DEPTH_LIMIT, DEPTH_LIMIT),
-            fx: f64::from(x) - 0.5,
-            fy: f64::from(y) - 0.5,
-        })
+        Some(WinVertex { x: snap(x, self.one)?, y: snap(y, self.one)?, z: z.clamp(-DEPTH_LIMIT, DEPTH_LIMIT) })
     }
 }
 
-/// Shift so pixel centres are at integers, then round to 1/256 (half to even, as the SSE
-/// conversion llvmpipe uses).
-fn snap(v: f32) -> Option<i64> {
-    let s = (v - 0.5) * ONE as f32;
+/// Shift so pixel centres are at integers, then round to 1/`one` pixel (half to even, as the
+/// SSE conversion llvmpipe uses).
+fn snap(v: f32, one: i64) -> Option<i64> {
+    let s = (v - 0.5) * one as f32;
     // Adding and removing 1.5 · 2^52 rounds an f64 below 2^51 to an integer, half to even
     // (the default rounding mode); `round_ties_even` would be a libm call without SSE4.1.
     const MAGIC: f64 = 6_755_399_441_055_744.0;
@@ -180,6 +177,7 @@ impl Triangle {
 /// Sets up one triangle (after clipping) and appends it to `out` if it can produce fragments.
 pub(super) fn setup(
     v: [WinVertex; 3],
+    one: i64,
     id: u32,
     cull: CullMode,
     rect: Rect,
@@ -209,10 +207,10 @@ pub(super) fn setup(
     let (min_x, max_x) = (v[0].x.min(v[1].x).min(v[2].x), v[0].x.max(v[1].x).max(v[2].x));
     let (min_y, max_y) = (v[0].y.min(v[1].y).min(v[2].y), v[0].y.max(v[1].y).max(v[2].y));
     let bbox = Rect {
-        x0: ceil_div(min_x, ONE).max(i64::from(rect.x0)) as i32,
-        x1: floor_div(max_x, ONE).min(i64::from(rect.x1)) as i32,
-        j0: ceil_div(min_y, ONE).max(i64::from(rect.j0)) as i32,
-        j1: floor_div(max_y, ONE).min(i64::from(rect.j1)) as i32,
+        x0: ceil_div(min_x, one).max(i64::from(rect.x0)) as i32,
+        x1: floor_div(max_x, one).min(i64::from(rect.x1)) as i32,
+        j0: ceil_div(min_y, one).max(i64::from(rect.j0)) as i32,
+        j1: floor_div(max_y, one).min(i64::from(rect.j1)) as i32,
     };
     if bbox.x0 > bbox.x1 || bbox.j0 > bbox.j1 {
         return;
@@ -226,36 +224,22 @@ pub(super) fn setup(
         // Fill rule: centres on a left edge (a > 0, interior towards +x) or a bottom edge
         // (a == 0, b > 0, interior towards +y) are covered; on other edges they are not.
         let covered_on_edge = a > 0 || (a == 0 && b > 0);
-        let inv_a = if a == 0 { 0.0 } else { 1.0 / (a * ONE) as f64 };
-        Edge { a: a * ONE, b: b * ONE, c: -(a * p.x + b * p.y) - i64::from(!covered_on_edge), inv_a }
+        let inv_a = if a == 0 { 0.0 } else { 1.0 / (a * one) as f64 };
+        Edge { a: a * one, b: b * one, c: -(a * p.x + b * p.y) - i64::from(!covered_on_edge), inv_a }
     });
 
-    // The depth plane through the vertices as the vertex stage placed them (as llvmpipe sets
-    // up its interpolants from the float positions): through the snapped ones, a small
-    // triangle's plane tilts by up to 1/512 px over its size, enough to put a volume side that
-    // leaves its receiver at a grazing angle in front of it. A sliver that is flat before
-    // snapping takes the snapped vertices' plane.
-    let unsnapped = depth_plane(v.map(|p| (p.fx, p.fy, p.z)));
-    let snapped = || depth_plane(v.map(|p| (p.x as f64 / ONE as f64, p.y as f64 / ONE as f64, p.z)));
-    let Some((z_origin, dzdx, dzdy)) = unsnapped.or_else(snapped) else {
-        stats.degenerate += 1;
-        return;
-    };
-
-    out.push(Triangle { edges, rect: bbox, z_origin, dzdx, dzdy, front, id });
-}
-
-/// The plane `z = z_origin + dzdx·i + dzdy·j` through three window-space points (pixel units
-/// on the centre grid), in f64; `None` if they are collinear.
-fn depth_plane(p: [(f64, f64, f32); 3]) -> Option<(f64, f64, f64)> {
-    let [(x0, y0, z0), (x1, y1, z1), (x2, y2, z2)] = p.map(|(x, y, z)| (x, y, f64::from(z)));
-    let (dx1, dy1, dz1) = (x1 - x0, y1 - y0, z1 - z0);
-    let (dx2, dy2, dz2) = (x2 - x0, y2 - y0, z2 - z0);
+    // Depth plane through the snapped vertices, in pixel units, in f64.
+    let px = v.map(|p| p.x as f64 / one as f64);
+    let py = v.map(|p| p.y as f64 / one as f64);
+    let pz = v.map(|p| f64::from(p.z));
+    let (dx1, dy1, dz1) = (px[1] - px[0], py[1] - py[0], pz[1] - pz[0]);
+    let (dx2, dy2, dz2) = (px[2] - px[0], py[2] - py[0], pz[2] - pz[0]);
     let det = dx1 * dy2 - dx2 * dy1;
     let dzdx = (dz1 * dy2 - dz2 * dy1) / det;
     let dzdy = (dx1 * dz2 - dx2 * dz1) / det;
-    let z_origin = z0 - dzdx * x0 - dzdy * y0;
-    (det != 0.0 && z_origin.is_finite() && dzdx.is_finite() && dzdy.is_finite()).then_some((z_origin, dzdx, dzdy))
+    let z_origin = pz[0] - dzdx * px[0] - dzdy * py[0];
+
+    out.push(Triangle { edges, rect: bbox, z_origin, dzdx, dzdy, front, id });
 }
 
 #[cfg(test)]
@@ -265,12 +249,14 @@ mod tests {
     #[test]
     fn snapping_rounds_half_to_even_on_the_centre_grid() {
         // 0.5 is the first centre; 0.5 + 1.5/256 rounds to 2/256, 0.5 + 2.5/256 to 2/256.
-        assert_eq!(snap(0.5), Some(0));
-        assert_eq!(snap(0.5 + 1.5 / 256.0), Some(2));
-        assert_eq!(snap(0.5 + 2.5 / 256.0), Some(2));
-        assert_eq!(snap(1.5), Some(256));
-        assert_eq!(snap(f32::INFINITY), None);
-        assert_eq!(snap(f32::NAN), None);
+        assert_eq!(snap(0.5, ONE), Some(0));
+        assert_eq!(snap(0.5 + 1.5 / 256.0, ONE), Some(2));
+        assert_eq!(snap(0.5 + 2.5 / 256.0, ONE), Some(2));
+        assert_eq!(snap(1.5, ONE), Some(256));
+        assert_eq!(snap(0.5 + 1.5 / 4096.0, 4096), Some(2));
+        assert_eq!(snap(1.5, 4096), Some(4096));
+        assert_eq!(snap(f32::INFINITY, ONE), None);
+        assert_eq!(snap(f32::NAN, ONE), None);
     }
 
     #[test]
@@ -290,11 +276,9 @@ mod tests {
                 x: 32 * 256 + rnd(range) * scale,
                 y: 24 * 256 + rnd(range) * scale,
                 z: 0.5,
-                fx: 0.0,
-                fy: 0.0,
             });
             let mut out = Vec::new();
-            setup(v, 0, CullMode::None, rect, &mut out, &mut DrawStats::default());
+            setup(v, ONE, 0, CullMode::None, rect, &mut out, &mut DrawStats::default());
             let Some(tri) = out.first() else { continue };
             for j in rect.j0..=rect.j1 {
                 let brute: Vec<i32> = (rect.x0..=rect.x1)
