@@ -27,7 +27,7 @@ use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolFile, mesh_hash, 
 use shadow_volume::caster::{VolumeOptions, VolumeScratch};
 use shadow_volume::mesh::{load_path, shapes, weld};
 use shadow_volume::verify::compare::{Method, View, volume_state};
-use shadow_volume::verify::raster::project;
+use shadow_volume::verify::raster::{RasterState, project};
 use shadow_volume::verify::run::{default_camera, default_light};
 use shadow_volume::volume::{HVertex, VolumeBuffers};
 use shadow_volume_wgpu::{Frame, Gpu, Renderer, ShadowScene, Volume, reverse_z_view};
@@ -67,6 +67,10 @@ fn expand(clip: &[Vec4], indices: &[u32]) -> Vec<[Vec4; 3]> {
     indices.chunks_exact(3).map(|t| [0, 1, 2].map(|k| clip[t[k] as usize])).collect()
 }
 
+fn at_lavapipe_precision(state: RasterState) -> RasterState {
+    RasterState { subpixel_bits: RasterState::default().subpixel_bits, ..state }
+}
+
 /// The CPU's scene for the same clip-space input as the GPU's.
 fn cpu_scene(shadow: &ShadowScene, view: &View, volume_vertices: &[HVertex], indices: &[u32], method: Method) -> Scene {
     let vp = view.view_projection();
@@ -78,9 +82,14 @@ fn cpu_scene(shadow: &ShadowScene, view: &View, volume_vertices: &[HVertex], ind
         depth_clamp: false,
         clear_depth: view.clear_depth(),
         clear_stencil: 0,
+        // At lavapipe's sub-pixel precision (1/256 px, `RasterState::default()`); verification
+        // draws snap finer.
         draws: vec![
-            Draw { state: view.depth_state(), tris: expand(&clip, &shadow.indices) },
-            Draw { state: volume_state(view, method), tris: expand(&project(vp, volume_vertices), indices) },
+            Draw { state: at_lavapipe_precision(view.depth_state()), tris: expand(&clip, &shadow.indices) },
+            Draw {
+                state: at_lavapipe_precision(volume_state(view, method)),
+                tris: expand(&project(vp, volume_vertices), indices),
+            },
         ],
     }
 }
