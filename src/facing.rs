@@ -288,6 +288,22 @@ pub(crate) struct FaceGeometry {
 }
 
 impl FaceGeometry {
+    /// A sphere holding every corner of `faces`: the centre of their box, and the largest
+    /// distance to it widened for rounding. sqrt is monotone and correctly rounded, so one root
+    /// of the largest square is the largest distance.
+    pub fn bounding_sphere(faces: &[FaceGeometry]) -> (DVec3, f64) {
+        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        for q in faces.iter().flat_map(|face| face.corners) {
+            (lo, hi) = (lo.min(q), hi.max(q));
+        }
+        let center = (lo + hi) * 0.5;
+        let mut farthest = 0.0f64;
+        for q in faces.iter().flat_map(|face| face.corners) {
+            farthest = farthest.max((q - center).length_squared());
+        }
+        (center, farthest.sqrt() * (1.0 + 1e-12))
+    }
+
     /// The geometry of faces `faces` of `mesh`, into the front of `out` (at least as long).
     pub fn gather(mesh: &Mesh, faces: std::ops::Range<usize>, out: &mut [FaceGeometry]) {
         let positions = mesh.positions();
@@ -340,12 +356,8 @@ impl FacePlanesBuilder {
     /// The planes and the band block of the next run of faces, in face order.
     pub fn push_run(&mut self, run: &[FaceGeometry]) {
         debug_assert!(run.len() <= 64 && self.tolerances.len().is_multiple_of(64));
-        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
         let (mut k_min, mut k_max) = (f64::INFINITY, 0.0f64);
         for face in run {
-            for q in face.corners {
-                (lo, hi) = (lo.min(q), hi.max(q));
-            }
             let (plane, tolerance, product) = plane_with_tolerance(face, self.inverse_reach);
             let [x, y, z] = plane.normal;
             for (component, value) in self.components.iter_mut().zip([x, y, z, plane.offset]) {
@@ -356,14 +368,7 @@ impl FacePlanesBuilder {
                 (k_min, k_max) = (k_min.min(k), k_max.max(k));
             }
         }
-        let center = (lo + hi) * 0.5;
-        // sqrt is monotone and correctly rounded: the root of the largest square is the
-        // largest distance, for one root per run.
-        let mut farthest = 0.0f64;
-        for q in run.iter().flat_map(|face| face.corners) {
-            farthest = farthest.max((q - center).length_squared());
-        }
-        let radius = farthest.sqrt() * (1.0 + 1e-12);
+        let (center, radius) = FaceGeometry::bounding_sphere(run);
         self.blocks.push(BandBlock { center, radius, k_min: if k_min.is_finite() { k_min } else { 0.0 }, k_max });
     }
 

@@ -150,7 +150,7 @@ pub(crate) fn volume_hull(
     if h.w == 0.0 {
         // The volume lies in the sweep of the box along d; past `t` it has left the receivers.
         let d = -h.truncate();
-        match receivers.and_then(|r| sweep_exit(r, |k, side| side_travel_directional(d, &instance.bounds, k, side))) {
+        match receivers.and_then(|r| sweep_exit(&instance.bounds, r, d, d)) {
             Some(t) => points.extend(instance.corners.iter().map(|&c| c + d * t)),
             None => directions.push(d),
         }
@@ -163,7 +163,10 @@ pub(crate) fn volume_hull(
     // hold the part with s <= s_max.
     let from_receivers = receivers
         .filter(|_| distance > 0.0)
-        .and_then(|r| sweep_exit(r, |k, side| side_travel_point(l, &instance.bounds, k, side)))
+        .and_then(|r| {
+            let b = &instance.bounds;
+            sweep_exit(b, r, b.min.as_dvec3() - l, b.max.as_dvec3() - l)
+        })
         .map(|t| 1.0 + t);
     // With a range r, |s (b − L)| <= r gives s <= r / distance.
     let from_range = light.light().range().map(f64::from).filter(|&r| distance > 1e-6 * r).map(|r| r / distance);
@@ -198,58 +201,28 @@ pub(crate) fn volume_hull(
     }
 }
 
-/// Which end of an interval, and which face of the receiver box it must pass.
-#[derive(Clone, Copy)]
-enum Side {
-    /// The interval's low end moving up past the receivers' max.
-    Up,
-    /// The interval's high end moving down past the receivers' min.
-    Down,
-}
-
-/// For a box swept along `d`: on axis `k`, the given end's position at `t = 0` and its rate,
-/// if it moves that way.
-fn side_travel_directional(d: DVec3, bounds: &Bounds, k: usize, side: Side) -> Option<(f64, f64)> {
-    match side {
-        Side::Up if d[k] > 0.0 => Some((f64::from(bounds.min[k]), d[k])),
-        Side::Down if d[k] < 0.0 => Some((f64::from(bounds.max[k]), d[k])),
-        _ => None,
-    }
-}
-
-/// For a box scaled about `l` by `1 + t`: on axis `k`, the given end's position at `t = 0` and
-/// its rate (its offset from `l`), if the box lies wholly on that side of `l`.
-fn side_travel_point(l: DVec3, bounds: &Bounds, k: usize, side: Side) -> Option<(f64, f64)> {
-    let (lo, hi) = (f64::from(bounds.min[k]) - l[k], f64::from(bounds.max[k]) - l[k]);
-    match side {
-        Side::Up if lo > 0.0 => Some((l[k] + lo, lo)),
-        Side::Down if hi < 0.0 => Some((l[k] + hi, hi)),
-        _ => None,
-    }
-}
-
 /// The least sweep parameter `t >= 0` past which the swept box lies wholly outside
-/// `receivers` on some axis (so it meets no receiver again): `travel(k, side)` gives the
-/// moving end's position at `t = 0` and its rate. `None` if no axis separates it for good.
-fn sweep_exit(receivers: &Bounds, travel: impl Fn(usize, Side) -> Option<(f64, f64)>) -> Option<f64> {
-    let mut best: Option<f64> = None;
-    for k in 0..3 {
-        for side in [Side::Up, Side::Down] {
-            let Some((start, rate)) = travel(k, side) else { continue };
-            let target = match side {
-                Side::Up => f64::from(receivers.max[k]),
-                Side::Down => f64::from(receivers.min[k]),
-            };
-            let t = ((target - start) / rate).max(0.0);
-            // Relative slack against rounding in the draw, and an absolute one for tiny scenes.
-            let t = t * (1.0 + SLACK) + SLACK;
-            if t.is_finite() {
-                best = Some(best.map_or(t, |b: f64| b.min(t)));
-            }
-        }
-    }
-    best
+/// `receivers` on some axis, so that it meets no receiver again; `None` if no axis separates it
+/// for good. At `t` the box's min corner is at `min + t·min_rate` and its max corner at
+/// `max + t·max_rate`: both rates are `d` for a sweep along `d`, and the corners' offsets from
+/// `L` for a box scaled about `L` by `1 + t`. A min end moving up passes the receivers' max, a
+/// max end moving down passes their min.
+fn sweep_exit(bounds: &Bounds, receivers: &Bounds, min_rate: DVec3, max_rate: DVec3) -> Option<f64> {
+    let (min, max) = (bounds.min.as_dvec3(), bounds.max.as_dvec3());
+    let (r_min, r_max) = (receivers.min.as_dvec3(), receivers.max.as_dvec3());
+    (0..3)
+        .flat_map(|k| {
+            let up = (min_rate[k] > 0.0).then(|| (r_max[k] - min[k]) / min_rate[k]);
+            let down = (max_rate[k] < 0.0).then(|| (r_min[k] - max[k]) / max_rate[k]);
+            [up, down]
+        })
+        .flatten()
+        // Relative slack against rounding in the draw, and an absolute one for tiny scenes.
+        .map(|t| t.max(0.0) * (1.0 + SLACK) + SLACK)
+        .filter(|t| t.is_finite())
+        .reduce(f64::min)
 }
+
 /// A BVH over instance bounds (obvhs), rebuilt when instances change.
 #[derive(Default)]
 pub(crate) struct BroadPhase {

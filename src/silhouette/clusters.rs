@@ -458,17 +458,7 @@ fn scan_single(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut 
 /// The bounding sphere and normal cone of a cluster's faces, widened for rounding so that every
 /// face's exact normal lies inside it.
 fn cone_of(faces: &[FaceGeometry]) -> NormalCone {
-    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-    for q in faces.iter().flat_map(|face| face.corners) {
-        (lo, hi) = (lo.min(q), hi.max(q));
-    }
-    let center = (lo + hi) * 0.5;
-    // sqrt is monotone and correctly rounded: one root of the largest square is the largest distance.
-    let mut farthest = 0.0f64;
-    for q in faces.iter().flat_map(|face| face.corners) {
-        farthest = farthest.max((q - center).length_squared());
-    }
-    let radius = farthest.sqrt() * (1.0 + 1e-12);
+    let (center, radius) = FaceGeometry::bounding_sphere(faces);
     let useless =
         NormalCone { center, radius, axis: DVec3::Z, cos_half_angle: -1.0, sin_half_angle: 0.0, band_factor: 0.0 };
 
