@@ -58,6 +58,11 @@ pub enum SvolError {
         "byte 56: header checksum {stored:#018x} does not match the header ({computed:#018x}); the file is corrupt, re-bake it"
     )]
     HeaderChecksum { stored: u64, computed: u64 },
+    /// The provenance block's bytes do not match its checksum.
+    #[error(
+        "byte {offset}: provenance checksum {stored:#018x} does not match the block ({computed:#018x}); the file is corrupt, re-bake it"
+    )]
+    ProvenanceChecksum { offset: u64, stored: u64, computed: u64 },
     /// The entry table's bytes do not match the checksum in the header.
     #[error(
         "byte {offset}: entry table checksum {stored:#018x} does not match the table ({computed:#018x}); the file is corrupt, re-bake it"
@@ -154,6 +159,7 @@ impl SvolError {
             TrailingBytes { expected, .. } => Some(expected),
             NonZeroPadding { offset, .. } => Some(offset),
             TableChecksum { offset, .. }
+            | ProvenanceChecksum { offset, .. }
             | SectionChecksum { offset, .. }
             | BadField { offset, .. }
             | AbsurdCount { offset, .. }
@@ -199,6 +205,8 @@ fn version_hint(found: u32) -> &'static str {
         ": version 1 stored the hash of the caster's renumbered mesh, which no loaded mesh matches, so its bakes cannot be checked for staleness"
     } else if found == 2 {
         ": version 2 hashed the mesh's vertex numbering, which this version's hash ignores, so its bakes cannot be checked for staleness; re-bake them"
+    } else if found == 3 {
+        ": version 3 recorded no provenance (shard, lights, mesh and options digests), so `merge` cannot check that its shards belong together"
     } else {
         ""
     }
@@ -242,6 +250,16 @@ pub enum WriteError {
     /// More entries, or a bigger file, than the format can describe.
     #[error("{what} is too large for the .svol format")]
     TooLarge { what: &'static str },
+    /// The file would grow past its output budget ([`WriteOptions::max_bytes`](super::WriteOptions)).
+    /// `entries` is how many entries it would then hold (0: the header and table alone).
+    #[error(
+        "the bake would exceed its output budget of {max_bytes} bytes ({} MiB): {needed} bytes with {entries} entries, and more to come",
+        max_bytes / (1024 * 1024)
+    )]
+    OverBudget { max_bytes: u64, needed: u64, entries: usize },
+    /// The declared entry count is not the one the provenance implies (instances × lights).
+    #[error("a .svol writer declared for {declared} entries, but its provenance says {provenance} (instances × lights)")]
+    ProvenanceEntries { declared: usize, provenance: usize },
 }
 
 impl From<std::io::Error> for WriteError {

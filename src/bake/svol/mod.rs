@@ -88,6 +88,7 @@
 //! fails is reported as a checksum error even if its content is also bad.
 
 mod error;
+mod provenance;
 mod read;
 mod write;
 
@@ -95,17 +96,18 @@ mod write;
 mod tests;
 
 pub use error::{SectionKind, Stale, SvolError, WriteError};
+pub use provenance::{PROVENANCE_SIZE, Provenance, ProvenanceError};
 pub use read::{AlignedBytes, Entry, EntryReport, Report, SectionReport, SvolFile};
-pub use write::{EntryToWrite, SvolWriter, save_svol_atomic, write_svol};
+pub use write::{EntryToWrite, SvolWriter, WriteOptions, save_svol_atomic, write_svol};
 
 use crate::mesh::Mesh;
 
 /// The 8 bytes every `.svol` file starts with. The CR LF, ^Z and LF catch text-mode transfers.
 pub const MAGIC: [u8; 8] = *b"SVOL\r\n\x1a\n";
-/// The format version this build reads and writes. Versions 1 and 2 had the same layout, but
-/// other mesh hashes (v1: of the caster's renumbered mesh, matching no mesh; v2: of the vertex
-/// numbering, which the caster now changes), so their files are refused, saying why.
-pub const VERSION: u32 = 3;
+/// The format version this build reads and writes. Versions 1 to 3 had no provenance block;
+/// 1 and 2 also had other mesh hashes (v1: of the caster's renumbered mesh, matching no mesh;
+/// v2: of the vertex numbering, which the caster now changes). Their files are refused, saying why.
+pub const VERSION: u32 = 4;
 /// Stored little-endian; reads back as this value only with the right byte order.
 pub const BYTE_ORDER_MARK: u32 = 0x0102_0304;
 /// Bytes in the header.

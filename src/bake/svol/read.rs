@@ -9,6 +9,7 @@ use glam::{Vec3, Vec4};
 use xxhash_rust::xxh3::{Xxh3Default, xxh3_64};
 
 use super::error::{SectionKind, Stale, SvolError};
+use super::provenance::{PROVENANCE_SIZE, Provenance};
 use super::{
     ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, CastingRule, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
 };
@@ -82,6 +83,11 @@ impl Header {
     fn table_end(&self) -> u64 {
         HEADER_SIZE as u64 + self.entry_count as u64 * ENTRY_SIZE as u64
     }
+
+    /// After the table and the provenance block.
+    fn data_start(&self) -> u64 {
+        self.table_end() + PROVENANCE_SIZE as u64
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -108,6 +114,7 @@ struct EntryMeta {
 pub struct SvolFile<B = AlignedBytes> {
     bytes: B,
     header: Header,
+    provenance: Option<Provenance>,
     entries: Vec<EntryMeta>,
 }
 
@@ -133,10 +140,10 @@ impl SvolFile<AlignedBytes> {
         let mut buf = AlignedBytes::zeroed(size);
         let bytes = buf.as_mut_slice();
         bytes[..HEADER_SIZE].copy_from_slice(&head);
-        let table_end = header.table_end() as usize;
-        file.read_exact(&mut bytes[HEADER_SIZE..table_end]).map_err(io)?;
-        let (entries, mut check) = parse_table(&bytes[..table_end], &header)?;
-        let mut pos = table_end;
+        let data_start = header.data_start() as usize;
+        file.read_exact(&mut bytes[HEADER_SIZE..data_start]).map_err(io)?;
+        let (provenance, entries, mut check) = parse_table(&bytes[..data_start], &header)?;
+        let mut pos = data_start;
         while pos < size {
             let end = (pos / CHUNK + 1).saturating_mul(CHUNK).min(size);
             file.read_exact(&mut bytes[pos..end]).map_err(io)?;
@@ -144,7 +151,7 @@ impl SvolFile<AlignedBytes> {
             pos = end;
         }
         check.finish()?;
-        Ok(SvolFile { bytes: buf, header, entries })
+        Ok(SvolFile { bytes: buf, header, provenance, entries })
     }
 
     /// Validates a copy of `bytes`, made to align the sections. Use [`SvolFile::from_slice`] to
@@ -155,8 +162,8 @@ impl SvolFile<AlignedBytes> {
 
     /// Validates an aligned buffer, taking ownership without copying.
     pub fn from_aligned(bytes: AlignedBytes) -> Result<SvolFile, SvolError> {
-        let (header, entries) = validate(bytes.as_slice())?;
-        Ok(SvolFile { bytes, header, entries })
+        let (header, provenance, entries) = validate(bytes.as_slice())?;
+        Ok(SvolFile { bytes, header, provenance, entries })
     }
 }
 
@@ -173,8 +180,8 @@ impl<'a> SvolFile<&'a [u8]> {
                 required: MEMORY_ALIGNMENT,
             });
         }
-        let (header, entries) = validate(bytes)?;
-        Ok(SvolFile { bytes, header, entries })
+        let (header, provenance, entries) = validate(bytes)?;
+        Ok(SvolFile { bytes, header, provenance, entries })
     }
 }
 
@@ -182,6 +189,12 @@ impl<B: AsRef<[u8]>> SvolFile<B> {
     /// The number of entries.
     pub fn len(&self) -> usize {
         self.entries.len()
+    }
+
+    /// Which shard of which bake this file is, if its writer recorded it. Entry `k` is
+    /// [`Provenance::entry_origin`]`(k)`.
+    pub fn provenance(&self) -> Option<Provenance> {
+        self.provenance
     }
 
     pub fn is_empty(&self) -> bool {
@@ -229,6 +242,7 @@ impl<B: AsRef<[u8]>> SvolFile<B> {
             file_size: self.header.file_size,
             table_checksum: self.header.table_checksum,
             header_checksum: self.header.header_checksum,
+            provenance: self.provenance,
             entries: self.entries().map(|e| e.report()).collect(),
         }
     }
@@ -330,6 +344,8 @@ pub struct Report {
     pub file_size: u64,
     pub table_checksum: u64,
     pub header_checksum: u64,
+    /// `None` when the writer recorded none.
+    pub provenance: Option<Provenance>,
     pub entries: Vec<EntryReport>,
 }
 
@@ -372,6 +388,10 @@ impl fmt::Display for Report {
             "{} entries of {} bytes, {} sections, table checksum {:#018x}",
             self.entry_count, self.entry_size, self.section_count, self.table_checksum
         )?;
+        match &self.provenance {
+            Some(p) => writeln!(f, "provenance: {p}")?,
+            None => writeln!(f, "provenance: none recorded (merge refuses this file)")?,
+        }
         for e in &self.entries {
             let l = e.light.homogeneous();
             write!(f, "entry {}: mesh {:#018x}, light ({}, {}, {}, {})", e.index, e.mesh_hash, l.x, l.y, l.z, l.w)?;
@@ -411,18 +431,18 @@ fn f32_at(b: &[u8], at: usize) -> f32 {
 }
 
 /// Validates a whole in-memory file.
-fn validate(bytes: &[u8]) -> Result<(Header, Vec<EntryMeta>), SvolError> {
+fn validate(bytes: &[u8]) -> Result<(Header, Option<Provenance>, Vec<EntryMeta>), SvolError> {
     let len = bytes.len() as u64;
     let header = parse_header(&bytes[..bytes.len().min(HEADER_SIZE)], len)?;
-    let table_end = header.table_end() as usize;
-    let (entries, mut check) = parse_table(&bytes[..table_end], &header)?;
-    let mut pos = table_end;
+    let data_start = header.data_start() as usize;
+    let (provenance, entries, mut check) = parse_table(&bytes[..data_start], &header)?;
+    let mut pos = data_start;
     while pos < bytes.len() {
         pos = (pos / CHUNK + 1).saturating_mul(CHUNK).min(bytes.len());
         check.feed(bytes, pos)?;
     }
     check.finish()?;
-    Ok((header, entries))
+    Ok((header, provenance, entries))
 }
 
 /// Checks the header (`head` is the first `min(64, len)` bytes of a file of `len` bytes),
@@ -487,27 +507,32 @@ fn parse_header(head: &[u8], len: u64) -> Result<Header, SvolError> {
     }
     let header =
         Header { entry_count, section_count, file_size, table_checksum: u64_at(head, 48), header_checksum: stored };
-    if header.table_end() > len {
+    if header.data_start() > len {
         return Err(SvolError::AbsurdCount {
             offset: 28,
             field: "entry count",
             count: entry_count.into(),
-            needs: header.table_end(),
+            needs: header.data_start(),
             len,
         });
     }
     Ok(header)
 }
 
-/// Checks the entry table (`table` is the file's bytes up to the table's end) and lays out the
-/// data area for [`DataCheck`].
-fn parse_table(table: &[u8], header: &Header) -> Result<(Vec<EntryMeta>, DataCheck), SvolError> {
-    let records = &table[HEADER_SIZE..];
+/// Checks the entry table and the provenance block (`table` is the file's bytes up to the
+/// data area) and lays out the data area for [`DataCheck`].
+fn parse_table(
+    table: &[u8],
+    header: &Header,
+) -> Result<(Option<Provenance>, Vec<EntryMeta>, DataCheck), SvolError> {
+    let table_end = header.table_end() as usize;
+    let records = &table[HEADER_SIZE..table_end];
     let computed = xxh3_64(records);
     if computed != header.table_checksum {
         return Err(SvolError::TableChecksum { offset: HEADER_SIZE as u64, stored: header.table_checksum, computed });
     }
-    let data_start = header.table_end();
+    let provenance = parse_provenance(&table[table_end..], table_end as u64, header.entry_count)?;
+    let data_start = header.data_start();
     let mut entries = Vec::with_capacity(header.entry_count as usize);
     let mut sections = Vec::with_capacity(header.section_count as usize);
     for (i, record) in records.chunks_exact(ENTRY_SIZE).enumerate() {
@@ -555,7 +580,57 @@ fn parse_table(table: &[u8], header: &Header) -> Result<(Vec<EntryMeta>, DataChe
         vertex_counts,
         checksums: entries.iter().map(|e| [e.vertices.checksum, e.indices.checksum]).collect(),
     };
-    Ok((entries, check))
+    Ok((provenance, entries, check))
+}
+
+/// Checks the provenance block (`b`, at file offset `base`) of a file of `entry_count` entries.
+fn parse_provenance(b: &[u8], base: u64, entry_count: u32) -> Result<Option<Provenance>, SvolError> {
+    let stored = u64_at(b, 56);
+    let computed = xxh3_64(&b[..56]);
+    if stored != computed {
+        return Err(SvolError::ProvenanceChecksum { offset: base + 56, stored, computed });
+    }
+    let field = |at: u64, field, value: u64, expected| SvolError::BadField {
+        entry: None,
+        offset: base + at,
+        field,
+        value,
+        expected,
+    };
+    let word = |k: usize| u32_at(b, 4 * k);
+    let (index, count, instances, light_count, first, end) = (word(0), word(1), word(2), word(3), word(4), word(5));
+    if count == 0 {
+        return match (4..56).find(|&at| b[at] != 0) {
+            Some(at) => Err(field(at as u64, "provenance (none recorded)", b[at].into(), "0")),
+            None => Ok(None),
+        };
+    }
+    if index >= count {
+        return Err(field(0, "shard index", index.into(), "below the shard count"));
+    }
+    if end > light_count {
+        return Err(field(20, "end light", end.into(), "at most the bake's light count"));
+    }
+    if first > end {
+        return Err(field(16, "first light", first.into(), "at most the end light"));
+    }
+    if u64::from(instances) * u64::from(end - first) != u64::from(entry_count) {
+        return Err(field(8, "instances", instances.into(), "entry count / lights held"));
+    }
+    if let Some(at) = (48..56).find(|&at| b[at] != 0) {
+        return Err(field(at as u64, "reserved byte", b[at].into(), "0"));
+    }
+    Ok(Some(Provenance {
+        shard_index: index,
+        shard_count: count,
+        instances,
+        light_count,
+        first_light: first,
+        end_light: end,
+        mesh_digest: u64_at(b, 24),
+        lights_digest: u64_at(b, 32),
+        options_digest: u64_at(b, 40),
+    }))
 }
 
 struct Placed {

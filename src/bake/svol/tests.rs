@@ -75,6 +75,11 @@ fn reseal(b: &mut [u8]) {
     put_u64(b, 48, table);
     let header = xxh3_64(&b[..56]);
     put_u64(b, 56, header);
+    let block = HEADER_SIZE + in_table * ENTRY_SIZE;
+    if b.len() >= block + PROVENANCE_SIZE {
+        let sum = xxh3_64(&b[block..block + 56]);
+        put_u64(b, block + 56, sum);
+    }
 }
 
 fn load(b: &[u8]) -> Result<SvolFile, SvolError> {
@@ -135,15 +140,19 @@ fn bad_magic() {
 
 #[test]
 fn unsupported_version() {
-    let err = corrupt(|b| put_u32(b, 8, 4), false);
-    assert!(matches!(err, SvolError::UnsupportedVersion { found: 4, supported: 3 }), "{err}");
+    let err = corrupt(|b| put_u32(b, 8, 5), false);
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 5, supported: 4 }), "{err}");
+    // Version 3 had no provenance block: refused, saying what merge would miss.
+    let err = corrupt(|b| put_u32(b, 8, 3), false);
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 3, supported: 4 }), "{err}");
+    assert!(err.to_string().contains("no provenance"), "{err}");
     // Version 1 had the same layout but hashed the caster's renumbered mesh: refused, saying why.
     let err = corrupt(|b| put_u32(b, 8, 1), false);
-    assert!(matches!(err, SvolError::UnsupportedVersion { found: 1, supported: 3 }), "{err}");
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 1, supported: 4 }), "{err}");
     assert!(err.to_string().contains("renumbered mesh"), "{err}");
     // Version 2 hashed the vertex numbering, which the caster's reorder changes.
     let err = corrupt(|b| put_u32(b, 8, 2), false);
-    assert!(matches!(err, SvolError::UnsupportedVersion { found: 2, supported: 3 }), "{err}");
+    assert!(matches!(err, SvolError::UnsupportedVersion { found: 2, supported: 4 }), "{err}");
     assert!(err.to_string().contains("vertex numbering"), "{err}");
 }
 
@@ -404,4 +413,84 @@ fn bounds_are_those_of_finite_vertices() {
     assert_eq!(bounds.max, Vec3::new(2.0, 3.0, 0.0));
     // Every vertex of entry 1 is at w = 0: no finite bounds.
     assert_eq!(file.entry(1).unwrap().bounds(), None);
+}
+
+/// The sample with a provenance: shard 1 of 3 of five lights (lights 2..4), one instance.
+fn sample_with_provenance() -> (Vec<u8>, Provenance) {
+    let (a, b) = volumes();
+    let lights: Vec<Light> = (0..5).map(|k| Light::point(Vec3::new(k as f32, 5.0, 0.0)).unwrap()).collect();
+    let provenance = Provenance::new(7, &lights, 99, 1).shard(1, 3).unwrap();
+    assert_eq!(provenance.lights(), 2..4);
+    let mut writer = SvolWriter::with_options(
+        std::io::Cursor::new(Vec::new()),
+        2,
+        WriteOptions::default().provenance(provenance),
+    )
+    .unwrap();
+    for (light, volume) in [(lights[2], &a), (lights[3], &b)] {
+        writer.push(&EntryToWrite { mesh_hash: 7, light, options: BakeOptions::default(), volume }).unwrap();
+    }
+    (writer.finish().unwrap().into_inner(), provenance)
+}
+
+#[test]
+fn provenance_round_trips_and_is_checked() {
+    let (good, provenance) = sample_with_provenance();
+    let file = load(&good).unwrap();
+    assert_eq!(file.provenance(), Some(provenance));
+    assert_eq!(file.describe().provenance, Some(provenance));
+    assert!(file.describe().to_string().contains("shard 1 of 3, lights 2..4 of 5"), "{}", file.describe());
+    assert_eq!(load(&sample()).unwrap().provenance(), None);
+    let block = HEADER_SIZE + 2 * ENTRY_SIZE;
+    let edit = |f: &dyn Fn(&mut Vec<u8>), seal: bool| {
+        let mut b = good.clone();
+        f(&mut b);
+        if seal {
+            reseal(&mut b);
+        }
+        load(&b).unwrap_err()
+    };
+    // Any flipped bit in the block fails its checksum.
+    let err = edit(&|b| b[block + 30] ^= 4, false);
+    assert!(matches!(err, SvolError::ProvenanceChecksum { offset, .. } if offset == (block + 56) as u64), "{err}");
+    // Resealed, each field is still checked against the others and the entry count.
+    let cases: [(usize, u32, &str); 5] = [
+        (0, 3, "shard index"),
+        (20, 6, "end light"),
+        (16, 5, "first light"),
+        (8, 2, "instances"),
+        (4, 0, "provenance (none recorded)"),
+    ];
+    for (at, value, name) in cases {
+        let err = edit(&|b| put_u32(b, block + at, value), true);
+        assert!(matches!(err, SvolError::BadField { field, entry: None, .. } if field == name), "{name}: {err}");
+    }
+    let err = edit(&|b| b[block + 50] = 1, true);
+    assert!(matches!(err, SvolError::BadField { field: "reserved byte", .. }), "{err}");
+}
+
+#[test]
+fn writer_refuses_a_provenance_that_disagrees_with_the_entry_count() {
+    let lights = [Light::point(Vec3::Y).unwrap(); 4];
+    let provenance = Provenance::new(1, &lights, 2, 3); // 3 instances × 4 lights
+    let cursor = std::io::Cursor::new(Vec::new());
+    let err = SvolWriter::with_options(cursor, 4, WriteOptions::default().provenance(provenance)).unwrap_err();
+    assert!(matches!(err, WriteError::ProvenanceEntries { declared: 4, provenance: 12 }), "{err}");
+}
+
+#[test]
+fn writer_stops_at_its_budget() {
+    let (a, _) = volumes();
+    let light = Light::point(Vec3::Y).unwrap();
+    let entry = EntryToWrite { mesh_hash: 1, light, options: BakeOptions::default(), volume: &a };
+    // Header 64 + table 2 × 128 + provenance 64 = 384; one entry adds 128 + 64 bytes.
+    let cursor = std::io::Cursor::new(Vec::new());
+    let mut writer = SvolWriter::with_options(cursor, 2, WriteOptions::default().max_bytes(600)).unwrap();
+    writer.push(&entry).unwrap();
+    assert_eq!(writer.bytes_written(), 384 + 128 + 48);
+    let err = writer.push(&entry).unwrap_err();
+    assert!(matches!(err, WriteError::OverBudget { max_bytes: 600, needed: 768, entries: 2 }), "{err}");
+    let budget = WriteOptions::default().max_bytes(383);
+    let err = SvolWriter::with_options(std::io::Cursor::new(Vec::new()), 2, budget).unwrap_err();
+    assert!(matches!(err, WriteError::OverBudget { needed: 384, entries: 0, .. }), "{err}");
 }

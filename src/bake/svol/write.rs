@@ -7,6 +7,7 @@ use glam::Vec3;
 use xxhash_rust::xxh3::Xxh3Default;
 
 use super::error::WriteError;
+use super::provenance::{PROVENANCE_SIZE, Provenance, none_bytes};
 use super::{
     ALIGNMENT, BYTE_ORDER_MARK, BakeOptions, Caps, CastingRule, ENTRY_SIZE, Extrusion, HEADER_SIZE, MAGIC, VERSION,
     hash_words,
@@ -34,8 +35,8 @@ pub fn write_svol<W: Write>(writer: W, entries: &[EntryToWrite<'_>]) -> Result<(
     for (entry, e) in entries.iter().enumerate() {
         check_entry(entry, e)?;
     }
-    let table_end = HEADER_SIZE + entries.len() * ENTRY_SIZE;
-    let mut cursor = table_end as u64;
+    let data_start = data_start(entries.len());
+    let mut cursor = data_start;
     let mut table = Vec::with_capacity(entries.len() * ENTRY_SIZE);
     for e in entries {
         let vertices: &[u32] = bytemuck::cast_slice(e.volume.vertices());
@@ -49,7 +50,8 @@ pub fn write_svol<W: Write>(writer: W, entries: &[EntryToWrite<'_>]) -> Result<(
     let mut out = BufWriter::with_capacity(64 * 1024, writer);
     out.write_all(&header(entries.len(), file_size, &table))?;
     out.write_all(&table)?;
-    let mut written = table_end as u64;
+    out.write_all(&none_bytes())?;
+    let mut written = data_start;
     for e in entries {
         written = write_sections(&mut out, written, e)?;
     }
@@ -111,16 +113,60 @@ pub struct SvolWriter<W: Write + Seek = AtomicFile> {
     written: u64,
     /// Named in I/O errors.
     path: Option<PathBuf>,
+    provenance: Option<Provenance>,
+    max_bytes: Option<u64>,
+}
+
+/// What a [`SvolWriter`] records besides the entries, and the most it may write.
+///
+/// ```
+/// use shadow_volume::bake::svol::{SvolWriter, WriteError, WriteOptions};
+///
+/// let dir = tempfile::tempdir()?;
+/// // 1,000 entries need a 128 KB table: more than a 4 KB budget, refused before any write.
+/// let options = WriteOptions::default().max_bytes(4096);
+/// let err = SvolWriter::create_with(dir.path().join("big.svol"), 1000, options).unwrap_err();
+/// assert!(matches!(err, WriteError::OverBudget { max_bytes: 4096, .. }));
+/// assert_eq!(std::fs::read_dir(dir.path())?.count(), 0);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[non_exhaustive]
+pub struct WriteOptions {
+    /// The bake's provenance; `None` writes a file that records none (which `merge` refuses).
+    pub provenance: Option<Provenance>,
+    /// The most bytes the file may have; a push that would go past it fails with
+    /// [`WriteError::OverBudget`] before writing its sections.
+    pub max_bytes: Option<u64>,
+}
+
+impl WriteOptions {
+    pub fn provenance(self, provenance: Provenance) -> WriteOptions {
+        WriteOptions { provenance: Some(provenance), ..self }
+    }
+    pub fn max_bytes(self, max_bytes: u64) -> WriteOptions {
+        WriteOptions { max_bytes: Some(max_bytes), ..self }
+    }
 }
 
 impl SvolWriter<AtomicFile> {
     /// Starts writing `entry_count` entries to a temporary file next to `path`.
     pub fn create(path: impl AsRef<Path>, entry_count: usize) -> Result<SvolWriter<AtomicFile>, WriteError> {
+        SvolWriter::create_with(path, entry_count, WriteOptions::default())
+    }
+
+    /// [`SvolWriter::create`] with a provenance and an output budget. A budget smaller than the
+    /// header and entry table is refused before the temporary file is created.
+    pub fn create_with(
+        path: impl AsRef<Path>,
+        entry_count: usize,
+        options: WriteOptions,
+    ) -> Result<SvolWriter<AtomicFile>, WriteError> {
         let path = path.as_ref();
         let named = |e: WriteError| name_path(e, path);
-        check_entry_count(entry_count).map_err(named)?;
+        check_start(entry_count, &options).map_err(named)?;
         let file = AtomicFile::create(path).map_err(|e| named(e.into()))?;
-        let mut writer = SvolWriter::new(file, entry_count).map_err(named)?;
+        let mut writer = SvolWriter::with_options(file, entry_count, options).map_err(named)?;
         writer.path = Some(path.to_path_buf());
         Ok(writer)
     }
@@ -136,22 +182,29 @@ impl SvolWriter<AtomicFile> {
 
 impl<W: Write + Seek> SvolWriter<W> {
     /// Starts a file of `entry_count` entries at the writer's current position 0, reserving the
-    /// header and entry table.
+    /// header, the entry table and the provenance block.
     pub fn new(out: W, entry_count: usize) -> Result<SvolWriter<W>, WriteError> {
-        check_entry_count(entry_count)?;
-        let table_end = HEADER_SIZE + entry_count * ENTRY_SIZE;
+        SvolWriter::with_options(out, entry_count, WriteOptions::default())
+    }
+
+    /// [`SvolWriter::new`] with a provenance and an output budget.
+    pub fn with_options(out: W, entry_count: usize, options: WriteOptions) -> Result<SvolWriter<W>, WriteError> {
+        check_start(entry_count, &options)?;
+        let data_start = data_start(entry_count);
         let mut out = BufWriter::with_capacity(64 * 1024, out);
         out.seek(SeekFrom::Start(0))?;
         // Zeros until the end: a file cut short here never loads (its magic is missing).
-        for _ in 0..table_end / ALIGNMENT {
+        for _ in 0..data_start / ALIGNMENT as u64 {
             out.write_all(&[0u8; ALIGNMENT])?;
         }
         Ok(SvolWriter {
             out,
             declared: entry_count,
             table: Vec::with_capacity(entry_count * ENTRY_SIZE),
-            written: table_end as u64,
+            written: data_start,
             path: None,
+            provenance: options.provenance,
+            max_bytes: options.max_bytes,
         })
     }
 
@@ -164,6 +217,11 @@ impl<W: Write + Seek> SvolWriter<W> {
         self.table.is_empty()
     }
 
+    /// Bytes the file holds so far (header, table and provenance block included).
+    pub fn bytes_written(&self) -> u64 {
+        self.written
+    }
+
     /// Checks and writes the next entry. The volume is not kept: its buffers can be reused.
     pub fn push(&mut self, e: &EntryToWrite<'_>) -> Result<(), WriteError> {
         let entry = self.len();
@@ -174,24 +232,32 @@ impl<W: Write + Seek> SvolWriter<W> {
         let mut cursor = self.written;
         let vertex_section = place(&mut cursor, bytemuck::cast_slice(e.volume.vertices()));
         let index_section = place(&mut cursor, e.volume.indices());
+        if let Some(max_bytes) = self.max_bytes {
+            let needed = cursor.next_multiple_of(ALIGNMENT as u64);
+            if needed > max_bytes {
+                return Err(WriteError::OverBudget { max_bytes, needed, entries: entry + 1 });
+            }
+        }
         self.written = write_sections(&mut self.out, self.written, e).map_err(|e| self.io(e))?;
         debug_assert_eq!(self.written, cursor);
         self.table.extend_from_slice(&record(e, vertex_section, index_section));
         Ok(())
     }
 
-    /// Writes the final padding, then the header and entry table over their reserved space, and
-    /// flushes. Fails if fewer entries were pushed than declared.
+    /// Writes the final padding, then the header, entry table and provenance block over their
+    /// reserved space, and flushes. Fails if fewer entries were pushed than declared.
     pub fn finish(mut self) -> Result<W, WriteError> {
         if self.len() != self.declared {
             return Err(WriteError::EntryCount { declared: self.declared, written: self.len() });
         }
         let file_size = pad(&mut self.out, self.written).map_err(|e| self.io(e))?;
         let head = header(self.declared, file_size, &self.table);
+        let provenance = self.provenance.map_or_else(none_bytes, Provenance::to_bytes);
         let result = (|| {
             self.out.seek(SeekFrom::Start(0))?;
             self.out.write_all(&head)?;
             self.out.write_all(&self.table)?;
+            self.out.write_all(&provenance)?;
             self.out.flush()
         })();
         result.map_err(|e| self.io(e))?;
@@ -202,6 +268,29 @@ impl<W: Write + Seek> SvolWriter<W> {
     fn io(&self, source: std::io::Error) -> WriteError {
         WriteError::Io { path: self.path.clone(), source }
     }
+}
+
+/// Where the data area starts in a file of `entry_count` entries: after the header, the entry
+/// table and the provenance block.
+pub(super) fn data_start(entry_count: usize) -> u64 {
+    (HEADER_SIZE + entry_count * ENTRY_SIZE + PROVENANCE_SIZE) as u64
+}
+
+/// The entry count fits, agrees with the provenance, and the fixed part fits the budget.
+fn check_start(entry_count: usize, options: &WriteOptions) -> Result<(), WriteError> {
+    check_entry_count(entry_count)?;
+    if let Some(p) = options.provenance
+        && p.entry_count() != entry_count
+    {
+        return Err(WriteError::ProvenanceEntries { declared: entry_count, provenance: p.entry_count() });
+    }
+    if let Some(max_bytes) = options.max_bytes {
+        let needed = data_start(entry_count);
+        if needed > max_bytes {
+            return Err(WriteError::OverBudget { max_bytes, needed, entries: 0 });
+        }
+    }
+    Ok(())
 }
 
 fn name_path(e: WriteError, path: &Path) -> WriteError {
