@@ -4,20 +4,79 @@
 //! over the target (atomic on POSIX file systems) and fsyncs the directory so the rename itself
 //! survives a crash. On any error the temporary file is removed.
 //!
+//! Every temporary file being written is listed in a process-wide registry, so that a signal
+//! handler can remove them before the process exits: [`remove_temp_files_in_progress`] (the
+//! `shadow-volume` tool calls it on SIGINT, SIGTERM and SIGHUP).
+//!
 //! A process killed mid-write (SIGKILL, power loss) cannot clean up, so it may leave a temporary
 //! file behind. Temporary names are recognisable — `.<target name>.tmp.<pid>.<n>` — so
 //! [`is_temp_name`] and [`stray_temp_files`] can find them; nothing in this crate ever loads one.
+//! The next [`AtomicFile::create`] for the same target removes those whose process is gone
+//! ([`clear_stale_temp_files`]; Linux only, where `/proc/<pid>` tells; elsewhere they stay).
 
 use std::ffi::OsStr;
 use std::fs::{self, File, OpenOptions};
 use std::io;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Marks a temporary file, between the target's name and the pid.
 const TEMP_MARK: &str = ".tmp.";
 
 static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// The temporary files this process is writing, for [`remove_temp_files_in_progress`].
+static IN_PROGRESS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn in_progress() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    // A panic while holding the lock leaves the list itself intact.
+    IN_PROGRESS.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+fn forget(temp: &Path) {
+    let mut list = in_progress();
+    if let Some(k) = list.iter().position(|p| p == temp) {
+        list.swap_remove(k);
+    }
+}
+
+/// Removes every temporary file this process is writing (an [`AtomicFile`] not yet committed or
+/// dropped) and returns how many it removed. For a signal handler that is about to exit the
+/// process: the targets keep their old content, and nothing is left behind. The writers' later
+/// commits fail, so call it only when the process is going away.
+pub fn remove_temp_files_in_progress() -> usize {
+    let list = std::mem::take(&mut *in_progress());
+    list.iter().filter(|temp| fs::remove_file(temp).is_ok()).count()
+}
+
+/// Removes the temporary files left next to `path` by processes that are gone (killed
+/// mid-write), and returns them. A temporary file's name holds its writer's pid; on Linux the
+/// writer is gone when `/proc/<pid>` is absent. Elsewhere, or without `/proc`, nothing is
+/// removed. Pids are those of this host (and PID namespace): on a file system shared between
+/// hosts or containers, a file of a writer elsewhere may look stale, so give each writer its own
+/// target name there (as `bake --shard` does with `{shard}`).
+pub fn clear_stale_temp_files(path: &Path) -> io::Result<Vec<PathBuf>> {
+    if !cfg!(target_os = "linux") || !Path::new("/proc/self").exists() {
+        return Ok(Vec::new());
+    }
+    let own = std::process::id();
+    let mut removed = Vec::new();
+    for temp in stray_temp_files(path)? {
+        let Some(pid) = temp_pid(&temp) else { continue };
+        if pid != own && !Path::new("/proc").join(pid.to_string()).exists() && fs::remove_file(&temp).is_ok() {
+            removed.push(temp);
+        }
+    }
+    Ok(removed)
+}
+
+/// The writer's pid in a temporary file's name (`.<name>.tmp.<pid>.<n>`).
+fn temp_pid(temp: &Path) -> Option<u32> {
+    let name = temp.file_name()?.to_str()?;
+    let rest = &name[name.rfind(TEMP_MARK)? + TEMP_MARK.len()..];
+    rest.split('.').next()?.parse().ok()
+}
 
 /// Writes `path` atomically: `write` fills a fresh temporary file in the same directory, which then
 /// replaces `path` in one rename. `path` keeps its old content if anything fails.
@@ -70,11 +129,15 @@ pub struct AtomicFile {
 }
 
 impl AtomicFile {
-    /// Creates the temporary file for `path` (named `.<name>.tmp.<pid>.<n>`, next to it).
+    /// Creates the temporary file for `path` (named `.<name>.tmp.<pid>.<n>`, next to it), after
+    /// clearing stale ones of earlier writers that are gone ([`clear_stale_temp_files`]).
     pub fn create(path: impl AsRef<Path>) -> io::Result<AtomicFile> {
         let target = path.as_ref().to_path_buf();
         let (dir, name) = split(&target)?;
+        // Best effort: a directory that cannot be listed fails below, with the create.
+        let _ = clear_stale_temp_files(&target);
         let (temp, file) = create_temp(&dir, name)?;
+        in_progress().push(temp.clone());
         Ok(AtomicFile { file, temp, target, dir, committed: false })
     }
 
@@ -89,6 +152,7 @@ impl AtomicFile {
         self.file.sync_all()?;
         fs::rename(&self.temp, &self.target)?;
         self.committed = true;
+        forget(&self.temp);
         sync_dir(&self.dir)
     }
 }
@@ -98,6 +162,7 @@ impl Drop for AtomicFile {
         if !self.committed {
             // Removing a temp file that a failed rename left (or never made) is harmless.
             let _ = fs::remove_file(&self.temp);
+            forget(&self.temp);
         }
     }
 }
@@ -247,6 +312,12 @@ mod tests {
         drop(file);
         assert_eq!(fs::read(&path).unwrap(), b"old");
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn temp_pids_are_read_from_the_name() {
+        assert_eq!(temp_pid(Path::new("/x/.a.tmp.b.svol.tmp.123.4")), Some(123));
+        assert_eq!(temp_pid(Path::new(".a.svol")), None);
     }
 
     #[test]

@@ -20,7 +20,7 @@ use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::bake::glb::{FiniteReach, save_glb_atomic};
 use shadow_volume::bake::lights::load_lights;
-use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolWriter, WriteError, mesh_hash};
+use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, Provenance, SvolWriter, WriteError, WriteOptions, mesh_hash};
 use shadow_volume::caster::{
     ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats,
 };
@@ -30,8 +30,11 @@ use shadow_volume::volume::{Caps, Extrusion, FarCap, FarCapFallback, VolumeBuffe
 
 use super::{CliError, milliseconds, parse_light, write_output};
 
-mod shard;
+pub(super) mod shard;
 use shard::{ShardArg, Source};
+
+/// The default output budget of a bake, in MiB.
+pub const DEFAULT_MAX_OUTPUT_MB: u64 = 256;
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub(super) enum CapsArg {
@@ -103,6 +106,10 @@ pub struct BakeArgs {
     /// Output paths may hold `{shard}`, replaced by I. See docs/cluster.md.
     #[arg(long, value_name = "I/N|auto|auto/N")]
     pub(super) shard: Option<ShardArg>,
+    /// The most the bake may write, in MiB: a bake that would grow past it stops before its
+    /// output replaces anything (exit 2), and no more memory is taken for it.
+    #[arg(long, value_name = "MIB", default_value_t = DEFAULT_MAX_OUTPUT_MB, value_parser = clap::value_parser!(u64).range(1..))]
+    pub(super) max_output_mb: u64,
     /// Worker threads (default: `RAYON_NUM_THREADS` if set, else one per core). `--threads 1`
     /// gives single-thread per-light timings.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
@@ -115,7 +122,23 @@ pub struct BakeArgs {
     pub(super) json: bool,
 }
 
+/// The exit status after SIGINT, SIGTERM or SIGHUP (128 + SIGINT). The handler is not told which
+/// of them arrived, so all three exit with it.
+pub const INTERRUPTED: i32 = 130;
+
+/// On SIGINT, SIGTERM or SIGHUP: removes the temporary files being written, so an interrupted
+/// bake or merge leaves the old outputs and nothing else, and exits with [`INTERRUPTED`].
+pub(super) fn remove_temp_files_on_signal() {
+    // Only fails if a handler is already set (one per process): then that one stays.
+    let _ = ctrlc::set_handler(|| {
+        shadow_volume::bake::atomic::remove_temp_files_in_progress();
+        errln!("shadow-volume: interrupted; temporary files removed, outputs left as they were");
+        std::process::exit(INTERRUPTED);
+    });
+}
+
 pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
+    remove_temp_files_on_signal();
     match args.threads {
         // Everything runs in the pool, so every rayon call below sees its thread count.
         Some(threads) => rayon::ThreadPoolBuilder::new()
@@ -129,9 +152,24 @@ pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
 
 fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
     let shard = args.shard.map(|s| s.resolve(|name| std::env::var(name).ok())).transpose()?;
-    // Every task of a job array runs the same command line: one -o path would be overwritten.
-    let shared_output = matches!(shard, Some((s, Source::Kubernetes | Source::Slurm)) if s.count > 1)
-        && args.output.as_deref().is_some_and(|path| !shard::has_placeholder(path));
+    // Every task of a job array runs the same command line: a path without {shard} would be
+    // written by every task, and the last one to finish would win with its share of the lights.
+    if let Some((s, from @ (Source::Kubernetes | Source::Slurm))) = shard
+        && s.count > 1
+    {
+        let outputs = [("-o", &args.output), ("--glb", &args.glb), ("--obj", &args.obj)];
+        if let Some((flag, Some(path))) = outputs.iter().find(|(_, p)| p.as_deref().is_some_and(|p| !shard::has_placeholder(p))) {
+            return Err(CliError(format!(
+                "{flag} {}: every task of the {} job array ({} shards) would write this same file; put {} in the path, e.g. {flag} bake-{}.{}",
+                path.display(),
+                from.name(),
+                s.count,
+                shard::PLACEHOLDER,
+                shard::PLACEHOLDER,
+                path.extension().and_then(|e| e.to_str()).unwrap_or("svol"),
+            )));
+        }
+    }
     for path in [&mut args.output, &mut args.glb, &mut args.obj].into_iter().flatten() {
         match shard {
             Some((s, _)) => *path = s.path(path),
@@ -145,7 +183,7 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
             None => {}
         }
     }
-    if let Some(exit) = super::scene::bake(&args)? {
+    if let Some(exit) = super::scene::bake(&args, shard)? {
         return Ok(exit);
     }
     if args.lights.is_empty() && args.lights_file.is_none() {
@@ -210,14 +248,11 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
         .collect::<Result<_, _>>()
         .map_err(|e| CliError(format!("--range: {e}")))?;
     let total_lights = all_lights.len();
-    if let (true, Some(path)) = (shared_output, &args.output) {
-        warn(format!(
-            "-o {} holds no {}: every shard of the job array writes the same file; use e.g. -o bake-{}.svol",
-            path.display(),
-            shard::PLACEHOLDER,
-            shard::PLACEHOLDER
-        ));
-    }
+    let whole = Provenance::new(mesh_hash(&loaded.mesh), &all_lights, Provenance::options_digest(&options), 1);
+    let provenance = match shard {
+        Some((s, _)) => whole.shard(s.index as u32, s.count as u32)?,
+        None => whole,
+    };
     // (index in the full list, light) for this shard.
     let range = shard.map_or(0..total_lights, |(s, _)| s.lights(total_lights));
     let selected: Vec<(usize, Light)> =
@@ -227,9 +262,15 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
     let bake_start = Instant::now();
     let progress = progress_bar(&args, caster.mesh().triangles().len(), lights.len());
     let hash = mesh_hash(&loaded.mesh);
-    let mut svol = args.output.as_ref().map(|path| SvolWriter::create(path, lights.len())).transpose()?;
+    let budget = WriteOptions::default().provenance(provenance).max_bytes(max_output_bytes(&args));
+    let mut svol = args
+        .output
+        .as_ref()
+        .map(|path| SvolWriter::create_with(path, lights.len(), budget).map_err(|e| svol_write_error(path, &selected, e)))
+        .transpose()?;
     let gather = args.glb.is_some() || args.obj.is_some();
     let mut gathered = Vec::new();
+    let mut gathered_bytes = 0u64;
     let mut write_time = Duration::ZERO;
     let stats = bake_lights(
         &caster,
@@ -249,6 +290,14 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
                     .map_err(|e| svol_write_error(path, &selected, e))?;
             }
             if gather {
+                // The GLB and OBJ copies are gathered in memory first: the same budget bounds them.
+                gathered_bytes += volume_bytes(volume);
+                let max_bytes = max_output_bytes(&args);
+                if gathered_bytes > max_bytes {
+                    let error = WriteError::OverBudget { max_bytes, needed: gathered_bytes, entries: k + 1 };
+                    let path = args.glb.as_ref().or(args.obj.as_ref()).expect("gathering for --glb or --obj");
+                    return Err(svol_write_error(path, &selected, error));
+                }
                 gathered.push(volume.clone());
             }
             write_time += write_start.elapsed();
@@ -450,9 +499,32 @@ fn describe_light(light: &Light) -> String {
     }
 }
 
+/// `--max-output-mb` in bytes.
+pub(super) fn max_output_bytes(args: &BakeArgs) -> u64 {
+    args.max_output_mb.saturating_mul(1024 * 1024)
+}
+
+/// A volume's bytes as a `.svol` stores them (vertex and index sections, before padding).
+fn volume_bytes(volume: &VolumeBuffers) -> u64 {
+    16 * volume.vertices().len() as u64 + 4 * volume.indices().len() as u64
+}
+
+/// An output budget error, naming the file and the flag that raises the budget.
+pub(super) fn over_budget(path: &Path, error: &WriteError) -> Option<CliError> {
+    let WriteError::OverBudget { max_bytes, .. } = error else { return None };
+    let needed_mb = (max_bytes / (1024 * 1024)).saturating_mul(2).max(1);
+    Some(CliError(format!(
+        "{}: {error}; nothing was written: raise the budget with --max-output-mb (e.g. --max-output-mb {needed_mb}), or bake fewer lights per run (--shard)",
+        path.display()
+    )))
+}
+
 /// A `.svol` write error that names the file and, for a problem in one entry, the light (by its
 /// index in the full list) whose volume it holds.
 fn svol_write_error(path: &Path, selected: &[(usize, Light)], error: WriteError) -> CliError {
+    if let Some(refused) = over_budget(path, &error) {
+        return refused;
+    }
     let entry = match error {
         WriteError::Io { .. } => return error.into(), // names the path already
         WriteError::BadVolume { entry, .. } | WriteError::ExtrusionNeedsRange { entry } => selected.get(entry),

@@ -171,6 +171,13 @@ fn inspect_svol(path: &Path, as_json: bool) -> ExitCode {
             "table_checksum": hex(report.table_checksum),
             "entry_count": report.entry_count,
             "section_count": report.section_count,
+            "provenance": report.provenance.map(|p| json!({
+                "shard": { "index": p.shard_index, "count": p.shard_count },
+                "lights": { "total": p.light_count, "first": p.first_light, "end": p.end_light, "digest": hex(p.lights_digest) },
+                "instances": p.instances,
+                "mesh_digest": hex(p.mesh_digest),
+                "options_digest": hex(p.options_digest),
+            })),
             "entries": entries,
         });
         outln!("{value}");

@@ -13,7 +13,7 @@ use std::time::Instant;
 use glam::{Affine3A, Vec3};
 use serde_json::{Value, json};
 use shadow_volume::Casting;
-use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolWriter, mesh_hash};
+use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, Provenance, SvolWriter, WriteOptions, mesh_hash};
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::Bounds;
 use shadow_volume::mesh::gltf::{GltfLight, GltfLightKind, GltfProjection, GltfScene, load_gltf_scene};
@@ -23,7 +23,10 @@ use shadow_volume::scene::{CasterId, FramePlan, InstanceId, LightId, Scene, Scen
 use shadow_volume::verify::compare::{Figures, ProjectionKind, View};
 use shadow_volume::verify::run::{bounds_radius, ground_quad};
 
-use super::bake::{BakeArgs, bake_lights, caps_option, extrusion_for, far_cap_option, silhouette_option};
+use super::bake::shard::{Shard, Source};
+use super::bake::{
+    BakeArgs, bake_lights, caps_option, extrusion_for, far_cap_option, max_output_bytes, over_budget, silhouette_option,
+};
 use super::verify::{
     MethodArg, ProjectionArg, UNCOVERED, VerifyArgs, exceeds_max_gross, figures_json, per_light_path, side_by_side,
     write_png,
@@ -417,15 +420,22 @@ fn render_rgb(check: &SceneCheck, light: usize, mask: &[bool], scene: &Scene, wi
 /// `bake` on a scene, or `None` when the file is not one. Each instance × light is one entry
 /// (instances in scene order, then lights in file order): the instance's mesh in its own space,
 /// with the light brought there, since an entry holds a mesh and a light but no transform.
-pub fn bake(args: &BakeArgs) -> Result<Option<ExitCode>, CliError> {
+/// With `--shard`, a shard bakes a contiguous block of the scene's lights for every instance
+/// (still instance-major), and `merge` of the shards is the unsharded scene bake.
+pub fn bake(args: &BakeArgs, shard: Option<(Shard, Source)>) -> Result<Option<ExitCode>, CliError> {
     let lights_given = !args.lights.is_empty() || args.lights_file.is_some();
+    if lights_given && is_gltf(&args.mesh) && !args.quiet {
+        errln!(
+            "note: {}: with --light or --lights a glTF file bakes as one mesh, every node of its default scene merged with its transform, and the file's own lights are not used; without them, a file with KHR_lights_punctual lights bakes as a scene (one entry per node and light, shardable by light)",
+            args.mesh.display()
+        );
+    }
     let Some(gltf) = scene_file(&args.mesh, lights_given, false)? else {
         return Ok(None);
     };
     let flat_only = [
         (args.range.is_some(), "--range (a scene's lights carry their own)"),
         (args.glb.is_some() || args.obj.is_some(), "--glb and --obj"),
-        (args.shard.is_some(), "--shard"),
         (args.repair.options().is_some(), "--fill-holes and --orient"),
     ];
     if let Some((_, flag)) = flat_only.iter().find(|(given, _)| *given) {
@@ -443,39 +453,66 @@ pub fn bake(args: &BakeArgs) -> Result<Option<ExitCode>, CliError> {
     let prepare = start.elapsed();
     let scene = &loaded.scene;
     let light_count = scene.light_count();
-    let entries = scene.instance_count() * light_count;
-    let mut svol = args.output.as_ref().map(|path| SvolWriter::create(path, entries)).transpose()?;
     let hashes: Vec<u64> = (0..scene.caster_count())
         .map(|c| mesh_hash(scene.caster(CasterId(c as u32)).expect("caster exists").mesh()))
         .collect();
+    let world_lights: Vec<_> =
+        (0..light_count).filter_map(|l| scene.light(LightId(l as u32)).map(|l| *l.light())).collect();
+    let placements = (0..scene.instance_count()).filter_map(|i| scene.instance(InstanceId(i as u32)));
+    let instances_digest = Provenance::instances_digest(placements.map(|(c, t)| (hashes[c.0 as usize], t)));
+    let instance_count = u32::try_from(scene.instance_count()).unwrap_or(u32::MAX);
+    let whole = Provenance::new(instances_digest, &world_lights, Provenance::options_digest(&options), instance_count);
+    let provenance = match shard {
+        Some((s, _)) => whole.shard(s.index as u32, s.count as u32)?,
+        None => whole,
+    };
+    let shard_lights = provenance.lights();
+    let per_instance = shard_lights.len();
+    let entries = scene.instance_count() * per_instance;
+    let write_options = WriteOptions::default().provenance(provenance).max_bytes(max_output_bytes(args));
+    let mut svol = args
+        .output
+        .as_ref()
+        .map(|path| {
+            SvolWriter::create_with(path, entries, write_options)
+                .map_err(|e| over_budget(path, &e).unwrap_or_else(|| CliError::from(e)))
+        })
+        .transpose()?;
     let bake_start = Instant::now();
     let mut instances_json = Vec::with_capacity(scene.instance_count());
     for (i, placed) in loaded.gltf.instances.iter().enumerate() {
         let id = InstanceId(i as u32);
         let (caster_id, transform) = scene.instance(id).expect("instance exists");
         let caster = scene.caster(caster_id).expect("caster exists");
-        let lights = (0..light_count)
-            .map(|l| scene.object_space_light(id, LightId(l as u32)))
+        let lights = shard_lights
+            .clone()
+            .map(|l| scene.object_space_light(id, LightId(l)))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| CliError(format!("{}: node {}: {e}", args.mesh.display(), placed.node)))?;
-        let fail = |l: usize, e| CliError(format!("{}: node {} light {l}: {e}", args.mesh.display(), placed.node));
+        let light_index = |k: usize| shard_lights.start as usize + k;
+        let fail = |k: usize, e| {
+            CliError(format!("{}: node {} light {}: {e}", args.mesh.display(), placed.node, light_index(k)))
+        };
         let mut triangles = (0, 0);
-        bake_lights(caster, &lights, options, None, fail, |l, volume, stats| {
+        bake_lights(caster, &lights, options, None, fail, |k, volume, stats| {
             triangles.0 += stats.side_triangles;
             triangles.1 += stats.far_cap_triangles + stats.near_cap_triangles;
             if let (Some(writer), Some(path)) = (&mut svol, &args.output) {
-                let light = lights[l];
+                let light = lights[k];
                 let options =
                     BakeOptions { caps: options.caps, casting: stats.casting, extrusion: extrusion_for(&light) };
                 writer
                     .push(&EntryToWrite { mesh_hash: hashes[caster_id.0 as usize], light, options, volume })
                     .map_err(|e| {
-                        CliError(format!(
-                            "cannot write {}: node {} light {l}: {}",
-                            path.display(),
-                            placed.node,
-                            CliError::from(e)
-                        ))
+                        over_budget(path, &e).unwrap_or_else(|| {
+                            CliError(format!(
+                                "cannot write {}: node {} light {}: {}",
+                                path.display(),
+                                placed.node,
+                                light_index(k),
+                                CliError::from(e)
+                            ))
+                        })
                     })?;
             }
             Ok(())
@@ -484,7 +521,7 @@ pub fn bake(args: &BakeArgs) -> Result<Option<ExitCode>, CliError> {
             "node": placed.node,
             "mesh": loaded.gltf.meshes[placed.mesh].index,
             "mesh_hash": format!("{:#018x}", hashes[caster_id.0 as usize]),
-            "entries": [i * light_count, (i + 1) * light_count],
+            "entries": [i * per_instance, (i + 1) * per_instance],
             "world": glam::Mat4::from(transform).to_cols_array(),
             "mirrored": transform.matrix3.determinant() < 0.0,
             "side_triangles": triangles.0,
@@ -507,14 +544,19 @@ pub fn bake(args: &BakeArgs) -> Result<Option<ExitCode>, CliError> {
             "meshes": scene.caster_count(),
             "instances": instances_json,
             "lights": lights,
+            "lights_baked": [shard_lights.start, shard_lights.end],
+            "shard": shard.map(|(s, from)| json!({ "index": s.index, "count": s.count, "from": from.name() })),
             "entries": entries,
             "output": args.output.as_ref().map(|p| p.display().to_string()),
             "timings_ms": { "prepare": milliseconds(prepare), "bake": milliseconds(bake_time) },
         });
         outln!("{value}");
     } else if !args.quiet {
+        let shard_note = shard.map_or(String::new(), |(s, _)| {
+            format!(" (shard {}/{}: lights {}..{})", s.index, s.count, shard_lights.start, shard_lights.end)
+        });
         outln!(
-            "{}: {} meshes, {} instances, {} lights: {entries} entries (instance-major) baked in {:.1} ms",
+            "{}: {} meshes, {} instances, {} lights{shard_note}: {entries} entries (instance-major) baked in {:.1} ms",
             args.mesh.display(),
             scene.caster_count(),
             scene.instance_count(),

@@ -253,7 +253,7 @@ pub enum WriteError {
     /// The file would grow past its output budget ([`WriteOptions::max_bytes`](super::WriteOptions)).
     /// `entries` is how many entries it would then hold (0: the header and table alone).
     #[error(
-        "the bake would exceed its output budget of {max_bytes} bytes ({} MiB): {needed} bytes with {entries} entries, and more to come",
+        "the bake would exceed its output budget of {max_bytes} bytes ({} MiB): it needs at least {needed}",
         max_bytes / (1024 * 1024)
     )]
     OverBudget { max_bytes: u64, needed: u64, entries: usize },
