@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use glam::Vec3;
 use shadow_volume::Light;
-use shadow_volume::bake::svol::{CastingRule, SvolFile, mesh_hash};
+use shadow_volume::bake::svol::{CastingRule, EntryToWrite, SvolFile, SvolWriter, WriteOptions, mesh_hash};
 use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
 use shadow_volume::mesh::load_path;
 use shadow_volume::mesh::weld::{Weld, weld};
@@ -184,21 +184,223 @@ fn shards_merge_to_the_unsharded_bake() {
     }
 }
 
+/// Bakes shard `shard` of `bunny.obj` under `lights` with `extra` flags into `dir/name`.
+fn bake_shard(dir: &Path, name: &str, lights: &Path, shard: &str, extra: &[&str]) -> PathBuf {
+    let path = dir.join(name);
+    let mut args = vec!["bake", "", "--lights", s(lights), "--shard", shard, "-o", s(&path), "-q"];
+    let bunny = fixture("bunny.obj");
+    args[1] = s(&bunny);
+    args.extend_from_slice(extra);
+    ok(&args);
+    path
+}
+
+/// `merge` refuses inputs whose provenance shows they are not the shards of one bake: exit 2,
+/// a message naming the problem and the inputs, and no output written.
 #[test]
-fn merge_keeps_a_zpass_and_a_zfail_bake_of_one_light() {
+fn merge_refuses_shards_that_do_not_belong_together() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let four = d.join("four.toml");
+    let mut text = String::new();
+    for k in 0..4 {
+        writeln!(text, "[[lights]]\nkind = \"point\"\nposition = [{}, 0.4, 0.1]\n", k as f32 * 0.1 - 0.15).unwrap();
+    }
+    std::fs::write(&four, &text).unwrap();
+    let other = d.join("other.toml");
+    std::fs::write(&other, text.replace("0.4", "0.5")).unwrap();
+    let half = |i: usize, extra: &[&str]| bake_shard(d, &format!("half{i}{}.svol", extra.len()), &four, &format!("{i}/2"), extra);
+    let third = |i: usize| bake_shard(d, &format!("third{i}.svol"), &four, &format!("{i}/3"), &[]);
+    let (h0, h1) = (half(0, &[]), half(1, &[]));
+    let (t0, t1, t2) = (third(0), third(1), third(2));
+    let zpass1 = half(1, &["--caps", "zpass"]);
+    let other1 = bake_shard(d, "other1.svol", &other, "1/2", &[]);
+    let welded1 = d.join("elephant1.svol");
+    let elephant = fixture("elephant.off");
+    ok(&["bake", s(&elephant), "--lights", s(&four), "--shard", "1/2", "-o", s(&welded1), "-q"]);
+
+    let merged = d.join("merged.svol");
+    let refused = |inputs: &[&Path], expect: &[&str]| {
+        let mut args = vec!["merge", s(&merged)];
+        args.extend(inputs.iter().map(|p| s(p)));
+        let out = run(&args);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{inputs:?}: {err}");
+        for e in expect {
+            assert!(err.contains(e), "{inputs:?}: expected {e:?} in {err}");
+        }
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(!merged.exists(), "{inputs:?}: nothing is written");
+    };
+    // The case: shard 0 of 2 and shard 2 of 3 of the same four lights.
+    refused(&[&h0, &t2], &["shard count mismatch", "shard 2 of 3", "shard 0 of 2"]);
+    // A missing shard: lights 2..3 (shard 1 of 3) are in no input.
+    refused(&[&t0, &t2], &["gap", "lights 2..3", "shard 1 of 3"]);
+    refused(&[&t0, &t1], &["gap", "lights 3..4", "shard 2 of 3"]);
+    // The same shard twice.
+    refused(&[&t0, &t1, &t1, &t2], &["input 3", "duplicates input 2", "shard 1 of 3"]);
+    // A z-pass shard with a z-fail one.
+    refused(&[&h0, &zpass1], &["options mismatch", "--caps"]);
+    // Another mesh, or other lights.
+    refused(&[&h0, &welded1], &["mesh mismatch", "elephant1.svol"]);
+    refused(&[&h0, &other1], &["light count mismatch", "other1.svol"]);
+    // A file that records no provenance (written by the library without one).
+    let bare = d.join("bare.svol");
+    let file = SvolFile::open(&h1).unwrap();
+    let volumes: Vec<VolumeBuffers> = file.entries().map(|e| e.to_volume_buffers()).collect();
+    let entries: Vec<EntryToWrite<'_>> = file
+        .entries()
+        .zip(&volumes)
+        .map(|(e, volume)| EntryToWrite { mesh_hash: e.mesh_hash(), light: e.light(), options: e.options(), volume })
+        .collect();
+    shadow_volume::bake::svol::save_svol_atomic(&bare, &entries).unwrap();
+    refused(&[&h0, &bare], &["input 2", "no provenance"]);
+    // Blocks that overlap: lights 0..3 and 2..4 of a two-way split written through the library.
+    let provenance = file.provenance().unwrap();
+    let write_part = |name: &str, index: u32, lights: std::ops::Range<u32>| {
+        let part = provenance.part(index, 2, lights.clone()).unwrap();
+        let path = d.join(name);
+        let options = WriteOptions::default().provenance(part);
+        let mut writer = SvolWriter::create_with(&path, part.entry_count(), options).unwrap();
+        for _ in lights {
+            writer.push(&entries[0]).unwrap();
+        }
+        writer.commit().unwrap();
+        path
+    };
+    let (low, high) = (write_part("low.svol", 0, 0..3), write_part("high.svol", 1, 2..4));
+    refused(&[&high, &low], &["overlap", "lights 0..3", "lights 2..4", "lights 2..3 would be baked twice"]);
+
+    // The shards of one bake merge in any order, to the unsharded bake.
+    let whole = d.join("whole.svol");
+    ok(&["bake", s(&fixture("bunny.obj")), "--lights", s(&four), "-o", s(&whole), "-q"]);
+    ok(&["merge", s(&merged), s(&t2), s(&t0), s(&t1)]);
+    assert!(std::fs::read(&merged).unwrap() == std::fs::read(&whole).unwrap(), "merge of 2, 0, 1 differs");
+    assert_eq!(SvolFile::open(&merged).unwrap().provenance(), SvolFile::open(&whole).unwrap().provenance());
+}
+
+/// `inspect FILE.svol` prints the provenance, in text and JSON.
+#[test]
+fn inspect_prints_the_provenance() {
+    let dir = tempfile::tempdir().unwrap();
+    let lights = seven_lights(dir.path());
+    let shard = bake_shard(dir.path(), "s.svol", &lights, "1/3", &[]);
+    let text = String::from_utf8_lossy(&ok(&["inspect", s(&shard)]).stdout).into_owned();
+    assert!(text.contains("provenance: shard 1 of 3, lights 3..5 of 7"), "{text}");
+    assert!(text.contains("1 instance, mesh digest 0x"), "{text}");
+    let value: serde_json::Value = serde_json::from_slice(&ok(&["inspect", s(&shard), "--json"]).stdout).unwrap();
+    let p = &value["provenance"];
+    assert_eq!((p["shard"]["index"].clone(), p["shard"]["count"].clone()), (1.into(), 3.into()), "{p}");
+    assert_eq!((p["lights"]["total"].clone(), p["lights"]["first"].clone(), p["lights"]["end"].clone()), (7.into(), 3.into(), 5.into()));
+    assert_eq!(p["instances"], 1);
+    let welded = weld(&load_path(&fixture("bunny.obj")).unwrap(), Weld::Exact).unwrap().mesh;
+    assert_eq!(p["mesh_digest"], format!("{:#018x}", mesh_hash(&welded)), "a mesh bake's digest is its mesh hash");
+    assert!(p["options_digest"].as_str().is_some_and(|d| d.starts_with("0x")), "{p}");
+}
+
+/// `merge` given something that is not a `.svol` says what it is.
+#[test]
+fn merge_says_what_a_non_svol_input_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("good.svol");
+    ok(&["bake", s(&fixture("bunny.obj")), "--light", "point:0,1,0", "-o", s(&good), "-q"]);
+    let empty = dir.path().join("empty.svol");
+    std::fs::write(&empty, b"").unwrap();
+    let short = dir.path().join("short.svol");
+    std::fs::write(&short, &std::fs::read(&good).unwrap()[..100]).unwrap();
+    let png = dir.path().join("x.svol");
+    std::fs::write(&png, b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR").unwrap();
+    let cases: [(&Path, &str); 6] = [
+        (&empty, "empty"),
+        (&fixture("hierarchy.glb"), "GLB"),
+        (&fixture("hierarchy.gltf"), "glTF JSON"),
+        (&fixture("bunny.obj"), "OBJ mesh"),
+        (&fixture("elephant.off"), "OFF mesh"),
+        (&png, "89 50 4e 47"),
+    ];
+    let merged = dir.path().join("merged.svol");
+    for (path, expect) in cases.iter().copied().chain([(short.as_path(), "truncated")]) {
+        let out = run(&["merge", s(&merged), s(&good), s(path)]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(expect) && err.contains(s(path)), "{expect}: {err}");
+        assert!(!err.contains("run `shadow-volume inspect"), "{err}");
+    }
+}
+
+/// A job array (Slurm or Kubernetes) of more than one task with an output path that holds no
+/// `{shard}` is refused before baking, `--quiet` or not: every task would write the same file.
+#[test]
+fn job_array_output_without_a_placeholder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let lights = seven_lights(dir.path());
+    let bunny = fixture("bunny.obj");
+    let shared = dir.path().join("shared.svol");
+    let slurm: Vars = vec![
+        ("SLURM_ARRAY_TASK_ID", "1".into()),
+        ("SLURM_ARRAY_TASK_COUNT", "2".into()),
+        ("SLURM_ARRAY_TASK_MIN", "0".into()),
+        ("SLURM_ARRAY_TASK_MAX", "1".into()),
+    ];
+    let k8s: Vars = vec![("JOB_COMPLETION_INDEX", "0".into())];
+    let glb = dir.path().join("shared.glb");
+    let pattern = dir.path().join("p-{shard}.svol");
+    let cases: [(&str, &Vars, Vec<&str>, &str); 3] = [
+        ("auto", &slurm, vec!["-o", s(&shared), "--quiet"], "-o"),
+        ("auto/3", &k8s, vec!["-o", s(&shared)], "-o"),
+        ("auto", &slurm, vec!["-o", s(&pattern), "--glb", s(&glb), "-q"], "--glb"),
+    ];
+    for (shard, vars, outputs, flag) in cases {
+        let mut args = vec!["bake", s(&bunny), "--lights", s(&lights), "--shard", shard];
+        args.extend(outputs);
+        let out = command(&args, vars).output().unwrap();
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(&format!("{flag} ")) && err.contains("{shard}") && err.contains("same file"), "{err}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "nothing but the lights file: {err}");
+    }
+    // One task, or a shard given on the command line, may write any path.
+    let one: Vars = vec![("JOB_COMPLETION_INDEX", "0".into())];
+    let out = command(&["bake", s(&bunny), "--lights", s(&lights), "--shard", "auto/1", "-o", s(&shared), "-q"], &one)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    ok(&["bake", s(&bunny), "--lights", s(&lights), "--shard", "1/2", "-o", s(&shared), "-q"]);
+}
+
+/// A bake that would write more than `--max-output-mb` stops with exit 2, names the budget and
+/// the flag, and leaves the old output as it was (and no temporary file); raising it bakes.
+#[test]
+fn a_bake_over_its_output_budget_is_refused_before_it_writes() {
     let dir = tempfile::tempdir().unwrap();
     let bunny = fixture("bunny.obj");
-    let (zpass, zfail) = (dir.path().join("zpass.svol"), dir.path().join("zfail.svol"));
-    ok(&["bake", s(&bunny), "--light", "point:0,2,0", "--caps", "zpass", "-o", s(&zpass), "--quiet"]);
-    ok(&["bake", s(&bunny), "--light", "point:0,2,0", "--caps", "zfail", "-o", s(&zfail), "--quiet"]);
-    let merged = dir.path().join("merged.svol");
-    ok(&["merge", s(&merged), s(&zpass), s(&zfail)]);
-    let file = SvolFile::open(&merged).unwrap();
-    let caps: Vec<Caps> = file.entries().map(|e| e.options().caps).collect();
-    assert_eq!(caps, [Caps::ZPass, Caps::ZFail]);
-    // The same options twice are still one entry baked twice.
-    let out = run(&["merge", s(&merged), s(&zpass), s(&zpass)]);
+    let target = dir.path().join("big.svol");
+    std::fs::write(&target, b"old").unwrap();
+    let positions: Vec<String> = (0..24).map(|k| format!("point:{},0.5,{}", (k as f32).cos() * 0.3, (k as f32).sin() * 0.3)).collect();
+    let mut args = vec!["bake", s(&bunny), "-o", s(&target), "-q", "--far-cap", "full"];
+    for p in &positions {
+        args.extend(["--light", p.as_str()]);
+    }
+    let mut small = args.clone();
+    small.extend(["--max-output-mb", "1"]);
+    let out = run(&small);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("output budget of 1048576 bytes (1 MiB)") && err.contains("--max-output-mb"), "{err}");
+    assert_eq!(std::fs::read(&target).unwrap(), b"old");
+    assert!(shadow_volume::bake::atomic::stray_temp_files(&target).unwrap().is_empty());
+    // The same bake fits the default budget, and is bigger than the small one.
+    ok(&args);
+    assert!(std::fs::metadata(&target).unwrap().len() > 1 << 20, "the bake must exceed 1 MiB for this test");
+    // --glb gathers the volumes in memory: the budget bounds it too.
+    let glb = dir.path().join("big.glb");
+    let mut gathered = small.clone();
+    gathered.splice(2..4, ["--glb", s(&glb)]);
+    let out = run(&gathered);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("--max-output-mb") && !glb.exists(), "{}", stderr(&out));
+    // A budget of 0 MiB is not a budget.
+    assert_eq!(run(&["bake", s(&bunny), "--light", "point:0,1,0", "--max-output-mb", "0"]).status.code(), Some(2));
 }
 
 /// Every variable `--shard auto` reads, cleared in the children so the test's own environment
@@ -354,7 +556,7 @@ fn inspect_exit_codes() {
     // A .svol under another name is recognised by its magic; meshes still inspect as before.
     let renamed = dir.path().join("bake.bin");
     std::fs::copy(&path, &renamed).unwrap();
-    assert!(String::from_utf8_lossy(&ok(&["inspect", s(&renamed)]).stdout).contains("svol version 3"));
+    assert!(String::from_utf8_lossy(&ok(&["inspect", s(&renamed)]).stdout).contains("svol version 4"));
     let out = ok(&["inspect", s(&fixture("bunny.obj")), "--json"]);
     let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!((value["triangles"].clone(), value["closed"].clone()), (3674.into(), true.into()));
@@ -581,4 +783,63 @@ fn bake_threads_are_honoured_and_reported() {
     assert!(one_bytes == three_bytes && one_bytes == env_bytes, "the bake depends on the thread count");
     let zero = run(&["bake", s(&bunny), "--light", "point:0,4,0", "--threads", "0"]);
     assert!(!zero.status.success() && stderr(&zero).contains("--threads"), "{}", stderr(&zero));
+}
+
+/// SIGTERM or SIGINT in the middle of a bake removes its temporary file: the old output is
+/// intact, nothing is left next to it, and the exit status says it was interrupted (130).
+#[cfg(unix)]
+#[test]
+fn sigterm_and_sigint_during_a_bake_remove_the_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("torus.obj");
+    write_torus_obj(&mesh, 200_000);
+    let target = dir.path().join("big.svol");
+    std::fs::write(&target, b"old bake").unwrap();
+    let lights: Vec<String> = (0..64).map(|k| format!("point:{},5,{}", (k as f32).cos() * 3.0, (k as f32).sin())).collect();
+    let mut args = vec!["bake", s(&mesh), "-o", s(&target), "-q", "--threads", "1"];
+    for light in &lights {
+        args.extend(["--light", light.as_str()]);
+    }
+    for signal in ["TERM", "INT"] {
+        let mut child = command(&args, &[]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+        // The temporary file exists from before the first volume until the commit.
+        let start = Instant::now();
+        while shadow_volume::bake::atomic::stray_temp_files(&target).unwrap().is_empty() {
+            assert!(child.try_wait().unwrap().is_none(), "the bake ended before it started writing");
+            assert!(start.elapsed() < Duration::from_secs(120), "no temporary file after 2 minutes");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        let sent = Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap();
+        assert!(sent.success());
+        let out = child.wait_with_output().unwrap();
+        assert_eq!(out.status.code(), Some(130), "SIG{signal}: {:?} {}", out.status, stderr(&out));
+        assert!(stderr(&out).contains("interrupted"), "{}", stderr(&out));
+        assert_eq!(std::fs::read(&target).unwrap(), b"old bake", "SIG{signal}: the old output is intact");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left.len(), 2, "SIG{signal}: only the mesh and the old bake remain: {left:?}");
+    }
+}
+
+/// A bake clears the temporary files of its target left by writers that are gone (Linux, by
+/// their pid), and keeps those of live ones.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_later_bake_clears_stale_temporary_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("x.svol");
+    let mut gone = Command::new("true").spawn().unwrap();
+    let dead_pid = gone.id();
+    gone.wait().unwrap();
+    let stale = dir.path().join(format!(".x.svol.tmp.{dead_pid}.0"));
+    let live = dir.path().join(format!(".x.svol.tmp.{}.0", std::process::id()));
+    let other = dir.path().join(format!(".y.svol.tmp.{dead_pid}.0"));
+    for path in [&stale, &live, &other] {
+        std::fs::write(path, b"partial").unwrap();
+    }
+    ok(&["bake", s(&fixture("bunny.obj")), "--light", "point:0,1,0", "-o", s(&target), "-q"]);
+    SvolFile::open(&target).unwrap();
+    assert!(!stale.exists(), "the dead writer's temporary file is cleared");
+    assert!(live.exists(), "a live writer's temporary file is kept");
+    assert!(other.exists(), "another target's temporary file is not this bake's to clear");
 }
