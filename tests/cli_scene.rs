@@ -485,3 +485,42 @@ fn bake_writes_one_entry_per_instance_and_light_in_object_space() {
     ok(&["bake", s(&scene), "--light", "point:0,3,0", "-o", s(&flat)]);
     assert_eq!(SvolFile::open(&flat).unwrap().len(), 1);
 }
+
+/// A scene bake shards by light: each shard bakes a contiguous block of the scene's lights for
+/// every instance, and `merge` of the shards (in any order) is the unsharded scene bake byte for
+/// byte. With --lights, a scene file bakes as one merged mesh, and the CLI says so.
+#[test]
+fn scene_bakes_shard_by_light_and_merge_to_the_unsharded_bake() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_glb(dir.path(), "scene.glb", &standard());
+    let whole = dir.path().join("whole.svol");
+    ok(&["bake", s(&scene), "-o", s(&whole), "-q"]);
+    let mut shards = Vec::new();
+    for i in 0..2 {
+        let path = dir.path().join(format!("shard{i}.svol"));
+        let report = json_of(&ok(&["bake", s(&scene), "--shard", &format!("{i}/2"), "-o", s(&path), "--json"]));
+        // Three lights split 2, 1; six instances each.
+        let held = [2, 1][i];
+        assert_eq!(report["entries"], 6 * held, "{report}");
+        assert_eq!(report["lights_baked"], json!([[0, 2], [2, 3]][i]), "{report}");
+        let file = SvolFile::open(&path).unwrap();
+        let p = file.provenance().unwrap();
+        assert_eq!((p.shard_index, p.shard_count, p.instances, p.light_count), (i as u32, 2, 6, 3));
+        shards.push(path);
+    }
+    let merged = dir.path().join("merged.svol");
+    ok(&["merge", s(&merged), s(&shards[1]), s(&shards[0])]);
+    assert!(std::fs::read(&merged).unwrap() == std::fs::read(&whole).unwrap(), "merged shards differ from the whole scene bake");
+    // Only the shards of one scene merge: the flattened mesh bake of the same file does not.
+    let lights = dir.path().join("lights.toml");
+    std::fs::write(&lights, "[[lights]]\nkind = \"point\"\nposition = [0, 3, 0]\n[[lights]]\nkind = \"point\"\nposition = [1, 3, 0]\n").unwrap();
+    let flat = dir.path().join("flat1.svol");
+    let out = ok(&["bake", s(&scene), "--lights", s(&lights), "--shard", "1/2", "-o", s(&flat)]);
+    assert!(stderr(&out).contains("bakes as one mesh"), "{}", stderr(&out));
+    let out = run(&["merge", s(&merged), s(&shards[0]), s(&flat)]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("mismatch"), "{}", stderr(&out));
+    // --quiet hides the note.
+    let out = ok(&["bake", s(&scene), "--lights", s(&lights), "-o", s(&flat), "-q"]);
+    assert!(stderr(&out).is_empty(), "{}", stderr(&out));
+}
