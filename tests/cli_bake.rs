@@ -209,7 +209,9 @@ fn merge_refuses_shards_that_do_not_belong_together() {
     std::fs::write(&four, &text).unwrap();
     let other = d.join("other.toml");
     std::fs::write(&other, text.replace("0.4", "0.5")).unwrap();
-    let half = |i: usize, extra: &[&str]| bake_shard(d, &format!("half{i}{}.svol", extra.len()), &four, &format!("{i}/2"), extra);
+    let half = |i: usize, extra: &[&str]| {
+        bake_shard(d, &format!("half{i}{}.svol", extra.len()), &four, &format!("{i}/2"), extra)
+    };
     let third = |i: usize| bake_shard(d, &format!("third{i}.svol"), &four, &format!("{i}/3"), &[]);
     let (h0, h1) = (half(0, &[]), half(1, &[]));
     let (t0, t1, t2) = (third(0), third(1), third(2));
@@ -291,7 +293,10 @@ fn inspect_prints_the_provenance() {
     let value: serde_json::Value = serde_json::from_slice(&ok(&["inspect", s(&shard), "--json"]).stdout).unwrap();
     let p = &value["provenance"];
     assert_eq!((p["shard"]["index"].clone(), p["shard"]["count"].clone()), (1.into(), 3.into()), "{p}");
-    assert_eq!((p["lights"]["total"].clone(), p["lights"]["first"].clone(), p["lights"]["end"].clone()), (7.into(), 3.into(), 5.into()));
+    assert_eq!(
+        (p["lights"]["total"].clone(), p["lights"]["first"].clone(), p["lights"]["end"].clone()),
+        (7.into(), 3.into(), 5.into())
+    );
     assert_eq!(p["instances"], 1);
     let welded = weld(&load_path(&fixture("bunny.obj")).unwrap(), Weld::Exact).unwrap().mesh;
     assert_eq!(p["mesh_digest"], format!("{:#018x}", mesh_hash(&welded)), "a mesh bake's digest is its mesh hash");
@@ -376,7 +381,8 @@ fn a_bake_over_its_output_budget_is_refused_before_it_writes() {
     let bunny = fixture("bunny.obj");
     let target = dir.path().join("big.svol");
     std::fs::write(&target, b"old").unwrap();
-    let positions: Vec<String> = (0..24).map(|k| format!("point:{},0.5,{}", (k as f32).cos() * 0.3, (k as f32).sin() * 0.3)).collect();
+    let positions: Vec<String> =
+        (0..24).map(|k| format!("point:{},0.5,{}", (k as f32).cos() * 0.3, (k as f32).sin() * 0.3)).collect();
     let mut args = vec!["bake", s(&bunny), "-o", s(&target), "-q", "--far-cap", "full"];
     for p in &positions {
         args.extend(["--light", p.as_str()]);
@@ -795,7 +801,8 @@ fn sigterm_and_sigint_during_a_bake_remove_the_temporary_file() {
     write_torus_obj(&mesh, 200_000);
     let target = dir.path().join("big.svol");
     std::fs::write(&target, b"old bake").unwrap();
-    let lights: Vec<String> = (0..64).map(|k| format!("point:{},5,{}", (k as f32).cos() * 3.0, (k as f32).sin())).collect();
+    let lights: Vec<String> =
+        (0..64).map(|k| format!("point:{},5,{}", (k as f32).cos() * 3.0, (k as f32).sin())).collect();
     let mut args = vec!["bake", s(&mesh), "-o", s(&target), "-q", "--threads", "1"];
     for light in &lights {
         args.extend(["--light", light.as_str()]);

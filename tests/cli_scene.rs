@@ -510,10 +510,17 @@ fn scene_bakes_shard_by_light_and_merge_to_the_unsharded_bake() {
     }
     let merged = dir.path().join("merged.svol");
     ok(&["merge", s(&merged), s(&shards[1]), s(&shards[0])]);
-    assert!(std::fs::read(&merged).unwrap() == std::fs::read(&whole).unwrap(), "merged shards differ from the whole scene bake");
+    assert!(
+        std::fs::read(&merged).unwrap() == std::fs::read(&whole).unwrap(),
+        "merged shards differ from the whole scene bake"
+    );
     // Only the shards of one scene merge: the flattened mesh bake of the same file does not.
     let lights = dir.path().join("lights.toml");
-    std::fs::write(&lights, "[[lights]]\nkind = \"point\"\nposition = [0, 3, 0]\n[[lights]]\nkind = \"point\"\nposition = [1, 3, 0]\n").unwrap();
+    std::fs::write(
+        &lights,
+        "[[lights]]\nkind = \"point\"\nposition = [0, 3, 0]\n[[lights]]\nkind = \"point\"\nposition = [1, 3, 0]\n",
+    )
+    .unwrap();
     let flat = dir.path().join("flat1.svol");
     let out = ok(&["bake", s(&scene), "--lights", s(&lights), "--shard", "1/2", "-o", s(&flat)]);
     assert!(stderr(&out).contains("bakes as one mesh"), "{}", stderr(&out));

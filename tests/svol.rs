@@ -161,7 +161,7 @@ fn describe_lists_header_and_sections() {
     let bytes = every_kind().bytes();
     let file = SvolFile::from_bytes(&bytes).unwrap();
     let report = file.describe();
-    assert_eq!((report.version, report.entry_count, report.section_count), (3, 6, 12));
+    assert_eq!((report.version, report.entry_count, report.section_count), (4, 6, 12));
     assert_eq!(report.file_size, bytes.len() as u64);
     assert_eq!(report.header_checksum, u64::from_le_bytes(bytes[56..64].try_into().unwrap()));
     for (e, r) in file.entries().zip(&report.entries) {
@@ -440,6 +440,12 @@ fn reseal(b: &mut [u8]) {
     b[48..56].copy_from_slice(&table.to_le_bytes());
     let header = xxhash_rust::xxh3::xxh3_64(&b[..56]);
     b[56..64].copy_from_slice(&header.to_le_bytes());
+    // The provenance block follows the table.
+    let block = 64 + 128 * n;
+    if b.len() >= block + 64 {
+        let sum = xxhash_rust::xxh3::xxh3_64(&b[block..block + 56]);
+        b[block + 56..block + 64].copy_from_slice(&sum.to_le_bytes());
+    }
 }
 
 /// A stable-Rust stand-in for the cargo-fuzz target: mutates valid files (byte flips, field

@@ -126,7 +126,8 @@ fn put_u64(b: &mut [u8], at: usize, value: u64) {
 
 /// Makes the integrity fields of a `.svol` image agree with its bytes, so that only the
 /// structural checks can refuse it: each section checksum whose section lies inside the bytes,
-/// the file size, the table checksum (over the records present) and the header checksum.
+/// the file size, the table checksum (over the records present), the header checksum and the
+/// provenance block's checksum.
 /// Inputs shorter than a header are left alone.
 pub fn reseal(bytes: &mut [u8]) {
     const HEADER: usize = 64;
@@ -154,6 +155,11 @@ pub fn reseal(bytes: &mut [u8]) {
     put_u64(bytes, 48, table);
     let header = xxh3_64(&bytes[..56]);
     put_u64(bytes, 56, header);
+    // The provenance block (format 4) follows the whole table, with its own checksum.
+    if records == count && bytes.len() >= table_end + 64 {
+        let sum = xxh3_64(&bytes[table_end..table_end + 56]);
+        put_u64(bytes, table_end + 56, sum);
+    }
 }
 
 /// Seed inputs for every target, named `(target, file name, bytes)`. `fixtures` is the crate's

@@ -1,6 +1,7 @@
 //! `shadow-volume bake <MESH> [--light point:X,Y,Z | dir:X,Y,Z ...] [--lights FILE] [--range R]
 //! [--caps zfail|zpass] [--far-cap compact|full] [--two-sided] [--silhouette linear|clustered] [-o OUT.svol]
-//! [--glb OUT.glb] [--obj OUT.obj] [--shard I/N|auto|auto/N] [--threads N] [--quiet] [--json]`
+//! [--glb OUT.glb] [--obj OUT.obj] [--shard I/N|auto|auto/N] [--max-output-mb MIB] [--threads N]
+//! [--quiet] [--json]`
 //!
 //! Lights bake in parallel, one batch of one light per core at a time, in light order, and each
 //! batch goes straight to the `.svol` writer ([`SvolWriter`]), which streams: peak memory is the
@@ -20,7 +21,9 @@ use shadow_volume::Casting;
 use shadow_volume::Light;
 use shadow_volume::bake::glb::{FiniteReach, save_glb_atomic};
 use shadow_volume::bake::lights::load_lights;
-use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, Provenance, SvolWriter, WriteError, WriteOptions, mesh_hash};
+use shadow_volume::bake::svol::{
+    BakeOptions, EntryToWrite, Provenance, SvolWriter, WriteError, WriteOptions, mesh_hash,
+};
 use shadow_volume::caster::{
     ShadowCaster, SilhouetteMethod, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats,
 };
@@ -100,8 +103,8 @@ pub struct BakeArgs {
     /// Write the volumes as Wavefront OBJ with homogeneous `v x y z w` lines.
     #[arg(long)]
     pub(super) obj: Option<PathBuf>,
-    /// Bake only shard I of N: the I-th of N contiguous blocks of the lights (`merge` of the
-    /// shards in order gives the unsharded bake). `auto` takes I and N from a Slurm job array;
+    /// Bake only shard I of N: the I-th of N contiguous blocks of the lights (of a glTF scene's
+    /// own lights, for every node); `merge` of the shards gives the unsharded bake. `auto` takes I and N from a Slurm job array;
     /// `auto/N` takes I from a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX`) or a Slurm array.
     /// Output paths may hold `{shard}`, replaced by I. See docs/cluster.md.
     #[arg(long, value_name = "I/N|auto|auto/N")]
@@ -158,7 +161,9 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
         && s.count > 1
     {
         let outputs = [("-o", &args.output), ("--glb", &args.glb), ("--obj", &args.obj)];
-        if let Some((flag, Some(path))) = outputs.iter().find(|(_, p)| p.as_deref().is_some_and(|p| !shard::has_placeholder(p))) {
+        if let Some((flag, Some(path))) =
+            outputs.iter().find(|(_, p)| p.as_deref().is_some_and(|p| !shard::has_placeholder(p)))
+        {
             return Err(CliError(format!(
                 "{flag} {}: every task of the {} job array ({} shards) would write this same file; put {} in the path, e.g. {flag} bake-{}.{}",
                 path.display(),
@@ -266,7 +271,9 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
     let mut svol = args
         .output
         .as_ref()
-        .map(|path| SvolWriter::create_with(path, lights.len(), budget).map_err(|e| svol_write_error(path, &selected, e)))
+        .map(|path| {
+            SvolWriter::create_with(path, lights.len(), budget).map_err(|e| svol_write_error(path, &selected, e))
+        })
         .transpose()?;
     let gather = args.glb.is_some() || args.obj.is_some();
     let mut gathered = Vec::new();

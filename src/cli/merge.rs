@@ -240,7 +240,9 @@ fn describe_bytes(head: &[u8], len: u64) -> String {
         );
     }
     if head.starts_with(b"glTF") {
-        return format!("it is a GLB (binary glTF) file of {len} bytes, a mesh or the --glb copy of a bake; give the .svol bake (bake -o OUT.svol)");
+        return format!(
+            "it is a GLB (binary glTF) file of {len} bytes, a mesh or the --glb copy of a bake; give the .svol bake (bake -o OUT.svol)"
+        );
     }
     let text = head.iter().all(|&b| b.is_ascii_graphic() || b.is_ascii_whitespace());
     let trimmed = String::from_utf8_lossy(head);
@@ -250,17 +252,29 @@ fn describe_bytes(head: &[u8], len: u64) -> String {
         return format!("it is {kind} ({len} bytes), not a bake; give the .svol that bake -o wrote");
     }
     if text && (trimmed.starts_with("OFF") || trimmed.starts_with("COFF") || trimmed.starts_with("NOFF")) {
-        return format!("it is an OFF mesh (text, {len} bytes), not a bake; bake it first: shadow-volume bake MESH --light ... -o OUT.svol");
+        return format!(
+            "it is an OFF mesh (text, {len} bytes), not a bake; bake it first: shadow-volume bake MESH --light ... -o OUT.svol"
+        );
     }
-    if text && trimmed.lines().take(8).any(|l| ["v ", "vn ", "f ", "o ", "g ", "mtllib ", "#"].iter().any(|p| l.starts_with(p))) {
-        return format!("it looks like an OBJ mesh (text, {len} bytes), not a bake; bake it first: shadow-volume bake MESH --light ... -o OUT.svol");
+    if text
+        && trimmed
+            .lines()
+            .take(8)
+            .any(|l| ["v ", "vn ", "f ", "o ", "g ", "mtllib ", "#"].iter().any(|p| l.starts_with(p)))
+    {
+        return format!(
+            "it looks like an OBJ mesh (text, {len} bytes), not a bake; bake it first: shadow-volume bake MESH --light ... -o OUT.svol"
+        );
     }
     if text {
         let line = trimmed.lines().next().unwrap_or("").chars().take(40).collect::<String>();
         return format!("it is text ({len} bytes) starting {line:?}, not a bake");
     }
     let shown: Vec<String> = head.iter().take(8).map(|b| format!("{b:02x}")).collect();
-    format!("it is a binary file of {len} bytes starting {}, not a bake (a .svol starts 53 56 4f 4c 0d 0a 1a 0a, \"SVOL\\r\\n\\x1a\\n\")", shown.join(" "))
+    format!(
+        "it is a binary file of {len} bytes starting {}, not a bake (a .svol starts 53 56 4f 4c 0d 0a 1a 0a, \"SVOL\\r\\n\\x1a\\n\")",
+        shown.join(" ")
+    )
 }
 
 #[cfg(test)]

@@ -258,7 +258,9 @@ pub enum WriteError {
     )]
     OverBudget { max_bytes: u64, needed: u64, entries: usize },
     /// The declared entry count is not the one the provenance implies (instances × lights).
-    #[error("a .svol writer declared for {declared} entries, but its provenance says {provenance} (instances × lights)")]
+    #[error(
+        "a .svol writer declared for {declared} entries, but its provenance says {provenance} (instances × lights)"
+    )]
     ProvenanceEntries { declared: usize, provenance: usize },
 }
 

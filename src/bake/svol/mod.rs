@@ -27,7 +27,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! # Format, version 2
+//! # Format, version 4
 //!
 //! All integers and floats are little-endian. Offsets are bytes from the start of the file.
 //! Checksums are XXH3-64 (seed 0). The spec is also in `docs/svol.md`.
@@ -37,7 +37,7 @@
 //! | offset | size | field | value |
 //! |---|---|---|---|
 //! | 0 | 8 | magic | `b"SVOL\r\n\x1a\n"` |
-//! | 8 | 4 | version | 2 |
+//! | 8 | 4 | version | 4 |
 //! | 12 | 4 | byte-order mark | `0x01020304` (bytes `04 03 02 01`) |
 //! | 16 | 4 | header size | 64 |
 //! | 20 | 4 | flags | 0 (reserved) |
@@ -70,7 +70,26 @@
 //! | 80 | 24 | vertex section: offset `u64`, length in bytes `u64`, XXH3 `u64` |
 //! | 104 | 24 | index section: offset `u64`, length in bytes `u64`, XXH3 `u64` |
 //!
-//! **Data**: after the table, each entry's vertex section (`[f32; 4]` per vertex) then its index
+//! **Provenance block** after the table, at 64 + 128 *n*: 64 bytes, [`Provenance`] (all zero
+//! but its checksum when the writer recorded none).
+//!
+//! | offset | size | field |
+//! |---|---|---|
+//! | 0 | 4 | shard index `u32` |
+//! | 4 | 4 | shard count (0: no provenance) |
+//! | 8 | 4 | instances (1 for a mesh bake) |
+//! | 12 | 4 | lights in the whole bake |
+//! | 16 | 4 | first light held |
+//! | 20 | 4 | one past the last light held |
+//! | 24 | 8 | mesh digest |
+//! | 32 | 8 | lights digest ([`Provenance::lights_digest`]) |
+//! | 40 | 8 | options digest ([`Provenance::options_digest`]) |
+//! | 48 | 8 | reserved, 0 |
+//! | 56 | 8 | XXH3 of the block's bytes 0..56 |
+//!
+//! With a provenance, the entry count is instances × lights held, instance-major.
+//!
+//! **Data**: after the provenance block, each entry's vertex section (`[f32; 4]` per vertex) then its index
 //! section (`u32` per index), each starting at a multiple of 64 bytes, which a `&[[f32; 4]]` or
 //! `&[u32]` view and SIMD or GPU upload need. Padding bytes between and after sections must be
 //! zero. Every byte of the file is therefore either covered by a checksum or required to be zero,
@@ -83,7 +102,7 @@
 //!
 //! **Validation** on open, in order: magic, version, byte order, header size, header checksum,
 //! header fields, file size, counts against the file size (before any allocation), table checksum,
-//! each record's fields, section bounds, alignment and overlaps, padding, then per section its
+//! provenance checksum and fields, each record's fields, section bounds, alignment and overlaps, padding, then per section its
 //! checksum and content: vertices finite, indices below the vertex count. A section whose checksum
 //! fails is reported as a checksum error even if its content is also bad.
 

@@ -117,7 +117,13 @@ impl Provenance {
         if u64::from(self.instances) * u64::from(lights.end - lights.start) > u64::from(u32::MAX / 2) {
             return Err(ProvenanceError::TooLarge { what: "instances × lights" });
         }
-        Ok(Provenance { shard_index: index, shard_count: count, first_light: lights.start, end_light: lights.end, ..self })
+        Ok(Provenance {
+            shard_index: index,
+            shard_count: count,
+            first_light: lights.start,
+            end_light: lights.end,
+            ..self
+        })
     }
 
     /// The whole bake this is a shard of: shard 0 of 1, every light.
@@ -205,7 +211,8 @@ impl Provenance {
     /// The block as stored, checksum last.
     pub(super) fn to_bytes(self) -> [u8; PROVENANCE_SIZE] {
         let mut b = [0u8; PROVENANCE_SIZE];
-        let words = [self.shard_index, self.shard_count, self.instances, self.light_count, self.first_light, self.end_light];
+        let words =
+            [self.shard_index, self.shard_count, self.instances, self.light_count, self.first_light, self.end_light];
         for (k, w) in words.iter().enumerate() {
             b[4 * k..4 * k + 4].copy_from_slice(&w.to_le_bytes());
         }

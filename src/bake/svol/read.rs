@@ -521,10 +521,7 @@ fn parse_header(head: &[u8], len: u64) -> Result<Header, SvolError> {
 
 /// Checks the entry table and the provenance block (`table` is the file's bytes up to the
 /// data area) and lays out the data area for [`DataCheck`].
-fn parse_table(
-    table: &[u8],
-    header: &Header,
-) -> Result<(Option<Provenance>, Vec<EntryMeta>, DataCheck), SvolError> {
+fn parse_table(table: &[u8], header: &Header) -> Result<(Option<Provenance>, Vec<EntryMeta>, DataCheck), SvolError> {
     let table_end = header.table_end() as usize;
     let records = &table[HEADER_SIZE..table_end];
     let computed = xxh3_64(records);

@@ -421,12 +421,9 @@ fn sample_with_provenance() -> (Vec<u8>, Provenance) {
     let lights: Vec<Light> = (0..5).map(|k| Light::point(Vec3::new(k as f32, 5.0, 0.0)).unwrap()).collect();
     let provenance = Provenance::new(7, &lights, 99, 1).shard(1, 3).unwrap();
     assert_eq!(provenance.lights(), 2..4);
-    let mut writer = SvolWriter::with_options(
-        std::io::Cursor::new(Vec::new()),
-        2,
-        WriteOptions::default().provenance(provenance),
-    )
-    .unwrap();
+    let mut writer =
+        SvolWriter::with_options(std::io::Cursor::new(Vec::new()), 2, WriteOptions::default().provenance(provenance))
+            .unwrap();
     for (light, volume) in [(lights[2], &a), (lights[3], &b)] {
         writer.push(&EntryToWrite { mesh_hash: 7, light, options: BakeOptions::default(), volume }).unwrap();
     }
