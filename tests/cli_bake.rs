@@ -298,7 +298,7 @@ fn inspect_prints_the_provenance() {
         (7.into(), 3.into(), 5.into())
     );
     assert_eq!(p["instances"], 1);
-    let welded = weld(&load_path(&fixture("bunny.obj")).unwrap(), Weld::Exact).unwrap().mesh;
+    let welded = weld(&load_path(fixture("bunny.obj")).unwrap(), Weld::Exact).unwrap().mesh;
     assert_eq!(p["mesh_digest"], format!("{:#018x}", mesh_hash(&welded)), "a mesh bake's digest is its mesh hash");
     assert!(p["options_digest"].as_str().is_some_and(|d| d.starts_with("0x")), "{p}");
 }
