@@ -255,11 +255,11 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
     let total_lights = all_lights.len();
     let whole = Provenance::new(mesh_hash(&loaded.mesh), &all_lights, Provenance::options_digest(&options), 1);
     let provenance = match shard {
-        Some((s, _)) => whole.shard(s.index as u32, s.count as u32)?,
+        Some((s, _)) => s.of(whole)?,
         None => whole,
     };
     // (index in the full list, light) for this shard.
-    let range = shard.map_or(0..total_lights, |(s, _)| s.lights(total_lights));
+    let range = provenance.lights().start as usize..provenance.lights().end as usize;
     let selected: Vec<(usize, Light)> =
         all_lights.into_iter().enumerate().skip(range.start).take(range.len()).collect();
     let lights: Vec<Light> = selected.iter().map(|(_, l)| *l).collect();
@@ -518,8 +518,9 @@ fn volume_bytes(volume: &VolumeBuffers) -> u64 {
 
 /// An output budget error, naming the file and the flag that raises the budget.
 pub(super) fn over_budget(path: &Path, error: &WriteError) -> Option<CliError> {
-    let WriteError::OverBudget { max_bytes, .. } = error else { return None };
-    let needed_mb = (max_bytes / (1024 * 1024)).saturating_mul(2).max(1);
+    let WriteError::OverBudget { max_bytes, needed, .. } = error else { return None };
+    // `needed` is a lower bound (the bake stopped there): suggest at least twice the budget.
+    let needed_mb = max_bytes.saturating_mul(2).max(*needed).div_ceil(1024 * 1024);
     Some(CliError(format!(
         "{}: {error}; nothing was written: raise the budget with --max-output-mb (e.g. --max-output-mb {needed_mb}), or bake fewer lights per run (--shard)",
         path.display()

@@ -463,7 +463,7 @@ pub fn bake(args: &BakeArgs, shard: Option<(Shard, Source)>) -> Result<Option<Ex
     let instance_count = u32::try_from(scene.instance_count()).unwrap_or(u32::MAX);
     let whole = Provenance::new(instances_digest, &world_lights, Provenance::options_digest(&options), instance_count);
     let provenance = match shard {
-        Some((s, _)) => whole.shard(s.index as u32, s.count as u32)?,
+        Some((s, _)) => s.of(whole)?,
         None => whole,
     };
     let shard_lights = provenance.lights();

@@ -5,9 +5,10 @@
 //! so that `merge OUT shard0 shard1 ... shardN-1` lays the entries out in the unsharded order and
 //! writes the unsharded bake byte for byte.
 
-use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
+
+use shadow_volume::bake::svol::{Provenance, ProvenanceError};
 
 /// The shard count for a Kubernetes Indexed Job, which does not export its completion count.
 pub const SHARD_COUNT_VAR: &str = "SHADOW_VOLUME_SHARD_COUNT";
@@ -41,10 +42,19 @@ impl Shard {
         Ok(Shard { index, count })
     }
 
-    /// The positions, in the full list of `lights`, that this shard bakes.
-    pub fn lights(&self, lights: usize) -> Range<usize> {
+    /// The positions, in the full list of `lights`, that this shard bakes: the split
+    /// [`Provenance::shard`] makes, restated in `usize` for the tests to check it against.
+    #[cfg(test)]
+    pub fn lights(&self, lights: usize) -> std::ops::Range<usize> {
         let start = |i: usize| i * (lights / self.count) + i.min(lights % self.count);
         start(self.index)..start(self.index + 1)
+    }
+
+    /// This shard of the bake `whole`: its provenance, holding the lights [`Shard::lights`] names.
+    pub fn of(&self, whole: Provenance) -> Result<Provenance, ProvenanceError> {
+        let too_large = || ProvenanceError::TooLarge { what: "the shard count" };
+        let (index, count) = (u32::try_from(self.index), u32::try_from(self.count));
+        whole.shard(index.map_err(|_| too_large())?, count.map_err(|_| too_large())?)
     }
 
     /// `path` with every `{shard}` replaced by the index.
@@ -285,7 +295,8 @@ mod tests {
     fn shards_are_contiguous_blocks_covering_every_light_once() {
         for lights in 0..20 {
             for count in 1..8 {
-                let blocks: Vec<Range<usize>> = (0..count).map(|index| shard(index, count).lights(lights)).collect();
+                let blocks: Vec<std::ops::Range<usize>> =
+                    (0..count).map(|index| shard(index, count).lights(lights)).collect();
                 assert_eq!(blocks[0].start, 0);
                 assert_eq!(blocks[count - 1].end, lights);
                 for pair in blocks.windows(2) {
@@ -295,6 +306,22 @@ mod tests {
             }
         }
         assert_eq!(shard(1, 3).lights(7), 3..5);
+    }
+
+    #[test]
+    fn the_provenance_holds_the_lights_the_shard_bakes() {
+        let lights: Vec<shadow_volume::Light> =
+            (0..11).map(|k| shadow_volume::Light::point(glam::Vec3::new(k as f32, 1.0, 0.0)).unwrap()).collect();
+        for count in 1..14 {
+            for index in 0..count {
+                for n in [0, 1, 5, 11] {
+                    let whole = Provenance::new(1, &lights[..n], 2, 1);
+                    let p = shard(index, count).of(whole).unwrap();
+                    let block = shard(index, count).lights(n);
+                    assert_eq!(p.lights(), block.start as u32..block.end as u32, "{index}/{count} of {n}");
+                }
+            }
+        }
     }
 
     #[test]
