@@ -801,9 +801,10 @@ fn sigterm_and_sigint_during_a_bake_remove_the_temporary_file() {
     write_torus_obj(&mesh, 200_000);
     let target = dir.path().join("big.svol");
     std::fs::write(&target, b"old bake").unwrap();
+    // Many lights on one thread, z-pass (sides only): seconds of work but a small output.
     let lights: Vec<String> =
-        (0..64).map(|k| format!("point:{},5,{}", (k as f32).cos() * 3.0, (k as f32).sin())).collect();
-    let mut args = vec!["bake", s(&mesh), "-o", s(&target), "-q", "--threads", "1"];
+        (0..600).map(|k| format!("point:{},5,{}", (k as f32).cos() * 3.0, (k as f32).sin())).collect();
+    let mut args = vec!["bake", s(&mesh), "-o", s(&target), "-q", "--threads", "1", "--caps", "zpass"];
     for light in &lights {
         args.extend(["--light", light.as_str()]);
     }
@@ -816,7 +817,8 @@ fn sigterm_and_sigint_during_a_bake_remove_the_temporary_file() {
             assert!(start.elapsed() < Duration::from_secs(120), "no temporary file after 2 minutes");
             std::thread::sleep(Duration::from_millis(5));
         }
-        std::thread::sleep(Duration::from_millis(200));
+        std::thread::sleep(Duration::from_millis(50));
+        assert!(child.try_wait().unwrap().is_none(), "the bake finished before the signal: make it longer");
         let sent = Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap();
         assert!(sent.success());
         let out = child.wait_with_output().unwrap();
