@@ -301,6 +301,18 @@ fn inspect_prints_the_provenance() {
     let welded = weld(&load_path(fixture("bunny.obj")).unwrap(), Weld::Exact).unwrap().mesh;
     assert_eq!(p["mesh_digest"], format!("{:#018x}", mesh_hash(&welded)), "a mesh bake's digest is its mesh hash");
     assert!(p["options_digest"].as_str().is_some_and(|d| d.starts_with("0x")), "{p}");
+
+    // A version 3 file (no provenance) is refused by inspect and merge, saying why.
+    let mut bytes = std::fs::read(&shard).unwrap();
+    bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
+    let old = dir.path().join("v3.svol");
+    std::fs::write(&old, bytes).unwrap();
+    let out = run(&["inspect", s(&old)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("version 3") && stderr(&out).contains("no provenance"), "{}", stderr(&out));
+    let out = run(&["merge", s(&dir.path().join("m.svol")), s(&old)]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("version 3") && stderr(&out).contains("re-bake"), "{}", stderr(&out));
 }
 
 /// `merge` given something that is not a `.svol` says what it is.
