@@ -55,7 +55,7 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Build shadow volumes for lights and export them (.svol, GLB, OBJ).
     Bake(bake::BakeArgs),
-    /// Join .svol bakes (for example the shards of `bake --shard`) into one.
+    /// Join the shards of one bake (`bake --shard`) into the whole bake, refusing shards that do not belong together.
     Merge(merge::MergeArgs),
     /// Render a volume with the CPU stencil rasterizer and compare it with ray-traced truth.
     Verify(verify::VerifyArgs),
