@@ -531,3 +531,20 @@ fn scene_bakes_shard_by_light_and_merge_to_the_unsharded_bake() {
     let out = ok(&["bake", s(&scene), "--lights", s(&lights), "-o", s(&flat), "-q"]);
     assert!(stderr(&out).is_empty(), "{}", stderr(&out));
 }
+
+/// A scene bake that would write more than `--max-output-mb` is refused (exit 2, naming the
+/// flag) and writes nothing; with the default budget it bakes.
+#[test]
+fn scene_bake_over_its_output_budget_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let nodes = (0..400).map(|k| node(1, Vec3::new((k % 20) as f32 * 1.5 - 15.0, 0.7, (k / 20) as f32 * 1.5 - 15.0)));
+    let spec = SceneSpec { nodes: nodes.collect(), ..standard() };
+    let scene = write_glb(dir.path(), "many.glb", &spec);
+    let output = dir.path().join("many.svol");
+    let out = run(&["bake", s(&scene), "-o", s(&output), "--max-output-mb", "1"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("output budget") && stderr(&out).contains("--max-output-mb"), "{}", stderr(&out));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "nothing but the scene");
+    ok(&["bake", s(&scene), "-o", s(&output), "-q"]);
+    assert!(std::fs::metadata(&output).unwrap().len() > 1 << 20, "the bake must exceed 1 MiB for this test");
+}
