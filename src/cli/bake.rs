@@ -8,13 +8,13 @@
 //! gather every volume first (the GLB layout needs them all), so with them peak memory is about
 //! the size of the output.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use serde_json::json;
 use shadow_volume::Casting;
 use shadow_volume::Light;
@@ -68,7 +68,7 @@ pub struct BakeArgs {
     pub(super) lights_file: Option<PathBuf>,
     /// A range for every point light that has none of its own: volumes then extrude only as far
     /// as the light reaches.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub(super) range: Option<f32>,
     /// zfail (sides and caps, right wherever the camera is) or zpass (sides only).
     #[arg(long, value_enum, default_value = "zfail")]
@@ -84,7 +84,7 @@ pub struct BakeArgs {
     #[arg(long, value_enum)]
     pub(super) silhouette: Option<SilhouetteArg>,
     /// Position welding: `exact`, `off`, or a tolerance relative to the bounding-box diagonal.
-    #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
+    #[arg(long, default_value = "exact", allow_hyphen_values = true, value_parser = super::parse_weld)]
     pub(super) weld: Weld,
     #[command(flatten)]
     pub(super) repair: super::RepairArgs,
@@ -145,6 +145,8 @@ fn bake(mut args: BakeArgs) -> Result<ExitCode, CliError> {
             None => {}
         }
     }
+    let outputs = [("-o", &args.output), ("--glb", &args.glb), ("--obj", &args.obj)];
+    super::check_output_paths(outputs.map(|(flag, path)| (flag, path.as_deref())))?;
     if let Some(exit) = super::scene::bake(&args)? {
         return Ok(exit);
     }
@@ -424,21 +426,13 @@ pub(super) fn bake_lights(
 /// A bar over lights on a terminal, unless quiet, and only for bakes long enough to watch: more
 /// than 8 lights, or more than about half a second by a rough cost model.
 fn progress_bar(args: &BakeArgs, triangles: usize, lights: usize) -> Option<ProgressBar> {
-    if args.quiet || !std::io::stderr().is_terminal() {
-        return None;
-    }
     // About 20 ns per triangle per light on one core, from the volume bench's order of magnitude.
     let expected =
         Duration::from_secs_f64(triangles as f64 * lights as f64 * 20e-9 / rayon::current_num_threads().max(1) as f64);
     if lights <= 8 && expected < Duration::from_millis(500) {
         return None;
     }
-    let bar = ProgressBar::with_draw_target(Some(lights as u64), ProgressDrawTarget::stderr());
-    if let Ok(style) = ProgressStyle::with_template("baking {bar:40} {pos}/{len} lights, {elapsed} elapsed, ETA {eta}")
-    {
-        bar.set_style(style);
-    }
-    Some(bar)
+    super::progress_bar(args.quiet, lights as u64, "baking {bar:40} {pos}/{len} lights, {elapsed} elapsed, ETA {eta}")
 }
 
 fn describe_light(light: &Light) -> String {

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
 use glam::{Vec3, Vec4};
+use indicatif::ProgressBar;
 use serde_json::json;
 use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions, VolumeScratch};
@@ -69,17 +70,20 @@ pub struct CompareArgs {
     /// from the bounds).
     #[arg(long, value_parser = parse_camera)]
     camera: Option<CameraArg>,
-    #[arg(long, default_value = "512x384", value_parser = parse_size)]
+    #[arg(long, default_value = "512x384", allow_hyphen_values = true, value_parser = parse_size)]
     size: (u32, u32),
     /// Shadow-map resolutions, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "512,1024,2048,4096,8192", value_parser = parse_resolution)]
+    #[arg(long, value_delimiter = ',', default_value = "512,1024,2048,4096,8192", allow_hyphen_values = true, value_parser = parse_resolution)]
     resolutions: Vec<u32>,
     #[arg(long)]
     json: bool,
     /// Write time against error as an SVG plot (log scales), one panel per scene.
     #[arg(long)]
     plot: Option<PathBuf>,
-    #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
+    /// No progress bar (it is drawn only when stderr is a terminal, and never on stdout).
+    #[arg(long, short = 'q')]
+    quiet: bool,
+    #[arg(long, default_value = "exact", allow_hyphen_values = true, value_parser = super::parse_weld)]
     weld: Weld,
 }
 
@@ -92,7 +96,7 @@ struct SceneSetup {
 }
 
 fn camera(eye: Vec3, target: Vec3, fov_degrees: f32) -> Option<CameraArg> {
-    Some(CameraArg { eye, target, up: Vec3::Y, fov_degrees, near: None })
+    Some(CameraArg { eye, target, up: Vec3::Y, fov_degrees: Some(fov_degrees), near: None })
 }
 
 fn builtin(scene: BuiltinScene) -> Result<SceneSetup, CliError> {
@@ -169,6 +173,7 @@ struct Report {
 }
 
 pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
+    super::check_output_paths([("--plot", args.plot.as_deref())])?;
     let setups = match (&args.mesh, args.scene) {
         (Some(path), _) => {
             let mesh = load_and_weld(path, args.weld)?.mesh;
@@ -177,13 +182,13 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
         (None, Some(scene)) => vec![builtin(scene)?],
         (None, None) => BUILTIN_SCENES.into_iter().map(builtin).collect::<Result<_, _>>()?,
     };
+    let progress = super::progress_bar(args.quiet, 0, "compare {bar:30} {pos}/{len} runs, {elapsed} elapsed: {msg}");
     let mut reports = Vec::with_capacity(setups.len());
     for setup in &setups {
-        reports.push(measure(setup, &args)?);
+        reports.push(measure(setup, &args, progress.as_ref())?);
     }
-    if let Some(path) = &args.plot {
-        plot(path, &reports)?;
-    }
+    super::progress_done(progress);
+    // The results first: a plot that cannot be written loses nothing else.
     if args.json {
         let scenes: Vec<_> = reports.iter().map(report_json).collect();
         match scenes.as_slice() {
@@ -194,6 +199,9 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
         for report in &reports {
             print_table(report, &args);
         }
+    }
+    if let Some(path) = &args.plot {
+        plot(path, &reports)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -256,7 +264,9 @@ fn print_table(report: &Report, args: &CompareArgs) {
 }
 
 /// Every method on one scene.
-fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
+fn measure(setup: &SceneSetup, args: &CompareArgs, progress: Option<&ProgressBar>) -> Result<Report, CliError> {
+    let step = |what: &str| super::progress_step(progress, format!("{}: {what}", setup.name));
+    step("tracing the truth");
     let caster = ShadowCaster::new(&setup.mesh);
     let bounds = setup.mesh.bounds();
     let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", setup.name));
@@ -281,12 +291,20 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
     };
     let truth = shadow_truth(&rays, &params).map_err(|e| in_file(&e))?;
     let mut rows = Vec::new();
+    // Truth, three volume rows, the planar row, the bias candidates, and the shadow-map rows.
+    let map_kinds = if light.is_directional() { 2 } else { 1 };
+    let steps = 5 + SLOPE_CANDIDATES.len() + map_kinds * args.resolutions.len() * 2;
+    if let Some(bar) = progress {
+        bar.inc_length(steps as u64);
+        bar.inc(1);
+    }
 
     // Shadow volumes: error from one verified run, time of depth pass + build + stencil pass.
     let auto = choose_method(&caster, Some(&ground), &light, &view).map_err(|e| in_file(&e))?;
     let mut fb = Framebuffer::new(width, height)?;
     let (mut volume, mut scratch) = (VolumeBuffers::new(), VolumeScratch::new());
     for (name, method) in [("volume z-pass", Method::ZPass), ("volume z-fail", Method::ZFail), ("volume auto", auto)] {
+        step(name);
         let outcome = verify_with(&caster, Some(&ground), &light, &view, method, &VolumeOptions::default())
             .map_err(|e| in_file(&e))?;
         let caps = if method == Method::ZPass { Caps::ZPass } else { Caps::ZFail };
@@ -300,7 +318,9 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
         let memory = size_of_val(volume.vertices()) + size_of_val(volume.indices()) + (width * height * 5) as usize;
         let name = if name == "volume auto" { format!("volume auto ({method:?})") } else { name.to_string() };
         rows.push(Row { method: name, resolution: None, pcf: false, time, figures: outcome.figures, memory });
+        super::progress_inc(progress);
     }
+    step("planar projected");
 
     // Planar projected shadows on the ground plane, through the stencil; the caster's faces
     // turned from the light count as shadowed, as for the volumes.
@@ -319,6 +339,7 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
     let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask).map_err(|e| in_file(&e))?;
     let memory = (width * height * 5) as usize;
     rows.push(Row { method: "planar projected".into(), resolution: None, pcf: false, time, figures, memory });
+    super::progress_inc(progress);
 
     // Shadow maps: one map object and camera buffer, reused by every row.
     let mut map = ShadowMap::new();
@@ -356,11 +377,13 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
     // The bias, tuned once for the scene: the fewest mismatches at 1024² without PCF.
     let mut best = (usize::MAX, Bias::default());
     for slope in SLOPE_CANDIDATES {
+        step(&format!("shadow-map bias, slope {slope}"));
         let bias = Bias { constant: 1.0, slope };
         let (_, f) = measure(&mut map, false, 1024, &Filter { bias, pcf: Pcf::Off }, false)?;
         if f.false_shadow + f.leak < best.0 {
             best = (f.false_shadow + f.leak, bias);
         }
+        super::progress_inc(progress);
     }
     let bias = best.1;
     let kinds: &[(bool, &str)] = if light.is_directional() {
@@ -371,6 +394,8 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
     for &(cascaded, name) in kinds {
         for &resolution in &args.resolutions {
             for pcf in [Pcf::Off, Pcf::Box3] {
+                let filter = if pcf == Pcf::Off { "" } else { " + PCF" };
+                step(&format!("{name} {resolution}²{filter}"));
                 // A fresh map per row, so its memory is that of this resolution alone.
                 map = ShadowMap::new();
                 let (time, figures) = measure(&mut map, cascaded, resolution, &Filter { bias, pcf }, true)?;
@@ -378,6 +403,7 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
                 let memory = map.memory_bytes() + (width * height * 9) as usize;
                 let method = format!("{name} ({:?})", map.layout()).to_lowercase();
                 rows.push(Row { method, resolution: Some(resolution), pcf: pcf != Pcf::Off, time, figures, memory });
+                super::progress_inc(progress);
             }
         }
     }

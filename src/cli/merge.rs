@@ -33,6 +33,7 @@ fn key(mesh_hash: u64, light: &Light, options: BakeOptions) -> (u64, [u32; 4], O
 }
 
 pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
+    super::check_output_path("merge OUT", &args.output)?;
     let files: Vec<SvolFile> = args
         .inputs
         .iter()

@@ -27,7 +27,7 @@ mod scene;
 mod verify;
 
 use std::fmt;
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::Path;
 use std::process::ExitCode;
 use std::sync::Mutex;
@@ -37,7 +37,7 @@ use clap::{Parser, Subcommand};
 use glam::Vec3;
 use shadow_volume::Light;
 use shadow_volume::mesh::repair::{RepairOptions, RepairReport, repair};
-use shadow_volume::mesh::weld::{Weld, weld};
+use shadow_volume::mesh::weld::{Weld, WeldError, weld};
 use shadow_volume::mesh::{Bounds, Mesh, load_path};
 use shadow_volume::verify::compare::{ProjectionKind, View};
 use shadow_volume::verify::run::{VerifyError, bounds_radius, default_camera, default_ground_y, ground_quad};
@@ -133,6 +133,15 @@ pub fn parse_vec3(text: &str) -> Result<Vec3, String> {
     Ok(Vec3::new(number(x)?, number(y)?, number(z)?))
 }
 
+/// `--weld`: `off`, `exact` or a relative tolerance; a negative or non-finite tolerance is
+/// named as such.
+pub fn parse_weld(text: &str) -> Result<Weld, String> {
+    match text.trim().parse::<f32>() {
+        Ok(eps) if !(eps.is_finite() && eps >= 0.0) => Err(WeldError::InvalidTolerance { eps }.to_string()),
+        _ => text.parse::<Weld>().map_err(|e| e.to_string()),
+    }
+}
+
 /// A mesh loaded and welded (and repaired, if asked), with what it took.
 pub struct LoadedMesh {
     pub mesh: Mesh,
@@ -213,7 +222,7 @@ impl Camera {
     pub fn resolve(camera: Option<&verify::CameraArg>, bounds: &Bounds) -> Result<Camera, CliError> {
         let radius = bounds_radius(bounds) as f32;
         let (eye, target, up, fov_degrees, near) = match camera {
-            Some(c) => (c.eye, c.target, c.up, c.fov_degrees, c.near.unwrap_or(radius * 0.05)),
+            Some(c) => (c.eye, c.target, c.up, c.fov_degrees.unwrap_or(45.0), c.near.unwrap_or(radius * 0.05)),
             None => {
                 let (eye, target) = default_camera(bounds);
                 (eye, target, Vec3::Y, 45.0, radius * 0.05)
@@ -256,6 +265,81 @@ impl Camera {
     pub fn ground(&self, bounds: &Bounds) -> Result<(Mesh, f32), VerifyError> {
         let y = default_ground_y(bounds);
         Ok((ground_quad(bounds.center(), self.radius * 60.0, y)?, y))
+    }
+}
+
+/// Refuses an output path that cannot be written, before the work that fills it: `path` must
+/// not be a directory, and its parent must be an existing directory. Nothing is created.
+/// `flag` names the option in the message.
+pub fn check_output_path(flag: &str, path: &Path) -> Result<(), CliError> {
+    let refuse = |why: &str| Err(CliError(format!("{flag} {}: {why}", path.display())));
+    if path.as_os_str().is_empty() {
+        return refuse("the path is empty");
+    }
+    if path.is_dir() {
+        return refuse("is a directory; give a file name");
+    }
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match std::fs::metadata(parent) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => refuse(&format!("{} is not a directory", parent.display())),
+        Err(e) => refuse(&format!("cannot write there: directory {}: {e}", parent.display())),
+    }
+}
+
+/// [`check_output_path`] for each `(flag, path)` given.
+pub fn check_output_paths<'a>(paths: impl IntoIterator<Item = (&'a str, Option<&'a Path>)>) -> Result<(), CliError> {
+    paths
+        .into_iter()
+        .filter_map(|(flag, path)| path.map(|p| (flag, p)))
+        .try_for_each(|(flag, p)| check_output_path(flag, p))
+}
+
+/// The progress bar every long command shows on stderr: `len` steps drawn with `template`
+/// (indicatif's syntax; `{msg}` says what runs), or `None` under `--quiet` or when stderr is not
+/// a terminal, so that pipes, logs and `--json` output never hold bar bytes.
+pub fn progress_bar(quiet: bool, len: u64, template: &str) -> Option<indicatif::ProgressBar> {
+    if quiet || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::with_draw_target(Some(len), indicatif::ProgressDrawTarget::stderr());
+    if let Ok(style) = indicatif::ProgressStyle::with_template(template) {
+        bar.set_style(style);
+    }
+    // Redrawn while one long step runs, so the elapsed time moves.
+    bar.enable_steady_tick(Duration::from_millis(200));
+    Some(bar)
+}
+
+/// Says what the bar's current step is.
+pub fn progress_step(bar: Option<&indicatif::ProgressBar>, message: impl Into<std::borrow::Cow<'static, str>>) {
+    if let Some(bar) = bar {
+        bar.set_message(message);
+    }
+}
+
+/// Runs `print` with the bar hidden, so that lines printed while it runs do not tear it.
+pub fn outside_bar<R>(bar: Option<&indicatif::ProgressBar>, print: impl FnOnce() -> R) -> R {
+    match bar {
+        Some(bar) => bar.suspend(print),
+        None => print(),
+    }
+}
+
+/// Counts a finished step.
+pub fn progress_inc(bar: Option<&indicatif::ProgressBar>) {
+    if let Some(bar) = bar {
+        bar.inc(1);
+    }
+}
+
+/// Clears the bar, so that what follows on stderr (and a terminal's stdout) starts clean.
+pub fn progress_done(bar: Option<indicatif::ProgressBar>) {
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
     }
 }
 
@@ -345,7 +429,7 @@ mod tests {
             eye: Vec3::new(0.5, 5.0, 0.5),
             target: Vec3::splat(0.5),
             up,
-            fov_degrees: 45.0,
+            fov_degrees: None,
             near: None,
         };
         let camera = Camera::resolve(Some(&arg(Vec3::NEG_Y)), &bounds).unwrap();

@@ -25,7 +25,7 @@ pub struct RepairCommandArgs {
     #[arg(short = 'o', long = "output", value_name = "OUT.obj|OUT.glb")]
     output: PathBuf,
     /// Position welding: `exact`, `off`, or a tolerance relative to the bounding-box diagonal.
-    #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
+    #[arg(long, default_value = "exact", allow_hyphen_values = true, value_parser = super::parse_weld)]
     weld: Weld,
     #[command(flatten)]
     steps: RepairArgs,

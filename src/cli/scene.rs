@@ -12,16 +12,20 @@ use std::time::Instant;
 
 use glam::{Affine3A, Vec3};
 use serde_json::{Value, json};
-use shadow_volume::Casting;
 use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, SvolWriter, mesh_hash};
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::Bounds;
-use shadow_volume::mesh::gltf::{GltfLight, GltfLightKind, GltfProjection, GltfScene, load_gltf_scene};
+use shadow_volume::mesh::MeshError;
+use shadow_volume::mesh::gltf::{
+    GltfLight, GltfLightKind, GltfProjection, GltfScene, SceneBudget, load_gltf_scene_within,
+};
 use shadow_volume::mesh::weld::{Weld, weld};
 use shadow_volume::scene::verify::{SceneCheck, SceneRender};
 use shadow_volume::scene::{CasterId, FramePlan, InstanceId, LightId, Scene, SceneError, SceneLight, Skips};
+use shadow_volume::topology::MeshDiagnostics;
 use shadow_volume::verify::compare::{Figures, ProjectionKind, View};
 use shadow_volume::verify::run::{bounds_radius, ground_quad};
+use shadow_volume::{Casting, CastingRule};
 
 use super::bake::{BakeArgs, bake_lights, caps_option, extrusion_for, far_cap_option, silhouette_option};
 use super::verify::{
@@ -81,12 +85,35 @@ fn is_gltf(path: &Path) -> bool {
 }
 
 /// The file as a scene, if it is one (see the module docs): `wanted` says a scene-only flag
-/// asked for scene mode.
+/// asked for scene mode. Within the default scene budget.
 fn scene_file(path: &Path, lights_given: bool, wanted: bool) -> Result<Option<GltfScene>, CliError> {
+    scene_file_within(path, lights_given, wanted, SceneBudget::default(), None)
+}
+
+/// [`scene_file`] within `budget`; `flag` is the option that raises it, named in the refusal.
+fn scene_file_within(
+    path: &Path,
+    lights_given: bool,
+    wanted: bool,
+    budget: SceneBudget,
+    flag: Option<&str>,
+) -> Result<Option<GltfScene>, CliError> {
     if lights_given || !is_gltf(path) {
         return Ok(None);
     }
-    let gltf = load_gltf_scene(path)?;
+    let gltf = match load_gltf_scene_within(path, budget) {
+        Ok(gltf) => gltf,
+        Err(e @ MeshError::SceneOverBudget { .. }) => {
+            // Over the scene budget, but perhaps no scene: a file without lights (and no scene
+            // flag) is one mesh, which the mesh intake bounds on its own.
+            if !wanted && load_gltf_scene_within(path, SceneBudget::UNLIMITED)?.lights.is_empty() {
+                return Ok(None);
+            }
+            let raise = flag.map(|f| format!("; raise it with {f} N")).unwrap_or_default();
+            return Err(CliError(format!("{}{raise}", CliError::from(e))));
+        }
+        Err(e) => return Err(e.into()),
+    };
     Ok((wanted || !gltf.lights.is_empty()).then_some(gltf))
 }
 
@@ -97,9 +124,63 @@ struct LoadedScene {
     scene: Scene,
     /// Of every instance, in world space.
     bounds: Bounds,
+    /// Per caster (glTF mesh), how it was welded and how it casts.
+    casters: Vec<CasterReport>,
 }
 
-fn load_scene(path: &Path, gltf: GltfScene, mode: Weld, options: VolumeOptions) -> Result<LoadedScene, CliError> {
+/// One scene caster as the reports describe it.
+struct CasterReport {
+    /// The glTF mesh's index in the file.
+    mesh: usize,
+    instances: usize,
+    vertices_before_weld: usize,
+    vertices: usize,
+    triangles: usize,
+    boundary_edges: usize,
+    non_manifold_edges: usize,
+    inconsistent_edges: usize,
+    closed: bool,
+    /// The rule its volumes use: `Casting::Auto` casts an open mesh two-sided.
+    casting: CastingRule,
+}
+
+impl CasterReport {
+    fn json(&self) -> Value {
+        json!({
+            "mesh": self.mesh,
+            "instances": self.instances,
+            "vertices_before_weld": self.vertices_before_weld,
+            "vertices": self.vertices,
+            "triangles": self.triangles,
+            "closed": self.closed,
+            "boundary_edges": self.boundary_edges,
+            "non_manifold_edges": self.non_manifold_edges,
+            "inconsistent_edges": self.inconsistent_edges,
+            "casting": format!("{:?}", self.casting),
+        })
+    }
+}
+
+/// How a scene mesh is welded, in its own space, for `--weld mode`. `exact` there would keep
+/// corners apart that every placement rounds together (0 and 6e-17 both land on 5.0 under a
+/// translation by 5, so the flattened mesh welds them), so it merges corners within a few f32
+/// steps of the mesh's size: `Tolerance(f32::EPSILON)`, relative to its bounding-box diagonal.
+fn scene_weld(mode: Weld) -> Weld {
+    match mode {
+        Weld::Exact => Weld::Tolerance(f32::EPSILON),
+        other => other,
+    }
+}
+
+/// Builds the scene stage from `gltf`, welding each mesh with [`scene_weld`]; unless `quiet`,
+/// warns on stderr about each open caster that will cast two-sided.
+fn load_scene(
+    path: &Path,
+    gltf: GltfScene,
+    mode: Weld,
+    options: VolumeOptions,
+    quiet: bool,
+) -> Result<LoadedScene, CliError> {
     let in_file = |what: String, e: &dyn std::fmt::Display| CliError(format!("{}: {what}: {e}", path.display()));
     if gltf.instances.is_empty() {
         return Err(CliError(format!("{}: the scene places no mesh with triangles", path.display())));
@@ -111,9 +192,41 @@ fn load_scene(path: &Path, gltf: GltfScene, mode: Weld, options: VolumeOptions) 
         )));
     }
     let mut scene = Scene::with_options(options);
-    for mesh in &gltf.meshes {
-        let welded = weld(&mesh.mesh, mode).map_err(|e| in_file(format!("mesh {}", mesh.index), &e))?;
-        scene.add_caster(ShadowCaster::new(&welded.mesh));
+    let mut casters = Vec::with_capacity(gltf.meshes.len());
+    for (slot, mesh) in gltf.meshes.iter().enumerate() {
+        let welded = weld(&mesh.mesh, scene_weld(mode)).map_err(|e| in_file(format!("mesh {}", mesh.index), &e))?;
+        let caster = ShadowCaster::new(&welded.mesh);
+        let d = MeshDiagnostics::compute(
+            caster.mesh(),
+            caster.topology(),
+            mesh.mesh.positions().len(),
+            welded.collapsed_triangles,
+        );
+        let report = CasterReport {
+            mesh: mesh.index,
+            instances: gltf.instances.iter().filter(|i| i.mesh == slot).count(),
+            vertices_before_weld: mesh.mesh.positions().len(),
+            vertices: caster.mesh().positions().len(),
+            triangles: caster.mesh().triangles().len(),
+            boundary_edges: d.boundary_edges,
+            non_manifold_edges: d.non_manifold_edges,
+            inconsistent_edges: d.inconsistent_edges,
+            closed: caster.is_closed(),
+            casting: options.casting.resolve(caster.is_closed()),
+        };
+        if !quiet && !report.closed && options.casting == Casting::Auto {
+            errln!(
+                "warning: {}: mesh {} ({} instances) is not closed ({} boundary, {} non-manifold, {} inconsistent edges); casting two-sided so no shadow is lost",
+                path.display(),
+                report.mesh,
+                report.instances,
+                report.boundary_edges,
+                report.non_manifold_edges,
+                report.inconsistent_edges
+            );
+        }
+        casters.push(report);
+        scene.add_caster(caster);
     }
     let (mut min, mut max) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
     for instance in &gltf.instances {
@@ -128,7 +241,7 @@ fn load_scene(path: &Path, gltf: GltfScene, mode: Weld, options: VolumeOptions) 
             scene_light(light).map_err(|e| in_file(format!("node {} light {}", light.node, light.index), &e))?;
         scene.add_light(scene_light);
     }
-    Ok(LoadedScene { gltf, scene, bounds: Bounds { min, max } })
+    Ok(LoadedScene { gltf, scene, bounds: Bounds { min, max }, casters })
 }
 
 /// A `KHR_lights_punctual` light as a scene light: a spot keeps its outer cone.
@@ -163,38 +276,77 @@ fn projection_kind(arg: ProjectionArg) -> ProjectionKind {
     }
 }
 
+/// The view a scene is verified from, and where its near plane came from.
+struct SceneView {
+    view: View,
+    /// `--camera`, `node N`, or `framed`; `--camera` keeping a file camera's projection says so.
+    source: String,
+    near: f32,
+    /// `--camera`, `node N` (the file camera's `znear`), or `framed` (5% of the radius).
+    near_source: String,
+}
+
 /// The view: `--camera`, else the file's first camera, else framed from the bounds. A glTF
 /// camera without `zfar` is infinite (reverse-Z unless `--projection`); with one, its far
 /// plane is kept with depth clamp (unless `--projection`), so that far caps are not clipped.
-fn scene_view(args: &VerifyArgs, loaded: &LoadedScene) -> Result<(View, String), CliError> {
+/// `--camera` with a perspective file camera moves that camera: its field of view, near and
+/// far planes stay unless `--camera` sets `fov=` or `near=` (or `--far` the far plane).
+fn scene_view(args: &VerifyArgs, loaded: &LoadedScene) -> Result<SceneView, CliError> {
     let size = args.size;
-    let first = loaded.gltf.cameras.first().filter(|_| args.camera.is_none());
-    let Some(camera) = first else {
-        let camera = super::Camera::resolve(args.camera.as_ref(), &loaded.bounds)?;
-        let kind = projection_kind(args.projection.unwrap_or(ProjectionArg::ReverseZ));
-        let source = if args.camera.is_some() { "--camera" } else { "framed" };
-        return Ok((camera.view(kind, args.far, size), source.into()));
-    };
-    let GltfProjection::Perspective { yfov, znear, zfar, .. } = camera.projection else {
-        return Err(CliError(format!(
-            "{}: node {}: orthographic cameras are not supported; give --camera",
-            args.mesh.display(),
-            camera.node
-        )));
-    };
-    let default_kind = if zfar.is_some() { ProjectionArg::DepthClamp } else { ProjectionArg::ReverseZ };
-    let kind = projection_kind(args.projection.unwrap_or(default_kind));
-    let radius = bounds_radius(&loaded.bounds) as f32;
-    let far = args.far.or(zfar).unwrap_or(radius * 1000.0);
     let (w, h) = size;
-    let view = View::look_at(camera.eye, camera.eye + camera.forward, camera.up, yfov, znear, far, kind, w, h);
-    Ok((view, format!("node {}", camera.node)))
+    let radius = bounds_radius(&loaded.bounds) as f32;
+    let file = loaded.gltf.cameras.first();
+    let perspective = file.and_then(|camera| match camera.projection {
+        GltfProjection::Perspective { yfov, znear, zfar, .. } => Some((camera, yfov, znear, zfar)),
+        GltfProjection::Orthographic { .. } => None,
+    });
+    match (args.camera.as_ref(), perspective) {
+        (Some(given), Some((camera, yfov, znear, zfar))) => {
+            let mut moved = super::Camera::resolve(Some(given), &loaded.bounds)?;
+            moved.fov_degrees = given.fov_degrees.unwrap_or(yfov.to_degrees());
+            let node = format!("node {}", camera.node);
+            let near_source = if given.near.is_some() { "--camera".to_string() } else { node.clone() };
+            moved.near = given.near.unwrap_or(znear);
+            let default_kind = if zfar.is_some() { ProjectionArg::DepthClamp } else { ProjectionArg::ReverseZ };
+            let kind = projection_kind(args.projection.unwrap_or(default_kind));
+            let far = args.far.or(zfar).unwrap_or(radius * 1000.0);
+            let view = moved.view(kind, Some(far), size);
+            Ok(SceneView { view, source: format!("--camera ({node}'s projection)"), near: moved.near, near_source })
+        }
+        (given, None) if given.is_some() || file.is_none() => {
+            let camera = super::Camera::resolve(given, &loaded.bounds)?;
+            let kind = projection_kind(args.projection.unwrap_or(ProjectionArg::ReverseZ));
+            let source = if given.is_some() { "--camera" } else { "framed" };
+            let near_source = if given.is_some_and(|c| c.near.is_some()) { "--camera" } else { "framed" };
+            let view = camera.view(kind, args.far, size);
+            Ok(SceneView { view, source: source.into(), near: camera.near, near_source: near_source.into() })
+        }
+        (_, None) => {
+            let node = file.map_or(0, |camera| camera.node);
+            Err(CliError(format!(
+                "{}: node {node}: orthographic cameras are not supported; give --camera",
+                args.mesh.display()
+            )))
+        }
+        (None, Some((camera, yfov, znear, zfar))) => {
+            let default_kind = if zfar.is_some() { ProjectionArg::DepthClamp } else { ProjectionArg::ReverseZ };
+            let kind = projection_kind(args.projection.unwrap_or(default_kind));
+            let far = args.far.or(zfar).unwrap_or(radius * 1000.0);
+            let target = camera.eye + camera.forward;
+            let view = View::look_at(camera.eye, target, camera.up, yfov, znear, far, kind, w, h);
+            let node = format!("node {}", camera.node);
+            Ok(SceneView { view, source: node.clone(), near: znear, near_source: node })
+        }
+    }
 }
 
 /// `verify` on a scene, or `None` when the file is not one.
 pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
     let wanted = args.skip.is_some() || args.ground.is_some() || args.reach_out.is_some();
-    let Some(gltf) = scene_file(&args.mesh, !args.light.is_empty(), wanted)? else {
+    let budget = SceneBudget::with_max_instanced_triangles(args.max_scene_triangles);
+    let Some(gltf) =
+        scene_file_within(&args.mesh, !args.light.is_empty(), wanted, budget, Some("--max-scene-triangles"))?
+    else {
         if wanted {
             return Err(CliError(
                 "--skip, --ground and --reach-out verify a glTF scene: give a .gltf or .glb file and no --light".into(),
@@ -212,23 +364,49 @@ pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
     if let Some((_, flag)) = flat_only.iter().find(|(given, _)| *given) {
         return Err(CliError(format!("{}: {flag} does not apply to a glTF scene", args.mesh.display())));
     }
+    // Welding, casters, the truth per light, the frame, the figures per light.
+    let lights = gltf.lights.len() as u64;
+    let progress =
+        super::progress_bar(args.quiet, 3 + lights, "verify {bar:30} {pos}/{len} steps, {elapsed} elapsed: {msg}");
+    let bar = progress.as_ref();
+    super::progress_step(bar, "welding the meshes");
     let casting = if args.two_sided { Casting::TwoSided } else { Casting::Auto };
-    let mut loaded = load_scene(&args.mesh, gltf, args.weld, VolumeOptions { casting, ..VolumeOptions::default() })?;
-    let (view, camera_source) = scene_view(args, &loaded)?;
+    let options = VolumeOptions { casting, ..VolumeOptions::default() };
+    let mut loaded = super::outside_bar(bar, || load_scene(&args.mesh, gltf, args.weld, options, args.quiet))?;
+    super::progress_inc(bar);
+    let camera = scene_view(args, &loaded)?;
+    let view = camera.view;
     let radius = bounds_radius(&loaded.bounds) as f32;
     let ground = args.ground.map(|y| ground_quad(loaded.bounds.center(), radius * 60.0, y)).transpose()?;
     let in_file = |e: &dyn std::fmt::Display| CliError(format!("{}: {e}", args.mesh.display()));
     // Every receiver is known here (the meshes and the ground), so volumes can be clamped to them.
     let receivers = ground.as_ref().map_or(loaded.bounds, |g| g.bounds());
     loaded.scene.set_receiver_bounds(Some(receivers)).map_err(|e| in_file(&e))?;
+    super::progress_step(
+        bar,
+        format!("depth and ray-traced truth of {} instances, {lights} lights", loaded.scene.instance_count()),
+    );
     let mut check = SceneCheck::new(&loaded.scene, ground.as_ref(), &view).map_err(|e| in_file(&e))?;
+    super::progress_inc(bar);
     let skips = args.skip.unwrap_or(Skips::ALL);
+    super::progress_step(bar, "planning and drawing the frame");
     let render = check.render(&loaded.scene, skips, &mut FramePlan::new()).map_err(|e| in_file(&e))?;
-    let figures: Vec<Figures> = (0..render.lights.len())
-        .map(|light| check.figures(light, &render.lights[light].mask))
-        .collect::<Result<_, _>>()
-        .map_err(|e| in_file(&e))?;
+    super::progress_inc(bar);
+    let mut figures = Vec::with_capacity(render.lights.len());
+    for (light, drawn) in render.lights.iter().enumerate() {
+        super::progress_step(bar, format!("figures of light {light}"));
+        figures.push(check.figures(light, &drawn.mask).map_err(|e| in_file(&e))?);
+        super::progress_inc(bar);
+    }
+    super::progress_done(progress);
 
+    // The results first, so that a failed write does not swallow them.
+    if args.json {
+        let value = scene_json(&loaded, &camera, args, skips, &render, &figures);
+        outln!("{value}");
+    } else {
+        print_scene(&args.mesh, &loaded, &camera, skips, &render, &figures);
+    }
     let (width, height) = args.size;
     if let Some(path) = &args.stencil_out {
         write_output(path, |out| {
@@ -251,12 +429,6 @@ pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
             let rgb = render_rgb(&check, index, &light.mask, &loaded.scene, width, height);
             write_png(&per_light_path(path, index, render.lights.len()), &rgb, width, height)?;
         }
-    }
-    if args.json {
-        let value = scene_json(&loaded, &view, &camera_source, args, skips, &render, &figures);
-        outln!("{value}");
-    } else {
-        print_scene(&args.mesh, &loaded, skips, &render, &figures);
     }
     let mut exit = ExitCode::SUCCESS;
     for (light, f) in figures.iter().enumerate() {
@@ -285,8 +457,7 @@ fn total_figures(figures: &[Figures]) -> Figures {
 
 fn scene_json(
     loaded: &LoadedScene,
-    view: &View,
-    camera_source: &str,
+    camera: &SceneView,
     args: &VerifyArgs,
     skips: Skips,
     render: &SceneRender,
@@ -327,11 +498,15 @@ fn scene_json(
         })
         .collect();
     let volume_pass = render.lights.iter().map(|l| l.timings.volume_pass).sum();
+    let view = &camera.view;
     json!({
         "scene": args.mesh.display().to_string(),
         "meshes": loaded.scene.caster_count(),
+        "casters": loaded.casters.iter().map(CasterReport::json).collect::<Vec<_>>(),
         "instances": total,
-        "camera": camera_source,
+        "camera": camera.source,
+        "near": camera.near,
+        "near_source": camera.near_source,
         "view": view.view.to_cols_array(),
         "projection": view.projection.to_cols_array(),
         "projection_kind": format!("{:?}", view.kind),
@@ -349,14 +524,25 @@ fn scene_json(
     })
 }
 
-fn print_scene(path: &Path, loaded: &LoadedScene, skips: Skips, render: &SceneRender, figures: &[Figures]) {
+fn print_scene(
+    path: &Path,
+    loaded: &LoadedScene,
+    camera: &SceneView,
+    skips: Skips,
+    render: &SceneRender,
+    figures: &[Figures],
+) {
     let total = loaded.scene.instance_count();
+    let two_sided = loaded.casters.iter().filter(|c| c.casting == CastingRule::TwoSided).count();
     outln!(
-        "{}: {} meshes, {} instances, {} lights; --skip {}: {} volume fragments, plan {:.1} ms, frame {:.1} ms",
+        "{}: {} meshes ({two_sided} two-sided), {} instances, {} lights; camera {}, near plane {} ({}); --skip {}: {} volume fragments, plan {:.1} ms, frame {:.1} ms",
         path.display(),
         loaded.scene.caster_count(),
         total,
         render.lights.len(),
+        camera.source,
+        camera.near,
+        camera.near_source,
         skips_name(skips),
         render.volume_fragments(),
         milliseconds(render.plan_time),
@@ -439,7 +625,7 @@ pub fn bake(args: &BakeArgs) -> Result<Option<ExitCode>, CliError> {
         ..VolumeOptions::default()
     };
     let start = Instant::now();
-    let loaded = load_scene(&args.mesh, gltf, args.weld, options)?;
+    let loaded = load_scene(&args.mesh, gltf, args.weld, options, args.quiet)?;
     let prepare = start.elapsed();
     let scene = &loaded.scene;
     let light_count = scene.light_count();
@@ -487,6 +673,7 @@ pub fn bake(args: &BakeArgs) -> Result<Option<ExitCode>, CliError> {
             "entries": [i * light_count, (i + 1) * light_count],
             "world": glam::Mat4::from(transform).to_cols_array(),
             "mirrored": transform.matrix3.determinant() < 0.0,
+            "casting": format!("{:?}", loaded.casters[caster_id.0 as usize].casting),
             "side_triangles": triangles.0,
             "cap_triangles": triangles.1,
         }));
@@ -505,6 +692,7 @@ pub fn bake(args: &BakeArgs) -> Result<Option<ExitCode>, CliError> {
         let value = json!({
             "scene": args.mesh.display().to_string(),
             "meshes": scene.caster_count(),
+            "casters": loaded.casters.iter().map(CasterReport::json).collect::<Vec<_>>(),
             "instances": instances_json,
             "lights": lights,
             "entries": entries,

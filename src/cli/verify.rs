@@ -43,12 +43,14 @@ pub struct CameraArg {
     pub(super) eye: Vec3,
     pub(super) target: Vec3,
     pub(super) up: Vec3,
-    pub(super) fov_degrees: f32,
+    /// `None`: not given (45°, or a scene camera's own).
+    pub(super) fov_degrees: Option<f32>,
+    /// `None`: not given (5% of the radius, or a scene camera's own).
     pub(super) near: Option<f32>,
 }
 
 pub(super) fn parse_camera(text: &str) -> Result<CameraArg, String> {
-    let mut camera = CameraArg { eye: Vec3::NAN, target: Vec3::NAN, up: Vec3::Y, fov_degrees: 45.0, near: None };
+    let mut camera = CameraArg { eye: Vec3::NAN, target: Vec3::NAN, up: Vec3::Y, fov_degrees: None, near: None };
     // Values are comma-separated too, so split at the known keys.
     let mut rest = text;
     while !rest.is_empty() {
@@ -63,7 +65,7 @@ pub(super) fn parse_camera(text: &str) -> Result<CameraArg, String> {
             "eye" => camera.eye = parse_vec3(value)?,
             "target" => camera.target = parse_vec3(value)?,
             "up" => camera.up = parse_vec3(value)?,
-            "fov" => camera.fov_degrees = value.parse().map_err(|_| format!("fov {value:?} is not a number"))?,
+            "fov" => camera.fov_degrees = Some(value.parse().map_err(|_| format!("fov {value:?} is not a number"))?),
             "near" => camera.near = Some(value.parse().map_err(|_| format!("near {value:?} is not a number"))?),
             other => return Err(format!("camera {text:?}: unknown key {other:?}")),
         }
@@ -72,7 +74,7 @@ pub(super) fn parse_camera(text: &str) -> Result<CameraArg, String> {
     if !camera.eye.is_finite() || !camera.target.is_finite() {
         return Err(format!("camera {text:?}: eye and target are required"));
     }
-    if !(camera.fov_degrees > 0.0 && camera.fov_degrees < 180.0)
+    if camera.fov_degrees.is_some_and(|f| !(f > 0.0 && f < 180.0))
         || camera.near.is_some_and(|n| !(n > 0.0 && n.is_finite()))
     {
         return Err(format!("camera {text:?}: fov must be in (0, 180) degrees and near positive"));
@@ -87,6 +89,16 @@ fn parse_finite(text: &str) -> Result<f32, String> {
     }
 }
 
+/// A count: a whole number >= 0.
+pub(super) fn parse_count(text: &str) -> Result<usize, String> {
+    text.trim().parse().map_err(|_| format!("{text:?} is not a count (a whole number >= 0)"))
+}
+
+/// A count that may exceed `usize` on small targets.
+fn parse_count_u64(text: &str) -> Result<u64, String> {
+    text.trim().parse().map_err(|_| format!("{text:?} is not a count (a whole number >= 0)"))
+}
+
 fn parse_positive(text: &str) -> Result<f32, String> {
     match text.parse::<f32>() {
         Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
@@ -96,8 +108,13 @@ fn parse_positive(text: &str) -> Result<f32, String> {
 
 pub(super) fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text.split_once(['x', 'X']).ok_or_else(|| format!("size {text:?}: expected WxH"))?;
-    let (w, h): (u32, u32) =
-        (w.parse().map_err(|_| format!("bad width {w:?}"))?, h.parse().map_err(|_| format!("bad height {h:?}"))?);
+    let side = |value: &str, name: &str| -> Result<u32, String> {
+        value
+            .trim()
+            .parse()
+            .map_err(|_| format!("size {text:?}: the {name} {value:?} is not a whole number of pixels >= 1"))
+    };
+    let (w, h) = (side(w, "width")?, side(h, "height")?);
     // The framebuffer's limits, checked here so that the message names the flag.
     if w == 0 || h == 0 || w > MAX_DIMENSION || h > MAX_DIMENSION || u64::from(w) * u64::from(h) > MAX_PIXELS {
         return Err(format!(
@@ -123,7 +140,7 @@ pub struct VerifyArgs {
     /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds).
     #[arg(long, value_parser = parse_camera)]
     pub(super) camera: Option<CameraArg>,
-    #[arg(long, default_value = "512x384", value_parser = parse_size)]
+    #[arg(long, default_value = "512x384", allow_hyphen_values = true, value_parser = parse_size)]
     pub(super) size: (u32, u32),
     /// `auto` takes z-pass only when no near-plane point can be in a shadow volume (the eye and
     /// near-plane corners see the light, and no caster triangle touches the hull of the near
@@ -134,10 +151,10 @@ pub struct VerifyArgs {
     #[arg(long, value_enum)]
     pub(super) projection: Option<ProjectionArg>,
     /// Far-plane distance of the finite projections (default: 1000 × the mesh radius).
-    #[arg(long, value_parser = parse_positive)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_positive)]
     pub(super) far: Option<f32>,
     /// Give the (point) light this range.
-    #[arg(long, value_parser = parse_positive)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_positive)]
     pub(super) range: Option<f32>,
     /// Extrude volumes to `FINITE_REACH` × the light's range (w = 1) instead of infinity: the
     /// lecture's attenuated-light remedy for the far plane. Needs `--range`.
@@ -166,15 +183,24 @@ pub struct VerifyArgs {
     #[arg(long, value_parser = super::scene::parse_skips, value_name = "all|none|LIST")]
     pub(super) skip: Option<shadow_volume::scene::Skips>,
     /// Scene: add a ground quad at height Y under the scene (none by default).
-    #[arg(long, value_name = "Y", allow_negative_numbers = true, value_parser = parse_finite)]
+    #[arg(long, value_name = "Y", allow_hyphen_values = true, value_parser = parse_finite)]
     pub(super) ground: Option<f32>,
     #[arg(long)]
     pub(super) json: bool,
+    /// No progress bar (it is drawn only when stderr is a terminal, and never on stdout).
+    #[arg(long, short = 'q')]
+    pub(super) quiet: bool,
     /// Exit 1 when proven gross mismatches exceed N, or when the refinement budget ran out
     /// before it could show that they do not.
-    #[arg(long)]
+    #[arg(long, value_name = "N", allow_hyphen_values = true, value_parser = parse_count)]
     pub(super) max_gross: Option<usize>,
-    #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
+    /// Scene: refuse a scene whose instances place more triangles than N in all (each mesh
+    /// counted once per node that places it), before it is planned or verified.
+    #[arg(long, value_name = "N", default_value_t = shadow_volume::mesh::gltf::MAX_SCENE_TRIANGLES, allow_hyphen_values = true, value_parser = parse_count_u64)]
+    pub(super) max_scene_triangles: u64,
+    /// Position welding: `exact`, `off`, or a tolerance relative to the bounding-box diagonal
+    /// (glTF scenes weld each mesh the same way).
+    #[arg(long, default_value = "exact", allow_hyphen_values = true, value_parser = super::parse_weld)]
     pub(super) weld: Weld,
     #[command(flatten)]
     pub(super) repair: super::RepairArgs,
@@ -200,6 +226,11 @@ pub(super) fn per_light_path(path: &Path, index: usize, count: usize) -> PathBuf
 }
 
 pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
+    super::check_output_paths([
+        ("--png", args.png.as_deref()),
+        ("--stencil-out", args.stencil_out.as_deref()),
+        ("--reach-out", args.reach_out.as_deref()),
+    ])?;
     if let Some(exit) = super::scene::verify(&args)? {
         return Ok(exit);
     }
@@ -238,6 +269,9 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         ..VolumeOptions::default()
     };
     let mut exit = ExitCode::SUCCESS;
+    // A bar only when there are enough lights to take a while.
+    let template = "verify {bar:30} {pos}/{len} lights, {elapsed} elapsed, ETA {eta}";
+    let progress = if lights.len() > 2 { super::progress_bar(args.quiet, lights.len() as u64, template) } else { None };
     for (index, light) in lights.iter().enumerate() {
         let method = match args.method {
             MethodArg::Zpass => Method::ZPass,
@@ -245,13 +279,6 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             MethodArg::Auto => choose_method(&caster, ground.as_ref(), light, &view).map_err(|e| in_file(&e))?,
         };
         let outcome = verify_with(&caster, ground.as_ref(), light, &view, method, &options).map_err(|e| in_file(&e))?;
-        if let Some(path) = &args.stencil_out {
-            write_output(&per_light_path(path, index, lights.len()), |out| out.write_all(&outcome.stencil))?;
-        }
-        if let Some(path) = &args.png {
-            let rgb = render_rgb(&outcome, width, height, light, caster.mesh().triangles().len(), radius * 0.5);
-            write_png(&per_light_path(path, index, lights.len()), &rgb, width, height)?;
-        }
         let f = outcome.figures;
         if args.json {
             let value = json!({
@@ -260,6 +287,7 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
                 "light": light.homogeneous().to_array(),
                 "light_range": light.range(),
                 "size": [width, height],
+                "near": camera.near,
                 "ground": ground_y.map(|y| json!({"y": y})),
                 "method": if method == Method::ZPass { "zpass" } else { "zfail" },
                 "method_requested": flag_value(args.method),
@@ -274,15 +302,27 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
                     "refine": milliseconds(outcome.timings.refine),
                 },
             });
-            outln!("{value}");
+            super::outside_bar(progress.as_ref(), || outln!("{value}"));
         } else {
-            print_figures(&format!("{} light {}", args.mesh.display(), light_arg(light)), method, &outcome);
+            let name = format!("{} light {}", args.mesh.display(), light_arg(light));
+            super::outside_bar(progress.as_ref(), || print_figures(&name, method, &outcome));
         }
+        // After the figures are out, so that a failed write does not swallow them.
+        if let Some(path) = &args.stencil_out {
+            write_output(&per_light_path(path, index, lights.len()), |out| out.write_all(&outcome.stencil))?;
+        }
+        if let Some(path) = &args.png {
+            let rgb = render_rgb(&outcome, width, height, light, caster.mesh().triangles().len(), radius * 0.5);
+            write_png(&per_light_path(path, index, lights.len()), &rgb, width, height)?;
+        }
+        super::progress_inc(progress.as_ref());
         let name = || format!("{} light {}", args.mesh.display(), light_arg(light));
-        if args.max_gross.is_some_and(|limit| exceeds_max_gross(&f, limit, name)) {
+        let exceeds = |limit| super::outside_bar(progress.as_ref(), || exceeds_max_gross(&f, limit, name));
+        if args.max_gross.is_some_and(exceeds) {
             exit = ExitCode::from(1);
         }
     }
+    super::progress_done(progress);
     Ok(exit)
 }
 

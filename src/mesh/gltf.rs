@@ -34,6 +34,12 @@
 //! The input is the file's real size plus the external buffer files it uses (each counted and
 //! loaded once, at most its declared length, and together at most [`MAX_DECODED_BYTES`]).
 //! Memory therefore stays within a small multiple of the mesh the file really describes.
+//!
+//! A scene read by [`parse_gltf_scene`] decodes each mesh once, but what is done with it
+//! (planning, baking, verifying) works on every instance, so it is bounded too: a scene whose
+//! instances place more than [`MAX_SCENE_TRIANGLES`] triangles in all (or the [`SceneBudget`]
+//! given to [`parse_gltf_scene_within`]) gets [`MeshError::SceneOverBudget`] once its JSON is
+//! read, before any buffer is.
 //! Elements are named by index (`"node 3 mesh 0 primitive 1"`): the `gltf` crate's `names`
 //! feature is off in this build.
 
@@ -50,7 +56,7 @@ use super::{Mesh, MeshError};
 mod scene;
 pub use scene::{
     GltfCamera, GltfInstance, GltfLight, GltfLightKind, GltfMesh, GltfProjection, GltfScene, load_gltf_scene,
-    parse_gltf_scene,
+    load_gltf_scene_within, parse_gltf_scene, parse_gltf_scene_within,
 };
 
 /// Reads a `.gltf` or `.glb` file; external buffers are resolved next to it.
@@ -115,8 +121,9 @@ pub fn parse_gltf(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>)
 pub(super) enum Output {
     /// One mesh holding every instance (counted once per instance).
     Instanced,
-    /// Each glTF mesh once, in its own space (counted once per mesh).
-    PerMesh,
+    /// Each glTF mesh once, in its own space (counted once per mesh), placed by instances whose
+    /// triangles together stay within the scene budget.
+    PerMesh(SceneBudget),
 }
 
 /// A parsed, planned, budget-checked and decoded glTF document: what both intakes share.
@@ -152,6 +159,9 @@ impl Document {
 
         let nodes = collect_nodes(&doc).map_err(malformed)?;
         let plan = Plan::new(&doc, &nodes.instances, path, output)?;
+        if let Output::PerMesh(budget) = output {
+            budget.check(nodes.instances.len(), plan.instanced_triangles, path)?;
+        }
         let mut reader = Reader {
             path,
             base_dir,
@@ -232,6 +242,65 @@ pub const MAX_EXPANSION: u64 = 64;
 /// buffer files one file may load: 4 GiB.
 pub const MAX_DECODED_BYTES: u64 = 4 << 30;
 
+/// The most triangles a glTF scene may place by default: every instance's triangles, a mesh
+/// counted once per node that places it. See [`SceneBudget`].
+pub const MAX_SCENE_TRIANGLES: u64 = 4_000_000;
+
+/// How much instanced geometry [`parse_gltf_scene_within`] accepts.
+///
+/// Reading a scene decodes each mesh once, so a small file can place a mesh thousands of
+/// times at little cost; but planning, baking and verifying the scene work on every instance
+/// (one volume per instance and light, truth traced over every instance in world space), so
+/// their memory and time grow with the triangles placed. A scene placing more than
+/// `max_instanced_triangles` is refused with [`MeshError::SceneOverBudget`] while only its
+/// JSON has been read.
+///
+/// ```
+/// use shadow_volume::mesh::gltf::{MAX_SCENE_TRIANGLES, SceneBudget};
+///
+/// assert_eq!(SceneBudget::default().max_instanced_triangles(), MAX_SCENE_TRIANGLES);
+/// let larger = SceneBudget::with_max_instanced_triangles(50_000_000);
+/// assert_eq!(larger.max_instanced_triangles(), 50_000_000);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SceneBudget {
+    max_instanced_triangles: u64,
+}
+
+impl SceneBudget {
+    /// No limit: every scene the intake budget admits.
+    pub const UNLIMITED: SceneBudget = SceneBudget::with_max_instanced_triangles(u64::MAX);
+
+    /// A budget of `triangles` instanced triangles.
+    pub const fn with_max_instanced_triangles(triangles: u64) -> SceneBudget {
+        SceneBudget { max_instanced_triangles: triangles }
+    }
+
+    /// The most triangles the scene's instances may hold together.
+    pub const fn max_instanced_triangles(self) -> u64 {
+        self.max_instanced_triangles
+    }
+
+    fn check(self, instances: usize, triangles: u64, path: &Path) -> Result<(), MeshError> {
+        if triangles > self.max_instanced_triangles {
+            return Err(MeshError::SceneOverBudget {
+                path: path.to_path_buf(),
+                instances,
+                triangles,
+                budget: self.max_instanced_triangles,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for SceneBudget {
+    /// [`MAX_SCENE_TRIANGLES`].
+    fn default() -> SceneBudget {
+        SceneBudget::with_max_instanced_triangles(MAX_SCENE_TRIANGLES)
+    }
+}
+
 /// What an accessor is decoded as.
 #[derive(Clone, Copy)]
 enum AccessorUse {
@@ -280,6 +349,8 @@ pub(super) struct Plan {
     unbacked_bytes: u64,
     pub(super) output_vertices: usize,
     pub(super) output_triangles: usize,
+    /// Triangles of every instance, each counted once per node that places it.
+    pub(super) instanced_triangles: u64,
 }
 
 impl Plan {
@@ -293,11 +364,13 @@ impl Plan {
             unbacked_bytes: 0,
             output_vertices: 0,
             output_triangles: 0,
+            instanced_triangles: 0,
         };
         let mut seen = vec![false; doc.accessors().len()];
         let (mut vertices, mut triangles) = (0u64, 0u64);
         for inst in instances {
-            if plan.mesh_primitives[inst.mesh].is_none() {
+            let first_placement = plan.mesh_primitives[inst.mesh].is_none();
+            if first_placement {
                 let mesh = doc.meshes().nth(inst.mesh).expect("validated mesh index");
                 let first = plan.primitives.len();
                 for prim in mesh.primitives() {
@@ -326,7 +399,11 @@ impl Plan {
                     plan.primitives.push(planned);
                 }
                 plan.mesh_primitives[inst.mesh] = Some(first..plan.primitives.len());
-            } else if output == Output::PerMesh {
+            }
+            let placed: u64 = plan.primitives_of(inst.mesh).iter().map(|p| p.triangles as u64).sum();
+            plan.instanced_triangles = plan.instanced_triangles.saturating_add(placed);
+            // Per mesh, its own geometry is counted once, when it is first placed.
+            if matches!(output, Output::PerMesh(_)) && !first_placement {
                 continue;
             }
             for prim in plan.primitives_of(inst.mesh) {

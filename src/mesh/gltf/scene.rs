@@ -6,7 +6,7 @@ use std::path::Path;
 
 use glam::{Mat4, Vec3};
 
-use super::{Document, Output};
+use super::{Document, Output, SceneBudget};
 use crate::mesh::{Mesh, MeshError};
 
 /// A glTF scene: meshes in their own space, placed by instances, with lights and cameras in
@@ -113,14 +113,21 @@ impl GltfCamera {
     }
 }
 
-/// Reads a `.gltf` or `.glb` file as a scene; external buffers are resolved next to it.
+/// Reads a `.gltf` or `.glb` file as a scene within the default [`SceneBudget`]; external
+/// buffers are resolved next to it.
 pub fn load_gltf_scene(path: impl AsRef<Path>) -> Result<GltfScene, MeshError> {
+    load_gltf_scene_within(path, SceneBudget::default())
+}
+
+/// [`load_gltf_scene`] within `budget`.
+pub fn load_gltf_scene_within(path: impl AsRef<Path>, budget: SceneBudget) -> Result<GltfScene, MeshError> {
     let path = path.as_ref();
-    parse_gltf_scene(&crate::mesh::load::read_file(path)?, Some(super::buffer_dir(path)), path)
+    parse_gltf_scene_within(&crate::mesh::load::read_file(path)?, Some(super::buffer_dir(path)), path, budget)
 }
 
 /// Parses glTF JSON or GLB bytes as a scene, with the same checks and budget as
-/// [`super::parse_gltf`] (each mesh counted once, not once per instance).
+/// [`super::parse_gltf`] (each mesh counted once, not once per instance), and within the
+/// default [`SceneBudget`] of instanced triangles (see [`parse_gltf_scene_within`]).
 ///
 /// ```
 /// use shadow_volume::mesh::gltf::{GltfLightKind, parse_gltf_scene};
@@ -152,8 +159,43 @@ pub fn load_gltf_scene(path: impl AsRef<Path>) -> Result<GltfScene, MeshError> {
 /// # Ok::<(), shadow_volume::mesh::MeshError>(())
 /// ```
 pub fn parse_gltf_scene(bytes: &[u8], base_dir: Option<&Path>, name: impl AsRef<Path>) -> Result<GltfScene, MeshError> {
+    parse_gltf_scene_within(bytes, base_dir, name, SceneBudget::default())
+}
+
+/// [`parse_gltf_scene`] within `budget`: a scene whose instances hold more triangles than
+/// `budget` allows gets [`MeshError::SceneOverBudget`] before any accessor is read.
+///
+/// ```
+/// use shadow_volume::mesh::MeshError;
+/// use shadow_volume::mesh::gltf::{SceneBudget, parse_gltf_scene_within};
+///
+/// // One triangle placed by three nodes: three instanced triangles.
+/// let json = r#"{
+///   "asset": {"version": "2.0"},
+///   "buffers": [{"byteLength": 36,
+///     "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA"}],
+///   "bufferViews": [{"buffer": 0, "byteLength": 36}],
+///   "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+///     "min": [0, 0, 0], "max": [1, 1, 0]}],
+///   "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+///   "nodes": [{"mesh": 0}, {"mesh": 0}, {"mesh": 0}],
+///   "scenes": [{"nodes": [0, 1, 2]}], "scene": 0
+/// }"#;
+/// let three = SceneBudget::with_max_instanced_triangles(3);
+/// assert_eq!(parse_gltf_scene_within(json.as_bytes(), None, "three.gltf", three)?.instances.len(), 3);
+/// let two = SceneBudget::with_max_instanced_triangles(2);
+/// let error = parse_gltf_scene_within(json.as_bytes(), None, "three.gltf", two).unwrap_err();
+/// assert!(matches!(error, MeshError::SceneOverBudget { instances: 3, triangles: 3, budget: 2, .. }));
+/// # Ok::<(), MeshError>(())
+/// ```
+pub fn parse_gltf_scene_within(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    name: impl AsRef<Path>,
+    budget: SceneBudget,
+) -> Result<GltfScene, MeshError> {
     let path = name.as_ref();
-    let document = Document::decode(bytes, base_dir, path, Output::PerMesh)?;
+    let document = Document::decode(bytes, base_dir, path, Output::PerMesh(budget))?;
     let malformed = |message: String| MeshError::Malformed { path: path.to_path_buf(), message };
 
     // Each placed mesh once, its primitives merged in its own space.
