@@ -179,7 +179,12 @@ fn gltf_parts(spec: &SceneSpec, meshes: &[Mesh], uri: Option<&str>) -> (Value, V
 
 /// Writes `spec` as a GLB: header, JSON chunk (space-padded), BIN chunk (zero-padded).
 fn write_glb(dir: &Path, name: &str, spec: &SceneSpec) -> PathBuf {
-    let (root, mut bin) = gltf_parts(spec, &meshes(), None);
+    write_glb_of(dir, name, spec, &meshes())
+}
+
+/// [`write_glb`] with other meshes than [`meshes`].
+fn write_glb_of(dir: &Path, name: &str, spec: &SceneSpec, meshes: &[Mesh]) -> PathBuf {
+    let (root, mut bin) = gltf_parts(spec, meshes, None);
     let mut text = root.to_string().into_bytes();
     text.resize(text.len().next_multiple_of(4), b' ');
     bin.resize(bin.len().next_multiple_of(4), 0);
@@ -484,4 +489,182 @@ fn bake_writes_one_entry_per_instance_and_light_in_object_space() {
     let flat = dir.path().join("flat.svol");
     ok(&["bake", s(&scene), "--light", "point:0,3,0", "-o", s(&flat)]);
     assert_eq!(SvolFile::open(&flat).unwrap().len(), 1);
+}
+
+/// The file camera's projection in the JSON: `(1 / tan(yfov / 2), near)`, read back from the
+/// projection matrix's y scale and the reported near plane.
+fn projection_of(report: &Value) -> (f64, f64) {
+    (report["projection"][5].as_f64().unwrap(), report["near"].as_f64().unwrap())
+}
+
+#[test]
+fn camera_flag_keeps_the_files_projection_for_what_it_does_not_set() {
+    let dir = tempfile::tempdir().unwrap();
+    // The file camera: yfov 0.9, znear 0.1 (node 9: six mesh nodes, three lights, then it).
+    let scene = write_glb(dir.path(), "scene.glb", &standard());
+    let (moved, _, _) = verify(&scene, &["--camera", "eye=-6,4,5,target=0,0.5,0"]);
+    let (y_scale, near) = projection_of(&moved);
+    assert!((y_scale - 1.0 / 0.45f64.tan()).abs() < 1e-4, "the file's yfov stays: y scale {y_scale}");
+    assert!((near - 0.1).abs() < 1e-6, "the file's znear stays: {near}");
+    assert_eq!(moved["near_source"], "node 9", "{moved}");
+    assert_eq!((&moved["camera"], &moved["projection_source"]), (&json!("--camera"), &json!("node 9")));
+    assert_eq!(gross(&moved), [0, 0, 0]);
+    // What --camera sets wins.
+    let (given, _, _) = verify(&scene, &["--camera", "eye=-6,4,5,target=0,0.5,0,fov=50,near=0.2"]);
+    let (y_scale, near) = projection_of(&given);
+    assert!((y_scale - 1.0 / 25f64.to_radians().tan()).abs() < 1e-4, "{y_scale}");
+    assert!((near - 0.2).abs() < 1e-6, "{near}");
+    assert_eq!(given["near_source"], "--camera");
+    // A file camera with a far plane keeps it (and depth clamp) when moved.
+    let finite = write_glb(dir.path(), "finite.glb", &SceneSpec { zfar: Some(40.0), ..standard() });
+    let (report, _, _) = verify(&finite, &["--camera", "eye=-6,4,5,target=0,0.5,0"]);
+    assert_eq!(report["projection_kind"], "DepthClamp", "{report}");
+    // The text says which near plane was used.
+    let out = ok(&["verify", s(&scene), "--size", SIZE, "--camera", "eye=-6,4,5,target=0,0.5,0"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("near plane 0.1 (node 9)"), "{text}");
+    // Without a file camera, --camera frames its own near plane, and says so.
+    let bare = write_glb(dir.path(), "bare.glb", &SceneSpec { camera: None, ..standard() });
+    let (report, _, _) = verify(&bare, &["--camera", "eye=-6,4,5,target=0,0.5,0"]);
+    assert_eq!(report["near_source"], "framed", "{report}");
+}
+
+/// A GLB of `instances` nodes placing one 576-triangle UV sphere, with a light and a camera.
+fn sphere_crowd(dir: &Path, instances: usize) -> PathBuf {
+    let nodes =
+        (0..instances).map(|i| node(0, Vec3::new((i % 500) as f32 * 2.5, 1.0, (i / 500) as f32 * 2.5))).collect();
+    let lights = vec![(json!({"type": "directional"}), Vec3::ZERO, looking(Vec3::new(0.3, -1.0, 0.2)))];
+    let spec = SceneSpec { nodes, lights, camera: Some((Vec3::new(-20.0, 30.0, -20.0), Vec3::ZERO)), zfar: None };
+    let sphere = shapes::uv_sphere(Vec3::ZERO, 1.0, 13, 24);
+    assert_eq!(sphere.triangles().len(), 576);
+    write_glb_of(dir, &format!("crowd-{instances}.glb"), &spec, &[sphere])
+}
+
+/// Runs the binary and returns its output, wall time and peak resident set in bytes (from GNU
+/// time's `%M`, the kernel's rusage of the child; `None` where /usr/bin/time is missing).
+fn run_measured(args: &[&str]) -> (Output, std::time::Duration, Option<u64>) {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("rusage");
+    let time = Path::new("/usr/bin/time");
+    let start = std::time::Instant::now();
+    let out = if time.exists() {
+        Command::new(time)
+            .args(["-f", "%M", "-o", s(&report), env!("CARGO_BIN_EXE_shadow-volume")])
+            .args(args)
+            .output()
+            .unwrap()
+    } else {
+        run(args)
+    };
+    let elapsed = start.elapsed();
+    let peak = std::fs::read_to_string(&report).ok().and_then(|t| t.trim().lines().last()?.parse::<u64>().ok());
+    (out, elapsed, peak.map(|kib| kib * 1024))
+}
+
+#[test]
+fn a_scene_over_the_triangle_budget_is_refused_at_once_in_little_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    // 200,000 × 576 = 115.2M instanced triangles (the 24 GB run of the report).
+    let crowd = sphere_crowd(dir.path(), 200_000);
+    let (out, elapsed, peak) = run_measured(&["verify", s(&crowd), "--size", SIZE]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.contains("115200000 triangles over 200000 instances"), "{err}");
+    assert!(err.contains("scene budget of 4000000 instanced triangles"), "{err}");
+    assert!(err.contains("--max-scene-triangles"), "names the flag that raises it: {err}");
+    assert!(elapsed < std::time::Duration::from_secs(1), "took {elapsed:?}");
+    if let Some(peak) = peak {
+        assert!(peak < 100 << 20, "peak resident set {peak} bytes");
+    }
+    // The flag raises the budget (checked here on a small crowd, which then verifies).
+    let small = sphere_crowd(dir.path(), 8);
+    let out = run(&["verify", s(&small), "--size", SIZE, "--max-scene-triangles", "4000"]);
+    assert_eq!(out.status.code(), Some(2), "8 × 576 = 4608 > 4000: {}", stderr(&out));
+    ok(&["verify", s(&small), "--size", SIZE, "--max-scene-triangles", "4608"]);
+    // The scene bake is bounded by the same default budget.
+    let out = run(&["bake", s(&crowd), "-o", s(&dir.path().join("crowd.svol"))]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("scene budget"), "{}", stderr(&out));
+    assert!(!dir.path().join("crowd.svol").exists());
+}
+
+/// A unit cube whose every other triangle has its corners at 0 moved to 6e-17: apart bit for
+/// bit, so an exact weld in the mesh's own space leaves every edge a seam.
+fn seamed_cube() -> Mesh {
+    let split = shapes::unwelded(&shapes::unit_cube());
+    let (mut positions, triangles) = split.into_parts();
+    for (t, triangle) in triangles.iter().enumerate() {
+        if t % 2 == 1 {
+            for &i in triangle {
+                let p = &mut positions[i as usize];
+                *p = p.to_array().map(|c| if c == 0.0 { 6e-17 } else { c }).into();
+            }
+        }
+    }
+    Mesh::new(positions, triangles).unwrap()
+}
+
+#[test]
+fn scene_meshes_weld_as_the_mesh_path_does_and_report_how_they_cast() {
+    let dir = tempfile::tempdir().unwrap();
+    let lights = vec![(json!({"type": "point"}), Vec3::new(0.5, 4.0, 0.5), Quat::IDENTITY)];
+    let spec = SceneSpec {
+        nodes: vec![node(0, Vec3::new(5.0, 0.5, 0.0)), node(1, Vec3::new(-2.0, 0.0, 0.0)), node(2, Vec3::ZERO)],
+        lights,
+        camera: Some((Vec3::new(3.0, 6.0, 8.0), Vec3::ZERO)),
+        zfar: None,
+    };
+    let open = shapes::open_cylinder(0.5, 1.0, 16);
+    let ground = shapes::cuboid(Vec3::new(-8.0, -0.3, -8.0), Vec3::new(8.0, 0.0, 8.0));
+    let scene = write_glb_of(dir.path(), "seams.glb", &spec, &[seamed_cube(), open, ground]);
+    // The flattened mesh path welds the cube (its corners meet once placed at x = 5).
+    let flat = json_of(&ok(&["inspect", s(&scene), "--json"]));
+    assert_eq!(flat["closed"], false, "the open cylinder is in the flat mesh too: {flat}");
+    let bake = ok(&["bake", s(&scene), "--json", "-o", s(&dir.path().join("seams.svol"))]);
+    let report = json_of(&bake);
+    let casting: Vec<&str> =
+        report["casters"].as_array().unwrap().iter().map(|c| c["casting"].as_str().unwrap()).collect();
+    assert_eq!(casting, ["BackFaces", "TwoSided", "BackFaces"], "{report}");
+    assert_eq!(report["casters"][0]["vertices"], 8, "the seams welded: {report}");
+    let instances: Vec<&str> =
+        report["instances"].as_array().unwrap().iter().map(|i| i["casting"].as_str().unwrap()).collect();
+    assert_eq!(instances, casting, "per instance, its caster's rule");
+    // The open caster is named on stderr, once, and only it.
+    let warnings = stderr(&bake);
+    assert_eq!(warnings.matches("warning:").count(), 1, "{warnings}");
+    assert!(warnings.contains("mesh 1 (1 instances) is not closed (32 boundary"), "{warnings}");
+    let quiet = ok(&["bake", s(&scene), "--quiet", "-o", s(&dir.path().join("q.svol"))]);
+    assert!(stderr(&quiet).is_empty(), "{}", stderr(&quiet));
+    // verify reports the same per caster, and warns the same way.
+    let out = ok(&["verify", s(&scene), "--size", SIZE, "--json"]);
+    let report = json_of(&out);
+    let verified: Vec<&str> =
+        report["casters"].as_array().unwrap().iter().map(|c| c["casting"].as_str().unwrap()).collect();
+    assert_eq!(verified, casting, "{report}");
+    assert!(stderr(&out).contains("mesh 1 (1 instances) is not closed"), "{}", stderr(&out));
+    let quiet = ok(&["verify", s(&scene), "--size", SIZE, "--json", "--quiet"]);
+    assert!(stderr(&quiet).is_empty(), "{}", stderr(&quiet));
+}
+
+#[test]
+fn scene_verify_prints_its_results_before_a_failed_write_and_draws_no_bar_off_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_glb(dir.path(), "scene.glb", &standard());
+    // /proc exists and is a directory, so the early check passes; no file can be made there.
+    let out = run(&["verify", s(&scene), "--size", SIZE, "--json", "--png", "/proc/shadow-volume-test.png"]);
+    assert_eq!(out.status.code(), Some(2));
+    let report = json_of(&out);
+    assert_eq!(report["lights"].as_array().unwrap().len(), 3);
+    assert!(stderr(&out).contains("/proc/shadow-volume-test"), "{}", stderr(&out));
+    // stderr is a pipe here: no progress bar, nothing at all on a clean run.
+    let out = ok(&["verify", s(&scene), "--size", SIZE, "--json"]);
+    assert!(out.stderr.is_empty(), "{:?}", stderr(&out));
+    // A directory that does not exist is refused before the work.
+    let start = std::time::Instant::now();
+    let out = run(&["verify", s(&scene), "--size", SIZE, "--stencil-out", "/nonexistent/dir/masks.bin"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("--stencil-out /nonexistent/dir/masks.bin"), "{}", stderr(&out));
+    assert!(out.stdout.is_empty());
+    assert!(start.elapsed() < std::time::Duration::from_secs(1));
 }

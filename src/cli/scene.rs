@@ -103,12 +103,10 @@ fn scene_file_within(
     }
     let gltf = match load_gltf_scene_within(path, budget) {
         Ok(gltf) => gltf,
+        // Over the scene budget, but no scene: a file without lights (and no scene flag) is one
+        // mesh, which the mesh intake bounds on its own.
+        Err(MeshError::SceneOverBudget { lights: 0, .. }) if !wanted => return Ok(None),
         Err(e @ MeshError::SceneOverBudget { .. }) => {
-            // Over the scene budget, but perhaps no scene: a file without lights (and no scene
-            // flag) is one mesh, which the mesh intake bounds on its own.
-            if !wanted && load_gltf_scene_within(path, SceneBudget::UNLIMITED)?.lights.is_empty() {
-                return Ok(None);
-            }
             let raise = flag.map(|f| format!("; raise it with {f} N")).unwrap_or_default();
             return Err(CliError(format!("{}{raise}", CliError::from(e))));
         }
@@ -279,8 +277,11 @@ fn projection_kind(arg: ProjectionArg) -> ProjectionKind {
 /// The view a scene is verified from, and where its near plane came from.
 struct SceneView {
     view: View,
-    /// `--camera`, `node N`, or `framed`; `--camera` keeping a file camera's projection says so.
+    /// `--camera`, `node N`, or `framed`.
     source: String,
+    /// Where the field of view and far plane came from: `--camera` (or its defaults), `node N`
+    /// (a file camera moved by `--camera` keeps its projection), or `framed`.
+    projection_source: String,
     near: f32,
     /// `--camera`, `node N` (the file camera's `znear`), or `framed` (5% of the radius).
     near_source: String,
@@ -311,7 +312,8 @@ fn scene_view(args: &VerifyArgs, loaded: &LoadedScene) -> Result<SceneView, CliE
             let kind = projection_kind(args.projection.unwrap_or(default_kind));
             let far = args.far.or(zfar).unwrap_or(radius * 1000.0);
             let view = moved.view(kind, Some(far), size);
-            Ok(SceneView { view, source: format!("--camera ({node}'s projection)"), near: moved.near, near_source })
+            let source = "--camera".to_string();
+            Ok(SceneView { view, source, projection_source: node, near: moved.near, near_source })
         }
         (given, None) if given.is_some() || file.is_none() => {
             let camera = super::Camera::resolve(given, &loaded.bounds)?;
@@ -319,7 +321,8 @@ fn scene_view(args: &VerifyArgs, loaded: &LoadedScene) -> Result<SceneView, CliE
             let source = if given.is_some() { "--camera" } else { "framed" };
             let near_source = if given.is_some_and(|c| c.near.is_some()) { "--camera" } else { "framed" };
             let view = camera.view(kind, args.far, size);
-            Ok(SceneView { view, source: source.into(), near: camera.near, near_source: near_source.into() })
+            let (source, near_source) = (source.to_string(), near_source.to_string());
+            Ok(SceneView { view, projection_source: source.clone(), source, near: camera.near, near_source })
         }
         (_, None) => {
             let node = file.map_or(0, |camera| camera.node);
@@ -335,7 +338,13 @@ fn scene_view(args: &VerifyArgs, loaded: &LoadedScene) -> Result<SceneView, CliE
             let target = camera.eye + camera.forward;
             let view = View::look_at(camera.eye, target, camera.up, yfov, znear, far, kind, w, h);
             let node = format!("node {}", camera.node);
-            Ok(SceneView { view, source: node.clone(), near: znear, near_source: node })
+            Ok(SceneView {
+                view,
+                source: node.clone(),
+                projection_source: node.clone(),
+                near: znear,
+                near_source: node,
+            })
         }
     }
 }
@@ -505,6 +514,7 @@ fn scene_json(
         "casters": loaded.casters.iter().map(CasterReport::json).collect::<Vec<_>>(),
         "instances": total,
         "camera": camera.source,
+        "projection_source": camera.projection_source,
         "near": camera.near,
         "near_source": camera.near_source,
         "view": view.view.to_cols_array(),
@@ -535,12 +545,13 @@ fn print_scene(
     let total = loaded.scene.instance_count();
     let two_sided = loaded.casters.iter().filter(|c| c.casting == CastingRule::TwoSided).count();
     outln!(
-        "{}: {} meshes ({two_sided} two-sided), {} instances, {} lights; camera {}, near plane {} ({}); --skip {}: {} volume fragments, plan {:.1} ms, frame {:.1} ms",
+        "{}: {} meshes ({two_sided} two-sided), {} instances, {} lights; camera {} (projection of {}), near plane {} ({}); --skip {}: {} volume fragments, plan {:.1} ms, frame {:.1} ms",
         path.display(),
         loaded.scene.caster_count(),
         total,
         render.lights.len(),
         camera.source,
+        camera.projection_source,
         camera.near,
         camera.near_source,
         skips_name(skips),

@@ -53,6 +53,7 @@ use gltf::mesh::Mode;
 
 use super::{Mesh, MeshError};
 
+mod outline;
 mod scene;
 pub use scene::{
     GltfCamera, GltfInstance, GltfLight, GltfLightKind, GltfMesh, GltfProjection, GltfScene, load_gltf_scene,
@@ -152,6 +153,13 @@ impl Document {
         } else {
             (bytes.into(), None)
         };
+        // An over-budget scene is refused from a light read of the JSON, before the full one.
+        if let Output::PerMesh(budget) = output
+            && budget != SceneBudget::UNLIMITED
+            && let Some(placed) = outline::placed(&json)
+        {
+            budget.check(placed.instances, placed.triangles, placed.lights, path)?;
+        }
         let root: gltf::json::Root =
             gltf::json::deserialize::from_slice(&json).map_err(|e| malformed(format!("invalid glTF JSON: {e}")))?;
         check_position_indices(&root).map_err(malformed)?;
@@ -160,7 +168,7 @@ impl Document {
         let nodes = collect_nodes(&doc).map_err(malformed)?;
         let plan = Plan::new(&doc, &nodes.instances, path, output)?;
         if let Output::PerMesh(budget) = output {
-            budget.check(nodes.instances.len(), plan.instanced_triangles, path)?;
+            budget.check(nodes.instances.len(), plan.instanced_triangles, nodes.lights.len(), path)?;
         }
         let mut reader = Reader {
             path,
@@ -281,12 +289,13 @@ impl SceneBudget {
         self.max_instanced_triangles
     }
 
-    fn check(self, instances: usize, triangles: u64, path: &Path) -> Result<(), MeshError> {
+    fn check(self, instances: usize, triangles: u64, lights: usize, path: &Path) -> Result<(), MeshError> {
         if triangles > self.max_instanced_triangles {
             return Err(MeshError::SceneOverBudget {
                 path: path.to_path_buf(),
                 instances,
                 triangles,
+                lights,
                 budget: self.max_instanced_triangles,
             });
         }

@@ -71,10 +71,12 @@ pub enum MeshError {
     OverBudget { path: PathBuf, needed: u64, budget: u64, message: String },
     /// A glTF scene places more triangles, over all its instances, than its
     /// [`SceneBudget`](crate::mesh::gltf::SceneBudget) allows; refused before anything is decoded.
+    /// `lights` counts the nodes carrying a `KHR_lights_punctual` light, for a caller that
+    /// reads a file without lights as one mesh instead.
     #[error(
         "{path}: the scene places {triangles} triangles over {instances} instances, more than the scene budget of {budget} instanced triangles"
     )]
-    SceneOverBudget { path: PathBuf, instances: usize, triangles: u64, budget: u64 },
+    SceneOverBudget { path: PathBuf, instances: usize, triangles: u64, lights: usize, budget: u64 },
     /// The file extension names no format this build can read.
     #[error(
         "{path}: unknown mesh format (expected .obj, .gltf, .glb or .off, with the matching crate feature enabled)"
