@@ -76,3 +76,115 @@ fn size_out_of_range_names_the_flag() {
         assert!(!stderr.contains("bunny.obj"), "{size}: the mesh is not at fault: {stderr}");
     }
 }
+
+/// Runs and returns the output with its wall time.
+fn run_timed(args: &[&str]) -> (Output, std::time::Duration) {
+    let start = std::time::Instant::now();
+    let out = run(args);
+    (out, start.elapsed())
+}
+
+#[test]
+fn output_paths_are_checked_before_the_work() {
+    let bunny = bunny();
+    let dir = tempfile::tempdir().unwrap();
+    let svol = dir.path().join("b.svol");
+    let out = run(&["bake", &bunny, "--light", "point:0,2,0", "-o", svol.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let svol = svol.to_str().unwrap();
+    let stencil = "/nonexistent/dir/out.bin";
+    let cases: Vec<(Vec<&str>, String)> = vec![
+        // compare with its defaults runs for minutes: the path must be refused first.
+        (vec!["compare", &bunny, "--plot", "/nonexistent/dir/p.svg"], "--plot /nonexistent/dir/p.svg".into()),
+        (vec!["verify", &bunny, "--png", "/nonexistent/dir/v.png"], "--png /nonexistent/dir/v.png".into()),
+        (vec!["verify", &bunny, "--stencil-out", stencil], format!("--stencil-out {stencil}")),
+        (vec!["repair", &bunny, "-o", "/nonexistent/dir/r.obj"], "-o /nonexistent/dir/r.obj".into()),
+        (
+            vec!["bake", &bunny, "--light", "point:0,2,0", "-o", "/nonexistent/dir/b.svol"],
+            "-o /nonexistent/dir/b.svol".into(),
+        ),
+        (
+            vec!["bake", &bunny, "--light", "point:0,2,0", "--glb", "/nonexistent/dir/b.glb"],
+            "--glb /nonexistent/dir/b.glb".into(),
+        ),
+        (
+            vec!["bake", &bunny, "--light", "point:0,2,0", "--obj", "/nonexistent/dir/b.obj"],
+            "--obj /nonexistent/dir/b.obj".into(),
+        ),
+        (vec!["merge", "/nonexistent/dir/m.svol", svol, svol], "/nonexistent/dir/m.svol".into()),
+        // A directory is no file name.
+        (vec!["verify", &bunny, "--png", dir.path().to_str().unwrap()], "is a directory".into()),
+    ];
+    for (args, named) in cases {
+        let (out, elapsed) = run_timed(&args);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(&named), "{args:?}: {stderr}");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
+        assert!(out.stdout.is_empty(), "{args:?}");
+        assert!(elapsed < std::time::Duration::from_millis(500), "{args:?} took {elapsed:?}");
+    }
+}
+
+#[test]
+fn results_are_printed_before_a_failed_write() {
+    let bunny = bunny();
+    // /proc is a directory, so the early check passes, but no file can be made in it.
+    let out = run(&["verify", &bunny, "--size", "32x24", "--json", "--png", "/proc/shadow-volume-test.png"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    let report: serde_json::Value = serde_json::from_str(text(&out.stdout).trim()).expect("the results came first");
+    assert!(report["figures"]["covered"].as_u64().unwrap() > 0);
+    assert!(text(&out.stderr).contains("/proc/shadow-volume-test.png"), "{}", text(&out.stderr));
+    let out = run(&["compare", &bunny, "--size", "32x24", "--resolutions", "16", "--json", "--plot", "/proc/p.svg"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    let report: serde_json::Value = serde_json::from_str(text(&out.stdout).trim()).expect("the results came first");
+    assert!(!report["rows"].as_array().unwrap().is_empty());
+    assert!(text(&out.stderr).contains("/proc/p.svg"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn negative_values_get_the_commands_own_errors() {
+    let bunny = bunny();
+    let cases: [(&[&str], &str); 9] = [
+        (&["verify", &bunny, "--range", "-1"], "\"-1\" is not a positive finite number"),
+        (&["verify", &bunny, "--far", "-1"], "\"-1\" is not a positive finite number"),
+        (&["verify", &bunny, "--max-gross", "-1"], "\"-1\" is not a count"),
+        (&["verify", &bunny, "--weld", "-1"], "weld tolerance -1 must be a finite number >= 0"),
+        (&["verify", &bunny, "--weld", "-1e-6"], "weld tolerance -0.000001 must be a finite number >= 0"),
+        (&["verify", &bunny, "--size", "-5x5"], "the width \"-5\" is not a whole number of pixels"),
+        (&["compare", &bunny, "--size", "-5x5"], "the width \"-5\" is not a whole number of pixels"),
+        (&["repair", &bunny, "-o", "r.obj", "--weld", "-1"], "weld tolerance -1 must be"),
+        (&["bake", &bunny, "--light", "point:0,2,0", "--range", "-1"], "--range"),
+    ];
+    for (args, problem) in cases {
+        let out = run(args);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(problem), "{args:?}: {stderr}");
+        assert!(!stderr.contains("unexpected argument") && !stderr.contains("-- -1"), "{args:?}: {stderr}");
+    }
+    // A negative number where one is allowed: a ground below zero.
+    let out = run(&["verify", &bunny, "--size", "32x24", "--ground", "-0.5"]);
+    assert_eq!(out.status.code(), Some(2), "a mesh is no scene: {}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("--ground"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn no_progress_bar_off_a_terminal_and_json_stays_clean() {
+    let bunny = bunny();
+    // Enough lights for the bar (more than two), and compare's several runs: stderr is a pipe here.
+    let mut args = vec!["verify", &bunny, "--size", "32x24", "--json"];
+    for light in ["point:0,2,0", "point:1,2,0", "point:0,2,1", "dir:0,-1,0.2"] {
+        args.extend(["--light", light]);
+    }
+    let out = run(&args);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(out.stderr.is_empty(), "{:?}", text(&out.stderr));
+    for line in text(&out.stdout).lines() {
+        serde_json::from_str::<serde_json::Value>(line).expect("every line is JSON");
+    }
+    let out = run(&["compare", &bunny, "--size", "32x24", "--resolutions", "16,32", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(out.stderr.is_empty(), "{:?}", text(&out.stderr));
+    serde_json::from_str::<serde_json::Value>(text(&out.stdout).trim()).expect("one JSON object");
+}

@@ -198,3 +198,62 @@ fn instances_share_one_mesh_under_the_budget() {
     let flat = load_gltf(&path);
     assert!(matches!(flat, Err(MeshError::OverBudget { .. })), "{flat:?}");
 }
+
+/// `count` nodes placing the one-triangle mesh, in a hierarchy: node 0 is the root and the
+/// parent of every other node, and the last node also carries light 0.
+fn crowd(count: usize) -> String {
+    let children: Vec<String> = (1..count).map(|i| i.to_string()).collect();
+    let mut nodes = vec![format!(r#"{{"mesh": 0, "children": [{}]}}"#, children.join(","))];
+    for i in 1..count {
+        let light = if i + 1 == count { r#", "extensions": {"KHR_lights_punctual": {"light": 0}}"# } else { "" };
+        nodes.push(format!(r#"{{"mesh": 0, "translation": [{i}, 0, 0]{light}}}"#));
+    }
+    scene_json(&nodes.join(","), &format!(r#"{LIGHTS}, "scenes": [{{"nodes": [0]}}], "scene": 0"#))
+}
+
+#[test]
+fn the_scene_budget_counts_every_instance_and_names_itself() {
+    use shadow_volume::mesh::gltf::{MAX_SCENE_TRIANGLES, SceneBudget, parse_gltf_scene_within};
+    let json = crowd(10);
+    let within = |n: u64| {
+        parse_gltf_scene_within(json.as_bytes(), None, "crowd.gltf", SceneBudget::with_max_instanced_triangles(n))
+    };
+    assert_eq!(within(10).unwrap().instances.len(), 10, "ten triangles fit a budget of ten");
+    let error = within(9).unwrap_err();
+    assert!(
+        matches!(error, MeshError::SceneOverBudget { instances: 10, triangles: 10, lights: 1, budget: 9, .. }),
+        "{error:?}"
+    );
+    let message = error.to_string();
+    assert!(message.contains("crowd.gltf") && message.contains("scene budget of 9 instanced triangles"), "{message}");
+    // The default budget, and the flat intake's own rule (which counts instances against the
+    // file's size) are separate: a file small enough for both reads is read by both.
+    assert_eq!(SceneBudget::default().max_instanced_triangles(), MAX_SCENE_TRIANGLES);
+    assert_eq!(parse(&json).unwrap().instances.len(), 10);
+    let unlimited = parse_gltf_scene_within(json.as_bytes(), None, "crowd.gltf", SceneBudget::UNLIMITED).unwrap();
+    assert_eq!(unlimited.lights.len(), 1);
+}
+
+/// The budget's first, light read counts as the full read does (roots without a scene, strips),
+/// and gives up where the full read has an error to report (a node reached twice).
+#[test]
+fn the_scene_budget_holds_however_the_nodes_are_laid_out() {
+    use shadow_volume::mesh::gltf::{SceneBudget, parse_gltf_scene_within};
+    let two = SceneBudget::with_max_instanced_triangles(2);
+    // No scene: every node that is nobody's child is a root.
+    let roots = scene_json(r#"{"mesh": 0}, {"mesh": 0}, {"mesh": 0, "children": [3]}, {"mesh": 0}"#, "");
+    let error = parse_gltf_scene_within(roots.as_bytes(), None, "roots.gltf", two).unwrap_err();
+    assert!(matches!(error, MeshError::SceneOverBudget { instances: 4, triangles: 4, lights: 0, .. }), "{error:?}");
+    // A shared child: the full read's error, not a count.
+    let shared = scene_json(
+        r#"{"children": [2]}, {"children": [2]}, {"mesh": 0}"#,
+        r#", "scenes": [{"nodes": [0, 1]}], "scene": 0"#,
+    );
+    let error = parse_gltf_scene_within(shared.as_bytes(), None, "shared.gltf", two).unwrap_err();
+    assert!(error.to_string().contains("not a tree"), "{error}");
+    // Strips count as the full read counts them: n - 2 triangles.
+    let strip = scene_json(r#"{"mesh": 0}, {"mesh": 0}, {"mesh": 0}"#, "")
+        .replace(r#""attributes": {"POSITION": 0}"#, r#""attributes": {"POSITION": 0}, "mode": 5"#);
+    let error = parse_gltf_scene_within(strip.as_bytes(), None, "strip.gltf", two).unwrap_err();
+    assert!(matches!(error, MeshError::SceneOverBudget { triangles: 3, .. }), "{error:?}");
+}

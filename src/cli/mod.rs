@@ -305,7 +305,9 @@ pub fn progress_bar(quiet: bool, len: u64, template: &str) -> Option<indicatif::
     if quiet || !std::io::stderr().is_terminal() {
         return None;
     }
-    let bar = indicatif::ProgressBar::with_draw_target(Some(len), indicatif::ProgressDrawTarget::stderr());
+    // Cleared however it ends, so that an error message starts on a clean line.
+    let bar = indicatif::ProgressBar::with_draw_target(Some(len), indicatif::ProgressDrawTarget::stderr())
+        .with_finish(indicatif::ProgressFinish::AndClear);
     if let Ok(style) = indicatif::ProgressStyle::with_template(template) {
         bar.set_style(style);
     }
@@ -420,6 +422,27 @@ mod tests {
             let error = run_args(&on_target).unwrap_err();
             assert!(error.0.contains("eye and target coincide"), "{}: {error}", command[1]);
         }
+    }
+
+    #[test]
+    fn quiet_means_no_bar() {
+        assert!(progress_bar(true, 10, "{bar}").is_none());
+    }
+
+    #[test]
+    fn output_paths_need_an_existing_directory_and_a_file_name() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(check_output_path("-o", &dir.path().join("new.svol")).is_ok());
+        assert!(!dir.path().join("new.svol").exists(), "nothing is created early");
+        let error = check_output_path("-o", dir.path()).unwrap_err().0;
+        assert!(error.contains("is a directory"), "{error}");
+        let error = check_output_path("--png", &dir.path().join("missing/x.png")).unwrap_err().0;
+        assert!(error.starts_with("--png ") && error.contains("missing"), "{error}");
+        let file = dir.path().join("file");
+        std::fs::write(&file, "").unwrap();
+        let error = check_output_path("-o", &file.join("x.svol")).unwrap_err().0;
+        assert!(error.contains("is not a directory"), "{error}");
+        assert!(check_output_path("-o", Path::new("relative.svol")).is_ok(), "the working directory");
     }
 
     #[test]

@@ -32,6 +32,9 @@ pub struct RepairCommandArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// No progress bar (it is drawn only when stderr is a terminal, and never on stdout).
+    #[arg(long, short = 'q')]
+    quiet: bool,
 }
 
 #[derive(Clone, Copy)]
@@ -50,12 +53,18 @@ fn output_format(path: &Path) -> Result<OutputFormat, CliError> {
 
 pub fn run(args: RepairCommandArgs) -> Result<ExitCode, CliError> {
     let format = output_format(&args.output)?;
+    super::check_output_path("-o", &args.output)?;
     let steps = if args.steps.fill_holes || args.steps.orient {
         args.steps
     } else {
         RepairArgs { fill_holes: true, orient: true }
     };
+    // Two steps: load, weld and repair; then write.
+    let progress = super::progress_bar(args.quiet, 2, "repair {bar:20} {pos}/{len}, {elapsed} elapsed: {msg}");
+    super::progress_step(progress.as_ref(), format!("repairing {}", args.mesh.display()));
     let loaded = load_and_prepare(&args.mesh, args.weld, steps)?;
+    super::progress_inc(progress.as_ref());
+    super::progress_step(progress.as_ref(), format!("writing {}", args.output.display()));
     let report = loaded.repair.clone().unwrap_or_default();
     let write_start = Instant::now();
     match format {
@@ -64,6 +73,7 @@ pub fn run(args: RepairCommandArgs) -> Result<ExitCode, CliError> {
             .map_err(|e| CliError(format!("{}: {e}", args.output.display())))?,
     }
     let write_time = write_start.elapsed();
+    super::progress_done(progress);
     let topology = Topology::build(&loaded.mesh);
     let d = MeshDiagnostics::compute(&loaded.mesh, &topology, loaded.vertices_before_weld, loaded.collapsed_triangles);
 
@@ -94,9 +104,9 @@ pub fn run(args: RepairCommandArgs) -> Result<ExitCode, CliError> {
             "repair": milliseconds(loaded.repair_time),
             "write": milliseconds(write_time),
         });
-        println!("{value}");
+        outln!("{value}");
     } else {
-        println!(
+        outln!(
             "{}: {} holes filled ({} triangles added), {} refused, {} faces flipped, {} components turned outward",
             args.mesh.display(),
             report.holes_filled,
@@ -106,9 +116,9 @@ pub fn run(args: RepairCommandArgs) -> Result<ExitCode, CliError> {
             report.components_turned_outward
         );
         for hole in &report.holes_refused {
-            println!("  refused {hole}");
+            outln!("  refused {hole}");
         }
-        println!(
+        outln!(
             "  result: {} triangles, {}, {} boundary, {} non-manifold, {} inconsistent edges, signed volume {:.6}",
             d.triangles,
             if d.closed { "closed" } else { "open" },
@@ -117,7 +127,7 @@ pub fn run(args: RepairCommandArgs) -> Result<ExitCode, CliError> {
             d.inconsistent_edges,
             d.signed_volume
         );
-        println!(
+        outln!(
             "  wrote {} in {:.1} ms (repair {:.1} ms)",
             args.output.display(),
             milliseconds(write_time),
