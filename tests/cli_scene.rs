@@ -589,10 +589,10 @@ fn a_scene_over_the_triangle_budget_is_refused_at_once_in_little_memory() {
     assert!(!dir.path().join("crowd.svol").exists());
 }
 
-/// A unit cube whose every other triangle has its corners at 0 moved to 6e-17: apart bit for
-/// bit, so an exact weld in the mesh's own space leaves every edge a seam.
+/// The cube [0, 1]³ whose every other triangle has its coordinates at 0 moved to 6e-17: apart
+/// bit for bit, so an exact weld in the mesh's own space leaves seams.
 fn seamed_cube() -> Mesh {
-    let split = shapes::unwelded(&shapes::unit_cube());
+    let split = shapes::unwelded(&shapes::cuboid(Vec3::ZERO, Vec3::ONE));
     let (mut positions, triangles) = split.into_parts();
     for (t, triangle) in triangles.iter().enumerate() {
         if t % 2 == 1 {
@@ -610,7 +610,7 @@ fn scene_meshes_weld_as_the_mesh_path_does_and_report_how_they_cast() {
     let dir = tempfile::tempdir().unwrap();
     let lights = vec![(json!({"type": "point"}), Vec3::new(0.5, 4.0, 0.5), Quat::IDENTITY)];
     let spec = SceneSpec {
-        nodes: vec![node(0, Vec3::new(5.0, 0.5, 0.0)), node(1, Vec3::new(-2.0, 0.0, 0.0)), node(2, Vec3::ZERO)],
+        nodes: vec![node(0, Vec3::new(5.0, 0.5, 2.0)), node(1, Vec3::new(-2.0, 0.0, 0.0)), node(2, Vec3::ZERO)],
         lights,
         camera: Some((Vec3::new(3.0, 6.0, 8.0), Vec3::ZERO)),
         zfar: None,
@@ -618,9 +618,10 @@ fn scene_meshes_weld_as_the_mesh_path_does_and_report_how_they_cast() {
     let open = shapes::open_cylinder(0.5, 1.0, 16);
     let ground = shapes::cuboid(Vec3::new(-8.0, -0.3, -8.0), Vec3::new(8.0, 0.0, 8.0));
     let scene = write_glb_of(dir.path(), "seams.glb", &spec, &[seamed_cube(), open, ground]);
-    // The flattened mesh path welds the cube (its corners meet once placed at x = 5).
-    let flat = json_of(&ok(&["inspect", s(&scene), "--json"]));
-    assert_eq!(flat["closed"], false, "the open cylinder is in the flat mesh too: {flat}");
+    // The flattened mesh path welds the cube: its corners meet once placed at (5, 0.5, 2).
+    let alone = SceneSpec { nodes: vec![node(0, Vec3::new(5.0, 0.5, 2.0))], ..spec };
+    let flat = json_of(&ok(&["inspect", s(&write_glb_of(dir.path(), "cube.glb", &alone, &[seamed_cube()])), "--json"]));
+    assert_eq!((&flat["closed"], &flat["welded_vertices"]), (&json!(true), &json!(8)), "{flat}");
     let bake = ok(&["bake", s(&scene), "--json", "-o", s(&dir.path().join("seams.svol"))]);
     let report = json_of(&bake);
     let casting: Vec<&str> =
