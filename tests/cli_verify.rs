@@ -145,7 +145,8 @@ fn results_are_printed_before_a_failed_write() {
 #[test]
 fn negative_values_get_the_commands_own_errors() {
     let bunny = bunny();
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 10] = [
+        (&["inspect", &bunny, "--weld", "-1"], "weld tolerance -1 must be"),
         (&["verify", &bunny, "--range", "-1"], "\"-1\" is not a positive finite number"),
         (&["verify", &bunny, "--far", "-1"], "\"-1\" is not a positive finite number"),
         (&["verify", &bunny, "--max-gross", "-1"], "\"-1\" is not a count"),

@@ -1,5 +1,5 @@
 //! `shadow-volume compare [MESH | --scene NAME] [--light ...] [--camera ...] [--size WxH]
-//! [--resolutions ...] [--json] [--plot OUT.svg]`: run time against error for shadow volumes,
+//! [--resolutions ...] [--json] [--plot OUT.svg] [--quiet]`: run time against error for shadow volumes,
 //! planar projected shadows and shadow maps, all against one ray-traced truth at the camera's
 //! resolution. With neither a mesh nor a scene it runs every built-in scene (the README's
 //! table and plot).

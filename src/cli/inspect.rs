@@ -21,7 +21,7 @@ pub struct InspectArgs {
     /// The mesh file (.obj, .gltf, .glb or .off), or a .svol bake.
     mesh: PathBuf,
     /// Position welding: `exact`, `off`, or a tolerance relative to the bounding-box diagonal.
-    #[arg(long, default_value = "exact", value_parser = |s: &str| s.parse::<Weld>().map_err(|e| e.to_string()))]
+    #[arg(long, default_value = "exact", allow_hyphen_values = true, value_parser = super::parse_weld)]
     weld: Weld,
     /// Print one JSON object instead of a table.
     #[arg(long)]

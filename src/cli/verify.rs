@@ -1,7 +1,8 @@
 //! `shadow-volume verify <MESH> [--light ...]... [--camera ...] [--size WxH] [--method ...]
 //! [--projection ...] [--far F] [--range R] [--finite-extrusion] [--two-sided] [--no-ground]
-//! [--png OUT] [--stencil-out FILE] [--json] [--max-gross N]`, and for glTF scenes
-//! `[--skip all|none|LIST] [--ground Y] [--reach-out FILE]` (see [`super::scene`]).
+//! [--png OUT] [--stencil-out FILE] [--json] [--quiet] [--max-gross N]`, and for glTF scenes
+//! `[--skip all|none|LIST] [--ground Y] [--reach-out FILE] [--max-scene-triangles N]` (see
+//! [`super::scene`]).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
