@@ -669,3 +669,28 @@ fn scene_verify_prints_its_results_before_a_failed_write_and_draws_no_bar_off_a_
     assert!(out.stdout.is_empty());
     assert!(start.elapsed() < std::time::Duration::from_secs(1));
 }
+
+#[test]
+fn scene_verify_draws_its_bar_on_a_terminal_only() {
+    let script = Path::new("/usr/bin/script");
+    if !script.exists() {
+        eprintln!("no /usr/bin/script: the terminal case is not checked here");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_glb(dir.path(), "scene.glb", &standard());
+    let (json, log) = (dir.path().join("out.json"), dir.path().join("tty.log"));
+    let binary = env!("CARGO_BIN_EXE_shadow-volume");
+    let command = format!("{binary} verify {} --size {SIZE} --json > {}", s(&scene), s(&json));
+    for quiet in [false, true] {
+        let command = if quiet { format!("{command} --quiet") } else { command.clone() };
+        // stdout to the file, stderr on the pseudo-terminal `script` gives the command.
+        let out = Command::new(script).args(["-qec", &command, s(&log)]).output().unwrap();
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+        let terminal = String::from_utf8_lossy(&std::fs::read(&log).unwrap()).into_owned();
+        // Welding, truth and frame, and the figures of each of the three lights.
+        assert_eq!(terminal.contains("/6 steps"), !quiet, "{terminal:?}");
+        let report: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).expect("clean JSON");
+        assert_eq!(report["lights"].as_array().unwrap().len(), 3);
+    }
+}

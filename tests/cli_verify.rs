@@ -189,3 +189,43 @@ fn no_progress_bar_off_a_terminal_and_json_stays_clean() {
     assert!(out.stderr.is_empty(), "{:?}", text(&out.stderr));
     serde_json::from_str::<serde_json::Value>(text(&out.stdout).trim()).expect("one JSON object");
 }
+
+/// Runs `command` (a shell line) with stdout sent to `stdout` and stderr on a pseudo-terminal
+/// (util-linux `script`), and returns what the terminal received; `None` without `script`.
+fn on_a_terminal(command: &str) -> Option<String> {
+    let script = Path::new("/usr/bin/script");
+    if !script.exists() {
+        return None;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("tty.log");
+    let out = Command::new(script).args(["-qec", command, log.to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{command}: {}", text(&out.stderr));
+    Some(text(&std::fs::read(&log).unwrap()))
+}
+
+#[test]
+fn the_bar_is_drawn_on_a_terminal_and_stays_out_of_json() {
+    let bunny = bunny();
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("out.json");
+    let binary = env!("CARGO_BIN_EXE_shadow-volume");
+    // 13 runs: the truth, three volume rows, the planar row, six bias candidates, two map rows.
+    let compare = format!("{binary} compare {bunny} --size 48x32 --resolutions 64 --json > {}", json.display());
+    let Some(terminal) = on_a_terminal(&compare) else {
+        eprintln!("no /usr/bin/script: the terminal case is not checked here");
+        return;
+    };
+    assert!(terminal.contains("compare ") && terminal.contains("/13 runs"), "{terminal:?}");
+    serde_json::from_str::<serde_json::Value>(text(&std::fs::read(&json).unwrap()).trim()).expect("clean JSON");
+    let quiet = on_a_terminal(&format!("{compare} --quiet")).unwrap();
+    assert!(!quiet.contains("runs"), "{quiet:?}");
+    // verify with several lights, and repair, draw theirs the same way.
+    let lights = "--light point:0,2,0 --light point:1,2,0 --light point:0,2,1";
+    let verify = format!("{binary} verify {bunny} --size 48x32 {lights} --json > {}", json.display());
+    let terminal = on_a_terminal(&verify).unwrap();
+    assert!(terminal.contains("/3 lights"), "{terminal:?}");
+    for line in text(&std::fs::read(&json).unwrap()).lines() {
+        serde_json::from_str::<serde_json::Value>(line).expect("clean JSON lines");
+    }
+}

@@ -182,7 +182,8 @@ pub fn run(args: CompareArgs) -> Result<ExitCode, CliError> {
         (None, Some(scene)) => vec![builtin(scene)?],
         (None, None) => BUILTIN_SCENES.into_iter().map(builtin).collect::<Result<_, _>>()?,
     };
-    let progress = super::progress_bar(args.quiet, 0, "compare {bar:30} {pos}/{len} runs, {elapsed} elapsed: {msg}");
+    let steps = setups.iter().map(|setup| measure_steps(setup, &args)).sum();
+    let progress = super::progress_bar(args.quiet, steps, "compare {bar:20} {pos}/{len} runs, {elapsed}: {msg}");
     let mut reports = Vec::with_capacity(setups.len());
     for setup in &setups {
         reports.push(measure(setup, &args, progress.as_ref())?);
@@ -263,9 +264,20 @@ fn print_table(report: &Report, args: &CompareArgs) {
     outln!("");
 }
 
+/// The steps [`measure`] counts on the progress bar: the truth, three volume rows, the planar
+/// row, the bias candidates, and the shadow-map rows (cascades too for a directional light).
+fn measure_steps(setup: &SceneSetup, args: &CompareArgs) -> u64 {
+    // Without a light of its own, a scene gets a point light above it.
+    let map_kinds = if args.light.or(setup.light).is_some_and(|l| l.is_directional()) { 2 } else { 1 };
+    (5 + SLOPE_CANDIDATES.len() + map_kinds * args.resolutions.len() * 2) as u64
+}
+
 /// Every method on one scene.
 fn measure(setup: &SceneSetup, args: &CompareArgs, progress: Option<&ProgressBar>) -> Result<Report, CliError> {
-    let step = |what: &str| super::progress_step(progress, format!("{}: {what}", setup.name));
+    // The file name alone, so that the bar fits a line.
+    let short =
+        std::path::Path::new(&setup.name).file_name().map_or(setup.name.clone(), |n| n.to_string_lossy().into());
+    let step = |what: &str| super::progress_step(progress, format!("{short}: {what}"));
     step("tracing the truth");
     let caster = ShadowCaster::new(&setup.mesh);
     let bounds = setup.mesh.bounds();
@@ -291,13 +303,7 @@ fn measure(setup: &SceneSetup, args: &CompareArgs, progress: Option<&ProgressBar
     };
     let truth = shadow_truth(&rays, &params).map_err(|e| in_file(&e))?;
     let mut rows = Vec::new();
-    // Truth, three volume rows, the planar row, the bias candidates, and the shadow-map rows.
-    let map_kinds = if light.is_directional() { 2 } else { 1 };
-    let steps = 5 + SLOPE_CANDIDATES.len() + map_kinds * args.resolutions.len() * 2;
-    if let Some(bar) = progress {
-        bar.inc_length(steps as u64);
-        bar.inc(1);
-    }
+    super::progress_inc(progress);
 
     // Shadow volumes: error from one verified run, time of depth pass + build + stencil pass.
     let auto = choose_method(&caster, Some(&ground), &light, &view).map_err(|e| in_file(&e))?;
