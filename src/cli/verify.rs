@@ -138,7 +138,10 @@ pub struct VerifyArgs {
     /// turn (one line, or one JSON object a line). Default: a point light above the mesh.
     #[arg(long, value_parser = parse_light)]
     pub(super) light: Vec<Light>,
-    /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds).
+    /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds,
+    /// 45°, near plane 5% of the radius). For a scene with a perspective camera, it moves that
+    /// camera: the file's field of view, near and far planes stay unless `fov=`, `near=` or
+    /// `--far` set them; the report says which near plane was used.
     #[arg(long, value_parser = parse_camera)]
     pub(super) camera: Option<CameraArg>,
     #[arg(long, default_value = "512x384", allow_hyphen_values = true, value_parser = parse_size)]
