@@ -130,11 +130,17 @@ fn output_paths_are_checked_before_the_work() {
 fn results_are_printed_before_a_failed_write() {
     let bunny = bunny();
     // /proc is a directory, so the early check passes, but no file can be made in it.
-    let out = run(&["verify", &bunny, "--size", "32x24", "--json", "--png", "/proc/shadow-volume-test.png"]);
+    let png = "/proc/shadow-volume-test.png";
+    let lights = ["--light", "point:0,2,0", "--light", "dir:0,-1,0.2"];
+    let out = run(&[&["verify", &bunny, "--size", "32x24", "--json", "--png", png][..], &lights].concat());
     assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
-    let report: serde_json::Value = serde_json::from_str(text(&out.stdout).trim()).expect("the results came first");
-    assert!(report["figures"]["covered"].as_u64().unwrap() > 0);
-    assert!(text(&out.stderr).contains("/proc/shadow-volume-test.png"), "{}", text(&out.stderr));
+    // Every light's figures, although the first light's image could not be written.
+    let reports: Vec<serde_json::Value> =
+        text(&out.stdout).lines().map(|line| serde_json::from_str(line).expect("the results came first")).collect();
+    assert_eq!(reports.len(), 2, "{}", text(&out.stdout));
+    assert!(reports.iter().all(|r| r["figures"]["covered"].as_u64().unwrap() > 0));
+    assert!(text(&out.stderr).contains("/proc/shadow-volume-test-0.png"), "{}", text(&out.stderr));
+    assert_eq!(text(&out.stderr).trim_end().lines().count(), 1, "one error: {}", text(&out.stderr));
     let out = run(&["compare", &bunny, "--size", "32x24", "--resolutions", "16", "--json", "--plot", "/proc/p.svg"]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
     let report: serde_json::Value = serde_json::from_str(text(&out.stdout).trim()).expect("the results came first");

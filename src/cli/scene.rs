@@ -191,6 +191,8 @@ fn load_scene(
     }
     let mut scene = Scene::with_options(options);
     let mut casters = Vec::with_capacity(gltf.meshes.len());
+    let mut placements = vec![0usize; gltf.meshes.len()];
+    gltf.instances.iter().for_each(|i| placements[i.mesh] += 1);
     for (slot, mesh) in gltf.meshes.iter().enumerate() {
         let welded = weld(&mesh.mesh, scene_weld(mode)).map_err(|e| in_file(format!("mesh {}", mesh.index), &e))?;
         let caster = ShadowCaster::new(&welded.mesh);
@@ -202,7 +204,7 @@ fn load_scene(
         );
         let report = CasterReport {
             mesh: mesh.index,
-            instances: gltf.instances.iter().filter(|i| i.mesh == slot).count(),
+            instances: placements[slot],
             vertices_before_weld: mesh.mesh.positions().len(),
             vertices: caster.mesh().positions().len(),
             triangles: caster.mesh().triangles().len(),

@@ -273,6 +273,7 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         ..VolumeOptions::default()
     };
     let mut exit = ExitCode::SUCCESS;
+    let mut write_error = None;
     // A bar only when there are enough lights to take a while.
     let template = "verify {bar:30} {pos}/{len} lights, {elapsed} elapsed, ETA {eta}";
     let progress = if lights.len() > 2 { super::progress_bar(args.quiet, lights.len() as u64, template) } else { None };
@@ -311,13 +312,21 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             let name = format!("{} light {}", args.mesh.display(), light_arg(light));
             super::outside_bar(progress.as_ref(), || print_figures(&name, method, &outcome));
         }
-        // After the figures are out, so that a failed write does not swallow them.
-        if let Some(path) = &args.stencil_out {
-            write_output(&per_light_path(path, index, lights.len()), |out| out.write_all(&outcome.stencil))?;
-        }
-        if let Some(path) = &args.png {
-            let rgb = render_rgb(&outcome, width, height, light, caster.mesh().triangles().len(), radius * 0.5);
-            write_png(&per_light_path(path, index, lights.len()), &rgb, width, height)?;
+        // After the figures are out; a failed write stops the writing, not the other lights'
+        // figures, and is the command's error at the end.
+        if write_error.is_none() {
+            let written = (|| {
+                if let Some(path) = &args.stencil_out {
+                    write_output(&per_light_path(path, index, lights.len()), |out| out.write_all(&outcome.stencil))?;
+                }
+                if let Some(path) = &args.png {
+                    let triangles = caster.mesh().triangles().len();
+                    let rgb = render_rgb(&outcome, width, height, light, triangles, radius * 0.5);
+                    write_png(&per_light_path(path, index, lights.len()), &rgb, width, height)?;
+                }
+                Ok::<(), CliError>(())
+            })();
+            write_error = written.err();
         }
         super::progress_inc(progress.as_ref());
         let name = || format!("{} light {}", args.mesh.display(), light_arg(light));
@@ -327,7 +336,10 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
         }
     }
     super::progress_done(progress);
-    Ok(exit)
+    match write_error {
+        Some(error) => Err(error),
+        None => Ok(exit),
+    }
 }
 
 /// Whether `f` fails `--max-gross limit`: more proven gross mismatches, or candidates left
