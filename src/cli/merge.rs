@@ -29,6 +29,7 @@ pub struct MergeArgs {
 
 pub fn run(args: MergeArgs) -> Result<ExitCode, CliError> {
     super::bake::remove_temp_files_on_signal();
+    super::check_output_path("merge OUT", &args.output)?;
     let files: Vec<SvolFile> = args.inputs.iter().map(|path| open(path)).collect::<Result<_, _>>()?;
     let provenances = check_shards(&args.inputs, &files)?;
     let first = provenances[0];
