@@ -303,3 +303,133 @@ proptest! {
         }
     }
 }
+
+/// An orthographic view: `ortho` is (left, right, bottom, top, znear, zfar), depth 0..1.
+fn ortho_view(eye: Vec3, target: Vec3, up: Vec3, ortho: [f32; 6], kind: ProjectionKind) -> View {
+    let [l, r, b, t, n, f] = ortho;
+    let projection = shadow_volume::glam::camera::rh::proj::directx::orthographic(l, r, b, t, n, f);
+    View { projection, ..View::look_at(eye, target, up, 1.0, 0.1, 100.0, kind, W, H) }
+}
+
+/// Shadowed pixels within light `light`'s reach.
+fn shadowed_in_reach(check: &SceneCheck, light: usize, mask: &[bool]) -> usize {
+    check.reach(light).iter().zip(mask).filter(|&(&r, &m)| r && m).count()
+}
+
+/// Issue 21, item 1: an orthographic camera with znear = 0 (and depth clamp, which an
+/// orthographic camera needs for z-fail) looking down on a cube and a ranged point light. Its
+/// near plane is at the eye; taking the far plane for it gave the light's scissor a depth
+/// interval beyond the ground, and the scissor skip lost every shadow.
+#[test]
+fn orthographic_camera_with_znear_zero_keeps_the_scissored_shadow() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    scene.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0))).unwrap();
+    scene.add_light(SceneLight::point(Vec3::new(0.6, 2.5, 0.4)).unwrap().with_range(6.0).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
+    let ortho = [-4.0, 4.0, -3.0, 3.0, 0.0, 50.0];
+    let view = ortho_view(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
+    let mut check = SceneCheck::new(&scene, Some(&ground), &view).unwrap();
+    let mut plan = FramePlan::new();
+    let none = check.render(&scene, Skips::NONE, &mut plan).unwrap();
+    let baseline = check.figures(0, &none.lights[0].mask).unwrap();
+    assert!(baseline.truth_shadowed > 100 && baseline.gross_upper_bound == 0, "the baseline: {baseline:?}");
+    for skips in [Skips { scissor: true, ..Skips::NONE }, Skips::ALL] {
+        let render = check.render(&scene, skips, &mut plan).unwrap();
+        let differ = check.differences_in_reach(0, &render.lights[0].mask, &none.lights[0].mask);
+        let shadowed = baseline.truth_shadowed;
+        assert_eq!(differ, 0, "{skips:?}: {differ} of {shadowed} pixels differ from the baseline");
+    }
+}
+
+/// Issue 21, item 1: the eye in a roof's shadow looking at a wall through an orthographic
+/// znear = 0 projection. The near rectangle (at the eye) is inside the volume, so z-pass is
+/// wrong; the method skip proved it safe from the far plane's rectangle, clear of the roof.
+#[test]
+fn orthographic_camera_inside_a_volume_stays_z_fail() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    let roof = Affine3A::from_translation(Vec3::new(0.0, 3.1, 0.0)) * Affine3A::from_scale(Vec3::new(4.0, 0.2, 4.0));
+    scene.add_instance(cube, roof).unwrap();
+    scene.add_light(SceneLight::directional(Vec3::new(0.3, -1.0, 0.0)).unwrap());
+    let to_wall = shadow_volume::glam::Mat4::from_translation(Vec3::new(1.5, 1.0, 0.0))
+        * shadow_volume::glam::Mat4::from_rotation_z(std::f32::consts::FRAC_PI_2);
+    let wall = ground_quad(Vec3::ZERO, 20.0, 0.0).unwrap().transformed(to_wall).unwrap();
+    let eye = Vec3::new(0.0, 1.0, 0.0);
+    let view =
+        ortho_view(eye, eye + Vec3::X, Vec3::Y, [-0.8, 0.8, -0.6, 0.6, 0.0, 3.0], ProjectionKind::FiniteUnclamped);
+    let mut check = SceneCheck::new(&scene, Some(&wall), &view).unwrap();
+    let truth = check.truth(0).pixels().iter().filter(|t| t.covered && t.shadowed).count();
+    assert_eq!(truth, (W * H) as usize, "the wall is in the roof's shadow");
+    let mut plan = FramePlan::new();
+    for skips in [Skips::NONE, Skips { method: true, ..Skips::NONE }, Skips::ALL] {
+        let render = check.render(&scene, skips, &mut plan).unwrap();
+        let decisions: Vec<_> = plan.all_draws().iter().map(|d| d.decision).collect();
+        let shadowed = shadowed_in_reach(&check, 0, &render.lights[0].mask);
+        assert_eq!(shadowed, truth, "{skips:?}: {decisions:?}");
+    }
+}
+
+/// An orthographic camera looking along a volume's direction at infinity: z-fail's far cap is
+/// at the projection's centre and never drawn, so the plan draws z-pass where it is proven
+/// (even with `Skips::NONE`), and refuses the view where it is not.
+#[test]
+fn orthographic_view_along_a_shadow_is_z_pass_or_refused() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    scene.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 1.5, 0.0))).unwrap();
+    scene.add_light(SceneLight::directional(Vec3::NEG_Y).unwrap());
+    scene.add_light(SceneLight::point(Vec3::new(0.2, 6.0, -0.1)).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
+    let ortho = [-3.0, 3.0, -2.25, 2.25, 0.0, 50.0];
+    let above = ortho_view(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
+    let mut check = SceneCheck::new(&scene, Some(&ground), &above).unwrap();
+    let mut plan = FramePlan::new();
+    for skips in [Skips::NONE, Skips::ALL] {
+        let render = check.render(&scene, skips, &mut plan).unwrap();
+        for light in 0..2 {
+            let figures = check.figures(light, &render.lights[light].mask).unwrap();
+            // Along the sun every shadow hides behind its caster; the point light's shows.
+            assert!(light == 0 || figures.truth_shadowed > 100, "{skips:?}, light {light}: {figures:?}");
+            assert_eq!(figures.gross_upper_bound, 0, "{skips:?}, light {light}: {figures:?}");
+        }
+        assert!(plan.all_draws().iter().all(|d| d.method == Caps::ZPass), "{:?}", plan.all_draws());
+    }
+    // Under the cube, looking down its shadow: the near rectangle is inside the volume too.
+    let under = ortho_view(Vec3::new(0.0, 0.8, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
+    let camera = Camera::from_view(&under).unwrap();
+    let error = scene.plan(&camera, Skips::NONE, &mut plan).unwrap_err();
+    assert_eq!(error, SceneError::OrthographicViewAlongShadow { instance: 0, light: 0 });
+    assert!(error.to_string().contains("near plane"), "{error}");
+}
+
+/// Issue 21, item 2: a view matrix that scales (uniformly, non-uniformly, mirrored) stretches
+/// the range sphere in eye space; the light's scissor rectangle and depth bounds must hold
+/// the stretched sphere.
+#[test]
+fn scaled_and_mirrored_views_keep_the_scissored_shadow() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    scene.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0))).unwrap();
+    scene.add_light(SceneLight::point(Vec3::new(0.6, 2.2, 0.4)).unwrap().with_range(3.0).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
+    let base = view(Vec3::new(2.0, 4.0, 6.0), Vec3::ZERO, ProjectionKind::ReverseZ);
+    for scale in [Vec3::splat(2.0), Vec3::new(1.0, 2.5, 0.7), Vec3::new(-1.5, 1.5, 1.5)] {
+        let view = View { view: shadow_volume::glam::Mat4::from_scale(scale) * base.view, ..base };
+        let mut check = SceneCheck::new(&scene, Some(&ground), &view).unwrap();
+        let mut plan = FramePlan::new();
+        let none = check.render(&scene, Skips::NONE, &mut plan).unwrap();
+        let baseline = check.figures(0, &none.lights[0].mask).unwrap();
+        assert!(baseline.truth_shadowed > 20 && baseline.gross_upper_bound == 0, "{scale}: the baseline: {baseline:?}");
+        for skips in [Skips { scissor: true, ..Skips::NONE }, Skips::ALL] {
+            let render = check.render(&scene, skips, &mut plan).unwrap();
+            let differ = check.differences_in_reach(0, &render.lights[0].mask, &none.lights[0].mask);
+            let light = &render.lights[0];
+            assert_eq!(
+                differ, 0,
+                "{scale}, {skips:?}: {differ} pixels differ, {:?} {:?}",
+                light.scissor, light.depth_bounds
+            );
+        }
+    }
+}

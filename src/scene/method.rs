@@ -5,7 +5,8 @@
 //! near-plane point `q` inside the volume has its segment to the light crossing a casting face
 //! of the caster; so if the caster is separated from the hull of the near rectangle and the
 //! light (the rectangle swept towards a directional light), no such `q` exists. With depth
-//! clamp nothing is clipped at the near plane, so the eye joins the rectangle.
+//! clamp nothing is clipped at the near plane, so the eye joins the rectangle (for an
+//! orthographic camera, which has no eye, the rectangle swept backwards to infinity).
 //!
 //! Separation is proven along candidate axes (a separating axis proves it; failing to find one
 //! proves nothing): first for the instance's bounds, then, if undecided, triangle by triangle.
@@ -25,34 +26,50 @@ pub const MAX_EXACT_TRIANGLES: usize = 1 << 14;
 /// The near-clip hull of a camera and a light: where a point of a volume can make z-pass wrong.
 #[derive(Clone, Copy, Debug)]
 pub struct NearClipHull {
-    /// The near rectangle's corners (and the eye, with depth clamp).
+    /// The near rectangle's corners (and the eye, for a perspective camera with depth clamp),
+    /// and a point light.
     points: [DVec3; 6],
     count: usize,
-    /// The point light, or the direction towards a directional light.
-    light: DVec4,
+    /// Directions the hull reaches infinity along: towards a directional light, and backwards
+    /// from the near plane for an orthographic camera with depth clamp.
+    directions: [DVec3; 2],
+    direction_count: usize,
     /// Candidate separating axes: the hull's face normals.
-    axes: [DVec3; 6],
+    axes: [DVec3; 10],
     axis_count: usize,
     scale: f64,
 }
 
 impl NearClipHull {
     /// The hull for `camera` and the homogeneous world light `light`.
+    ///
+    /// With depth clamp nothing is clipped at the near plane: a perspective camera's view
+    /// rays start at the eye, an orthographic camera's at infinity behind the near rectangle
+    /// (the rectangle swept backwards).
     pub fn new(camera: &Camera, light: DVec4) -> NearClipHull {
         let corners = camera.near_corners();
         let mut points = [DVec3::ZERO; 6];
         points[..4].copy_from_slice(&corners);
         let mut count = 4;
-        if camera.depth_clamp() {
-            points[4] = camera.eye();
-            count = 5;
+        let mut directions = [DVec3::ZERO; 2];
+        let mut direction_count = 0;
+        let backwards = (camera.depth_clamp() && camera.is_orthographic()).then(|| -camera.view_direction());
+        if let Some(back) = backwards {
+            directions[direction_count] = back;
+            direction_count += 1;
+        } else if camera.depth_clamp() {
+            points[count] = camera.eye();
+            count += 1;
         }
         if light.w != 0.0 {
             points[count] = light.truncate();
             count += 1;
+        } else {
+            directions[direction_count] = light.truncate();
+            direction_count += 1;
         }
         let to_light = |p: DVec3| if light.w == 0.0 { light.truncate() } else { light.truncate() - p };
-        let mut axes = [DVec3::ZERO; 6];
+        let mut axes = [DVec3::ZERO; 10];
         axes[0] = (corners[1] - corners[0]).cross(corners[3] - corners[0]);
         for i in 0..4 {
             let (a, b) = (corners[i], corners[(i + 1) % 4]);
@@ -60,8 +77,16 @@ impl NearClipHull {
         }
         let centre = corners.iter().sum::<DVec3>() / 4.0;
         axes[5] = to_light(centre);
+        let mut axis_count = 6;
+        if let Some(back) = backwards {
+            // The swept rectangle's sides.
+            for i in 0..4 {
+                axes[axis_count] = (corners[(i + 1) % 4] - corners[i]).cross(back);
+                axis_count += 1;
+            }
+        }
         let scale = points[..count].iter().map(|p| p.abs().max_element()).fold(1.0, f64::max);
-        NearClipHull { points, count, light, axes, axis_count: 6, scale }
+        NearClipHull { points, count, directions, direction_count, axes, axis_count, scale }
     }
 
     /// The hull's extent along `axis`: `(min, max)`, infinite where it reaches infinity.
@@ -72,8 +97,8 @@ impl NearClipHull {
             lo = lo.min(d);
             hi = hi.max(d);
         }
-        if self.light.w == 0.0 {
-            let toward = axis.dot(self.light.truncate());
+        for direction in &self.directions[..self.direction_count] {
+            let toward = axis.dot(*direction);
             if toward > 0.0 {
                 hi = f64::INFINITY;
             } else if toward < 0.0 {
@@ -141,4 +166,44 @@ pub(crate) fn decide(hull: &NearClipHull, instance: &Instance, caster: &ShadowCa
         hull.separated(&v, &[normal])
     });
     if all_clear { Decision::ZPassByTriangles } else { Decision::ZFail }
+}
+
+/// Largest angle (radians) between an orthographic camera's view direction and a directional
+/// light's that still counts as looking along its volumes: their sides then leave the view
+/// ray so far away that depth precision is gone.
+const PARALLEL_ANGLE: f64 = 1e-3;
+
+/// Whether, for an orthographic camera, a view ray may end at infinity inside the instance's
+/// volume for `light` (the view direction lies in the volume's cone of directions at
+/// infinity). Its far cap is then at the projection's centre, where no rasterizer draws it,
+/// so z-fail cannot be right there. Conservative: false only when provably not.
+pub(crate) fn view_may_end_in_volume(camera: &Camera, light: DVec4, instance: &Instance) -> bool {
+    if !camera.is_orthographic() {
+        return false;
+    }
+    let view = camera.view_direction();
+    if light.w == 0.0 {
+        // The volume's only direction at infinity is the light's travel.
+        let travel = -light.truncate().normalize();
+        return view.dot(travel) >= PARALLEL_ANGLE.cos();
+    }
+    // Directions at infinity of the volume are those from the light through the caster: the
+    // ray from the light along the view direction must meet the instance's bounds.
+    let origin = light.truncate();
+    let (min, max) = (instance.bounds.min.as_dvec3(), instance.bounds.max.as_dvec3());
+    let slack = SLACK * (1.0 + origin.abs().max_element() + min.abs().max_element().max(max.abs().max_element()));
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for axis in 0..3 {
+        let (o, d, lo, hi) = (origin[axis], view[axis], min[axis] - slack, max[axis] + slack);
+        if d == 0.0 {
+            if o < lo || o > hi {
+                return false;
+            }
+            continue;
+        }
+        let (a, b) = ((lo - o) / d, (hi - o) / d);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    t0 <= t1
 }

@@ -94,6 +94,10 @@ pub enum SceneError {
     Volume { instance: u32, light: u32, error: VolumeBuildError },
     #[error("receiver bounds must be finite with min <= max")]
     InvalidReceiverBounds,
+    #[error(
+        "the orthographic camera looks along instance {instance}'s shadow from light {light} with its near plane possibly inside it: neither z-pass nor z-fail (whose far cap lies at the projection's centre) can be right; move the near plane out of the shadow"
+    )]
+    OrthographicViewAlongShadow { instance: u32, light: u32 },
 }
 
 /// A caster added to a [`Scene`]; instances refer to it.
@@ -200,7 +204,33 @@ pub enum ClipDepth {
 
 /// The one camera of a frame: view and projection matrices, the clip-space depth convention,
 /// depth clamp, and the viewport in pixels. Finite, infinite and reverse-Z perspective
-/// projections all work; the near plane is found from the projection.
+/// projections and orthographic ones (last row (0, 0, 0, 1), `znear <= 0` included) all work;
+/// the near plane is found from the projection.
+///
+/// The view matrix may scale (uniformly or not) and mirror: bounds are taken in world space or
+/// through the view's largest stretch.
+///
+/// An orthographic camera has no eye: its view rays are parallel, so a volume reaching infinity
+/// along the view direction has its far cap at the projection's centre, where no rasterizer
+/// draws it. Such draws are z-pass whatever the [`Skips`] when z-pass is proven right, else
+/// the plan is refused with [`SceneError::OrthographicViewAlongShadow`]. Without depth clamp a
+/// finite far plane clips volumes (as [`ProjectionKind::FiniteUnclamped`] does), so give an
+/// orthographic camera depth clamp.
+///
+/// [`ProjectionKind::FiniteUnclamped`]: crate::verify::compare::ProjectionKind::FiniteUnclamped
+///
+/// ```
+/// use shadow_volume::glam::{Vec3, camera::rh};
+/// use shadow_volume::scene::{Camera, ClipDepth};
+///
+/// // Top-down, znear = 0: the near plane passes through the view origin.
+/// let view = rh::view::look_at_mat4(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z);
+/// let projection = rh::proj::directx::orthographic(-4.0, 4.0, -3.0, 3.0, 0.0, 50.0);
+/// let camera = Camera::new(view, projection, ClipDepth::ZeroToOne, 64, 48)?.with_depth_clamp(true);
+/// assert!(camera.is_orthographic());
+/// assert!(camera.near_corners().iter().all(|c| (c.y - 10.0).abs() < 1e-9));
+/// # Ok::<(), shadow_volume::scene::SceneError>(())
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
     view: Mat4,
@@ -211,6 +241,8 @@ pub struct Camera {
     height: u32,
     /// The NDC depth of the near plane (0, -1, or 1 for reverse-Z).
     near_ndc: f64,
+    /// The projection's last row is (0, 0, 0, 1): parallel rays, no eye.
+    orthographic: bool,
     view_projection: DMat4,
     inverse_view_projection: DMat4,
 }
@@ -230,6 +262,9 @@ impl Camera {
         if !view.is_finite() || !projection.is_finite() {
             return Err(SceneError::InvalidCamera("a matrix has a non-finite element"));
         }
+        if view.row(3) != glam::Vec4::W {
+            return Err(SceneError::InvalidCamera("the view matrix is not affine (its last row is not (0, 0, 0, 1))"));
+        }
         let view_projection = projection.as_dmat4() * view.as_dmat4();
         let inverse_projection = projection.as_dmat4().inverse();
         let inverse_view_projection = view_projection.inverse();
@@ -242,12 +277,21 @@ impl Camera {
         };
         let low = if clip_depth == ClipDepth::ZeroToOne { 0.0 } else { -1.0 };
         let (d_low, d_high) = (depth_at(low), depth_at(1.0));
-        let positive = |d: f64| d > 0.0 && d.is_finite();
-        let near_ndc = match (positive(d_low), positive(d_high)) {
-            (true, true) if d_high < d_low => 1.0,
-            (true, _) => low,
-            (false, true) => 1.0,
-            (false, false) => return Err(SceneError::InvalidCamera("the near plane is not in front of the eye")),
+        let orthographic = is_orthographic(&projection);
+        let near_ndc = if orthographic {
+            // No eye: the near plane is the end nearer along the view axis, wherever it lies.
+            if !(d_low.is_finite() && d_high.is_finite() && d_low != d_high) {
+                return Err(SceneError::InvalidCamera("the orthographic depth range is empty"));
+            }
+            if d_high < d_low { 1.0 } else { low }
+        } else {
+            let positive = |d: f64| d > 0.0 && d.is_finite();
+            match (positive(d_low), positive(d_high)) {
+                (true, true) if d_high < d_low => 1.0,
+                (true, _) => low,
+                (false, true) => 1.0,
+                (false, false) => return Err(SceneError::InvalidCamera("the near plane is not in front of the eye")),
+            }
         };
         Ok(Camera {
             view,
@@ -257,6 +301,7 @@ impl Camera {
             width,
             height,
             near_ndc,
+            orthographic,
             view_projection,
             inverse_view_projection,
         })
@@ -304,9 +349,19 @@ impl Camera {
         self.view_projection
     }
 
-    /// The eye in world space.
+    /// The eye in world space (for an orthographic camera, the view's origin).
     pub fn eye(&self) -> DVec3 {
         self.view.as_dmat4().inverse().transform_point3(DVec3::ZERO)
+    }
+
+    /// Whether the projection is orthographic (its last row is (0, 0, 0, 1)).
+    pub fn is_orthographic(&self) -> bool {
+        self.orthographic
+    }
+
+    /// The unit world-space direction the camera looks along (eye-space −z).
+    pub fn view_direction(&self) -> DVec3 {
+        self.view.as_dmat4().inverse().transform_vector3(DVec3::NEG_Z).normalize()
     }
 
     /// The corners of the near-plane rectangle in world space (NDC bottom-left, bottom-right,
@@ -575,6 +630,11 @@ impl Scene {
     pub fn plan(&self, camera: &Camera, skips: Skips, plan: &mut FramePlan) -> Result<(), SceneError> {
         plan.fill(self, camera, skips)
     }
+}
+
+/// Whether `projection` is orthographic: its last row is (0, 0, 0, 1).
+fn is_orthographic(projection: &Mat4) -> bool {
+    projection.row(3) == glam::Vec4::W
 }
 
 /// World-space homogeneous light as f64: (position, 1) or (towards the light, 0).

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use glam::DVec3;
 
 use super::cull::{BroadPhase, Frustum, in_reach, light_may_be_visible, volume_hull};
-use super::method::{Decision, NearClipHull, decide};
+use super::method::{Decision, NearClipHull, decide, view_may_end_in_volume};
 use super::scissor::{DepthInterval, ScreenRect, hull_bounds, sphere_bounds};
 use super::{Camera, Instance, InstanceId, LightId, Scene, SceneError, SceneLight, Skips, light_h};
 use crate::caster::{VolumeOptions, VolumeScratch, VolumeStats};
@@ -259,7 +259,14 @@ impl FramePlan {
                 continue;
             }
             let caster = &scene.casters[instance.caster as usize];
-            let decision = if skips.method { decide(&hull, instance, caster) } else { Decision::ZFail };
+            // z-fail's far cap is undrawable when an orthographic view ray may end inside the
+            // volume: z-pass must then be proven, whatever the skips.
+            let far_cap_unseen = view_may_end_in_volume(camera, h, instance);
+            let decision =
+                if skips.method || far_cap_unseen { decide(&hull, instance, caster) } else { Decision::ZFail };
+            if far_cap_unseen && decision == Decision::ZFail {
+                return Err(SceneError::OrthographicViewAlongShadow { instance: i as u32, light: index as u32 });
+            }
             let method = decision.caps();
             let slot = index * n + i;
             let key = SlotKey {

@@ -12,6 +12,7 @@
 
 use glam::{DVec3, DVec4};
 
+use super::transform::largest_singular_value;
 use super::{Camera, ClipDepth};
 
 /// A scissor rectangle in pixels, row 0 at the top: columns `x..x + width`, rows
@@ -129,16 +130,37 @@ fn eye_depth_of_near_plane(camera: &Camera) -> Option<f64> {
     let inverse = camera.projection().as_dmat4().inverse();
     let p = inverse * DVec4::new(0.0, 0.0, camera.near_ndc(), 1.0);
     let d = -p.z / p.w;
-    (d > 0.0 && d.is_finite()).then_some(d)
+    // An orthographic near plane may lie at or behind the view origin.
+    (d.is_finite() && (camera.is_orthographic() || d > 0.0)).then_some(d)
 }
 
 /// The scissor rectangle and depth interval of a light's range sphere (Lengyel's tangent
-/// planes). `None` for the rectangle means the whole screen.
+/// planes for a perspective camera, the sphere's exact extents for an orthographic one).
+/// `None` for the rectangle means the whole screen.
+///
+/// The view may scale and mirror: the sphere's image in eye space is then an ellipsoid, whose
+/// depth extent is taken exactly and whose outline is bounded by the sphere of the view's
+/// largest stretch.
 pub fn sphere_bounds(camera: &Camera, center: DVec3, radius: f64) -> (Option<ScreenRect>, Option<DepthInterval>) {
-    let c = camera.view().as_dmat4() * center.extend(1.0);
+    let view = camera.view().as_dmat4();
+    let c = view * center.extend(1.0);
     let (cx, cy, depth) = (c.x, c.y, -c.z);
+    // Eye depth is −(row 2 of the view)·p: over the sphere it varies by radius·|row 2|.
+    let depth_radius = radius * view.row(2).truncate().length() * (1.0 + 1e-9);
+    let depth_bounds = depth_interval(camera, depth - depth_radius, depth + depth_radius);
+    if camera.is_orthographic() {
+        // NDC x and y are affine in the world point: each varies by radius·|its row|.
+        let vp = camera.view_projection();
+        let extent = |row: DVec4| {
+            let (mid, half) = (row.dot(center.extend(1.0)), radius * row.truncate().length() * (1.0 + 1e-9));
+            (mid - half - 1e-4, mid + half + 1e-4)
+        };
+        let rect = ScreenRect::from_ndc(camera, extent(vp.row(0)), extent(vp.row(1)));
+        return (Some(rect), depth_bounds);
+    }
+    // A sphere holding the ellipsoid, in eye space.
+    let radius = radius * largest_singular_value(glam::DMat3::from_mat4(view));
     let near = eye_depth_of_near_plane(camera);
-    let depth_bounds = depth_interval(camera, depth - radius, depth + radius);
     let p = camera.projection().as_dmat4();
     // Lengyel needs a symmetric-enough perspective: x and y from eye x, y and depth only.
     let (row0, row1, row3) = (p.row(0), p.row(1), p.row(3));
@@ -208,7 +230,8 @@ pub fn hull_bounds(
             far = far.max(depth);
         }
         let clip = vp * h;
-        // Every point strictly in front of the eye plane: the hull projects inside the hull
+        // (An orthographic clip w is 1 for every point and 0 for every direction.) Every
+        // point strictly in front of the eye plane: the hull projects inside the hull
         // of the projected points.
         let in_front = clip.w > 1e-9 * clip.truncate().abs().max_element().max(1e-300);
         if !in_front {
@@ -231,20 +254,38 @@ mod tests {
     use glam::Vec3;
 
     fn camera(projection: glam::Mat4, clip: ClipDepth) -> Camera {
-        let view = glam::camera::rh::view::look_at_mat4(Vec3::new(1.0, 2.0, 10.0), Vec3::ZERO, Vec3::Y);
-        Camera::new(view, projection, clip, 120, 80).unwrap()
+        camera_scaled(projection, clip, Vec3::ONE)
     }
 
+    fn camera_scaled(projection: glam::Mat4, clip: ClipDepth, scale: Vec3) -> Camera {
+        let view = glam::camera::rh::view::look_at_mat4(Vec3::new(1.0, 2.0, 10.0), Vec3::ZERO, Vec3::Y);
+        Camera::new(glam::Mat4::from_scale(scale) * view, projection, clip, 120, 80).unwrap()
+    }
+
+    /// Perspective cameras, orthographic ones with the near plane in front of, at and behind
+    /// the eye, and views that scale and mirror.
     fn cameras() -> Vec<Camera> {
         use glam::camera::rh::proj::{directx, opengl};
         vec![
             camera(directx::perspective_infinite_reverse(1.0, 1.5, 0.1), ClipDepth::ZeroToOne),
             camera(directx::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::ZeroToOne),
             camera(opengl::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::NegOneToOne),
+            camera(directx::orthographic(-9.0, 9.0, -6.0, 6.0, 0.5, 40.0), ClipDepth::ZeroToOne),
+            camera(directx::orthographic(-9.0, 9.0, -6.0, 6.0, 0.0, 40.0), ClipDepth::ZeroToOne),
+            camera(opengl::orthographic(-9.0, 9.0, -6.0, 6.0, -5.0, 40.0), ClipDepth::NegOneToOne),
+            camera(directx::orthographic(-9.0, 9.0, -6.0, 6.0, 40.0, -5.0), ClipDepth::ZeroToOne),
+            camera_scaled(directx::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::ZeroToOne, Vec3::splat(2.0)),
+            camera_scaled(directx::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::ZeroToOne, Vec3::new(0.5, 2.0, 1.3)),
+            camera_scaled(directx::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::ZeroToOne, Vec3::new(-1.0, 1.0, 1.0)),
+            camera_scaled(
+                directx::orthographic(-9.0, 9.0, -6.0, 6.0, 0.0, 40.0),
+                ClipDepth::ZeroToOne,
+                Vec3::new(0.5, 2.0, 1.3),
+            ),
         ]
     }
 
-    /// Projects a world point to (column, row from the top, window depth).
+    /// Projects a world point to (column, row from the top, window depth), `None` if clipped.
     fn window(camera: &Camera, p: DVec3) -> Option<(f64, f64, f64)> {
         let clip = camera.view_projection() * p.extend(1.0);
         if clip.w <= 0.0 {
@@ -252,6 +293,10 @@ mod tests {
         }
         let ndc = clip.truncate() / clip.w;
         let depth = if camera.clip_depth() == ClipDepth::ZeroToOne { ndc.z } else { (ndc.z + 1.0) * 0.5 };
+        // Clipped by the near or far plane.
+        if !(0.0..=1.0).contains(&depth) {
+            return None;
+        }
         let (w, h) = (f64::from(camera.width()), f64::from(camera.height()));
         Some(((ndc.x + 1.0) * 0.5 * w, (1.0 - ndc.y) * 0.5 * h, depth))
     }
@@ -279,17 +324,25 @@ mod tests {
                     let (u, v) = (i as f64 * 0.618_033_988_7 % 1.0, i as f64 * 0.754_877_666 % 1.0);
                     let (theta, z) = (u * std::f64::consts::TAU, 2.0 * v - 1.0);
                     let d = DVec3::new((1.0 - z * z).sqrt() * theta.cos(), (1.0 - z * z).sqrt() * theta.sin(), z);
-                    let p = window(&camera, center + d * radius).unwrap();
+                    let Some(p) = window(&camera, center + d * radius) else { continue };
                     assert!(holds(&camera, &rect, &depth, p), "{p:?} outside {rect:?} {depth:?}");
                     extreme = (extreme.0.min(p.0), extreme.1.max(p.0));
                 }
-                // Tight: within two pixels of the sampled outline (the margin is one).
+                // Tight: within two pixels of the sampled outline (the margin is one), when
+                // the view does not stretch a sphere into an ellipsoid.
+                let linear = glam::DMat3::from_mat4(camera.view().as_dmat4());
+                let lengths = [linear.x_axis, linear.y_axis, linear.z_axis].map(|c| c.length());
+                if lengths.iter().any(|l| (l - lengths[0]).abs() > 1e-6) {
+                    continue;
+                }
                 assert!(f64::from(rect.x) > extreme.0 - 3.0 || rect.x == 0, "{rect:?} {extreme:?}");
                 assert!(f64::from(rect.x + rect.width) < extreme.1 + 3.0 || rect.x + rect.width == w, "{rect:?}");
                 assert!(rect.width < w || rect.height < h, "{rect:?} is the whole screen");
             }
-            // Around the eye: the whole screen.
-            assert_eq!(sphere_bounds(&camera, camera.eye(), 1.0).0, None);
+            // Around the eye: the whole screen (an orthographic camera has no eye).
+            if !camera.is_orthographic() {
+                assert_eq!(sphere_bounds(&camera, camera.eye(), 1.0).0, None);
+            }
         }
     }
 
@@ -297,20 +350,27 @@ mod tests {
     fn hull_bounds_hold_the_hull() {
         for camera in cameras() {
             let points = [DVec3::new(-1.0, 0.0, 0.0), DVec3::new(1.0, 0.5, -1.0), DVec3::new(0.0, 1.0, 1.0)];
-            let directions = [DVec3::new(0.0, -1.0, -1.0)];
+            // An orthographic camera sees a direction off its axis run off screen: no
+            // rectangle holds it, so check its points alone.
+            let mut directions = vec![DVec3::new(0.0, -1.0, -1.0)];
+            if camera.is_orthographic() {
+                assert_eq!(hull_bounds(&camera, &points, &directions).0, None);
+                directions.clear();
+            }
             let (rect, depth) = hull_bounds(&camera, &points, &directions);
             let (rect, depth) = (rect.unwrap(), depth.unwrap());
             for i in 0..200 {
                 let t = i as f64 / 199.0;
                 let p = points[0] * (1.0 - t) + points[1] * t;
                 for s in [0.0, 0.5, 3.0, 40.0] {
-                    let q = p + directions[0] * s;
+                    let q = p + directions.first().copied().unwrap_or_default() * s;
                     if let Some(w) = window(&camera, q) {
                         assert!(holds(&camera, &rect, &depth, w), "{q:?} {w:?} outside {rect:?} {depth:?}");
                     }
                 }
             }
-            // A hull reaching behind the eye has no rectangle.
+            // A hull reaching behind the eye (for an orthographic camera, to infinity off the
+            // view axis) has no rectangle.
             assert_eq!(hull_bounds(&camera, &points, &[DVec3::new(1.0, 2.0, 10.0)]).0, None);
         }
     }

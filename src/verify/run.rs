@@ -125,7 +125,8 @@ pub fn default_light(bounds: &Bounds) -> Result<Light, VerifyError> {
 }
 
 /// Checks that `view` can be rendered: finite matrices, a near plane in front of the camera
-/// and a far plane beyond it (or at infinity).
+/// (anywhere along the view axis for an orthographic projection) and a far plane beyond it
+/// (or at infinity).
 ///
 /// # Errors
 /// [`VerifyError::OutOfRange`] for a non-finite matrix, [`VerifyError::InvalidProjection`]
@@ -144,7 +145,10 @@ pub fn check_view(view: &View) -> Result<(), VerifyError> {
     let (near, far) =
         (inverse * glam::DVec4::new(0.0, 0.0, near_z, 1.0), inverse * glam::DVec4::new(0.0, 0.0, far_z, 1.0));
     let near_depth = -near.z / near.w;
-    if !(near_depth > 0.0 && near_depth.is_finite()) {
+    // An orthographic projection (last row (0, 0, 0, 1)) has no eye: its near plane may lie at
+    // or behind the view origin.
+    let orthographic = view.projection.row(3) == glam::Vec4::W;
+    if !(near_depth.is_finite() && (orthographic || near_depth > 0.0)) {
         return Err(VerifyError::InvalidProjection(format!(
             "the near plane is at depth {near_depth}, not in front of the camera"
         )));
