@@ -304,6 +304,70 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, ..ProptestConfig::default() })]
+
+    /// Random orthographic cameras (with depth clamp, which z-fail needs without an eye), their
+    /// near plane in front of, at or behind the view origin, above the instances.
+    #[test]
+    fn random_orthographic_cameras_keep_every_mask(
+        eye in (-6.0f32..6.0, 4.0f32..10.0, -6.0f32..6.0),
+        look in (-1.0f32..1.0, -1.0f32..-0.45, -1.0f32..1.0),
+        half_width in 1.5f32..7.0,
+        znear in -3.0f32..1.0,
+    ) {
+        let (scene, ground) = scene(VolumeOptions::default());
+        let eye = Vec3::new(eye.0, eye.1, eye.2);
+        let look = Vec3::new(look.0, look.1, look.2).normalize();
+        prop_assume!(look.dot(Vec3::Y).abs() < 0.95);
+        let ortho = [-half_width, half_width, -0.75 * half_width, 0.75 * half_width, znear, znear + 60.0];
+        let view = ortho_view(eye, eye + look, Vec3::Y, ortho, ProjectionKind::DepthClamp);
+        // Depth clamp draws what lies behind the near plane, which truth does not trace: keep
+        // the near rectangle above every instance.
+        let camera = Camera::from_view(&view).unwrap();
+        let top = (0..scene.instance_count() as u32).map(|i| scene.instance_bounds(InstanceId(i)).unwrap().max.y).fold(0.0, f32::max);
+        prop_assume!(camera.near_corners().iter().all(|c| c.y > f64::from(top) + 0.05));
+        prop_assert!(camera.is_orthographic());
+        let mut plan = FramePlan::new();
+        match scene.plan(&camera, Skips::NONE, &mut plan) {
+            // Refused views are refused whatever the skips.
+            Err(error @ SceneError::OrthographicViewAlongShadow { .. }) => {
+                prop_assert_eq!(scene.plan(&camera, Skips::ALL, &mut plan), Err(error));
+            }
+            result => {
+                result.unwrap();
+                check_frame(&scene, &ground, &view, &mut plan, false);
+            }
+        }
+    }
+
+    /// Random perspective cameras whose view matrix scales (uniformly or not) and may mirror.
+    #[test]
+    fn random_scaled_views_keep_every_mask(
+        eye in (-7.0f32..7.0, 0.3f32..5.0, -7.0f32..7.0),
+        look in (-1.0f32..1.0, -1.0f32..0.3, -1.0f32..1.0),
+        scale in 0.75f32..3.0,
+        stretch in (0.7f32..1.4, 0.7f32..1.4),
+        mirror in proptest::bool::ANY,
+        kind in 0usize..3,
+    ) {
+        let (scene, ground) = scene(VolumeOptions::default());
+        let eye = Vec3::new(eye.0, eye.1, eye.2);
+        let look = Vec3::new(look.0, look.1, look.2);
+        prop_assume!(look.length() > 0.1 && look.normalize().dot(Vec3::Y).abs() < 0.95);
+        prop_assume!(clear_of_casters(&scene, eye));
+        let kind = [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp][kind];
+        let base = view(eye, eye + look, kind);
+        let scale = scale * Vec3::new(if mirror { -1.0 } else { 1.0 }, stretch.0, stretch.1);
+        // The near plane stays within 0.05 / (0.75 · 0.7) of the eye, inside `clear_of_casters`' margin.
+        let view = View { view: shadow_volume::glam::Mat4::from_scale(scale) * base.view, ..base };
+        let mut plan = FramePlan::new();
+        if SceneCheck::new(&scene, Some(&ground), &view).is_ok() {
+            check_frame(&scene, &ground, &view, &mut plan, false);
+        }
+    }
+}
+
 /// An orthographic view: `ortho` is (left, right, bottom, top, znear, zfar), depth 0..1.
 fn ortho_view(eye: Vec3, target: Vec3, up: Vec3, ortho: [f32; 6], kind: ProjectionKind) -> View {
     let [l, r, b, t, n, f] = ortho;
