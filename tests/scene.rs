@@ -497,3 +497,58 @@ fn scaled_and_mirrored_views_keep_the_scissored_shadow() {
         }
     }
 }
+
+/// Issue 21, item 9: the plan's rectangles count rows from the top with NDC +y there; GL's
+/// scissor counts from the bottom, and a Vulkan-style y-flipped projection puts NDC +y at the
+/// bottom. Points of a light's range sphere must fall inside the converted rectangle, in
+/// each API's own framebuffer rows.
+#[test]
+fn screen_rect_conversions_for_gl_scissors_and_y_flipped_projections() {
+    use shadow_volume::glam::camera::rh::proj::{directx, opengl};
+    use shadow_volume::glam::{DVec3, Mat4};
+    use shadow_volume::scene::ClipDepth;
+    let (w, h) = (96u32, 64u32);
+    let center = Vec3::new(1.5, 2.0, 0.0);
+    let radius = 1.0f32;
+    let mut scene = Scene::new();
+    scene.add_light(SceneLight::point(center).unwrap().with_range(radius).unwrap());
+    let view = shadow_volume::glam::camera::rh::view::look_at_mat4(Vec3::new(0.0, 0.0, 8.0), Vec3::ZERO, Vec3::Y);
+    let flip_y = Mat4::from_scale(Vec3::new(1.0, -1.0, 1.0));
+    let gl = (opengl::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::NegOneToOne);
+    let vulkan = (flip_y * directx::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::ZeroToOne);
+    for (api, (projection, clip_depth)) in [("gl", gl), ("vulkan", vulkan)] {
+        let camera = Camera::new(view, projection, clip_depth, w, h).unwrap();
+        let mut plan = FramePlan::new();
+        scene.plan(&camera, Skips::ALL, &mut plan).unwrap();
+        let rect = plan.lights()[0].scissor.expect("a rectangle for the range sphere");
+        // (first column, first row, columns, rows) in the API's own row order.
+        let (x, y, width, height) = if api == "gl" {
+            let s = rect.to_gl_scissor(h);
+            (s.x, s.y, s.width, s.height)
+        } else {
+            let s = rect.flip_rows(h);
+            (s.x, s.y, s.width, s.height)
+        };
+        let (mut inside, mut outside_unconverted) = (0, 0);
+        for i in 0..2000 {
+            let (u, v) = (i as f64 * 0.618_033_988_7 % 1.0, i as f64 * 0.754_877_666 % 1.0);
+            let (theta, z) = (u * std::f64::consts::TAU, 2.0 * v - 1.0);
+            let d = DVec3::new((1.0 - z * z).sqrt() * theta.cos(), (1.0 - z * z).sqrt() * theta.sin(), z);
+            let p = center.as_dvec3() + d * f64::from(radius);
+            let clip = camera.view_projection() * p.extend(1.0);
+            let ndc = clip.truncate() / clip.w;
+            let column = (ndc.x + 1.0) * 0.5 * f64::from(w);
+            // GL counts rows up from NDC y = -1; Vulkan counts rows down from NDC y = -1.
+            let row = (ndc.y + 1.0) * 0.5 * f64::from(h);
+            let holds = |x: u32, y: u32, width: u32, height: u32| {
+                (f64::from(x)..=f64::from(x + width)).contains(&column)
+                    && (f64::from(y)..=f64::from(y + height)).contains(&row)
+            };
+            assert!(holds(x, y, width, height), "{api}: ({column}, {row}) outside ({x}, {y}, {width}, {height})");
+            inside += 1;
+            outside_unconverted += usize::from(!holds(rect.x, rect.y, rect.width, rect.height));
+        }
+        assert_eq!(inside, 2000);
+        assert!(outside_unconverted > 1000, "{api}: the rows needed converting ({outside_unconverted})");
+    }
+}

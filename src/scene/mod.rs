@@ -58,7 +58,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use glam::{Affine3A, DAffine3, DMat4, DVec3, DVec4, Mat4, Vec3};
 
 pub use plan::{DrawPlan, FramePlan, LightPlan, PlanCounts};
-pub use scissor::{DepthInterval, ScreenRect};
+pub use scissor::{DepthInterval, GlScissor, ScreenRect};
 
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions};
 use crate::light::{Light, LightError};

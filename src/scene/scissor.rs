@@ -15,11 +15,42 @@ use glam::{DVec3, DVec4};
 use super::transform::largest_singular_value;
 use super::{Camera, ClipDepth};
 
-/// A scissor rectangle in pixels, row 0 at the top: columns `x..x + width`, rows
-/// `y..y + height` (as the rasterizer's `Scissor`).
+/// A scissor rectangle in pixels with rows counted **from the top** of the framebuffer, as
+/// wgpu, Direct3D, Metal and Vulkan scissors are (and the rasterizer's `Scissor`): columns
+/// `x..x + width`, rows `y..y + height`. NDC y = +1 is row 0.
+///
+/// For OpenGL's `glScissor`, whose origin is the bottom-left corner, use
+/// [`ScreenRect::to_gl_scissor`]. For a projection that flips y so that NDC +y points down
+/// (Vulkan's convention without a negative viewport height), use
+/// [`ScreenRect::flip_rows`].
+///
+/// ```
+/// use shadow_volume::scene::{GlScissor, ScreenRect};
+///
+/// // Rows 10..30 of a 100-row framebuffer, counted from the top.
+/// let rect = ScreenRect { x: 4, y: 10, width: 8, height: 20 };
+/// assert_eq!(rect.to_gl_scissor(100), GlScissor { x: 4, y: 70, width: 8, height: 20 });
+/// assert_eq!(rect.flip_rows(100), ScreenRect { x: 4, y: 70, width: 8, height: 20 });
+/// assert_eq!(rect.flip_rows(100).flip_rows(100), rect);
+/// ```
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct ScreenRect {
+    /// First column.
     pub x: u32,
+    /// First row, counted from the top.
+    pub y: u32,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// A scissor rectangle with its origin at the **bottom-left** corner of the framebuffer, rows
+/// counted upwards: the arguments of OpenGL's `glScissor(x, y, width, height)`. Made by
+/// [`ScreenRect::to_gl_scissor`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct GlScissor {
+    /// First column.
+    pub x: u32,
+    /// First row, counted from the bottom.
     pub y: u32,
     pub width: u32,
     pub height: u32,
@@ -29,6 +60,25 @@ impl ScreenRect {
     /// The whole viewport.
     pub fn full(camera: &Camera) -> ScreenRect {
         ScreenRect { x: 0, y: 0, width: camera.width(), height: camera.height() }
+    }
+
+    /// The same pixels for `glScissor`, whose rows count up from the bottom of a framebuffer
+    /// `framebuffer_height` rows high (the camera's viewport height).
+    pub fn to_gl_scissor(&self, framebuffer_height: u32) -> GlScissor {
+        let y = framebuffer_height.saturating_sub(self.y.saturating_add(self.height));
+        GlScissor { x: self.x, y, width: self.width, height: self.height }
+    }
+
+    /// The rectangle mirrored top to bottom in a framebuffer `framebuffer_height` rows high.
+    ///
+    /// The plan computes rectangles with NDC +y at the top. A projection that flips y (as
+    /// Vulkan renderers do, negating the projection's y row, so that NDC +y is the bottom)
+    /// puts the same pixels at the mirrored rows: pass the plan's rectangles through this
+    /// before `vkCmdSetScissor`. (With a negative viewport height instead, NDC +y is the top
+    /// again and the rectangle is right as it is.)
+    pub fn flip_rows(&self, framebuffer_height: u32) -> ScreenRect {
+        let y = framebuffer_height.saturating_sub(self.y.saturating_add(self.height));
+        ScreenRect { y, ..*self }
     }
 
     pub fn is_empty(&self) -> bool {
