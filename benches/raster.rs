@@ -26,13 +26,11 @@ fn clip(mesh: &Mesh, mvp: Mat4) -> (Vec<Vec4>, Vec<u32>) {
 }
 
 fn volume_state() -> RasterState {
-    let mut state = RasterState {
-        depth_test: true,
-        depth_func: CompareFunc::Less,
-        depth_write: false,
-        stencil_test: true,
-        ..RasterState::default()
-    };
+    let mut state = RasterState::new()
+        .with_depth_test(true)
+        .with_depth_func(CompareFunc::Less)
+        .with_depth_write(false)
+        .with_stencil_test(true);
     state.stencil_front.dppass = StencilOp::IncrWrap;
     state.stencil_back.dppass = StencilOp::DecrWrap;
     state
@@ -44,7 +42,7 @@ fn scene(threads: usize) -> Framebuffer {
     fb.set_threads(threads);
     let floor = shapes::cuboid(Vec3::new(-4.0, -1.2, -4.0), Vec3::new(4.0, -1.0, 4.0));
     let (v, i) = clip(&floor, camera());
-    let state = RasterState { depth_test: true, ..RasterState::default() };
+    let state = RasterState::new().with_depth_test(true);
     rasterize_indexed(&mut fb, &state, &v, &i).expect("valid indices");
     fb
 }

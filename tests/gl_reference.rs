@@ -487,21 +487,17 @@ fn exact_scene(seed: u64, width: u32, height: u32, clip: ClipControl, depth_clam
         let d = level(&mut rng) + 0.5 / 64.0; // between the scene's levels: never equal to one
         volume_tris.push([(); 3].map(|_| vertex(&mut rng, SPREAD)).map(|(x, y, w)| at(x, y, d, w, clip)));
     }
-    let depth_state = RasterState {
-        depth_test: true,
-        depth_func: if reverse { CompareFunc::Greater } else { CompareFunc::Less },
-        depth_clamp,
-        clip_control: clip,
-        ..RasterState::default()
-    };
+    let depth_state = RasterState::new()
+        .with_depth_test(true)
+        .with_depth_func(if reverse { CompareFunc::Greater } else { CompareFunc::Less })
+        .with_depth_clamp(depth_clamp)
+        .with_clip_control(clip);
     let face = |dpfail, dppass| StencilFace { dpfail, dppass, ..StencilFace::default() };
-    let volume_state = RasterState {
-        depth_write: false,
-        stencil_test: true,
-        stencil_front: face(StencilOp::Invert, StencilOp::IncrWrap),
-        stencil_back: face(StencilOp::Incr, StencilOp::DecrWrap),
-        ..depth_state
-    };
+    let volume_state = depth_state
+        .with_depth_write(false)
+        .with_stencil_test(true)
+        .with_stencil_front(face(StencilOp::Invert, StencilOp::IncrWrap))
+        .with_stencil_back(face(StencilOp::Incr, StencilOp::DecrWrap));
     Scene {
         width,
         height,

@@ -45,7 +45,7 @@ fn clip_triangles(view: &View, model: Mat4, positions: &[Vec3], triangles: &[[u3
 }
 
 fn both_faces(face: StencilFace) -> RasterState {
-    RasterState { stencil_test: true, stencil_front: face, stencil_back: face, ..RasterState::default() }
+    RasterState::new().with_stencil_test(true).with_stencil(face)
 }
 
 /// Pixels where a primitive id at least `base` was written.
@@ -93,9 +93,9 @@ fn mirror_scene() -> Mirror {
 fn draw_reflection(m: &Mirror, stencil: bool, rewind: bool, cull: CullMode) -> Framebuffer {
     let mut fb = Framebuffer::new(W, H).unwrap();
     fb.enable_primitive_ids().unwrap();
-    let depth = RasterState { depth_test: true, depth_func: CompareFunc::Less, ..RasterState::default() };
+    let depth = RasterState::new().with_depth_test(true).with_depth_func(CompareFunc::Less);
     let object = clip_triangles(&m.view, Mat4::IDENTITY, m.object.positions(), m.object.triangles());
-    rasterize(&mut fb, &RasterState { primitive_id_base: OBJECT_IDS, ..depth }, &object).unwrap();
+    rasterize(&mut fb, &depth.with_primitive_id_base(OBJECT_IDS), &object).unwrap();
     if stencil {
         // glStencilFunc(GL_NEVER, 1, ~0); glStencilOp(GL_REPLACE, GL_REPLACE, GL_REPLACE).
         let mark = both_faces(StencilFace {
@@ -107,16 +107,12 @@ fn draw_reflection(m: &Mirror, stencil: bool, rewind: bool, cull: CullMode) -> F
             ..StencilFace::default()
         });
         let mirror = clip_triangles(&m.view, Mat4::IDENTITY, m.mirror.positions(), m.mirror.triangles());
-        rasterize(&mut fb, &RasterState { depth_test: true, ..mark }, &mirror).unwrap();
+        rasterize(&mut fb, &mark.with_depth_test(true), &mirror).unwrap();
     }
     // glStencilFunc(GL_EQUAL, 1, ~0); glStencilOp(GL_KEEP, GL_KEEP, GL_KEEP).
     let test = StencilFace { func: CompareFunc::Equal, reference: 1, ..StencilFace::default() };
-    let state = RasterState {
-        stencil_test: stencil,
-        primitive_id_base: REFLECTION_IDS,
-        cull,
-        ..RasterState { stencil_front: test, stencil_back: test, ..depth }
-    };
+    let state =
+        depth.with_stencil(test).with_stencil_test(stencil).with_primitive_id_base(REFLECTION_IDS).with_cull(cull);
     let triangles = if rewind { rewound(m.object.triangles()) } else { m.object.triangles().to_vec() };
     let reflected = clip_triangles(&m.view, m.reflection, m.object.positions(), &triangles);
     rasterize(&mut fb, &state, &reflected).unwrap();
@@ -318,7 +314,7 @@ fn planar_shadow_is_darkened_once_per_pixel_and_stays_on_the_receiver() {
     let mut fb = Framebuffer::new(W, H).unwrap();
     let set = StencilFace { reference: 1, dppass: StencilOp::Replace, ..StencilFace::default() };
     let receiver_clip = clip_triangles(&view, Mat4::IDENTITY, receiver.positions(), receiver.triangles());
-    rasterize(&mut fb, &RasterState { depth_test: true, ..both_faces(set) }, &receiver_clip).unwrap();
+    rasterize(&mut fb, &both_faces(set).with_depth_test(true), &receiver_clip).unwrap();
     let once =
         StencilFace { func: CompareFunc::Equal, reference: 1, dppass: StencilOp::Zero, ..StencilFace::default() };
     let stats = rasterize(&mut fb, &both_faces(once), &shadow).unwrap();

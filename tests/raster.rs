@@ -33,7 +33,7 @@ fn gl_stencil(fb: &Framebuffer, i: u32, j: u32) -> u8 {
 }
 
 fn counting_state(front: StencilOp, back: StencilOp) -> RasterState {
-    let mut state = RasterState { stencil_test: true, ..RasterState::default() };
+    let mut state = RasterState::new().with_stencil_test(true);
     state.stencil_front.dppass = front;
     state.stencil_back.dppass = back;
     state
@@ -87,7 +87,7 @@ fn stencil_functions_compare_masked_reference_with_masked_value_on_both_faces() 
     let decoy = StencilFace { func: CompareFunc::Never, sfail: StencilOp::Zero, ..StencilFace::default() };
     for (func, passes) in expected {
         for front in [true, false] {
-            let mut state = RasterState { stencil_test: true, ..RasterState::default() };
+            let mut state = RasterState::new().with_stencil_test(true);
             let tris = if front {
                 (state.stencil_front, state.stencil_back) = (face(func), decoy);
                 quad(0.5)
@@ -125,7 +125,7 @@ fn stencil_ops_by_hand_on_each_path_and_face() {
             // 3: both pass with the depth test disabled (dppass).
             for path in 0..4 {
                 let mut face = StencilFace { reference: 0x5A, ..StencilFace::default() };
-                let mut state = RasterState { stencil_test: true, depth_test: path != 3, ..RasterState::default() };
+                let mut state = RasterState::new().with_stencil_test(true).with_depth_test(path != 3);
                 match path {
                     0 => {
                         (face.func, face.sfail, face.dpfail, face.dppass) =
@@ -164,7 +164,7 @@ fn stencil_ops_by_hand_on_each_path_and_face() {
 
 #[test]
 fn stencil_write_mask_keeps_unmasked_bits() {
-    let mut state = RasterState { stencil_test: true, ..RasterState::default() };
+    let mut state = RasterState::new().with_stencil_test(true);
     state.stencil_front =
         StencilFace { reference: 0x55, write_mask: 0x0F, dppass: StencilOp::Replace, ..StencilFace::default() };
     // (0xAA & 0xF0) | (0x55 & 0x0F)
@@ -219,14 +219,14 @@ fn depth_functions_and_depth_writes() {
         }
     }
     // Depth test disabled: passes, and never writes even with the write mask on.
-    let state = RasterState { depth_func: CompareFunc::Never, ..RasterState::default() };
+    let state = RasterState::new().with_depth_func(CompareFunc::Never);
     let (_, d, stats) = one_pixel(&state, 0, 0.5, &quad(0.25));
     assert_eq!((d, stats.fragments_passed), (0.5, 1));
 }
 
 #[test]
 fn window_depth_follows_clip_control() {
-    let mut state = RasterState { depth_test: true, depth_func: CompareFunc::Always, ..RasterState::default() };
+    let mut state = RasterState::new().with_depth_test(true).with_depth_func(CompareFunc::Always);
     assert_eq!(one_pixel(&state, 0, 1.0, &quad(0.0)).1, 0.0);
     state.clip_control = ClipControl::NegOneToOne;
     assert_eq!(one_pixel(&state, 0, 1.0, &quad(0.0)).1, 0.5);
@@ -240,7 +240,7 @@ fn window_depth_follows_clip_control() {
 
 #[test]
 fn depth_clamp_disables_near_and_far_clipping_and_clamps_depth() {
-    let mut state = RasterState { depth_test: true, depth_func: CompareFunc::Always, ..RasterState::default() };
+    let mut state = RasterState::new().with_depth_test(true).with_depth_func(CompareFunc::Always);
     // Beyond the far plane (z > w): clipped away without clamp...
     let (_, d, stats) = one_pixel(&state, 0, 0.5, &quad(1.5));
     assert_eq!((d, stats.clipped_away, stats.fragments_rasterized), (0.5, 2, 0));
@@ -565,7 +565,7 @@ fn facing_culling_and_the_image_y_flip() {
     for (cull, culled) in [(CullMode::None, 0), (CullMode::Back, 1), (CullMode::Front, 1), (CullMode::FrontAndBack, 2)]
     {
         let mut fb = Framebuffer::new(8, 8).unwrap();
-        let state = RasterState { cull, ..state };
+        let state = state.with_cull(cull);
         let stats = rasterize(&mut fb, &state, &[up, [up[0], up[2], up[1]]]).unwrap();
         assert_eq!(stats.culled, culled, "{cull:?}");
         assert_eq!(stats.fragments_rasterized, per_triangle * (2 - culled), "{cull:?}");
@@ -681,7 +681,7 @@ fn busy_scene(threads: usize, ids: bool) -> (Framebuffer, Vec<DrawStats>) {
     let torus = shapes::torus(1.2, 0.5, 40, 20);
     let sphere = shapes::icosphere(Vec3::new(0.3, 0.2, 0.4), 0.9, 3);
     let mut stats = Vec::new();
-    let mut state = RasterState { depth_test: true, stencil_test: true, ..RasterState::default() };
+    let mut state = RasterState::new().with_depth_test(true).with_stencil_test(true);
     state.stencil_front.dppass = StencilOp::Incr;
     state.stencil_back.dppass = StencilOp::Invert;
     state.stencil_front.dpfail = StencilOp::DecrWrap;
@@ -769,8 +769,10 @@ fn a_grazing_side_keeps_its_depth_order_with_the_receiver_at_verification_precis
     let passed_in_front = |subpixel_bits: u32| {
         let mut fb = Framebuffer::new(w, h).unwrap();
         fb.clear_depth(1.0);
-        let depth =
-            RasterState { depth_test: true, depth_func: CompareFunc::Less, subpixel_bits, ..RasterState::default() };
+        let depth = RasterState::new()
+            .with_depth_test(true)
+            .with_depth_func(CompareFunc::Less)
+            .with_subpixel_bits(subpixel_bits);
         let drawn = rasterize(&mut fb, &depth, &[receiver]).unwrap().fragments_rasterized;
         let mut state = counting_state(StencilOp::IncrWrap, StencilOp::IncrWrap);
         state.subpixel_bits = subpixel_bits;
@@ -791,11 +793,11 @@ fn a_grazing_side_keeps_its_depth_order_with_the_receiver_at_verification_precis
 fn subpixel_bits_out_of_range_are_an_error() {
     let mut fb = Framebuffer::new(4, 4).unwrap();
     for bits in [0, 13, 64] {
-        let state = RasterState { subpixel_bits: bits, ..RasterState::default() };
+        let state = RasterState::new().with_subpixel_bits(bits);
         assert!(
             matches!(rasterize(&mut fb, &state, &quad(0.5)), Err(RasterError::InvalidSubpixelBits(b)) if b == bits)
         );
     }
-    let state = RasterState { subpixel_bits: 12, ..RasterState::default() };
+    let state = RasterState::new().with_subpixel_bits(12);
     assert_eq!(rasterize(&mut fb, &state, &quad(0.5)).unwrap().fragments_rasterized, 16);
 }

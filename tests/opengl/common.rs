@@ -251,12 +251,7 @@ impl Sensitivity {
         let fails = |dz: f32| {
             let mut probe = scene.moved(|d| d.state.depth_write, |p| p + Vec4::new(0.0, 0.0, dz * scale * p.w, 0.0));
             for d in probe.draws.iter_mut().filter(|d| !d.state.depth_write) {
-                d.state = RasterState {
-                    stencil_test: true,
-                    stencil_front: count_fails,
-                    stencil_back: count_fails,
-                    ..d.state
-                };
+                d.state = d.state.with_stencil_test(true).with_stencil(count_fails);
             }
             probe.cpu().stencil
         };

@@ -68,7 +68,7 @@ fn expand(clip: &[Vec4], indices: &[u32]) -> Vec<[Vec4; 3]> {
 }
 
 fn at_lavapipe_precision(state: RasterState) -> RasterState {
-    RasterState { subpixel_bits: RasterState::default().subpixel_bits, ..state }
+    state.with_subpixel_bits(RasterState::default().subpixel_bits)
 }
 
 /// The CPU's scene for the same clip-space input as the GPU's.

@@ -317,10 +317,40 @@ pub struct DepthBounds {
     pub max: f32,
 }
 
-/// Pipeline state for one draw. `Default` gives GL's initial state: depth test off (func
-/// `LESS`, writes on), culling off, stencil test off (func `ALWAYS`, ref 0, masks 0xFF, ops
-/// `KEEP`), no scissor, no depth bounds, no depth clamp, [`ClipControl::ZeroToOne`].
+/// Pipeline state for one draw. [`RasterState::new`] (and `Default`) gives GL's initial
+/// state: depth test off (func `LESS`, writes on), culling off, stencil test off (func
+/// `ALWAYS`, ref 0, masks 0xFF, ops `KEEP`), no scissor, no depth bounds, no depth clamp,
+/// [`ClipControl::ZeroToOne`], [`SUBPIXEL_BITS`].
+///
+/// The struct is `#[non_exhaustive]` so that new state can be added without breaking callers:
+/// outside the crate, build it from [`RasterState::new`] with the `with_*` methods (or set
+/// its public fields on a value).
+///
+/// ```
+/// use shadow_volume::verify::raster::{CompareFunc, RasterState, StencilFace, StencilOp};
+///
+/// let count = StencilFace { dppass: StencilOp::IncrWrap, ..StencilFace::default() };
+/// let state = RasterState::new()
+///     .with_depth_test(true)
+///     .with_depth_func(CompareFunc::Greater)
+///     .with_depth_write(false)
+///     .with_stencil_test(true)
+///     .with_stencil(count);
+/// assert_eq!(state.stencil_front, state.stencil_back);
+/// let mut changed = state;
+/// changed.depth_write = true;
+/// assert_ne!(changed, state);
+/// ```
+///
+/// A struct expression outside the crate does not compile, so a new field breaks no caller:
+///
+/// ```compile_fail,E0639
+/// use shadow_volume::verify::raster::RasterState;
+///
+/// let state = RasterState { depth_test: true, ..RasterState::default() };
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct RasterState {
     /// `GL_DEPTH_TEST`.
     pub depth_test: bool,
@@ -355,6 +385,13 @@ pub struct RasterState {
 
 impl Default for RasterState {
     fn default() -> RasterState {
+        RasterState::new()
+    }
+}
+
+impl RasterState {
+    /// GL's initial state (see the type's docs).
+    pub fn new() -> RasterState {
         RasterState {
             depth_test: false,
             depth_func: CompareFunc::Less,
@@ -370,6 +407,63 @@ impl Default for RasterState {
             primitive_id_base: 0,
             subpixel_bits: SUBPIXEL_BITS,
         }
+    }
+
+    /// With [`depth_test`](Self::depth_test) set.
+    pub const fn with_depth_test(self, depth_test: bool) -> RasterState {
+        RasterState { depth_test, ..self }
+    }
+    /// With [`depth_func`](Self::depth_func) set.
+    pub const fn with_depth_func(self, depth_func: CompareFunc) -> RasterState {
+        RasterState { depth_func, ..self }
+    }
+    /// With [`depth_write`](Self::depth_write) set.
+    pub const fn with_depth_write(self, depth_write: bool) -> RasterState {
+        RasterState { depth_write, ..self }
+    }
+    /// With [`depth_clamp`](Self::depth_clamp) set.
+    pub const fn with_depth_clamp(self, depth_clamp: bool) -> RasterState {
+        RasterState { depth_clamp, ..self }
+    }
+    /// With [`clip_control`](Self::clip_control) set.
+    pub const fn with_clip_control(self, clip_control: ClipControl) -> RasterState {
+        RasterState { clip_control, ..self }
+    }
+    /// With [`cull`](Self::cull) set.
+    pub const fn with_cull(self, cull: CullMode) -> RasterState {
+        RasterState { cull, ..self }
+    }
+    /// With [`stencil_test`](Self::stencil_test) set.
+    pub const fn with_stencil_test(self, stencil_test: bool) -> RasterState {
+        RasterState { stencil_test, ..self }
+    }
+    /// With [`stencil_front`](Self::stencil_front) set.
+    pub const fn with_stencil_front(self, stencil_front: StencilFace) -> RasterState {
+        RasterState { stencil_front, ..self }
+    }
+    /// With [`stencil_back`](Self::stencil_back) set.
+    pub const fn with_stencil_back(self, stencil_back: StencilFace) -> RasterState {
+        RasterState { stencil_back, ..self }
+    }
+    /// With the same stencil state for front and back faces.
+    pub const fn with_stencil(self, face: StencilFace) -> RasterState {
+        RasterState { stencil_front: face, stencil_back: face, ..self }
+    }
+    /// With [`scissor`](Self::scissor) set.
+    pub const fn with_scissor(self, scissor: Option<Scissor>) -> RasterState {
+        RasterState { scissor, ..self }
+    }
+    /// With [`depth_bounds`](Self::depth_bounds) set.
+    pub const fn with_depth_bounds(self, depth_bounds: Option<DepthBounds>) -> RasterState {
+        RasterState { depth_bounds, ..self }
+    }
+    /// With [`primitive_id_base`](Self::primitive_id_base) set.
+    pub const fn with_primitive_id_base(self, primitive_id_base: u32) -> RasterState {
+        RasterState { primitive_id_base, ..self }
+    }
+    /// With [`subpixel_bits`](Self::subpixel_bits) set.
+    pub const fn with_subpixel_bits(self, subpixel_bits: u32) -> RasterState {
+        RasterState { subpixel_bits, ..self }
     }
 }
 
