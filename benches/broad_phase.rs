@@ -14,7 +14,7 @@ use criterion::{Criterion, criterion_group};
 
 use shadow_volume::glam::{Affine3A, Vec3};
 use shadow_volume::mesh::shapes;
-use shadow_volume::scene::{Camera, ClipDepth, FramePlan, InstanceId, Scene, SceneLight, Skips, cull};
+use shadow_volume::scene::{Camera, ClipDepth, FramePlan, InstanceId, Savings, Scene, SceneLight, cull};
 use shadow_volume::{ShadowCaster, VolumeOptions};
 
 fn grid(side: usize) -> Scene {
@@ -37,7 +37,7 @@ fn camera() -> Camera {
 
 fn broad_phase(c: &mut Criterion) {
     let camera = camera();
-    let culling_off = Skips { culling: false, ..Skips::ALL };
+    let culling_off = Savings { cull: false, ..Savings::ALL };
     println!("instances  drawn-with-culling  drawn-without");
     let mut medians = Vec::new();
     for side in [32usize, 100, 317] {
@@ -45,10 +45,10 @@ fn broad_phase(c: &mut Criterion) {
         let light = *scene.light(shadow_volume::scene::LightId(0)).unwrap();
         let n = scene.instance_count();
         let (mut with, mut without) = (FramePlan::new(), FramePlan::new());
-        scene.plan(&camera, Skips::ALL, &mut with).unwrap();
+        scene.plan(&camera, Savings::ALL, &mut with).unwrap();
         scene.plan(&camera, culling_off, &mut without).unwrap();
         println!("{n:>9}  {:>18}  {:>13}", with.counts().drawn, without.counts().drawn);
-        let mut bvh_plan = || scene.plan(&camera, Skips::ALL, &mut with).unwrap();
+        let mut bvh_plan = || scene.plan(&camera, Savings::ALL, &mut with).unwrap();
         let mut full_plan = || scene.plan(&camera, culling_off, &mut without).unwrap();
         let mut scan = || {
             let reached = (0..n as u32)
@@ -70,7 +70,7 @@ fn broad_phase(c: &mut Criterion) {
             ),
         ));
         c.bench_function(&format!("broad_phase/{n} instances/plan with culling"), |b| {
-            b.iter(|| scene.plan(&camera, Skips::ALL, &mut with).unwrap())
+            b.iter(|| scene.plan(&camera, Savings::ALL, &mut with).unwrap())
         });
     }
     println!("\ngrowth from the smallest grid (instances ×, time ×)");

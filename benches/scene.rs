@@ -1,9 +1,9 @@
 //! A scene's frame: 120 instances of the fixtures (bunny, elephant) and a cube and sphere on a
 //! ground, four lights (point with a range, point without, spot with a range, directional),
-//! and a 16-frame camera path that passes through volumes. Per skip set (none, each alone,
+//! and a 16-frame camera path that passes through volumes. Per saving set (none, each alone,
 //! all): volume-pass fragments and frame time (plan + build + volume pass), side by side.
 //!
-//! Before timing, every frame of every skip set is checked: masks identical to `--skip none`
+//! Before timing, every frame of every saving set is checked: masks identical to `--savings none`
 //! inside each light's reach, and the gross mismatches against truth printed. `cold` builds
 //! every volume each frame (a fresh plan, as when lights move); `warm` reuses them.
 
@@ -15,7 +15,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use shadow_volume::glam::{Affine3A, Quat, Vec3};
 use shadow_volume::mesh::{Mesh, load_path, shapes, weld};
 use shadow_volume::scene::verify::SceneCheck;
-use shadow_volume::scene::{FramePlan, Scene, SceneLight, Skips};
+use shadow_volume::scene::{FramePlan, Savings, Scene, SceneLight};
 use shadow_volume::verify::compare::{ProjectionKind, View};
 use shadow_volume::verify::run::ground_quad;
 use shadow_volume::{ShadowCaster, VolumeOptions};
@@ -76,26 +76,26 @@ fn path() -> Vec<View> {
         .collect()
 }
 
-const SETS: [(&str, Skips); 6] = [
-    ("none", Skips::NONE),
-    ("culling", Skips { culling: true, ..Skips::NONE }),
-    ("method", Skips { method: true, ..Skips::NONE }),
-    ("scissor", Skips { scissor: true, ..Skips::NONE }),
-    ("caps", Skips { caps: true, ..Skips::NONE }),
-    ("all", Skips::ALL),
+const SETS: [(&str, Savings); 6] = [
+    ("none", Savings::NONE),
+    ("cull", Savings { cull: true, ..Savings::NONE }),
+    ("choose-method", Savings { choose_method: true, ..Savings::NONE }),
+    ("scissor", Savings { scissor: true, ..Savings::NONE }),
+    ("compact-caps", Savings { compact_caps: true, ..Savings::NONE }),
+    ("all", Savings::ALL),
 ];
 
 fn bench(c: &mut Criterion) {
     let (scene, ground) = scene();
     let mut checks: Vec<SceneCheck> =
         path().iter().map(|view| SceneCheck::new(&scene, Some(&ground), view).expect("frame checks")).collect();
-    println!("skips     fragments  ratio  culled  zpass-share  cap-tris  differ  gross");
+    println!("savings     fragments  ratio  culled  zpass-share  cap-tris  differ  gross");
     let mut baseline = 0u64;
-    for (name, skips) in SETS {
+    for (name, savings) in SETS {
         let (mut fragments, mut culled, mut zpass, mut drawn, mut caps, mut differ, mut gross) = (0, 0, 0, 0, 0, 0, 0);
         for check in &mut checks {
-            let none = check.render(&scene, Skips::NONE, &mut FramePlan::new()).unwrap();
-            let render = check.render(&scene, skips, &mut FramePlan::new()).unwrap();
+            let none = check.render(&scene, Savings::NONE, &mut FramePlan::new()).unwrap();
+            let render = check.render(&scene, savings, &mut FramePlan::new()).unwrap();
             fragments += render.volume_fragments();
             for (light, (a, b)) in render.lights.iter().zip(&none.lights).enumerate() {
                 culled += a.counts.culled();
@@ -120,7 +120,7 @@ fn bench(c: &mut Criterion) {
     for (mode, cold) in [("cold", true), ("warm", false)] {
         let mut group = c.benchmark_group(format!("scene_path_{mode}"));
         group.sample_size(10);
-        for (name, skips) in SETS {
+        for (name, savings) in SETS {
             let mut plan = FramePlan::new();
             // Timed: the plan (builds included) and the volume passes, as the renders measure
             // them; not the mask read-back that only verification needs.
@@ -132,7 +132,7 @@ fn bench(c: &mut Criterion) {
                             if cold {
                                 plan = FramePlan::new();
                             }
-                            let render = check.render(&scene, skips, &mut plan).unwrap();
+                            let render = check.render(&scene, savings, &mut plan).unwrap();
                             total += black_box(render).frame_time();
                         }
                     }

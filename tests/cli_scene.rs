@@ -238,9 +238,9 @@ fn gross(report: &Value) -> Vec<u64> {
 fn skip_all_matches_the_baseline_inside_each_lights_reach() {
     let dir = tempfile::tempdir().unwrap();
     let scene = write_glb(dir.path(), "scene.glb", &standard());
-    let (none, none_masks, reach) = verify(&scene, &["--skip", "none"]);
-    let (all, all_masks, all_reach) = verify(&scene, &["--skip", "all"]);
-    assert_eq!(reach, all_reach, "the reach does not depend on the skips");
+    let (none, none_masks, reach) = verify(&scene, &["--savings", "none"]);
+    let (all, all_masks, all_reach) = verify(&scene, &["--savings", "all"]);
+    assert_eq!(reach, all_reach, "the reach does not depend on the savings");
     assert_eq!(none_masks.len(), 3 * W * H, "K × W × H bytes");
     assert!(none_masks.iter().all(|&b| b <= 1), "the masks are 0 or 1");
     assert_eq!(differences_in_reach(&none_masks, &all_masks, &reach), [0, 0, 0]);
@@ -268,20 +268,29 @@ fn skip_all_matches_the_baseline_inside_each_lights_reach() {
 fn each_skip_alone_keeps_the_masks() {
     let dir = tempfile::tempdir().unwrap();
     let scene = write_glb(dir.path(), "scene.glb", &standard());
-    let (_, baseline, reach) = verify(&scene, &["--skip", "none"]);
-    for skip in ["culling", "method", "scissor", "caps", "culling,caps"] {
-        let (report, masks, _) = verify(&scene, &["--skip", skip]);
-        assert_eq!(differences_in_reach(&baseline, &masks, &reach), [0, 0, 0], "--skip {skip}");
-        assert_eq!(gross(&report), [0, 0, 0], "--skip {skip}");
-        let skips = &report["skips"];
-        assert_eq!(skips["name"], skip, "--skip {skip}");
-        for name in ["culling", "method", "scissor", "caps"] {
-            assert_eq!(skips[name], skip.contains(name), "--skip {skip}: {skips}");
+    let (_, baseline, reach) = verify(&scene, &["--savings", "none"]);
+    for saving in ["cull", "choose-method", "scissor", "compact-caps", "cull,compact-caps"] {
+        let (report, masks, _) = verify(&scene, &["--savings", saving]);
+        assert_eq!(differences_in_reach(&baseline, &masks, &reach), [0, 0, 0], "--savings {saving}");
+        assert_eq!(gross(&report), [0, 0, 0], "--savings {saving}");
+        let savings = &report["savings"];
+        assert_eq!(savings["name"], saving, "--savings {saving}");
+        for (name, key) in [
+            ("cull", "cull"),
+            ("choose-method", "choose_method"),
+            ("scissor", "scissor"),
+            ("compact-caps", "compact_caps"),
+        ] {
+            assert_eq!(savings[key], saving.contains(name), "--savings {saving}: {savings}");
         }
     }
-    let out = run(&["verify", s(&scene), "--size", SIZE, "--skip", "culling,shadows"]);
+    // The old spelling, flag and names, still works.
+    let (report, masks, _) = verify(&scene, &["--skip", "culling,method,caps"]);
+    assert_eq!(differences_in_reach(&baseline, &masks, &reach), [0, 0, 0]);
+    assert_eq!(report["savings"]["name"], "cull,choose-method,compact-caps");
+    let out = run(&["verify", s(&scene), "--size", SIZE, "--savings", "cull,shadows"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(stderr(&out).contains("culling, method, scissor, caps"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("cull, choose-method, scissor, compact-caps"), "{}", stderr(&out));
 }
 
 #[test]
@@ -364,7 +373,7 @@ fn a_scene_without_lights_is_refused_unless_given_one() {
     // Scene flags on a mesh that is not a scene are refused, not ignored.
     let out = run(&["verify", s(&lit), "--light", "point:0,3,0", "--skip", "none"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(stderr(&out).contains("--skip"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("--savings"), "{}", stderr(&out));
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! Scenes: every skip keeps the shadow masks inside each light's reach, and none makes a gross
+//! Scenes: every saving keeps the shadow masks inside each light's reach, and none makes a gross
 //! mismatch against ray-traced truth, with cameras outside, inside, on the boundary of and
 //! crossing volumes, and mirrored, sheared and non-uniformly scaled instances.
 #![cfg(all(feature = "scene", feature = "truth"))]
@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use shadow_volume::glam::{Affine3A, Mat3, Quat, Vec3};
 use shadow_volume::mesh::{Mesh, shapes};
 use shadow_volume::scene::verify::SceneCheck;
-use shadow_volume::scene::{Camera, FramePlan, InstanceId, Scene, SceneError, SceneLight, Skips};
+use shadow_volume::scene::{Camera, FramePlan, InstanceId, Savings, Scene, SceneError, SceneLight};
 use shadow_volume::verify::compare::{ProjectionKind, View};
 use shadow_volume::verify::run::ground_quad;
 use shadow_volume::volume::{Caps, Extrusion};
@@ -77,39 +77,39 @@ fn clear_of_casters(scene: &Scene, eye: Vec3) -> bool {
     })
 }
 
-/// Renders every skip set and checks each against the baseline inside every light's reach
+/// Renders every saving set and checks each against the baseline inside every light's reach
 /// (`strict`: identical; else no pixel worse than the baseline), and the baseline and all
-/// skips against truth. Returns (baseline, all) fragments.
+/// savings against truth. Returns (baseline, all) fragments.
 fn check_frame(scene: &Scene, ground: &Mesh, view: &View, plan: &mut FramePlan, strict: bool) -> (u64, u64, usize) {
     let mut check = SceneCheck::new(scene, Some(ground), view).unwrap();
-    let none = check.render(scene, Skips::NONE, plan).unwrap();
+    let none = check.render(scene, Savings::NONE, plan).unwrap();
     let alone = [
-        Skips { culling: true, ..Skips::NONE },
-        Skips { method: true, ..Skips::NONE },
-        Skips { scissor: true, ..Skips::NONE },
-        Skips { caps: true, ..Skips::NONE },
-        Skips::ALL,
+        Savings { cull: true, ..Savings::NONE },
+        Savings { choose_method: true, ..Savings::NONE },
+        Savings { scissor: true, ..Savings::NONE },
+        Savings { compact_caps: true, ..Savings::NONE },
+        Savings::ALL,
     ];
     let mut all = None;
-    for skips in alone {
-        let render = check.render(scene, skips, plan).unwrap();
+    for savings in alone {
+        let render = check.render(scene, savings, plan).unwrap();
         for (light, (a, b)) in render.lights.iter().zip(&none.lights).enumerate() {
             // Identical, except where the baseline itself is wrong (a boundary pixel, checked
-            // against truth below) and the skips are right.
+            // against truth below) and the savings are right.
             let eye = view.eye();
             let regressions = check.regressions_in_reach(light, &a.mask, &b.mask);
             assert_eq!(
                 regressions, 0,
-                "{skips:?}, light {light}, eye {eye}: {regressions} pixels worse than the baseline"
+                "{savings:?}, light {light}, eye {eye}: {regressions} pixels worse than the baseline"
             );
             let differ = check.differences_in_reach(light, &a.mask, &b.mask);
-            assert!(!strict || differ == 0, "{skips:?}, light {light}, eye {eye}: {differ} pixels differ in reach");
+            assert!(!strict || differ == 0, "{savings:?}, light {light}, eye {eye}: {differ} pixels differ in reach");
         }
         all = Some(render);
     }
     let all = all.unwrap();
     for (light, (a, b)) in all.lights.iter().zip(&none.lights).enumerate() {
-        for (name, render) in [("all skips", a), ("baseline", b)] {
+        for (name, render) in [("all savings", a), ("baseline", b)] {
             let figures = check.figures(light, &render.mask).unwrap();
             let eye = view.eye();
             assert_eq!(figures.gross_upper_bound, 0, "{name}, light {light}, eye {eye}, {:?}: {figures:?}", view.kind);
@@ -145,7 +145,7 @@ fn camera_path_through_volumes_keeps_every_mask() {
         (none, all, zpass) = (none + n, all + a, zpass + z);
     }
     assert!(zpass > 0, "some draws are z-pass");
-    assert!(all < none, "the skips save fill: {all} vs {none} fragments");
+    assert!(all < none, "the savings save fill: {all} vs {none} fragments");
 }
 
 /// Declaring where the receivers are clamps volumes to them: the masks stay those of the
@@ -161,8 +161,8 @@ fn receiver_bounds_clamp_volumes_and_keep_every_mask() {
         let kind = [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp][i];
         let view = view(*eye, Vec3::new(0.5, 0.0, -1.0), kind);
         let mut check = SceneCheck::new(&clamped, Some(&ground), &view).unwrap();
-        let a = check.render(&clamped, Skips::ALL, &mut plan).unwrap();
-        let b = check.render(&unclamped, Skips::ALL, &mut FramePlan::new()).unwrap();
+        let a = check.render(&clamped, Savings::ALL, &mut plan).unwrap();
+        let b = check.render(&unclamped, Savings::ALL, &mut FramePlan::new()).unwrap();
         for (light, (a, b)) in a.lights.iter().zip(&b.lights).enumerate() {
             let differ = check.differences_in_reach(light, &a.mask, &b.mask);
             assert_eq!(differ, 0, "eye {eye}, light {light}: clamping changed {differ} pixels");
@@ -217,12 +217,12 @@ fn mirrored_instances_are_flagged() {
     let (scene, _) = scene(VolumeOptions::default());
     let camera = Camera::from_view(&view(Vec3::new(0.0, 20.0, 20.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
     let mut plan = FramePlan::new();
-    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    scene.plan(&camera, Savings::NONE, &mut plan).unwrap();
     for draw in plan.all_draws() {
         assert_eq!(draw.mirrored, draw.instance.0 % 5 == 4, "{draw:?}");
         assert_eq!(draw.method, Caps::ZFail);
     }
-    assert_eq!(plan.all_draws().len(), 25 * 4, "no skips: every instance for every light");
+    assert_eq!(plan.all_draws().len(), 25 * 4, "no savings: every instance for every light");
 }
 
 #[test]
@@ -230,13 +230,13 @@ fn volumes_are_kept_until_an_instance_or_light_changes() {
     let (mut scene, _) = scene(VolumeOptions::default());
     let camera = Camera::from_view(&view(Vec3::new(0.0, 20.0, 20.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
     let mut plan = FramePlan::new();
-    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    scene.plan(&camera, Savings::NONE, &mut plan).unwrap();
     assert_eq!((plan.counts().built, plan.counts().reused), (100, 0));
-    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    scene.plan(&camera, Savings::NONE, &mut plan).unwrap();
     assert_eq!((plan.counts().built, plan.counts().reused), (0, 100));
     scene.set_transform(InstanceId(3), Affine3A::from_translation(Vec3::new(0.0, 2.0, 0.0))).unwrap();
     scene.set_light(shadow_volume::scene::LightId(1), SceneLight::point(Vec3::new(1.0, 9.0, 0.0)).unwrap()).unwrap();
-    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    scene.plan(&camera, Savings::NONE, &mut plan).unwrap();
     // Instance 3 for each of four lights, and light 1 for the other 24 instances.
     assert_eq!((plan.counts().built, plan.counts().reused), (4 + 24, 100 - 28));
 }
@@ -271,7 +271,7 @@ fn bad_input_is_refused() {
     open.add_light(SceneLight::point(Vec3::new(0.3, 3.0, 0.0)).unwrap());
     let camera =
         Camera::from_view(&self::view(Vec3::new(3.0, 3.0, 3.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
-    let error = open.plan(&camera, Skips::ALL, &mut FramePlan::new()).unwrap_err();
+    let error = open.plan(&camera, Savings::ALL, &mut FramePlan::new()).unwrap_err();
     assert!(matches!(error, SceneError::Volume { instance: 0, light: 0, .. }), "{error:?}");
 }
 
@@ -329,10 +329,10 @@ proptest! {
         prop_assume!(camera.near_corners().iter().all(|c| c.y > f64::from(top) + 0.05));
         prop_assert!(camera.is_orthographic());
         let mut plan = FramePlan::new();
-        match scene.plan(&camera, Skips::NONE, &mut plan) {
-            // Refused views are refused whatever the skips.
+        match scene.plan(&camera, Savings::NONE, &mut plan) {
+            // Refused views are refused whatever the savings.
             Err(error @ SceneError::OrthographicViewAlongShadow { .. }) => {
-                prop_assert_eq!(scene.plan(&camera, Skips::ALL, &mut plan), Err(error));
+                prop_assert_eq!(scene.plan(&camera, Savings::ALL, &mut plan), Err(error));
             }
             result => {
                 result.unwrap();
@@ -383,7 +383,7 @@ fn shadowed_in_reach(check: &SceneCheck, light: usize, mask: &[bool]) -> usize {
 /// Issue 21, item 1: an orthographic camera with znear = 0 (and depth clamp, which an
 /// orthographic camera needs for z-fail) looking down on a cube and a ranged point light. Its
 /// near plane is at the eye; taking the far plane for it gave the light's scissor a depth
-/// interval beyond the ground, and the scissor skip lost every shadow.
+/// interval beyond the ground, and the scissor saving lost every shadow.
 #[test]
 fn orthographic_camera_with_znear_zero_keeps_the_scissored_shadow() {
     let mut scene = Scene::new();
@@ -395,20 +395,20 @@ fn orthographic_camera_with_znear_zero_keeps_the_scissored_shadow() {
     let view = ortho_view(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
     let mut check = SceneCheck::new(&scene, Some(&ground), &view).unwrap();
     let mut plan = FramePlan::new();
-    let none = check.render(&scene, Skips::NONE, &mut plan).unwrap();
+    let none = check.render(&scene, Savings::NONE, &mut plan).unwrap();
     let baseline = check.figures(0, &none.lights[0].mask).unwrap();
     assert!(baseline.truth_shadowed > 100 && baseline.gross_upper_bound == 0, "the baseline: {baseline:?}");
-    for skips in [Skips { scissor: true, ..Skips::NONE }, Skips::ALL] {
-        let render = check.render(&scene, skips, &mut plan).unwrap();
+    for savings in [Savings { scissor: true, ..Savings::NONE }, Savings::ALL] {
+        let render = check.render(&scene, savings, &mut plan).unwrap();
         let differ = check.differences_in_reach(0, &render.lights[0].mask, &none.lights[0].mask);
         let shadowed = baseline.truth_shadowed;
-        assert_eq!(differ, 0, "{skips:?}: {differ} of {shadowed} pixels differ from the baseline");
+        assert_eq!(differ, 0, "{savings:?}: {differ} of {shadowed} pixels differ from the baseline");
     }
 }
 
 /// Issue 21, item 1: the eye in a roof's shadow looking at a wall through an orthographic
 /// znear = 0 projection. The near rectangle (at the eye) is inside the volume, so z-pass is
-/// wrong; the method skip proved it safe from the far plane's rectangle, clear of the roof.
+/// wrong; choosing the method proved it safe from the far plane's rectangle, clear of the roof.
 #[test]
 fn orthographic_camera_inside_a_volume_stays_z_fail() {
     let mut scene = Scene::new();
@@ -426,17 +426,17 @@ fn orthographic_camera_inside_a_volume_stays_z_fail() {
     let truth = check.truth(0).pixels().iter().filter(|t| t.covered && t.shadowed).count();
     assert_eq!(truth, (W * H) as usize, "the wall is in the roof's shadow");
     let mut plan = FramePlan::new();
-    for skips in [Skips::NONE, Skips { method: true, ..Skips::NONE }, Skips::ALL] {
-        let render = check.render(&scene, skips, &mut plan).unwrap();
+    for savings in [Savings::NONE, Savings { choose_method: true, ..Savings::NONE }, Savings::ALL] {
+        let render = check.render(&scene, savings, &mut plan).unwrap();
         let decisions: Vec<_> = plan.all_draws().iter().map(|d| d.decision).collect();
         let shadowed = shadowed_in_reach(&check, 0, &render.lights[0].mask);
-        assert_eq!(shadowed, truth, "{skips:?}: {decisions:?}");
+        assert_eq!(shadowed, truth, "{savings:?}: {decisions:?}");
     }
 }
 
 /// An orthographic camera looking along a volume's direction at infinity: z-fail's far cap is
 /// at the projection's centre and never drawn, so the plan draws z-pass where it is proven
-/// (even with `Skips::NONE`), and refuses the view where it is not.
+/// (even with `Savings::NONE`), and refuses the view where it is not.
 #[test]
 fn orthographic_view_along_a_shadow_is_z_pass_or_refused() {
     let mut scene = Scene::new();
@@ -449,20 +449,20 @@ fn orthographic_view_along_a_shadow_is_z_pass_or_refused() {
     let above = ortho_view(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
     let mut check = SceneCheck::new(&scene, Some(&ground), &above).unwrap();
     let mut plan = FramePlan::new();
-    for skips in [Skips::NONE, Skips::ALL] {
-        let render = check.render(&scene, skips, &mut plan).unwrap();
+    for savings in [Savings::NONE, Savings::ALL] {
+        let render = check.render(&scene, savings, &mut plan).unwrap();
         for light in 0..2 {
             let figures = check.figures(light, &render.lights[light].mask).unwrap();
             // Along the sun every shadow hides behind its caster; the point light's shows.
-            assert!(light == 0 || figures.truth_shadowed > 100, "{skips:?}, light {light}: {figures:?}");
-            assert_eq!(figures.gross_upper_bound, 0, "{skips:?}, light {light}: {figures:?}");
+            assert!(light == 0 || figures.truth_shadowed > 100, "{savings:?}, light {light}: {figures:?}");
+            assert_eq!(figures.gross_upper_bound, 0, "{savings:?}, light {light}: {figures:?}");
         }
         assert!(plan.all_draws().iter().all(|d| d.method == Caps::ZPass), "{:?}", plan.all_draws());
     }
     // Under the cube, looking down its shadow: the near rectangle is inside the volume too.
     let under = ortho_view(Vec3::new(0.0, 0.8, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
     let camera = Camera::from_view(&under).unwrap();
-    let error = scene.plan(&camera, Skips::NONE, &mut plan).unwrap_err();
+    let error = scene.plan(&camera, Savings::NONE, &mut plan).unwrap_err();
     assert_eq!(error, SceneError::OrthographicViewAlongShadow { instance: 0, light: 0 });
     assert!(error.to_string().contains("near plane"), "{error}");
 }
@@ -482,16 +482,16 @@ fn scaled_and_mirrored_views_keep_the_scissored_shadow() {
         let view = View { view: shadow_volume::glam::Mat4::from_scale(scale) * base.view, ..base };
         let mut check = SceneCheck::new(&scene, Some(&ground), &view).unwrap();
         let mut plan = FramePlan::new();
-        let none = check.render(&scene, Skips::NONE, &mut plan).unwrap();
+        let none = check.render(&scene, Savings::NONE, &mut plan).unwrap();
         let baseline = check.figures(0, &none.lights[0].mask).unwrap();
         assert!(baseline.truth_shadowed > 20 && baseline.gross_upper_bound == 0, "{scale}: the baseline: {baseline:?}");
-        for skips in [Skips { scissor: true, ..Skips::NONE }, Skips::ALL] {
-            let render = check.render(&scene, skips, &mut plan).unwrap();
+        for savings in [Savings { scissor: true, ..Savings::NONE }, Savings::ALL] {
+            let render = check.render(&scene, savings, &mut plan).unwrap();
             let differ = check.differences_in_reach(0, &render.lights[0].mask, &none.lights[0].mask);
             let light = &render.lights[0];
             assert_eq!(
                 differ, 0,
-                "{scale}, {skips:?}: {differ} pixels differ, {:?} {:?}",
+                "{scale}, {savings:?}: {differ} pixels differ, {:?} {:?}",
                 light.scissor, light.depth_bounds
             );
         }
@@ -519,7 +519,7 @@ fn screen_rect_conversions_for_gl_scissors_and_y_flipped_projections() {
     for (api, (projection, clip_depth)) in [("gl", gl), ("vulkan", vulkan)] {
         let camera = Camera::new(view, projection, clip_depth, w, h).unwrap();
         let mut plan = FramePlan::new();
-        scene.plan(&camera, Skips::ALL, &mut plan).unwrap();
+        scene.plan(&camera, Savings::ALL, &mut plan).unwrap();
         let rect = plan.lights()[0].scissor.expect("a rectangle for the range sphere");
         // (first column, first row, columns, rows) in the API's own row order.
         let (x, y, width, height) = if api == "gl" {
@@ -551,4 +551,28 @@ fn screen_rect_conversions_for_gl_scissors_and_y_flipped_projections() {
         assert_eq!(inside, 2000);
         assert!(outside_unconverted > 1000, "{api}: the rows needed converting ({outside_unconverted})");
     }
+}
+
+/// Issue 21, item 18: the plan's names say what they do. `Savings` fields are on when the
+/// saving is made, `FramePlan::draws` takes the `LightId` that `DrawPlan::light` holds, and
+/// `Decision` and `NearClipHull` come from `scene` itself.
+#[test]
+fn plan_names_say_what_they_do() {
+    use shadow_volume::scene::{Decision, LightId, NearClipHull};
+    let (scene, _) = scene(VolumeOptions::default());
+    let camera = Camera::from_view(&view(Vec3::new(0.0, 20.0, 20.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
+    let mut plan = FramePlan::new();
+    let only_cull = Savings { cull: true, ..Savings::NONE };
+    scene.plan(&camera, only_cull, &mut plan).unwrap();
+    let ranged = LightId(0);
+    assert!(plan.counts().culled() > 0, "cull on culls");
+    for draw in plan.draws(ranged) {
+        assert_eq!(draw.light, ranged);
+        assert_eq!(draw.decision, Decision::ZFail, "choose_method off: every draw z-fail");
+    }
+    assert!(plan.draws(LightId(99)).is_empty());
+    scene.plan(&camera, Savings { choose_method: true, ..only_cull }, &mut plan).unwrap();
+    assert!(plan.all_draws().iter().any(|d| d.decision != Decision::ZFail), "choose_method on picks z-pass somewhere");
+    let hull = NearClipHull::new(&camera, shadow_volume::glam::DVec4::new(0.0, 50.0, 0.0, 1.0));
+    assert!(hull.separated(&[shadow_volume::glam::DVec3::new(0.0, -5.0, 0.0)], &[]));
 }

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use shadow_volume::glam::{Affine3A, Quat, Vec3};
 use shadow_volume::mesh::shapes;
-use shadow_volume::scene::{Camera, ClipDepth, FramePlan, Scene, SceneLight, Skips};
+use shadow_volume::scene::{Camera, ClipDepth, FramePlan, Savings, Scene, SceneLight};
 use shadow_volume::{ShadowCaster, VolumeOptions};
 
 struct Counting;
@@ -72,17 +72,17 @@ fn a_warm_frame_allocates_nothing() {
         })
         .collect();
     let mut plan = FramePlan::new();
-    let mut run_path = |skips: Skips| {
+    let mut run_path = |savings: Savings| {
         for camera in &cameras {
-            scene.plan(camera, skips, &mut plan).unwrap();
+            scene.plan(camera, savings, &mut plan).unwrap();
         }
     };
     // Warm: every volume the path needs is built and every buffer has grown.
-    run_path(Skips::ALL);
-    run_path(Skips::NONE);
-    run_path(Skips::ALL);
-    let warm = allocations(|| run_path(Skips::ALL));
+    run_path(Savings::ALL);
+    run_path(Savings::NONE);
+    run_path(Savings::ALL);
+    let warm = allocations(|| run_path(Savings::ALL));
     assert_eq!(warm, 0, "a warm frame allocated");
     // The counter counts: a cold plan allocates.
-    assert!(allocations(|| scene.plan(&cameras[0], Skips::ALL, &mut FramePlan::new()).unwrap()) > 0);
+    assert!(allocations(|| scene.plan(&cameras[0], Savings::ALL, &mut FramePlan::new()).unwrap()) > 0);
 }

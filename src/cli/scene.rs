@@ -3,7 +3,7 @@
 //!
 //! When is a file a scene? A `.gltf` or `.glb` given without `--light` (and, for `bake`,
 //! without `--lights`) is a scene when it carries `KHR_lights_punctual` lights, or when a
-//! scene-only flag (`--skip`, `--ground`) asks for one. Otherwise the file is one flattened mesh,
+//! scene-only flag (`--savings`, `--ground`) asks for one. Otherwise the file is one flattened mesh,
 //! as before scenes existed, so every earlier command line keeps its meaning.
 
 use std::path::Path;
@@ -19,7 +19,7 @@ use shadow_volume::mesh::Bounds;
 use shadow_volume::mesh::gltf::{GltfLight, GltfLightKind, GltfProjection, GltfScene, load_gltf_scene};
 use shadow_volume::mesh::weld::{Weld, weld};
 use shadow_volume::scene::verify::{SceneCheck, SceneRender};
-use shadow_volume::scene::{CasterId, FramePlan, InstanceId, LightId, Scene, SceneError, SceneLight, Skips};
+use shadow_volume::scene::{CasterId, FramePlan, InstanceId, LightId, Savings, Scene, SceneError, SceneLight};
 use shadow_volume::verify::compare::{Figures, ProjectionKind, View};
 use shadow_volume::verify::run::{bounds_radius, ground_quad};
 
@@ -30,47 +30,54 @@ use super::verify::{
 };
 use super::{CliError, milliseconds, write_output};
 
-/// `--skip all|none|LIST`, `LIST` a comma list of `culling`, `method`, `scissor`, `caps`.
-pub fn parse_skips(text: &str) -> Result<Skips, String> {
+/// `--savings all|none|LIST` (alias `--skip`), `LIST` a comma list of `cull`, `choose-method`,
+/// `scissor`, `compact-caps` (the old `culling`, `method`, `caps` still accepted).
+pub fn parse_savings(text: &str) -> Result<Savings, String> {
     match text {
-        "all" => return Ok(Skips::ALL),
-        "none" => return Ok(Skips::NONE),
+        "all" => return Ok(Savings::ALL),
+        "none" => return Ok(Savings::NONE),
         _ => {}
     }
-    let mut skips = Skips::NONE;
+    let mut savings = Savings::NONE;
     for part in text.split(',') {
         match part.trim() {
-            "culling" => skips.culling = true,
-            "method" => skips.method = true,
-            "scissor" => skips.scissor = true,
-            "caps" => skips.caps = true,
+            "cull" | "culling" => savings.cull = true,
+            "choose-method" | "method" => savings.choose_method = true,
+            "scissor" => savings.scissor = true,
+            "compact-caps" | "caps" => savings.compact_caps = true,
             other => {
                 return Err(format!(
-                    "skip {other:?}: expected all, none, or a comma list of culling, method, scissor, caps"
+                    "saving {other:?}: expected all, none, or a comma list of cull, choose-method, scissor, compact-caps"
                 ));
             }
         }
     }
-    Ok(skips)
+    Ok(savings)
 }
 
-/// `skips` as `--skip` spells it.
-fn skips_name(skips: Skips) -> String {
-    match skips {
-        Skips::ALL => "all".into(),
-        Skips::NONE => "none".into(),
-        s => [(s.culling, "culling"), (s.method, "method"), (s.scissor, "scissor"), (s.caps, "caps")]
-            .iter()
-            .filter_map(|&(on, name)| on.then_some(name))
-            .collect::<Vec<_>>()
-            .join(","),
+/// `savings` as `--savings` spells it.
+fn savings_name(savings: Savings) -> String {
+    match savings {
+        Savings::ALL => "all".into(),
+        Savings::NONE => "none".into(),
+        s => [
+            (s.cull, "cull"),
+            (s.choose_method, "choose-method"),
+            (s.scissor, "scissor"),
+            (s.compact_caps, "compact-caps"),
+        ]
+        .iter()
+        .filter_map(|&(on, name)| on.then_some(name))
+        .collect::<Vec<_>>()
+        .join(","),
     }
 }
 
-fn skips_json(skips: Skips) -> Value {
+fn savings_json(savings: Savings) -> Value {
     json!({
-        "name": skips_name(skips),
-        "culling": skips.culling, "method": skips.method, "scissor": skips.scissor, "caps": skips.caps,
+        "name": savings_name(savings),
+        "cull": savings.cull, "choose_method": savings.choose_method, "scissor": savings.scissor,
+        "compact_caps": savings.compact_caps,
     })
 }
 
@@ -197,13 +204,13 @@ pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
     let Some(gltf) = scene_file(&args.mesh, !args.light.is_empty(), wanted)? else {
         if wanted {
             return Err(CliError(
-                "--skip, --ground and --reach-out verify a glTF scene: give a .gltf or .glb file and no --light".into(),
+                "--savings (--skip), --ground and --reach-out verify a glTF scene: give a .gltf or .glb file and no --light".into(),
             ));
         }
         return Ok(None);
     };
     let flat_only = [
-        (args.method != MethodArg::Auto, "--method (a scene picks z-pass or z-fail per caster; see --skip)"),
+        (args.method != MethodArg::Auto, "--method (a scene picks z-pass or z-fail per caster; see --savings)"),
         (args.range.is_some(), "--range (a scene's lights carry their own)"),
         (args.finite_extrusion, "--finite-extrusion"),
         (args.no_ground, "--no-ground (a scene has no ground unless --ground Y)"),
@@ -222,7 +229,7 @@ pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
     let receivers = ground.as_ref().map_or(loaded.bounds, |g| g.bounds());
     loaded.scene.set_receiver_bounds(Some(receivers)).map_err(|e| in_file(&e))?;
     let mut check = SceneCheck::new(&loaded.scene, ground.as_ref(), &view).map_err(|e| in_file(&e))?;
-    let skips = args.skip.unwrap_or(Skips::ALL);
+    let skips = args.skip.unwrap_or(Savings::ALL);
     let render = check.render(&loaded.scene, skips, &mut FramePlan::new()).map_err(|e| in_file(&e))?;
     let figures: Vec<Figures> = (0..render.lights.len())
         .map(|light| check.figures(light, &render.lights[light].mask))
@@ -288,7 +295,7 @@ fn scene_json(
     view: &View,
     camera_source: &str,
     args: &VerifyArgs,
-    skips: Skips,
+    skips: Savings,
     render: &SceneRender,
     figures: &[Figures],
 ) -> Value {
@@ -337,7 +344,7 @@ fn scene_json(
         "projection_kind": format!("{:?}", view.kind),
         "size": [view.width, view.height],
         "ground": args.ground.map(|y| json!({"y": y})),
-        "skips": skips_json(skips),
+        "savings": savings_json(skips),
         "figures": figures_json(&total_figures(figures)),
         "volume_fragments": render.volume_fragments(),
         "timings_ms": {
@@ -349,15 +356,15 @@ fn scene_json(
     })
 }
 
-fn print_scene(path: &Path, loaded: &LoadedScene, skips: Skips, render: &SceneRender, figures: &[Figures]) {
+fn print_scene(path: &Path, loaded: &LoadedScene, skips: Savings, render: &SceneRender, figures: &[Figures]) {
     let total = loaded.scene.instance_count();
     outln!(
-        "{}: {} meshes, {} instances, {} lights; --skip {}: {} volume fragments, plan {:.1} ms, frame {:.1} ms",
+        "{}: {} meshes, {} instances, {} lights; --savings {}: {} volume fragments, plan {:.1} ms, frame {:.1} ms",
         path.display(),
         loaded.scene.caster_count(),
         total,
         render.lights.len(),
-        skips_name(skips),
+        savings_name(skips),
         render.volume_fragments(),
         milliseconds(render.plan_time),
         milliseconds(render.frame_time())

@@ -1,7 +1,7 @@
 //! `shadow-volume verify <MESH> [--light ...]... [--camera ...] [--size WxH] [--method ...]
 //! [--projection ...] [--far F] [--range R] [--finite-extrusion] [--two-sided] [--no-ground]
 //! [--png OUT] [--stencil-out FILE] [--json] [--max-gross N]`, and for glTF scenes
-//! `[--skip all|none|LIST] [--ground Y] [--reach-out FILE]` (see [`super::scene`]).
+//! `[--savings all|none|LIST] [--ground Y] [--reach-out FILE]` (see [`super::scene`]).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -110,7 +110,7 @@ pub(super) fn parse_size(text: &str) -> Result<(u32, u32), String> {
 #[derive(Debug, Args)]
 pub struct VerifyArgs {
     /// The mesh file (.obj, .gltf, .glb or .off). A .gltf or .glb with KHR_lights_punctual
-    /// lights and no --light is verified as a scene (so is one with --skip, --ground or
+    /// lights and no --light is verified as a scene (so is one with --savings, --ground or
     /// --reach-out): every mesh node casts and receives, nodes sharing a mesh share one caster,
     /// each light of the file gets its own mask, the camera is the file's first (else framed
     /// from the bounds; the image's aspect is --size's), and --json prints one object with
@@ -162,9 +162,10 @@ pub struct VerifyArgs {
     #[arg(long)]
     pub(super) reach_out: Option<PathBuf>,
     /// Scene: which savings the frame plan makes: `all` (default), `none` (the baseline: every
-    /// caster, every light, z-fail, full caps), or a comma list of culling,method,scissor,caps.
-    #[arg(long, value_parser = super::scene::parse_skips, value_name = "all|none|LIST")]
-    pub(super) skip: Option<shadow_volume::scene::Skips>,
+    /// caster, every light, z-fail, full caps), or a comma list of
+    /// cull,choose-method,scissor,compact-caps. `--skip` is the old spelling.
+    #[arg(long = "savings", visible_alias = "skip", value_parser = super::scene::parse_savings, value_name = "all|none|LIST")]
+    pub(super) skip: Option<shadow_volume::scene::Savings>,
     /// Scene: add a ground quad at height Y under the scene (none by default).
     #[arg(long, value_name = "Y", allow_negative_numbers = true, value_parser = parse_finite)]
     pub(super) ground: Option<f32>,

@@ -19,7 +19,7 @@
 //!
 //! ```
 //! use shadow_volume::glam::{Affine3A, Vec3, camera::rh};
-//! use shadow_volume::scene::{Camera, ClipDepth, FramePlan, Scene, SceneLight, Skips};
+//! use shadow_volume::scene::{Camera, ClipDepth, FramePlan, Savings, Scene, SceneLight};
 //! use shadow_volume::{ShadowCaster, mesh::shapes};
 //!
 //! let mut scene = Scene::new();
@@ -27,18 +27,18 @@
 //! for x in 0..4 {
 //!     scene.add_instance(cube, Affine3A::from_translation(Vec3::new(3.0 * x as f32, 0.5, 0.0)))?;
 //! }
-//! scene.add_light(SceneLight::point(Vec3::new(0.0, 3.0, 0.0))?.with_range(3.0)?);
+//! let lamp = scene.add_light(SceneLight::point(Vec3::new(0.0, 3.0, 0.0))?.with_range(3.0)?);
 //! let view = rh::view::look_at_mat4(Vec3::new(0.0, 3.0, 8.0), Vec3::ZERO, Vec3::Y);
 //! let projection = rh::proj::directx::perspective_infinite_reverse(1.0, 1.5, 0.1);
 //! let camera = Camera::new(view, projection, ClipDepth::ZeroToOne, 96, 64)?;
 //!
 //! let mut plan = FramePlan::new();
-//! scene.plan(&camera, Skips::ALL, &mut plan)?;
+//! scene.plan(&camera, Savings::ALL, &mut plan)?;
 //! let light = &plan.lights()[0];
 //! assert!(light.visible && light.scissor.is_some());
 //! // Only the cube under the light is within its range.
-//! assert_eq!(plan.draws(0).len(), 1);
-//! let draw = &plan.draws(0)[0];
+//! assert_eq!(plan.draws(lamp).len(), 1);
+//! let draw = &plan.draws(lamp)[0];
 //! let indices = &plan.volume(draw).indices()[draw.indices.clone()];
 //! assert!(!indices.is_empty());
 //! # Ok::<(), shadow_volume::scene::SceneError>(())
@@ -57,6 +57,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::{Affine3A, DAffine3, DMat4, DVec3, DVec4, Mat4, Vec3};
 
+pub use method::{Decision, NearClipHull};
 pub use plan::{DrawPlan, FramePlan, LightPlan, PlanCounts};
 pub use scissor::{DepthInterval, GlScissor, ScreenRect};
 
@@ -212,7 +213,7 @@ pub enum ClipDepth {
 ///
 /// An orthographic camera has no eye: its view rays are parallel, so a volume reaching infinity
 /// along the view direction has its far cap at the projection's centre, where no rasterizer
-/// draws it. Such draws are z-pass whatever the [`Skips`] when z-pass is proven right, else
+/// draws it. Such draws are z-pass whatever the [`Savings`] when z-pass is proven right, else
 /// the plan is refused with [`SceneError::OrthographicViewAlongShadow`]. Without depth clamp a
 /// finite far plane clips volumes (as [`ProjectionKind::FiniteUnclamped`] does), so give an
 /// orthographic camera depth clamp.
@@ -379,32 +380,46 @@ impl Camera {
     }
 }
 
-/// Which of the plan's savings are on. [`Skips::NONE`] is the baseline: every light, every
-/// instance, z-fail with full caps, no scissor or depth bounds.
+/// Which of the plan's savings are on (each field `true`: that saving is made).
+/// [`Savings::NONE`] is the baseline: every light, every instance, z-fail with full caps, no
+/// scissor or depth bounds. [`Savings::ALL`] (the default) makes every saving.
+///
+/// ```
+/// use shadow_volume::scene::Savings;
+///
+/// let only_culling = Savings { cull: true, ..Savings::NONE };
+/// assert!(only_culling.cull && !only_culling.choose_method);
+/// assert_eq!(Savings::default(), Savings::ALL);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct Skips {
+pub struct Savings {
     /// Cull lights off screen, instances out of a light's reach, and shadows off screen.
-    pub culling: bool,
-    /// Choose z-pass where it is safe (else every draw is z-fail).
-    pub method: bool,
+    pub cull: bool,
+    /// Choose z-pass where it is proven safe (else every draw is z-fail).
+    pub choose_method: bool,
     /// Scissor rectangles and depth bounds for ranged lights and for each volume.
     pub scissor: bool,
     /// Compact far caps for z-fail draws (else full caps).
-    pub caps: bool,
+    pub compact_caps: bool,
 }
 
-impl Skips {
-    /// Every saving.
-    pub const ALL: Skips = Skips { culling: true, method: true, scissor: true, caps: true };
-    /// None: the baseline.
-    pub const NONE: Skips = Skips { culling: false, method: false, scissor: false, caps: false };
+impl Savings {
+    /// Every saving on.
+    pub const ALL: Savings = Savings { cull: true, choose_method: true, scissor: true, compact_caps: true };
+    /// Every saving off: the baseline.
+    pub const NONE: Savings = Savings { cull: false, choose_method: false, scissor: false, compact_caps: false };
 }
 
-impl Default for Skips {
-    fn default() -> Skips {
-        Skips::ALL
+impl Default for Savings {
+    fn default() -> Savings {
+        Savings::ALL
     }
 }
+
+/// The old name of [`Savings`] (its fields were renamed too: `culling` is `cull`, `method` is
+/// `choose_method`, `caps` is `compact_caps`).
+#[deprecated(note = "renamed to `Savings`: each field says which saving is on")]
+pub type Skips = Savings;
 
 /// One placed instance.
 #[derive(Clone, Debug)]
@@ -627,8 +642,8 @@ impl Scene {
     /// # Errors
     /// [`SceneError::ObjectLightOutOfRange`] or [`SceneError::Volume`] if a volume cannot be
     /// built (the plan is then incomplete).
-    pub fn plan(&self, camera: &Camera, skips: Skips, plan: &mut FramePlan) -> Result<(), SceneError> {
-        plan.fill(self, camera, skips)
+    pub fn plan(&self, camera: &Camera, savings: Savings, plan: &mut FramePlan) -> Result<(), SceneError> {
+        plan.fill(self, camera, savings)
     }
 }
 

@@ -10,7 +10,7 @@ use glam::DVec3;
 use super::cull::{BroadPhase, Frustum, in_reach, light_may_be_visible, volume_hull};
 use super::method::{Decision, NearClipHull, decide, view_may_end_in_volume};
 use super::scissor::{DepthInterval, ScreenRect, hull_bounds, sphere_bounds};
-use super::{Camera, Instance, InstanceId, LightId, Scene, SceneError, SceneLight, Skips, light_h};
+use super::{Camera, Instance, InstanceId, LightId, Savings, Scene, SceneError, SceneLight, light_h};
 use crate::caster::{VolumeOptions, VolumeScratch, VolumeStats};
 use crate::light::Light;
 use crate::mesh::Bounds;
@@ -144,9 +144,9 @@ impl FramePlan {
         &self.lights
     }
 
-    /// The draws for light `light` (index in scene order), in instance order.
-    pub fn draws(&self, light: usize) -> &[DrawPlan] {
-        self.lights.get(light).map_or(&[], |l| &self.draws[l.draws.clone()])
+    /// The draws for light `light`, in instance order (none for a light not in the scene).
+    pub fn draws(&self, light: LightId) -> &[DrawPlan] {
+        self.lights.get(light.0 as usize).map_or(&[], |l| &self.draws[l.draws.clone()])
     }
 
     /// Every draw of the frame, light by light.
@@ -169,7 +169,7 @@ impl FramePlan {
         &self.totals
     }
 
-    pub(super) fn fill(&mut self, scene: &Scene, camera: &Camera, skips: Skips) -> Result<(), SceneError> {
+    pub(super) fn fill(&mut self, scene: &Scene, camera: &Camera, savings: Savings) -> Result<(), SceneError> {
         self.lights.clear();
         self.draws.clear();
         self.totals = PlanCounts::default();
@@ -193,12 +193,12 @@ impl FramePlan {
             Some(_) => {}
             None => self.receivers = None,
         }
-        if skips.culling {
+        if savings.cull {
             self.broad.update((scene.id, scene.instances_version), &scene.instances);
         }
         for index in 0..lights {
             let start = Instant::now();
-            let mut plan = self.plan_light(scene, camera, &frustum, skips, index)?;
+            let mut plan = self.plan_light(scene, camera, &frustum, savings, index)?;
             plan.plan_time = start.elapsed();
             self.totals.add(&plan.counts);
             self.lights.push(plan);
@@ -211,7 +211,7 @@ impl FramePlan {
         scene: &Scene,
         camera: &Camera,
         frustum: &Frustum,
-        skips: Skips,
+        savings: Savings,
         index: usize,
     ) -> Result<LightPlan, SceneError> {
         let entry = &scene.lights[index];
@@ -219,14 +219,14 @@ impl FramePlan {
         let h = light_h(light.light());
         let first = self.draws.len();
         let mut plan =
-            LightPlan { visible: !skips.culling || light_may_be_visible(light, frustum), ..LightPlan::default() };
+            LightPlan { visible: !savings.cull || light_may_be_visible(light, frustum), ..LightPlan::default() };
         if !plan.visible {
             plan.counts.lights_culled = 1;
             plan.draws = first..first;
             return Ok(plan);
         }
         let range = light.light().range().map(f64::from);
-        if skips.scissor
+        if savings.scissor
             && let Some(r) = range
         {
             (plan.scissor, plan.depth_bounds) = sphere_bounds(camera, h.truncate(), r);
@@ -235,7 +235,7 @@ impl FramePlan {
         plan.counts.instances = n;
         self.candidates.clear();
         match range {
-            Some(r) if skips.culling => {
+            Some(r) if savings.cull => {
                 let (lo, hi) = (h.truncate() - DVec3::splat(r), h.truncate() + DVec3::splat(r));
                 self.broad.query(lo - lo.abs() * 1e-6, hi + hi.abs() * 1e-6, &mut self.candidates);
                 self.candidates.sort_unstable();
@@ -244,26 +244,26 @@ impl FramePlan {
             _ => self.candidates.extend(0..n as u32),
         }
         let hull = NearClipHull::new(camera, h);
-        let far_cap = if skips.caps { FarCap::Compact } else { FarCap::Full };
+        let far_cap = if savings.compact_caps { FarCap::Compact } else { FarCap::Full };
         for k in 0..self.candidates.len() {
             let i = self.candidates[k] as usize;
             let instance = &scene.instances[i];
-            if skips.culling && !in_reach(light, &instance.bounds) {
+            if savings.cull && !in_reach(light, &instance.bounds) {
                 plan.counts.culled_out_of_reach += 1;
                 continue;
             }
             let receivers = self.receivers.as_ref().map(|(_, bounds)| bounds);
             let bounded = volume_hull(light, instance, receivers, &mut self.points, &mut self.directions);
-            if skips.culling && bounded && !frustum.may_meet_hull(&self.points, &self.directions) {
+            if savings.cull && bounded && !frustum.may_meet_hull(&self.points, &self.directions) {
                 plan.counts.culled_off_screen += 1;
                 continue;
             }
             let caster = &scene.casters[instance.caster as usize];
             // z-fail's far cap is undrawable when an orthographic view ray may end inside the
-            // volume: z-pass must then be proven, whatever the skips.
+            // volume: z-pass must then be proven, whatever the savings.
             let far_cap_unseen = view_may_end_in_volume(camera, h, instance);
             let decision =
-                if skips.method || far_cap_unseen { decide(&hull, instance, caster) } else { Decision::ZFail };
+                if savings.choose_method || far_cap_unseen { decide(&hull, instance, caster) } else { Decision::ZFail };
             if far_cap_unseen && decision == Decision::ZFail {
                 return Err(SceneError::OrthographicViewAlongShadow { instance: i as u32, light: index as u32 });
             }
@@ -302,7 +302,7 @@ impl FramePlan {
             let ranges = self.slots[slot].volume.ranges();
             let indices = if method == Caps::ZPass { ranges.zpass() } else { ranges.zfail() };
             let (mut scissor, mut depth_bounds) = (None, None);
-            if skips.scissor {
+            if savings.scissor {
                 if bounded {
                     (scissor, depth_bounds) = hull_bounds(camera, &self.points, &self.directions);
                 }

@@ -1,10 +1,10 @@
 //! Scene-level verification (feature `truth`): render a scene's shadow mask per light with the
-//! CPU rasterizer, following a [`FramePlan`] (with any set of [`Skips`]), and compare with
+//! CPU rasterizer, following a [`FramePlan`] (with any set of [`Savings`]), and compare with
 //! ray-traced truth inside each light's reach.
 //!
 //! ```
 //! use shadow_volume::glam::{Affine3A, Vec3};
-//! use shadow_volume::scene::{FramePlan, Scene, SceneLight, Skips, verify::SceneCheck};
+//! use shadow_volume::scene::{FramePlan, Savings, Scene, SceneLight, verify::SceneCheck};
 //! use shadow_volume::verify::compare::{ProjectionKind, View};
 //! use shadow_volume::verify::run::ground_quad;
 //! use shadow_volume::{ShadowCaster, mesh::shapes};
@@ -17,8 +17,8 @@
 //! let ground = ground_quad(Vec3::ZERO, 20.0, 0.0)?;
 //! let mut check = SceneCheck::new(&scene, Some(&ground), &view)?;
 //! let mut plan = FramePlan::new();
-//! let all = check.render(&scene, Skips::ALL, &mut plan)?;
-//! let none = check.render(&scene, Skips::NONE, &mut plan)?;
+//! let all = check.render(&scene, Savings::ALL, &mut plan)?;
+//! let none = check.render(&scene, Savings::NONE, &mut plan)?;
 //! assert_eq!(check.differences_in_reach(0, &all.lights[0].mask, &none.lights[0].mask), 0);
 //! assert_eq!(check.figures(0, &all.lights[0].mask)?.gross, 0);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 
 use glam::Mat4;
 
-use super::{Camera, DepthInterval, FramePlan, PlanCounts, Scene, SceneError, ScreenRect, Skips};
+use super::{Camera, DepthInterval, FramePlan, LightId, PlanCounts, Savings, Scene, SceneError, ScreenRect};
 use crate::mesh::{Mesh, MeshError};
 use crate::verify::compare::{Figures, Method, View, compare, volume_state};
 use crate::verify::raster::{Framebuffer, RasterError, rasterize_homogeneous, rasterize_indexed};
@@ -110,7 +110,7 @@ impl SceneRender {
 }
 
 /// A scene, its receivers and a camera prepared for checking: the depth pass, and per light
-/// the ray-traced truth and the pixels within its reach. Render it with any [`Skips`].
+/// the ray-traced truth and the pixels within its reach. Render it with any [`Savings`].
 #[derive(Debug)]
 pub struct SceneCheck {
     view: View,
@@ -186,15 +186,15 @@ impl SceneCheck {
         &self.reach[light]
     }
 
-    /// Plans the frame with `skips` into `plan` and draws every light's volumes.
+    /// Plans the frame with `savings` into `plan` and draws every light's volumes.
     pub fn render(
         &mut self,
         scene: &Scene,
-        skips: Skips,
+        savings: Savings,
         plan: &mut FramePlan,
     ) -> Result<SceneRender, SceneCheckError> {
         let start = Instant::now();
-        scene.plan(&self.camera, skips, plan)?;
+        scene.plan(&self.camera, savings, plan)?;
         let plan_time = start.elapsed();
         let vp = self.view.view_projection();
         let mut lights = Vec::with_capacity(plan.lights().len());
@@ -202,7 +202,7 @@ impl SceneCheck {
             self.framebuffer.clear_stencil(0);
             let mut fragments = 0;
             let start = Instant::now();
-            for draw in plan.draws(index) {
+            for draw in plan.draws(LightId(index as u32)) {
                 let instance = &scene.instances[draw.instance.0 as usize];
                 let method = if draw.method == Caps::ZPass { Method::ZPass } else { Method::ZFail };
                 let mut state = volume_state(&self.view, method);
@@ -240,7 +240,7 @@ impl SceneCheck {
     }
 
     /// Pixels within light `light`'s reach where `mask` differs from `baseline` and disagrees
-    /// with truth: errors the skips made that the baseline did not. (Where the two differ
+    /// with truth: errors the savings made that the baseline did not. (Where the two differ
     /// and `mask` agrees with truth, the baseline was wrong there: at a shadow boundary, a
     /// pixel centre that rasterizes one way with one set of draws and the other way with
     /// another.)
