@@ -465,6 +465,22 @@ fn orthographic_view_along_a_shadow_is_z_pass_or_refused() {
     let error = scene.plan(&camera, Savings::NONE, &mut plan).unwrap_err();
     assert_eq!(error, SceneError::OrthographicViewAlongShadow { instance: 0, light: 0 });
     assert!(error.to_string().contains("near plane"), "{error}");
+    // Extruded to a ranged light's range, the far cap is finite and drawn: z-fail is right,
+    // even without depth clamp (and so without drawing the cube behind the near plane, which
+    // truth does not see either).
+    let options = VolumeOptions { extrusion: Extrusion::ToRange, ..VolumeOptions::default() };
+    let mut finite = Scene::with_options(options);
+    let cube = finite.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    finite.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 1.5, 0.0))).unwrap();
+    finite.add_light(SceneLight::point(Vec3::new(0.2, 6.0, -0.1)).unwrap().with_range(8.0).unwrap());
+    let under = View { kind: ProjectionKind::FiniteUnclamped, ..under };
+    let mut check = SceneCheck::new(&finite, Some(&ground), &under).unwrap();
+    for savings in [Savings::NONE, Savings::ALL] {
+        let render = check.render(&finite, savings, &mut plan).unwrap();
+        let figures = check.figures(0, &render.lights[0].mask).unwrap();
+        assert_eq!(plan.all_draws()[0].method, Caps::ZFail, "{savings:?}");
+        assert!(figures.truth_shadowed > 200 && figures.gross_upper_bound == 0, "{savings:?}: {figures:?}");
+    }
 }
 
 /// Issue 21, item 2: a view matrix that scales (uniformly, non-uniformly, mirrored) stretches

@@ -209,12 +209,16 @@ pub enum ClipDepth {
 /// the near plane is found from the projection.
 ///
 /// The view matrix may scale (uniformly or not) and mirror: bounds are taken in world space or
-/// through the view's largest stretch.
+/// through the view's largest stretch. A mirrored view turns every triangle's winding on
+/// screen, which negates every stencil count alike: the shadow test (stencil ≠ 0) is unchanged.
+/// A view matrix that is not affine is refused.
 ///
 /// An orthographic camera has no eye: its view rays are parallel, so a volume reaching infinity
 /// along the view direction has its far cap at the projection's centre, where no rasterizer
 /// draws it. Such draws are z-pass whatever the [`Savings`] when z-pass is proven right, else
-/// the plan is refused with [`SceneError::OrthographicViewAlongShadow`]. Without depth clamp a
+/// the plan is refused with [`SceneError::OrthographicViewAlongShadow`] (volumes extruded
+/// [`ToRange`](crate::volume::Extrusion::ToRange) for a ranged light have a finite far cap and
+/// need neither). Without depth clamp a
 /// finite far plane clips volumes (as [`ProjectionKind::FiniteUnclamped`] does), so give an
 /// orthographic camera depth clamp.
 ///

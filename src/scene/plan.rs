@@ -14,7 +14,7 @@ use super::{Camera, Instance, InstanceId, LightId, Savings, Scene, SceneError, S
 use crate::caster::{VolumeOptions, VolumeScratch, VolumeStats};
 use crate::light::Light;
 use crate::mesh::Bounds;
-use crate::volume::{Caps, FarCap, VolumeBuffers};
+use crate::volume::{Caps, Extrusion, FarCap, VolumeBuffers};
 
 /// What a plan (or one light of it) drew and skipped.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -261,7 +261,9 @@ impl FramePlan {
             let caster = &scene.casters[instance.caster as usize];
             // z-fail's far cap is undrawable when an orthographic view ray may end inside the
             // volume: z-pass must then be proven, whatever the savings.
-            let far_cap_unseen = view_may_end_in_volume(camera, h, instance);
+            // (A finite extrusion has its far cap at a finite distance, drawn as any other.)
+            let finite = scene.options.extrusion == Extrusion::ToRange && light.light().range().is_some();
+            let far_cap_unseen = !finite && view_may_end_in_volume(camera, h, instance);
             let decision =
                 if savings.choose_method || far_cap_unseen { decide(&hull, instance, caster) } else { Decision::ZFail };
             if far_cap_unseen && decision == Decision::ZFail {
