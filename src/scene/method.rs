@@ -207,3 +207,34 @@ pub(crate) fn view_may_end_in_volume(camera: &Camera, light: DVec4, instance: &I
     }
     t0 <= t1
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    use crate::scene::ClipDepth;
+
+    /// An orthographic camera 10 above the ground looking down, znear = 0.
+    fn top_down(depth_clamp: bool) -> Camera {
+        let view = glam::camera::rh::view::look_at_mat4(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z);
+        let projection = glam::camera::rh::proj::directx::orthographic(-4.0, 4.0, -3.0, 3.0, 0.0, 50.0);
+        Camera::new(view, projection, ClipDepth::ZeroToOne, 64, 48).unwrap().with_depth_clamp(depth_clamp)
+    }
+
+    #[test]
+    fn orthographic_near_hull_is_the_near_rectangle_or_its_backward_sweep() {
+        // A sun low in the sky, travelling +x: the hull reaches towards it (−x).
+        let sun = DVec4::new(-1.0, 0.2, 0.0, 0.0);
+        let (plain, clamped) = (NearClipHull::new(&top_down(false), sun), NearClipHull::new(&top_down(true), sun));
+        // Far behind the camera (above it), within the rectangle's columns.
+        let behind = [DVec3::new(0.5, 1000.0, 0.5), DVec3::new(-0.5, 1001.0, -0.5), DVec3::new(0.0, 1000.5, 0.3)];
+        assert!(plain.separated(&behind, &[]), "without depth clamp nothing behind the near plane is drawn");
+        assert!(!clamped.separated(&behind, &[]), "with depth clamp view rays start at infinity behind");
+        // Below the ground, under the rectangle: clear of both.
+        let below = [DVec3::new(0.5, -5.0, 0.5), DVec3::new(-0.5, -6.0, -0.5), DVec3::new(0.0, -5.5, 0.3)];
+        assert!(plain.separated(&below, &[]) && clamped.separated(&below, &[]));
+        // The near rectangle is at the eye (znear = 0), not at the far plane.
+        assert!(top_down(false).near_corners().iter().all(|c| (c.y - 10.0).abs() < 1e-9));
+    }
+}
