@@ -1,4 +1,4 @@
-//! Scenes: every skip keeps the shadow masks inside each light's reach, and none makes a gross
+//! Scenes: every saving keeps the shadow masks inside each light's reach, and none makes a gross
 //! mismatch against ray-traced truth, with cameras outside, inside, on the boundary of and
 //! crossing volumes, and mirrored, sheared and non-uniformly scaled instances.
 #![cfg(all(feature = "scene", feature = "truth"))]
@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use shadow_volume::glam::{Affine3A, Mat3, Quat, Vec3};
 use shadow_volume::mesh::{Mesh, shapes};
 use shadow_volume::scene::verify::SceneCheck;
-use shadow_volume::scene::{Camera, FramePlan, InstanceId, Scene, SceneError, SceneLight, Skips};
+use shadow_volume::scene::{Camera, FramePlan, InstanceId, Savings, Scene, SceneError, SceneLight};
 use shadow_volume::verify::compare::{ProjectionKind, View};
 use shadow_volume::verify::run::ground_quad;
 use shadow_volume::volume::{Caps, Extrusion};
@@ -77,39 +77,39 @@ fn clear_of_casters(scene: &Scene, eye: Vec3) -> bool {
     })
 }
 
-/// Renders every skip set and checks each against the baseline inside every light's reach
+/// Renders every saving set and checks each against the baseline inside every light's reach
 /// (`strict`: identical; else no pixel worse than the baseline), and the baseline and all
-/// skips against truth. Returns (baseline, all) fragments.
+/// savings against truth. Returns (baseline, all) fragments.
 fn check_frame(scene: &Scene, ground: &Mesh, view: &View, plan: &mut FramePlan, strict: bool) -> (u64, u64, usize) {
     let mut check = SceneCheck::new(scene, Some(ground), view).unwrap();
-    let none = check.render(scene, Skips::NONE, plan).unwrap();
+    let none = check.render(scene, Savings::NONE, plan).unwrap();
     let alone = [
-        Skips { culling: true, ..Skips::NONE },
-        Skips { method: true, ..Skips::NONE },
-        Skips { scissor: true, ..Skips::NONE },
-        Skips { caps: true, ..Skips::NONE },
-        Skips::ALL,
+        Savings { cull: true, ..Savings::NONE },
+        Savings { choose_method: true, ..Savings::NONE },
+        Savings { scissor: true, ..Savings::NONE },
+        Savings { compact_caps: true, ..Savings::NONE },
+        Savings::ALL,
     ];
     let mut all = None;
-    for skips in alone {
-        let render = check.render(scene, skips, plan).unwrap();
+    for savings in alone {
+        let render = check.render(scene, savings, plan).unwrap();
         for (light, (a, b)) in render.lights.iter().zip(&none.lights).enumerate() {
             // Identical, except where the baseline itself is wrong (a boundary pixel, checked
-            // against truth below) and the skips are right.
+            // against truth below) and the savings are right.
             let eye = view.eye();
             let regressions = check.regressions_in_reach(light, &a.mask, &b.mask);
             assert_eq!(
                 regressions, 0,
-                "{skips:?}, light {light}, eye {eye}: {regressions} pixels worse than the baseline"
+                "{savings:?}, light {light}, eye {eye}: {regressions} pixels worse than the baseline"
             );
             let differ = check.differences_in_reach(light, &a.mask, &b.mask);
-            assert!(!strict || differ == 0, "{skips:?}, light {light}, eye {eye}: {differ} pixels differ in reach");
+            assert!(!strict || differ == 0, "{savings:?}, light {light}, eye {eye}: {differ} pixels differ in reach");
         }
         all = Some(render);
     }
     let all = all.unwrap();
     for (light, (a, b)) in all.lights.iter().zip(&none.lights).enumerate() {
-        for (name, render) in [("all skips", a), ("baseline", b)] {
+        for (name, render) in [("all savings", a), ("baseline", b)] {
             let figures = check.figures(light, &render.mask).unwrap();
             let eye = view.eye();
             assert_eq!(figures.gross_upper_bound, 0, "{name}, light {light}, eye {eye}, {:?}: {figures:?}", view.kind);
@@ -145,7 +145,7 @@ fn camera_path_through_volumes_keeps_every_mask() {
         (none, all, zpass) = (none + n, all + a, zpass + z);
     }
     assert!(zpass > 0, "some draws are z-pass");
-    assert!(all < none, "the skips save fill: {all} vs {none} fragments");
+    assert!(all < none, "the savings save fill: {all} vs {none} fragments");
 }
 
 /// Declaring where the receivers are clamps volumes to them: the masks stay those of the
@@ -161,8 +161,8 @@ fn receiver_bounds_clamp_volumes_and_keep_every_mask() {
         let kind = [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp][i];
         let view = view(*eye, Vec3::new(0.5, 0.0, -1.0), kind);
         let mut check = SceneCheck::new(&clamped, Some(&ground), &view).unwrap();
-        let a = check.render(&clamped, Skips::ALL, &mut plan).unwrap();
-        let b = check.render(&unclamped, Skips::ALL, &mut FramePlan::new()).unwrap();
+        let a = check.render(&clamped, Savings::ALL, &mut plan).unwrap();
+        let b = check.render(&unclamped, Savings::ALL, &mut FramePlan::new()).unwrap();
         for (light, (a, b)) in a.lights.iter().zip(&b.lights).enumerate() {
             let differ = check.differences_in_reach(light, &a.mask, &b.mask);
             assert_eq!(differ, 0, "eye {eye}, light {light}: clamping changed {differ} pixels");
@@ -217,12 +217,12 @@ fn mirrored_instances_are_flagged() {
     let (scene, _) = scene(VolumeOptions::default());
     let camera = Camera::from_view(&view(Vec3::new(0.0, 20.0, 20.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
     let mut plan = FramePlan::new();
-    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    scene.plan(&camera, Savings::NONE, &mut plan).unwrap();
     for draw in plan.all_draws() {
         assert_eq!(draw.mirrored, draw.instance.0 % 5 == 4, "{draw:?}");
         assert_eq!(draw.method, Caps::ZFail);
     }
-    assert_eq!(plan.all_draws().len(), 25 * 4, "no skips: every instance for every light");
+    assert_eq!(plan.all_draws().len(), 25 * 4, "no savings: every instance for every light");
 }
 
 #[test]
@@ -230,13 +230,13 @@ fn volumes_are_kept_until_an_instance_or_light_changes() {
     let (mut scene, _) = scene(VolumeOptions::default());
     let camera = Camera::from_view(&view(Vec3::new(0.0, 20.0, 20.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
     let mut plan = FramePlan::new();
-    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    scene.plan(&camera, Savings::NONE, &mut plan).unwrap();
     assert_eq!((plan.counts().built, plan.counts().reused), (100, 0));
-    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    scene.plan(&camera, Savings::NONE, &mut plan).unwrap();
     assert_eq!((plan.counts().built, plan.counts().reused), (0, 100));
     scene.set_transform(InstanceId(3), Affine3A::from_translation(Vec3::new(0.0, 2.0, 0.0))).unwrap();
     scene.set_light(shadow_volume::scene::LightId(1), SceneLight::point(Vec3::new(1.0, 9.0, 0.0)).unwrap()).unwrap();
-    scene.plan(&camera, Skips::NONE, &mut plan).unwrap();
+    scene.plan(&camera, Savings::NONE, &mut plan).unwrap();
     // Instance 3 for each of four lights, and light 1 for the other 24 instances.
     assert_eq!((plan.counts().built, plan.counts().reused), (4 + 24, 100 - 28));
 }
@@ -271,7 +271,7 @@ fn bad_input_is_refused() {
     open.add_light(SceneLight::point(Vec3::new(0.3, 3.0, 0.0)).unwrap());
     let camera =
         Camera::from_view(&self::view(Vec3::new(3.0, 3.0, 3.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
-    let error = open.plan(&camera, Skips::ALL, &mut FramePlan::new()).unwrap_err();
+    let error = open.plan(&camera, Savings::ALL, &mut FramePlan::new()).unwrap_err();
     assert!(matches!(error, SceneError::Volume { instance: 0, light: 0, .. }), "{error:?}");
 }
 
@@ -302,4 +302,293 @@ proptest! {
             check_frame(&scene, &ground, &view, &mut plan, false);
         }
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, ..ProptestConfig::default() })]
+
+    /// Random orthographic cameras (with depth clamp, which z-fail needs without an eye), their
+    /// near plane in front of, at or behind the view origin, above the instances.
+    #[test]
+    fn random_orthographic_cameras_keep_every_mask(
+        eye in (-6.0f32..6.0, 4.0f32..10.0, -6.0f32..6.0),
+        look in (-1.0f32..1.0, -1.0f32..-0.45, -1.0f32..1.0),
+        half_width in 1.5f32..7.0,
+        znear in -3.0f32..1.0,
+    ) {
+        let (scene, ground) = scene(VolumeOptions::default());
+        let eye = Vec3::new(eye.0, eye.1, eye.2);
+        let look = Vec3::new(look.0, look.1, look.2).normalize();
+        prop_assume!(look.dot(Vec3::Y).abs() < 0.95);
+        let ortho = [-half_width, half_width, -0.75 * half_width, 0.75 * half_width, znear, znear + 60.0];
+        let view = ortho_view(eye, eye + look, Vec3::Y, ortho, ProjectionKind::DepthClamp);
+        // Depth clamp draws what lies behind the near plane, which truth does not trace: keep
+        // the near rectangle above every instance.
+        let camera = Camera::from_view(&view).unwrap();
+        let top = (0..scene.instance_count() as u32).map(|i| scene.instance_bounds(InstanceId(i)).unwrap().max.y).fold(0.0, f32::max);
+        prop_assume!(camera.near_corners().iter().all(|c| c.y > f64::from(top) + 0.05));
+        prop_assert!(camera.is_orthographic());
+        let mut plan = FramePlan::new();
+        match scene.plan(&camera, Savings::NONE, &mut plan) {
+            // Refused views are refused whatever the savings.
+            Err(error @ SceneError::OrthographicViewAlongShadow { .. }) => {
+                prop_assert_eq!(scene.plan(&camera, Savings::ALL, &mut plan), Err(error));
+            }
+            result => {
+                result.unwrap();
+                check_frame(&scene, &ground, &view, &mut plan, false);
+            }
+        }
+    }
+
+    /// Random perspective cameras whose view matrix scales (uniformly or not) and may mirror.
+    #[test]
+    fn random_scaled_views_keep_every_mask(
+        eye in (-7.0f32..7.0, 0.3f32..5.0, -7.0f32..7.0),
+        look in (-1.0f32..1.0, -1.0f32..0.3, -1.0f32..1.0),
+        scale in 0.75f32..3.0,
+        stretch in (0.7f32..1.4, 0.7f32..1.4),
+        mirror in proptest::bool::ANY,
+        kind in 0usize..3,
+    ) {
+        let (scene, ground) = scene(VolumeOptions::default());
+        let eye = Vec3::new(eye.0, eye.1, eye.2);
+        let look = Vec3::new(look.0, look.1, look.2);
+        prop_assume!(look.length() > 0.1 && look.normalize().dot(Vec3::Y).abs() < 0.95);
+        prop_assume!(clear_of_casters(&scene, eye));
+        let kind = [ProjectionKind::ReverseZ, ProjectionKind::GlInfinite, ProjectionKind::DepthClamp][kind];
+        let base = view(eye, eye + look, kind);
+        let scale = scale * Vec3::new(if mirror { -1.0 } else { 1.0 }, stretch.0, stretch.1);
+        // The near plane stays within 0.05 / (0.75 · 0.7) of the eye, inside `clear_of_casters`' margin.
+        let view = View { view: shadow_volume::glam::Mat4::from_scale(scale) * base.view, ..base };
+        let mut plan = FramePlan::new();
+        if SceneCheck::new(&scene, Some(&ground), &view).is_ok() {
+            check_frame(&scene, &ground, &view, &mut plan, false);
+        }
+    }
+}
+
+/// An orthographic view: `ortho` is (left, right, bottom, top, znear, zfar), depth 0..1.
+fn ortho_view(eye: Vec3, target: Vec3, up: Vec3, ortho: [f32; 6], kind: ProjectionKind) -> View {
+    let [l, r, b, t, n, f] = ortho;
+    let projection = shadow_volume::glam::camera::rh::proj::directx::orthographic(l, r, b, t, n, f);
+    View { projection, ..View::look_at(eye, target, up, 1.0, 0.1, 100.0, kind, W, H) }
+}
+
+/// Shadowed pixels within light `light`'s reach.
+fn shadowed_in_reach(check: &SceneCheck, light: usize, mask: &[bool]) -> usize {
+    check.reach(light).iter().zip(mask).filter(|&(&r, &m)| r && m).count()
+}
+
+/// Issue 21, item 1: an orthographic camera with znear = 0 (and depth clamp, which an
+/// orthographic camera needs for z-fail) looking down on a cube and a ranged point light. Its
+/// near plane is at the eye; taking the far plane for it gave the light's scissor a depth
+/// interval beyond the ground, and the scissor saving lost every shadow.
+#[test]
+fn orthographic_camera_with_znear_zero_keeps_the_scissored_shadow() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    scene.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0))).unwrap();
+    scene.add_light(SceneLight::point(Vec3::new(0.6, 2.5, 0.4)).unwrap().with_range(6.0).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
+    let ortho = [-4.0, 4.0, -3.0, 3.0, 0.0, 50.0];
+    let view = ortho_view(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
+    let mut check = SceneCheck::new(&scene, Some(&ground), &view).unwrap();
+    let mut plan = FramePlan::new();
+    let none = check.render(&scene, Savings::NONE, &mut plan).unwrap();
+    let baseline = check.figures(0, &none.lights[0].mask).unwrap();
+    assert!(baseline.truth_shadowed > 100 && baseline.gross_upper_bound == 0, "the baseline: {baseline:?}");
+    for savings in [Savings { scissor: true, ..Savings::NONE }, Savings::ALL] {
+        let render = check.render(&scene, savings, &mut plan).unwrap();
+        let differ = check.differences_in_reach(0, &render.lights[0].mask, &none.lights[0].mask);
+        let shadowed = baseline.truth_shadowed;
+        assert_eq!(differ, 0, "{savings:?}: {differ} of {shadowed} pixels differ from the baseline");
+    }
+}
+
+/// Issue 21, item 1: the eye in a roof's shadow looking at a wall through an orthographic
+/// znear = 0 projection. The near rectangle (at the eye) is inside the volume, so z-pass is
+/// wrong; choosing the method proved it safe from the far plane's rectangle, clear of the roof.
+#[test]
+fn orthographic_camera_inside_a_volume_stays_z_fail() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    let roof = Affine3A::from_translation(Vec3::new(0.0, 3.1, 0.0)) * Affine3A::from_scale(Vec3::new(4.0, 0.2, 4.0));
+    scene.add_instance(cube, roof).unwrap();
+    scene.add_light(SceneLight::directional(Vec3::new(0.3, -1.0, 0.0)).unwrap());
+    let to_wall = shadow_volume::glam::Mat4::from_translation(Vec3::new(1.5, 1.0, 0.0))
+        * shadow_volume::glam::Mat4::from_rotation_z(std::f32::consts::FRAC_PI_2);
+    let wall = ground_quad(Vec3::ZERO, 20.0, 0.0).unwrap().transformed(to_wall).unwrap();
+    let eye = Vec3::new(0.0, 1.0, 0.0);
+    let view =
+        ortho_view(eye, eye + Vec3::X, Vec3::Y, [-0.8, 0.8, -0.6, 0.6, 0.0, 3.0], ProjectionKind::FiniteUnclamped);
+    let mut check = SceneCheck::new(&scene, Some(&wall), &view).unwrap();
+    let truth = check.truth(0).pixels().iter().filter(|t| t.covered && t.shadowed).count();
+    assert_eq!(truth, (W * H) as usize, "the wall is in the roof's shadow");
+    let mut plan = FramePlan::new();
+    for savings in [Savings::NONE, Savings { choose_method: true, ..Savings::NONE }, Savings::ALL] {
+        let render = check.render(&scene, savings, &mut plan).unwrap();
+        let decisions: Vec<_> = plan.all_draws().iter().map(|d| d.decision).collect();
+        let shadowed = shadowed_in_reach(&check, 0, &render.lights[0].mask);
+        assert_eq!(shadowed, truth, "{savings:?}: {decisions:?}");
+    }
+}
+
+/// An orthographic camera looking along a volume's direction at infinity: z-fail's far cap is
+/// at the projection's centre and never drawn, so the plan draws z-pass where it is proven
+/// (even with `Savings::NONE`), and refuses the view where it is not.
+#[test]
+fn orthographic_view_along_a_shadow_is_z_pass_or_refused() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    scene.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 1.5, 0.0))).unwrap();
+    scene.add_light(SceneLight::directional(Vec3::NEG_Y).unwrap());
+    scene.add_light(SceneLight::point(Vec3::new(0.2, 6.0, -0.1)).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
+    let ortho = [-3.0, 3.0, -2.25, 2.25, 0.0, 50.0];
+    let above = ortho_view(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
+    let mut check = SceneCheck::new(&scene, Some(&ground), &above).unwrap();
+    let mut plan = FramePlan::new();
+    for savings in [Savings::NONE, Savings::ALL] {
+        let render = check.render(&scene, savings, &mut plan).unwrap();
+        for light in 0..2 {
+            let figures = check.figures(light, &render.lights[light].mask).unwrap();
+            // Along the sun every shadow hides behind its caster; the point light's shows.
+            assert!(light == 0 || figures.truth_shadowed > 100, "{savings:?}, light {light}: {figures:?}");
+            assert_eq!(figures.gross_upper_bound, 0, "{savings:?}, light {light}: {figures:?}");
+        }
+        assert!(plan.all_draws().iter().all(|d| d.method == Caps::ZPass), "{:?}", plan.all_draws());
+    }
+    // Under the cube, looking down its shadow: the near rectangle is inside the volume too.
+    let under = ortho_view(Vec3::new(0.0, 0.8, 0.0), Vec3::ZERO, Vec3::NEG_Z, ortho, ProjectionKind::DepthClamp);
+    let camera = Camera::from_view(&under).unwrap();
+    let error = scene.plan(&camera, Savings::NONE, &mut plan).unwrap_err();
+    assert_eq!(error, SceneError::OrthographicViewAlongShadow { instance: 0, light: 0 });
+    assert!(error.to_string().contains("near plane"), "{error}");
+    // Extruded to a ranged light's range, the far cap is finite and drawn: z-fail is right,
+    // even without depth clamp (and so without drawing the cube behind the near plane, which
+    // truth does not see either).
+    let options = VolumeOptions { extrusion: Extrusion::ToRange, ..VolumeOptions::default() };
+    let mut finite = Scene::with_options(options);
+    let cube = finite.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    finite.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 1.5, 0.0))).unwrap();
+    finite.add_light(SceneLight::point(Vec3::new(0.2, 6.0, -0.1)).unwrap().with_range(8.0).unwrap());
+    let under = View { kind: ProjectionKind::FiniteUnclamped, ..under };
+    let mut check = SceneCheck::new(&finite, Some(&ground), &under).unwrap();
+    for savings in [Savings::NONE, Savings::ALL] {
+        let render = check.render(&finite, savings, &mut plan).unwrap();
+        let figures = check.figures(0, &render.lights[0].mask).unwrap();
+        assert_eq!(plan.all_draws()[0].method, Caps::ZFail, "{savings:?}");
+        assert!(figures.truth_shadowed > 200 && figures.gross_upper_bound == 0, "{savings:?}: {figures:?}");
+    }
+}
+
+/// Issue 21, item 2: a view matrix that scales (uniformly, non-uniformly, mirrored) stretches
+/// the range sphere in eye space; the light's scissor rectangle and depth bounds must hold
+/// the stretched sphere.
+#[test]
+fn scaled_and_mirrored_views_keep_the_scissored_shadow() {
+    let mut scene = Scene::new();
+    let cube = scene.add_caster(ShadowCaster::new(&shapes::unit_cube()));
+    scene.add_instance(cube, Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0))).unwrap();
+    scene.add_light(SceneLight::point(Vec3::new(0.6, 2.2, 0.4)).unwrap().with_range(3.0).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 40.0, 0.0).unwrap();
+    let base = view(Vec3::new(2.0, 4.0, 6.0), Vec3::ZERO, ProjectionKind::ReverseZ);
+    for scale in [Vec3::splat(2.0), Vec3::new(1.0, 2.5, 0.7), Vec3::new(-1.5, 1.5, 1.5)] {
+        let view = View { view: shadow_volume::glam::Mat4::from_scale(scale) * base.view, ..base };
+        let mut check = SceneCheck::new(&scene, Some(&ground), &view).unwrap();
+        let mut plan = FramePlan::new();
+        let none = check.render(&scene, Savings::NONE, &mut plan).unwrap();
+        let baseline = check.figures(0, &none.lights[0].mask).unwrap();
+        assert!(baseline.truth_shadowed > 20 && baseline.gross_upper_bound == 0, "{scale}: the baseline: {baseline:?}");
+        for savings in [Savings { scissor: true, ..Savings::NONE }, Savings::ALL] {
+            let render = check.render(&scene, savings, &mut plan).unwrap();
+            let differ = check.differences_in_reach(0, &render.lights[0].mask, &none.lights[0].mask);
+            let light = &render.lights[0];
+            assert_eq!(
+                differ, 0,
+                "{scale}, {savings:?}: {differ} pixels differ, {:?} {:?}",
+                light.scissor, light.depth_bounds
+            );
+        }
+    }
+}
+
+/// Issue 21, item 9: the plan's rectangles count rows from the top with NDC +y there; GL's
+/// scissor counts from the bottom, and a Vulkan-style y-flipped projection puts NDC +y at the
+/// bottom. Points of a light's range sphere must fall inside the converted rectangle, in
+/// each API's own framebuffer rows.
+#[test]
+fn screen_rect_conversions_for_gl_scissors_and_y_flipped_projections() {
+    use shadow_volume::glam::camera::rh::proj::{directx, opengl};
+    use shadow_volume::glam::{DVec3, Mat4};
+    use shadow_volume::scene::ClipDepth;
+    let (w, h) = (96u32, 64u32);
+    let center = Vec3::new(1.5, 2.0, 0.0);
+    let radius = 1.0f32;
+    let mut scene = Scene::new();
+    scene.add_light(SceneLight::point(center).unwrap().with_range(radius).unwrap());
+    let view = shadow_volume::glam::camera::rh::view::look_at_mat4(Vec3::new(0.0, 0.0, 8.0), Vec3::ZERO, Vec3::Y);
+    let flip_y = Mat4::from_scale(Vec3::new(1.0, -1.0, 1.0));
+    let gl = (opengl::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::NegOneToOne);
+    let vulkan = (flip_y * directx::perspective(1.0, 1.5, 0.1, 100.0), ClipDepth::ZeroToOne);
+    for (api, (projection, clip_depth)) in [("gl", gl), ("vulkan", vulkan)] {
+        let camera = Camera::new(view, projection, clip_depth, w, h).unwrap();
+        let mut plan = FramePlan::new();
+        scene.plan(&camera, Savings::ALL, &mut plan).unwrap();
+        let rect = plan.lights()[0].scissor.expect("a rectangle for the range sphere");
+        // (first column, first row, columns, rows) in the API's own row order.
+        let (x, y, width, height) = if api == "gl" {
+            let s = rect.to_gl_scissor(h);
+            (s.x, s.y, s.width, s.height)
+        } else {
+            let s = rect.flip_rows(h);
+            (s.x, s.y, s.width, s.height)
+        };
+        let (mut inside, mut outside_unconverted) = (0, 0);
+        for i in 0..2000 {
+            let (u, v) = (i as f64 * 0.618_033_988_7 % 1.0, i as f64 * 0.754_877_666 % 1.0);
+            let (theta, z) = (u * std::f64::consts::TAU, 2.0 * v - 1.0);
+            let d = DVec3::new((1.0 - z * z).sqrt() * theta.cos(), (1.0 - z * z).sqrt() * theta.sin(), z);
+            let p = center.as_dvec3() + d * f64::from(radius);
+            let clip = camera.view_projection() * p.extend(1.0);
+            let ndc = clip.truncate() / clip.w;
+            let column = (ndc.x + 1.0) * 0.5 * f64::from(w);
+            // GL counts rows up from NDC y = -1; Vulkan counts rows down from NDC y = -1.
+            let row = (ndc.y + 1.0) * 0.5 * f64::from(h);
+            let holds = |x: u32, y: u32, width: u32, height: u32| {
+                (f64::from(x)..=f64::from(x + width)).contains(&column)
+                    && (f64::from(y)..=f64::from(y + height)).contains(&row)
+            };
+            assert!(holds(x, y, width, height), "{api}: ({column}, {row}) outside ({x}, {y}, {width}, {height})");
+            inside += 1;
+            outside_unconverted += usize::from(!holds(rect.x, rect.y, rect.width, rect.height));
+        }
+        assert_eq!(inside, 2000);
+        assert!(outside_unconverted > 1000, "{api}: the rows needed converting ({outside_unconverted})");
+    }
+}
+
+/// Issue 21, item 18: the plan's names say what they do. `Savings` fields are on when the
+/// saving is made, `FramePlan::draws` takes the `LightId` that `DrawPlan::light` holds, and
+/// `Decision` and `NearClipHull` come from `scene` itself.
+#[test]
+fn plan_names_say_what_they_do() {
+    use shadow_volume::scene::{Decision, LightId, NearClipHull};
+    let (scene, _) = scene(VolumeOptions::default());
+    let camera = Camera::from_view(&view(Vec3::new(0.0, 20.0, 20.0), Vec3::ZERO, ProjectionKind::ReverseZ)).unwrap();
+    let mut plan = FramePlan::new();
+    let only_cull = Savings { cull: true, ..Savings::NONE };
+    scene.plan(&camera, only_cull, &mut plan).unwrap();
+    let ranged = LightId(0);
+    assert!(plan.counts().culled() > 0, "cull on culls");
+    for draw in plan.draws(ranged) {
+        assert_eq!(draw.light, ranged);
+        assert_eq!(draw.decision, Decision::ZFail, "choose_method off: every draw z-fail");
+    }
+    assert!(plan.draws(LightId(99)).is_empty());
+    scene.plan(&camera, Savings { choose_method: true, ..only_cull }, &mut plan).unwrap();
+    assert!(plan.all_draws().iter().any(|d| d.decision != Decision::ZFail), "choose_method on picks z-pass somewhere");
+    let hull = NearClipHull::new(&camera, shadow_volume::glam::DVec4::new(0.0, 50.0, 0.0, 1.0));
+    assert!(hull.separated(&[shadow_volume::glam::DVec3::new(0.0, -5.0, 0.0)], &[]));
 }

@@ -19,7 +19,7 @@
 //!
 //! ```
 //! use shadow_volume::glam::{Affine3A, Vec3, camera::rh};
-//! use shadow_volume::scene::{Camera, ClipDepth, FramePlan, Scene, SceneLight, Skips};
+//! use shadow_volume::scene::{Camera, ClipDepth, FramePlan, Savings, Scene, SceneLight};
 //! use shadow_volume::{ShadowCaster, mesh::shapes};
 //!
 //! let mut scene = Scene::new();
@@ -27,18 +27,18 @@
 //! for x in 0..4 {
 //!     scene.add_instance(cube, Affine3A::from_translation(Vec3::new(3.0 * x as f32, 0.5, 0.0)))?;
 //! }
-//! scene.add_light(SceneLight::point(Vec3::new(0.0, 3.0, 0.0))?.with_range(3.0)?);
+//! let lamp = scene.add_light(SceneLight::point(Vec3::new(0.0, 3.0, 0.0))?.with_range(3.0)?);
 //! let view = rh::view::look_at_mat4(Vec3::new(0.0, 3.0, 8.0), Vec3::ZERO, Vec3::Y);
 //! let projection = rh::proj::directx::perspective_infinite_reverse(1.0, 1.5, 0.1);
 //! let camera = Camera::new(view, projection, ClipDepth::ZeroToOne, 96, 64)?;
 //!
 //! let mut plan = FramePlan::new();
-//! scene.plan(&camera, Skips::ALL, &mut plan)?;
+//! scene.plan(&camera, Savings::ALL, &mut plan)?;
 //! let light = &plan.lights()[0];
 //! assert!(light.visible && light.scissor.is_some());
 //! // Only the cube under the light is within its range.
-//! assert_eq!(plan.draws(0).len(), 1);
-//! let draw = &plan.draws(0)[0];
+//! assert_eq!(plan.draws(lamp).len(), 1);
+//! let draw = &plan.draws(lamp)[0];
 //! let indices = &plan.volume(draw).indices()[draw.indices.clone()];
 //! assert!(!indices.is_empty());
 //! # Ok::<(), shadow_volume::scene::SceneError>(())
@@ -57,8 +57,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::{Affine3A, DAffine3, DMat4, DVec3, DVec4, Mat4, Vec3};
 
+pub use method::{Decision, NearClipHull};
 pub use plan::{DrawPlan, FramePlan, LightPlan, PlanCounts};
-pub use scissor::{DepthInterval, ScreenRect};
+pub use scissor::{DepthInterval, GlScissor, ScreenRect};
 
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions};
 use crate::light::{Light, LightError};
@@ -94,6 +95,10 @@ pub enum SceneError {
     Volume { instance: u32, light: u32, error: VolumeBuildError },
     #[error("receiver bounds must be finite with min <= max")]
     InvalidReceiverBounds,
+    #[error(
+        "the orthographic camera looks along instance {instance}'s shadow from light {light} with its near plane possibly inside it: neither z-pass nor z-fail (whose far cap lies at the projection's centre) can be right; move the near plane out of the shadow"
+    )]
+    OrthographicViewAlongShadow { instance: u32, light: u32 },
 }
 
 /// A caster added to a [`Scene`]; instances refer to it.
@@ -200,7 +205,37 @@ pub enum ClipDepth {
 
 /// The one camera of a frame: view and projection matrices, the clip-space depth convention,
 /// depth clamp, and the viewport in pixels. Finite, infinite and reverse-Z perspective
-/// projections all work; the near plane is found from the projection.
+/// projections and orthographic ones (last row (0, 0, 0, 1), `znear <= 0` included) all work;
+/// the near plane is found from the projection.
+///
+/// The view matrix may scale (uniformly or not) and mirror: bounds are taken in world space or
+/// through the view's largest stretch. A mirrored view turns every triangle's winding on
+/// screen, which negates every stencil count alike: the shadow test (stencil ≠ 0) is unchanged.
+/// A view matrix that is not affine is refused.
+///
+/// An orthographic camera has no eye: its view rays are parallel, so a volume reaching infinity
+/// along the view direction has its far cap at the projection's centre, where no rasterizer
+/// draws it. Such draws are z-pass whatever the [`Savings`] when z-pass is proven right, else
+/// the plan is refused with [`SceneError::OrthographicViewAlongShadow`] (volumes extruded
+/// [`ToRange`](crate::volume::Extrusion::ToRange) for a ranged light have a finite far cap and
+/// need neither). Without depth clamp a
+/// finite far plane clips volumes (as [`ProjectionKind::FiniteUnclamped`] does), so give an
+/// orthographic camera depth clamp.
+///
+/// [`ProjectionKind::FiniteUnclamped`]: crate::verify::compare::ProjectionKind::FiniteUnclamped
+///
+/// ```
+/// use shadow_volume::glam::{Vec3, camera::rh};
+/// use shadow_volume::scene::{Camera, ClipDepth};
+///
+/// // Top-down, znear = 0: the near plane passes through the view origin.
+/// let view = rh::view::look_at_mat4(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z);
+/// let projection = rh::proj::directx::orthographic(-4.0, 4.0, -3.0, 3.0, 0.0, 50.0);
+/// let camera = Camera::new(view, projection, ClipDepth::ZeroToOne, 64, 48)?.with_depth_clamp(true);
+/// assert!(camera.is_orthographic());
+/// assert!(camera.near_corners().iter().all(|c| (c.y - 10.0).abs() < 1e-9));
+/// # Ok::<(), shadow_volume::scene::SceneError>(())
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
     view: Mat4,
@@ -211,6 +246,8 @@ pub struct Camera {
     height: u32,
     /// The NDC depth of the near plane (0, -1, or 1 for reverse-Z).
     near_ndc: f64,
+    /// The projection's last row is (0, 0, 0, 1): parallel rays, no eye.
+    orthographic: bool,
     view_projection: DMat4,
     inverse_view_projection: DMat4,
 }
@@ -230,6 +267,9 @@ impl Camera {
         if !view.is_finite() || !projection.is_finite() {
             return Err(SceneError::InvalidCamera("a matrix has a non-finite element"));
         }
+        if view.row(3) != glam::Vec4::W {
+            return Err(SceneError::InvalidCamera("the view matrix is not affine (its last row is not (0, 0, 0, 1))"));
+        }
         let view_projection = projection.as_dmat4() * view.as_dmat4();
         let inverse_projection = projection.as_dmat4().inverse();
         let inverse_view_projection = view_projection.inverse();
@@ -242,12 +282,21 @@ impl Camera {
         };
         let low = if clip_depth == ClipDepth::ZeroToOne { 0.0 } else { -1.0 };
         let (d_low, d_high) = (depth_at(low), depth_at(1.0));
-        let positive = |d: f64| d > 0.0 && d.is_finite();
-        let near_ndc = match (positive(d_low), positive(d_high)) {
-            (true, true) if d_high < d_low => 1.0,
-            (true, _) => low,
-            (false, true) => 1.0,
-            (false, false) => return Err(SceneError::InvalidCamera("the near plane is not in front of the eye")),
+        let orthographic = is_orthographic(&projection);
+        let near_ndc = if orthographic {
+            // No eye: the near plane is the end nearer along the view axis, wherever it lies.
+            if !(d_low.is_finite() && d_high.is_finite() && d_low != d_high) {
+                return Err(SceneError::InvalidCamera("the orthographic depth range is empty"));
+            }
+            if d_high < d_low { 1.0 } else { low }
+        } else {
+            let positive = |d: f64| d > 0.0 && d.is_finite();
+            match (positive(d_low), positive(d_high)) {
+                (true, true) if d_high < d_low => 1.0,
+                (true, _) => low,
+                (false, true) => 1.0,
+                (false, false) => return Err(SceneError::InvalidCamera("the near plane is not in front of the eye")),
+            }
         };
         Ok(Camera {
             view,
@@ -257,6 +306,7 @@ impl Camera {
             width,
             height,
             near_ndc,
+            orthographic,
             view_projection,
             inverse_view_projection,
         })
@@ -304,9 +354,19 @@ impl Camera {
         self.view_projection
     }
 
-    /// The eye in world space.
+    /// The eye in world space (for an orthographic camera, the view's origin).
     pub fn eye(&self) -> DVec3 {
         self.view.as_dmat4().inverse().transform_point3(DVec3::ZERO)
+    }
+
+    /// Whether the projection is orthographic (its last row is (0, 0, 0, 1)).
+    pub fn is_orthographic(&self) -> bool {
+        self.orthographic
+    }
+
+    /// The unit world-space direction the camera looks along (eye-space −z).
+    pub fn view_direction(&self) -> DVec3 {
+        self.view.as_dmat4().inverse().transform_vector3(DVec3::NEG_Z).normalize()
     }
 
     /// The corners of the near-plane rectangle in world space (NDC bottom-left, bottom-right,
@@ -324,32 +384,46 @@ impl Camera {
     }
 }
 
-/// Which of the plan's savings are on. [`Skips::NONE`] is the baseline: every light, every
-/// instance, z-fail with full caps, no scissor or depth bounds.
+/// Which of the plan's savings are on (each field `true`: that saving is made).
+/// [`Savings::NONE`] is the baseline: every light, every instance, z-fail with full caps, no
+/// scissor or depth bounds. [`Savings::ALL`] (the default) makes every saving.
+///
+/// ```
+/// use shadow_volume::scene::Savings;
+///
+/// let only_culling = Savings { cull: true, ..Savings::NONE };
+/// assert!(only_culling.cull && !only_culling.choose_method);
+/// assert_eq!(Savings::default(), Savings::ALL);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct Skips {
+pub struct Savings {
     /// Cull lights off screen, instances out of a light's reach, and shadows off screen.
-    pub culling: bool,
-    /// Choose z-pass where it is safe (else every draw is z-fail).
-    pub method: bool,
+    pub cull: bool,
+    /// Choose z-pass where it is proven safe (else every draw is z-fail).
+    pub choose_method: bool,
     /// Scissor rectangles and depth bounds for ranged lights and for each volume.
     pub scissor: bool,
     /// Compact far caps for z-fail draws (else full caps).
-    pub caps: bool,
+    pub compact_caps: bool,
 }
 
-impl Skips {
-    /// Every saving.
-    pub const ALL: Skips = Skips { culling: true, method: true, scissor: true, caps: true };
-    /// None: the baseline.
-    pub const NONE: Skips = Skips { culling: false, method: false, scissor: false, caps: false };
+impl Savings {
+    /// Every saving on.
+    pub const ALL: Savings = Savings { cull: true, choose_method: true, scissor: true, compact_caps: true };
+    /// Every saving off: the baseline.
+    pub const NONE: Savings = Savings { cull: false, choose_method: false, scissor: false, compact_caps: false };
 }
 
-impl Default for Skips {
-    fn default() -> Skips {
-        Skips::ALL
+impl Default for Savings {
+    fn default() -> Savings {
+        Savings::ALL
     }
 }
+
+/// The old name of [`Savings`] (its fields were renamed too: `culling` is `cull`, `method` is
+/// `choose_method`, `caps` is `compact_caps`).
+#[deprecated(note = "renamed to `Savings`: each field says which saving is on")]
+pub type Skips = Savings;
 
 /// One placed instance.
 #[derive(Clone, Debug)]
@@ -572,9 +646,14 @@ impl Scene {
     /// # Errors
     /// [`SceneError::ObjectLightOutOfRange`] or [`SceneError::Volume`] if a volume cannot be
     /// built (the plan is then incomplete).
-    pub fn plan(&self, camera: &Camera, skips: Skips, plan: &mut FramePlan) -> Result<(), SceneError> {
-        plan.fill(self, camera, skips)
+    pub fn plan(&self, camera: &Camera, savings: Savings, plan: &mut FramePlan) -> Result<(), SceneError> {
+        plan.fill(self, camera, savings)
     }
+}
+
+/// Whether `projection` is orthographic: its last row is (0, 0, 0, 1).
+fn is_orthographic(projection: &Mat4) -> bool {
+    projection.row(3) == glam::Vec4::W
 }
 
 /// World-space homogeneous light as f64: (position, 1) or (towards the light, 0).
