@@ -414,3 +414,96 @@ fn compare_with_no_mesh_runs_every_builtin_scene() {
     };
     assert_eq!(scenes.iter().map(cascaded).collect::<Vec<_>>(), [false, false, true]);
 }
+
+/// A box without its top (an open mesh) on a ground, seen from above so that the inside shows,
+/// wound outwards or inwards.
+fn open_box(inward: bool) -> Scene {
+    let closed = shapes::cuboid(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.5, 1.0));
+    let p = closed.positions();
+    let triangles: Vec<[u32; 3]> = closed
+        .triangles()
+        .iter()
+        .filter(|t| !t.iter().all(|&i| p[i as usize].y == 1.5))
+        .map(|&[a, b, c]| if inward { [a, c, b] } else { [a, b, c] })
+        .collect();
+    assert_eq!(triangles.len(), 10, "five faces of the box are left");
+    let caster = Mesh::new(p.to_vec(), triangles).unwrap();
+    let ground = ground_quad(Vec3::ZERO, 40.0, -0.01).unwrap();
+    let scene = scene_mesh(&ShadowCaster::new(&caster), Some(&ground));
+    let indices = scene.triangles().iter().flatten().copied().collect();
+    let view = View::look_at(
+        Vec3::new(2.5, 4.0, 3.5),
+        Vec3::new(0.0, 0.5, 0.0),
+        Vec3::Y,
+        0.8,
+        0.05,
+        100.0,
+        ProjectionKind::ReverseZ,
+        W,
+        H,
+    );
+    Scene { caster, scene, indices, view }
+}
+
+#[test]
+fn the_map_judges_back_faces_by_the_rule_of_truth_whatever_the_winding() {
+    let light = Light::point(Vec3::new(-1.5, 5.0, 0.8)).unwrap();
+    let filter = Filter { bias: Bias::default(), pcf: Pcf::Off };
+    let mut masks = Vec::new();
+    for inward in [false, true] {
+        let s = open_box(inward);
+        let mut map = ShadowMap::new();
+        map.render(&light, &s.caster.bounds(), s.scene.positions(), &s.indices, 2048).unwrap();
+        let (mut fb, mut mask) = (None, Vec::new());
+        map.shadow_view(&s.view, s.scene.positions(), &s.indices, &filter, &mut fb, &mut mask).unwrap();
+        // The map's own mask, with no help from truth's facing.
+        let f = against_truth(&s, &light, |_| mask.clone());
+        // Before, the raw winding normal shaded the lit inside walls (outward winding) or left
+        // the unlit outside walls to the depth test (inward): 5.7% false shadow, 10.3% leak.
+        assert!(mismatches(&f) * 200 < f.covered, "inward {inward}: {f:?}");
+        assert_eq!(f.gross, 0, "inward {inward}: {f:?}");
+        masks.push(mask);
+    }
+    assert!(masks[0] == masks[1], "the winding changes no pixel of the map's mask");
+}
+
+#[cfg(feature = "cli")]
+#[test]
+fn compare_judges_every_row_by_one_rule_on_an_open_and_an_inward_wound_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rows_of = Vec::new();
+    for inward in [false, true] {
+        let s = open_box(inward);
+        let mut obj = String::new();
+        for v in s.caster.positions() {
+            obj += &format!("v {} {} {}\n", v.x, v.y, v.z);
+        }
+        for t in s.caster.triangles() {
+            obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+        }
+        let path = dir.path().join(format!("open-{inward}.obj"));
+        std::fs::write(&path, obj).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_shadow-volume"))
+            .args(["compare", path.to_str().unwrap(), "--size", "160x120", "--resolutions", "2048", "--json"])
+            .args(["--light", "point:-1.5,5,0.8", "--camera", "eye=2.5,4,3.5,target=0,0.5,0"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let rows: Vec<(String, f64, f64)> = value["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                let percent = |k: &str| r[k].as_f64().unwrap();
+                (r["method"].as_str().unwrap().to_string(), percent("leak_percent"), percent("false_shadow_percent"))
+            })
+            .collect();
+        for (method, leak, false_shadow) in &rows {
+            // Before, the map rows had 5.7% false shadow (outward) and 10.3% leak (inward).
+            assert!(leak + false_shadow < 0.5, "inward {inward}: {method}: leak {leak}%, false {false_shadow}%");
+        }
+        rows_of.push(rows);
+    }
+    assert_eq!(rows_of[0], rows_of[1], "every row gives the same figures for either winding");
+}

@@ -18,7 +18,9 @@ use shadow_volume::mesh::{Mesh, obj::parse_obj, shapes};
 use shadow_volume::verify::compare::{Figures, Method, ProjectionKind, depth_pass, volume_pass};
 use shadow_volume::verify::planar::{PlanarScene, planar_shadow_view};
 use shadow_volume::verify::raster::Framebuffer;
-use shadow_volume::verify::run::{choose_method, default_light, figures_against_truth, scene_mesh, verify_with};
+use shadow_volume::verify::run::{
+    choose_method, default_light, figures_against_truth, scene_mesh, shadow_back_faces, verify_with,
+};
 use shadow_volume::verify::shadow_map::{
     Bias, DEFAULT_CASCADES, Filter, PRACTICAL_SPLIT_LAMBDA, Pcf, ShadowMap, ShadowMapError,
 };
@@ -302,8 +304,8 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
         rows.push(Row { method: name, resolution: None, pcf: false, time, figures: outcome.figures, memory });
     }
 
-    // Planar projected shadows on the ground plane, through the stencil; the caster's faces
-    // turned from the light count as shadowed, as for the volumes.
+    // Planar projected shadows on the ground plane, through the stencil; the surfaces turned
+    // from the light count as shadowed, by the one rule of every row (`shadow_back_faces`).
     let caster_indices: Vec<u32> = caster.mesh().triangles().iter().flatten().copied().collect();
     let ground_indices: Vec<u32> = ground.triangles().iter().flatten().copied().collect();
     let planar = PlanarScene {
@@ -315,7 +317,7 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
     };
     let mut mask = Vec::new();
     let time = timed(|| Ok(planar_shadow_view(&mut fb, &view, &planar, light.homogeneous(), &mut mask)?))?;
-    mask.iter_mut().zip(truth.pixels()).for_each(|(m, p)| *m |= p.back_facing_light);
+    shadow_back_faces(&truth, &mut mask);
     let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask).map_err(|e| in_file(&e))?;
     let memory = (width * height * 5) as usize;
     rows.push(Row { method: "planar projected".into(), resolution: None, pcf: false, time, figures, memory });
@@ -350,6 +352,8 @@ fn measure(setup: &SceneSetup, args: &CompareArgs) -> Result<Report, CliError> {
             Ok(())
         };
         let time = if time { timed(&mut run)? } else { run().map(|_| Duration::ZERO)? };
+        // The map shades back faces by the same rule itself; this judges it on the same pixels.
+        shadow_back_faces(&truth, &mut mask);
         let (figures, _, _) = figures_against_truth(&rays, &params, &truth, &mask).map_err(|e| in_file(&e))?;
         Ok::<_, CliError>((time, figures))
     };

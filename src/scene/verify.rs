@@ -32,7 +32,7 @@ use super::{Camera, DepthInterval, FramePlan, PlanCounts, Scene, SceneError, Scr
 use crate::mesh::{Mesh, MeshError};
 use crate::verify::compare::{Figures, Method, View, compare, volume_state};
 use crate::verify::raster::{Framebuffer, RasterError, rasterize_homogeneous, rasterize_indexed};
-use crate::verify::run::{check_view, refine_gross};
+use crate::verify::run::{check_view, refine_gross, shadow_back_faces};
 use crate::verify::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, TruthSampler, shadow_truth};
 use crate::volume::Caps;
 
@@ -219,8 +219,8 @@ impl SceneCheck {
             }
             let volume_pass = start.elapsed();
             let stencil = self.framebuffer.stencil().to_vec();
-            let truth = self.truths[index].pixels();
-            let mask = stencil.iter().zip(truth).map(|(&s, t)| s != 0 || t.back_facing_light).collect();
+            let mut mask: Vec<bool> = stencil.iter().map(|&s| s != 0).collect();
+            shadow_back_faces(&self.truths[index], &mut mask);
             lights.push(LightRender {
                 stencil,
                 mask,

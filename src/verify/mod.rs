@@ -8,6 +8,7 @@
 #[cfg(feature = "raster")]
 #[cfg_attr(docsrs, doc(cfg(feature = "raster")))]
 pub mod compare;
+pub mod light_side;
 pub mod planar;
 pub mod projective;
 #[cfg(feature = "raster")]

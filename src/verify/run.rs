@@ -232,8 +232,8 @@ pub fn verify_with(
     let truth_time = start.elapsed();
 
     let stencil = fb.stencil().to_vec();
-    let pixels = truth.pixels();
-    let mask: Vec<bool> = stencil.iter().zip(pixels).map(|(&s, p)| s != 0 || p.back_facing_light).collect();
+    let mut mask: Vec<bool> = stencil.iter().map(|&s| s != 0).collect();
+    shadow_back_faces(&truth, &mut mask);
     let start = Instant::now();
     let (figures, classes, gross) = figures_against_truth(&rays, &params, &truth, &mask)?;
     let refine_time = start.elapsed();
@@ -253,6 +253,14 @@ pub fn verify_with(
             refine: refine_time,
         },
     })
+}
+
+/// Marks shadowed every pixel of `mask` whose visible surface faces away from the light in
+/// `truth` (its `back_facing_light`, decided by [`seen_side`](super::light_side::seen_side)):
+/// one rule for every row that is compared with truth (volumes, planar shadows, shadow maps),
+/// applied to the same pixels, so that no row gains or loses by the winding of a mesh.
+pub fn shadow_back_faces(truth: &TruthImage, mask: &mut [bool]) {
+    mask.iter_mut().zip(truth.pixels()).for_each(|(m, p)| *m |= p.back_facing_light);
 }
 
 /// Compares a shadow `mask` (row 0 at the top) with `truth`, rendered from `rays` with

@@ -35,6 +35,7 @@
 use glam::{Mat4, Vec3, Vec4};
 
 use super::compare::{ProjectionKind, View, depth_pass};
+use super::light_side::seen_side;
 use super::projective::projective_texture_matrix;
 use super::raster::{Framebuffer, NO_PRIMITIVE, RasterError};
 use crate::light::Light;
@@ -396,6 +397,13 @@ impl ShadowMap {
         if cos.is_nan() || cos <= 0.0 {
             return 1.0;
         }
+        self.lookup(world, eye_position, cos, filter)
+    }
+
+    /// The depth comparisons of [`shadow_at`](Self::shadow_at) for a receiver known to face the
+    /// light, `cos` the cosine of its angle to it (clamped away from 0 for the slope bias).
+    fn lookup(&self, world: Vec3, eye_position: Vec3, cos: f32, filter: &Filter) -> f32 {
+        let cos = if cos.is_nan() { f32::MIN_POSITIVE } else { cos.max(f32::MIN_POSITIVE) };
         let Some(face) = self.face_of(world, -eye_position.z) else { return 0.0 };
         let face = &self.faces[face];
         let coords = face.texture * eye_position.extend(1.0);
@@ -456,8 +464,10 @@ impl ShadowMap {
 
     /// Shadows every pixel of a camera image: `camera_fb` holds the camera's depth (as drawn by
     /// [`depth_pass`] for `camera`) and primitive ids (triangle `i` of `positions`/`indices`).
-    /// `out` gets one flag per pixel, row 0 at the top: shadowed when at least half the
-    /// filter's comparisons are (uncovered pixels are false). Sets the eye to `camera`.
+    /// `out` gets one flag per pixel, row 0 at the top: shadowed when the visible side of the
+    /// pixel's triangle faces away from the light by [`seen_side`] (the rule truth and every
+    /// other row use, whatever the winding), else when at least half the filter's comparisons
+    /// are (uncovered pixels are false). Sets the eye to `camera`.
     pub fn shadow_mask(
         &mut self,
         camera: &View,
@@ -474,21 +484,35 @@ impl ShadowMap {
         let Some(ids) = camera_fb.primitive_ids() else { return };
         let inverse_projection = camera.projection.inverse();
         let near_to_one = camera.clip_control() == super::raster::ClipControl::NegOneToOne;
+        // The NDC depth of the near plane.
+        let near_z = match camera.kind {
+            ProjectionKind::ReverseZ => 1.0,
+            ProjectionKind::GlInfinite => -1.0,
+            ProjectionKind::DepthClamp | ProjectionKind::FiniteUnclamped => 0.0,
+        };
         for (i, (&id, &depth)) in ids.iter().zip(camera_fb.depth()).enumerate() {
             let Some(triangle) = indices.get(3 * id as usize..3 * id as usize + 3).filter(|_| id != NO_PRIMITIVE)
             else {
                 continue;
             };
-            let [a, b, c] = [0, 1, 2].map(|k| positions.get(triangle[k] as usize).copied().unwrap_or(Vec3::NAN));
-            let normal = (b - a).cross(c - a);
+            let corners = [0, 1, 2].map(|k| positions.get(triangle[k] as usize).copied().unwrap_or(Vec3::NAN));
             let (x, y) = (i % w, i / w);
-            let ndc = Vec3::new(
-                (x as f32 + 0.5) / w as f32 * 2.0 - 1.0,
-                1.0 - (y as f32 + 0.5) / h as f32 * 2.0,
-                if near_to_one { depth * 2.0 - 1.0 } else { depth },
-            );
-            let eye = inverse_projection * ndc.extend(1.0);
-            out[i] = self.shadow_at(eye.truncate() / eye.w, normal, filter) >= 0.5;
+            let (nx, ny) = ((x as f32 + 0.5) / w as f32 * 2.0 - 1.0, 1.0 - (y as f32 + 0.5) / h as f32 * 2.0);
+            let unproject = |z: f32| {
+                let p = inverse_projection * Vec4::new(nx, ny, z, 1.0);
+                p.truncate() / p.w
+            };
+            let eye = unproject(if near_to_one { depth * 2.0 - 1.0 } else { depth });
+            // The view ray, from the pixel's point on the near plane to the surface (from the
+            // eye when the two coincide), in world space.
+            let along = eye - unproject(near_z);
+            let along = if along.length_squared() > 0.0 && along.is_finite() { along } else { eye };
+            let side = seen_side(corners, self.eye_to_world.transform_vector3(along), self.light);
+            out[i] = side.back_facing_light || {
+                let world = self.eye_to_world.transform_point3(eye);
+                let to_light = (self.light.truncate() - world * self.light.w).normalize_or_zero();
+                self.lookup(world, eye, side.normal.dot(to_light), filter) >= 0.5
+            };
         }
     }
 }

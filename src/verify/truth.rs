@@ -48,6 +48,7 @@ use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh;
 use obvhs::ray::{Ray, RayHit};
 
+use super::light_side::{SeenSide, orient, seen_side};
 use crate::light::{Light, LightError};
 use crate::mesh::Mesh;
 
@@ -663,7 +664,8 @@ pub fn shadow_truth(scene: &RayScene, params: &TruthParams) -> Result<TruthImage
 /// Per pixel:
 /// 1. The primary ray is [`TruthParams::pixel_ray`]; its closest hit within the near and far
 ///    planes is the visible point (uncovered if none).
-/// 2. The normal is the hit triangle's geometric normal flipped to the camera's side (a closed
+/// 2. (Steps 2 and 3 are [`seen_side`], the rule every verification row uses.) The normal is
+///    the hit triangle's geometric normal flipped to the camera's side (a closed
 ///    mesh is seen from outside, but a single sheet such as a ground plane may be seen from
 ///    either side). A degenerate triangle takes the reversed view direction.
 /// 3. The point is **back-facing the light** when the light is not strictly on the camera's
@@ -862,21 +864,10 @@ impl<'a> TruthSampler<'a> {
         let Some([a, b, c]) = scene.scaled_triangle(hit.triangle) else { return TruthPixel::EMPTY };
         let w = hit.barycentrics;
         let position = w.x * a + w.y * b + w.z * c;
-        let mut normal = scene.normal(hit.triangle).unwrap_or(-ray.direction);
-        let seen_from_behind = normal.dot(ray.direction) > 0.0;
-        if seen_from_behind {
-            normal = -normal;
-        }
         let light = self.light;
         let to_light = light.truncate() - position * light.w;
-        let light_side = if light.w == 0.0 {
-            normal.dot(to_light) > 0.0
-        } else {
-            // Exactly: a light a rounding away from the plane must not land on the wrong side.
-            let behind = orient(a, b, c, light.truncate());
-            if seen_from_behind { behind > 0.0 } else { behind < 0.0 }
-        };
-        let back_facing_light = !light_side;
+        // The rule every row is judged by (the scaled triangle keeps orient3d in range).
+        let SeenSide { normal, back_facing_light } = seen_side([a, b, c], ray.direction, light);
         let shadowed = back_facing_light || {
             let eps = scene.scaled_offset();
             let start = position + normal * eps;
@@ -942,9 +933,3 @@ fn crosses_f64(s: DVec3, l: DVec3, [a, b, c]: [DVec3; 3], s_error: f64) -> Optio
     (clear.len() == 3).then_some(true)
 }
 
-/// robust's orient3d: positive when `d` lies below the plane of the counter-clockwise `a b c`
-/// (behind it), negative above, zero exactly on it.
-fn orient(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> f64 {
-    let coord = |p: Vec3| robust::Coord3D { x: p.x, y: p.y, z: p.z };
-    robust::orient3d(coord(a), coord(b), coord(c), coord(d))
-}
