@@ -76,3 +76,76 @@ fn size_out_of_range_names_the_flag() {
         assert!(!stderr.contains("bunny.obj"), "{size}: the mesh is not at fault: {stderr}");
     }
 }
+
+/// A closed box 2 × 1.5 × 2 standing on y = 0, written as an OBJ in `dir`.
+fn box_obj(dir: &Path) -> String {
+    let cube =
+        shadow_volume::mesh::shapes::cuboid(glam::Vec3::new(-1.0, 0.0, -1.0), glam::Vec3::new(1.0, 1.5, 1.0));
+    let mut obj = String::new();
+    for v in cube.positions() {
+        obj += &format!("v {} {} {}\n", v.x, v.y, v.z);
+    }
+    for t in cube.triangles() {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    let path = dir.join("box.obj");
+    std::fs::write(&path, obj).unwrap();
+    path.to_str().unwrap().to_owned()
+}
+
+/// The eye 0.2 above the box's top face, looking down past its edge at the ground.
+fn over_the_top(near: &str) -> String {
+    format!("eye=0.8,1.7,0,target=2.5,0,0,near={near}")
+}
+
+#[test]
+fn verify_says_when_the_near_plane_cuts_a_caster_and_keeps_those_pixels_out_of_the_verdict() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = box_obj(dir.path());
+    let base = ["verify", &mesh, "--size", "128x96", "--light", "point:-1.5,5,0.8", "--max-gross", "0"];
+    // A near plane at 0.3 clips the top face away: the view rays through it see the inside of
+    // the box, which no volume cast by its back faces encloses (before: gross pixels, exit 1).
+    let camera = over_the_top("0.3");
+    let out = run(&[&base[..], &["--camera", &camera]].concat());
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
+    assert!(stdout.contains("gross 0, near-clipped "), "{stdout}");
+    assert!(stdout.contains("the near plane (at 0.3") && stdout.contains("cuts into the caster (2 triangles"), "{stdout}");
+    assert!(stdout.contains("--two-sided"), "the note names a fix: {stdout}");
+    let out = run(&[&base[..], &["--camera", &camera, "--json"]].concat());
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (figures, clip) = (&value["figures"], &value["near_clip"]);
+    let near_clipped = figures["near_clipped"].as_u64().unwrap();
+    assert!(near_clipped > 1000 && figures["covered"].as_u64().unwrap() > 1000, "{value}");
+    assert_eq!(figures["gross"], 0, "{value}");
+    assert_eq!(clip["pixels"].as_u64(), Some(near_clipped));
+    assert_eq!(clip["casters"], serde_json::json!([{"caster": 0, "triangles": 2, "eye_inside": false}]));
+    // Two-sided casting is right from inside too: nothing is left out.
+    let out = run(&[&base[..], &["--camera", &camera, "--json", "--two-sided"]].concat());
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(out.status.success() && value["figures"]["near_clipped"] == 0 && value["figures"]["gross"] == 0);
+
+    // With the near plane at 0.05 nothing is clipped, and nothing is said.
+    let camera = over_the_top("0.05");
+    let out = run(&[&base[..], &["--camera", &camera]].concat());
+    let stdout = text(&out.stdout);
+    assert!(out.status.success() && !stdout.contains("near"), "{stdout}");
+    let out = run(&[&base[..], &["--camera", &camera, "--json"]].concat());
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(value["figures"]["near_clipped"], 0);
+    assert_eq!(value["near_clip"]["casters"], serde_json::json!([]));
+}
+
+#[test]
+fn verify_refuses_a_camera_inside_a_closed_caster_and_names_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = box_obj(dir.path());
+    let out = run(&["verify", &mesh, "--size", "64x48", "--camera", "eye=0.3,1,0.2,target=0.3,0,-0.6,near=0.05"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("eye is inside caster 0") && stderr.contains("--two-sided"), "{stderr}");
+    // Cast two-sided, the same view is checked.
+    let out = run(&["verify", &mesh, "--size", "64x48", "--two-sided", "--camera", "eye=0.3,1,0.2,target=0.3,0,-0.6"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+}

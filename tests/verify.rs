@@ -332,3 +332,75 @@ fn a_shadow_thinner_than_the_truth_offset_is_not_gross() {
         assert!(f.false_shadow > 10_000 && f.truth_corrected > 10_000, "{method:?}: {f:?}");
     }
 }
+
+/// The eye 0.2 above a closed box's top face, looking down past its edge, with near plane
+/// `near`, and a light above.
+fn over_the_box_top(near: f32) -> (Mesh, View, Light) {
+    let cube = shapes::cuboid(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.5, 1.0));
+    let eye = Vec3::new(0.8, 1.7, 0.0);
+    let view = View::look_at(eye, Vec3::new(2.5, 0.0, 0.0), Vec3::Y, 0.8, near, 100.0, ProjectionKind::ReverseZ, 96, 72);
+    (cube, view, Light::point(Vec3::new(-1.5, 5.0, 0.8)).unwrap())
+}
+
+#[test]
+fn a_near_plane_cutting_the_caster_is_reported_and_left_out_of_the_verdict() {
+    let (cube, view, light) = over_the_box_top(0.3);
+    let ground = ground_quad(Vec3::ZERO, 40.0, -0.01).unwrap();
+    let caster = ShadowCaster::new(&cube);
+    let o = verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::Auto).unwrap();
+    assert_eq!(o.near_clip.casters().len(), 1);
+    assert_eq!(o.near_clip.casters()[0].triangles, 2, "the top face");
+    let f = o.figures;
+    assert!(f.near_clipped > 1000 && f.covered > 1000, "{f:?}");
+    assert_eq!(f.gross, 0, "{f:?}");
+    // The pixels left out are the ones the volume gets wrong: inside the box, which truth
+    // shades and the back-face volume does not enclose.
+    let wrong_inside =
+        (0..o.mask.len()).filter(|&i| o.near_clip.pixels()[i] && o.truth.pixels()[i].covered && o.mask[i] != o.truth.pixels()[i].shadowed);
+    assert!(wrong_inside.count() > 1000);
+    // Two-sided casting is right there: nothing is left out.
+    let o = verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::TwoSided).unwrap();
+    assert!(o.near_clip.is_empty() && o.figures.near_clipped == 0 && o.figures.gross == 0, "{:?}", o.figures);
+    // A nearer near plane cuts nothing.
+    let (_, view, _) = over_the_box_top(0.05);
+    let o = verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::Auto).unwrap();
+    assert!(o.near_clip.is_empty() && o.figures.near_clipped == 0 && o.figures.gross == 0, "{:?}", o.figures);
+    // With the eye inside the box the view is refused.
+    let inside = View::look_at(Vec3::new(0.3, 1.0, 0.2), Vec3::ZERO, Vec3::Y, 0.8, 0.05, 100.0, ProjectionKind::ReverseZ, 32, 24);
+    let refused = verify(&caster, Some(&ground), &light, &inside, Method::ZFail, Casting::Auto);
+    assert!(matches!(refused, Err(VerifyError::EyeInsideCaster { caster: 0 })), "{refused:?}");
+}
+
+#[cfg(feature = "scene")]
+#[test]
+fn the_scene_check_reports_near_clipped_instances_and_leaves_their_pixels_out() {
+    use shadow_volume::glam::Affine3A;
+    use shadow_volume::scene::verify::{SceneCheck, SceneCheckError};
+    use shadow_volume::scene::{FramePlan, Scene, SceneLight, Skips};
+
+    let (cube, view, light) = over_the_box_top(0.3);
+    let mut scene = Scene::new();
+    let id = scene.add_caster(ShadowCaster::new(&cube));
+    // A second instance far off, which the near plane does not reach.
+    scene.add_instance(id, Affine3A::from_translation(Vec3::new(0.0, 0.0, -30.0))).unwrap();
+    scene.add_instance(id, Affine3A::IDENTITY).unwrap();
+    scene.add_light(SceneLight::point(light.homogeneous().truncate()).unwrap());
+    let ground = ground_quad(Vec3::ZERO, 80.0, -0.01).unwrap();
+    let mut check = SceneCheck::new(&scene, Some(&ground), &view).unwrap();
+    let clip = check.near_clip();
+    assert_eq!(clip.casters().iter().map(|c| (c.caster, c.triangles)).collect::<Vec<_>>(), [(1, 2)]);
+    let render = check.render(&scene, Skips::ALL, &mut FramePlan::new()).unwrap();
+    let f = check.figures(0, &render.lights[0].mask).unwrap();
+    assert!(f.near_clipped > 1000 && f.near_clipped == check.near_clipped_in_reach(0), "{f:?}");
+    assert_eq!(f.gross, 0, "{f:?}");
+    // The same scene from a nearer near plane: nothing cut, nothing left out.
+    let (_, view, _) = over_the_box_top(0.05);
+    let mut check = SceneCheck::new(&scene, Some(&ground), &view).unwrap();
+    assert!(check.near_clip().is_empty());
+    let render = check.render(&scene, Skips::ALL, &mut FramePlan::new()).unwrap();
+    let f = check.figures(0, &render.lights[0].mask).unwrap();
+    assert!(f.near_clipped == 0 && f.gross == 0, "{f:?}");
+    // The eye inside an instance is refused.
+    let inside = View::look_at(Vec3::new(0.3, 1.0, 0.2), Vec3::ZERO, Vec3::Y, 0.8, 0.05, 100.0, ProjectionKind::ReverseZ, 32, 24);
+    assert!(matches!(SceneCheck::new(&scene, Some(&ground), &inside), Err(SceneCheckError::EyeInsideInstance { instance: 1 })));
+}

@@ -25,8 +25,8 @@ use shadow_volume::verify::run::{bounds_radius, ground_quad};
 
 use super::bake::{BakeArgs, bake_lights, caps_option, extrusion_for, far_cap_option, silhouette_option};
 use super::verify::{
-    MethodArg, ProjectionArg, UNCOVERED, VerifyArgs, exceeds_max_gross, figures_json, per_light_path, side_by_side,
-    write_png,
+    MethodArg, NEAR_CLIPPED, ProjectionArg, UNCOVERED, VerifyArgs, exceeds_max_gross, figures_json, near_clip_json, near_clip_note,
+    near_clipped_figure, near_distance, per_light_path, side_by_side, write_png,
 };
 use super::{CliError, milliseconds, write_output};
 
@@ -253,10 +253,17 @@ pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
         }
     }
     if args.json {
-        let value = scene_json(&loaded, &view, &camera_source, args, skips, &render, &figures);
+        let value = scene_json(&loaded, &check, &view, &camera_source, args, skips, &render, &figures);
         outln!("{value}");
     } else {
         print_scene(&args.mesh, &loaded, skips, &render, &figures);
+        let clip = check.near_clip();
+        let name = |instance: usize| loaded.gltf.instances.get(instance).map(|i| format!("node {}", i.node));
+        for (light, f) in loaded.gltf.lights.iter().zip(&figures) {
+            if let Some(note) = near_clip_note(clip, f.near_clipped, near_distance(&view), "a caster", name) {
+                outln!("  light {}: {note}", light.index);
+            }
+        }
     }
     let mut exit = ExitCode::SUCCESS;
     for (light, f) in figures.iter().enumerate() {
@@ -279,12 +286,15 @@ fn total_figures(figures: &[Figures]) -> Figures {
         total.gross += f.gross;
         total.gross_upper_bound += f.gross_upper_bound;
         total.truth_corrected += f.truth_corrected;
+        total.near_clipped += f.near_clipped;
     }
     total
 }
 
+#[allow(clippy::too_many_arguments)]
 fn scene_json(
     loaded: &LoadedScene,
+    check: &SceneCheck,
     view: &View,
     camera_source: &str,
     args: &VerifyArgs,
@@ -293,6 +303,8 @@ fn scene_json(
     figures: &[Figures],
 ) -> Value {
     let total = loaded.scene.instance_count();
+    let (near_clip, near) = (check.near_clip(), near_distance(view));
+    let node_of = |instance: usize| json!(loaded.gltf.instances.get(instance).map(|i| i.node));
     let lights: Vec<Value> = render
         .lights
         .iter()
@@ -307,6 +319,7 @@ fn scene_json(
                 "light": loaded.scene.light(LightId(index as u32)).map(|l| l.light().homogeneous().to_array()),
                 "range": gltf.range,
                 "figures": figures_json(f),
+                "near_clip": near_clip_json(near_clip, f.near_clipped, near, node_of),
                 "volume_fragments": light.volume_fragments,
                 "casters_total": total,
                 "casters_culled": total - c.drawn,
@@ -365,7 +378,7 @@ fn print_scene(path: &Path, loaded: &LoadedScene, skips: Skips, render: &SceneRe
     for ((light, f), gltf) in render.lights.iter().zip(figures).zip(&loaded.gltf.lights) {
         let c = &light.counts;
         outln!(
-            "  light {} (node {}, {}): {} of {} casters drawn ({} z-pass), {} side + {} cap triangles, {} volume fragments; covered {} px, shadowed {} (truth {}), false shadow {}, leak {}, gross {}{}",
+            "  light {} (node {}, {}): {} of {} casters drawn ({} z-pass), {} side + {} cap triangles, {} volume fragments; covered {} px, shadowed {} (truth {}), false shadow {}, leak {}, gross {}{}{}",
             gltf.index,
             gltf.node,
             kind_name(gltf),
@@ -385,16 +398,19 @@ fn print_scene(path: &Path, loaded: &LoadedScene, skips: Skips, render: &SceneRe
                 format!(" (up to {}: not all refined)", f.gross_upper_bound)
             } else {
                 String::new()
-            }
+            },
+            near_clipped_figure(f)
         );
     }
 }
 
 /// The scene lit by one light (left; unlit where the mask shadows it or out of the light's
-/// reach) and the diff inside its reach (right: leaks red, false shadows blue).
+/// reach) and the diff inside its reach (right: leaks red, false shadows blue, left out of the
+/// verdict by the near plane purple).
 fn render_rgb(check: &SceneCheck, light: usize, mask: &[bool], scene: &Scene, width: u32, height: u32) -> Vec<u8> {
     let l = scene.light(LightId(light as u32)).map(|s| s.light().homogeneous()).unwrap_or_default();
     let (truth, reach) = (check.truth(light).pixels(), check.reach(light));
+    let near_clipped = check.near_clip().pixels();
     side_by_side(width, height, |i| {
         let p = &truth[i];
         if !p.covered {
@@ -406,6 +422,7 @@ fn render_rgb(check: &SceneCheck, light: usize, mask: &[bool], scene: &Scene, wi
         let color = Vec3::new(0.80, 0.74, 0.66) * (0.22 + 0.78 * diffuse);
         let shaded = color.to_array().map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
         let diff = match (reach[i], mask[i], p.shadowed) {
+            _ if near_clipped.get(i).copied().unwrap_or(false) => NEAR_CLIPPED,
             (true, false, true) => [255, 0, 0],
             (true, true, false) => [0, 90, 255],
             _ => shaded.map(|c| c / 3),

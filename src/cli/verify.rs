@@ -14,6 +14,7 @@ use shadow_volume::Light;
 use shadow_volume::caster::{ShadowCaster, VolumeOptions};
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::verify::compare::{Figures, Method, PixelClass, ProjectionKind};
+use shadow_volume::verify::near_clip::NearClip;
 use shadow_volume::verify::raster::{MAX_DIMENSION, MAX_PIXELS};
 use shadow_volume::verify::run::{VerifyOutcome, choose_method, default_light, verify_with};
 use shadow_volume::volume::Extrusion;
@@ -267,6 +268,7 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
                 "projection_kind": flag_value(projection),
                 "casting": format!("{:?}", outcome.stats.casting),
                 "figures": figures_json(&f),
+                "near_clip": near_clip_json(&outcome.near_clip, f.near_clipped, near_distance(&view), |_| json!(0)),
                 "timings_ms": {
                     "depth_pass": milliseconds(outcome.timings.depth_pass),
                     "volume_pass": milliseconds(outcome.timings.volume_pass),
@@ -277,6 +279,9 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             outln!("{value}");
         } else {
             print_figures(&format!("{} light {}", args.mesh.display(), light_arg(light)), method, &outcome);
+            if let Some(note) = near_clip_note(&outcome.near_clip, f.near_clipped, near_distance(&view), "the caster", |_| None) {
+                outln!("  {note}");
+            }
         }
         let name = || format!("{} light {}", args.mesh.display(), light_arg(light));
         if args.max_gross.is_some_and(|limit| exceeds_max_gross(&f, limit, name)) {
@@ -310,8 +315,50 @@ pub(super) fn figures_json(f: &Figures) -> serde_json::Value {
         "covered": f.covered, "truth_shadowed": f.truth_shadowed, "shadowed": f.shadowed,
         "false_shadow": f.false_shadow, "leak": f.leak, "gross": f.gross,
         "gross_upper_bound": f.gross_upper_bound, "truth_corrected": f.truth_corrected,
+        "near_clipped": f.near_clipped,
         "false_shadow_percent": f.false_shadow_percent(), "leak_percent": f.leak_percent(),
     })
+}
+
+/// The eye-space distance of `view`'s near plane.
+pub(super) fn near_distance(view: &shadow_volume::verify::compare::View) -> f32 {
+    -view.view.transform_point3(view.near_corners()[0]).z
+}
+
+/// Where the near plane cuts casters, as the JSON reports spell it: `pixels` the near-clipped
+/// pixels this verdict left out, `id(caster)` what names a caster (a node for a scene).
+pub(super) fn near_clip_json(
+    clip: &NearClip,
+    pixels: usize,
+    near: f32,
+    id: impl Fn(usize) -> serde_json::Value,
+) -> serde_json::Value {
+    let casters: Vec<_> = clip
+        .casters()
+        .iter()
+        .map(|c| json!({"caster": id(c.caster), "triangles": c.triangles, "eye_inside": c.eye_inside}))
+        .collect();
+    json!({"near": near, "pixels": pixels, "casters": casters})
+}
+
+/// A line saying that the near plane cuts casters and what that did to the verdict, or `None`
+/// when it cuts none. `what` names the caster(s) in general, `name(caster)` one of them.
+pub(super) fn near_clip_note(
+    clip: &NearClip,
+    pixels: usize,
+    near: f32,
+    what: &str,
+    name: impl Fn(usize) -> Option<String>,
+) -> Option<String> {
+    if clip.is_empty() {
+        return None;
+    }
+    let triangles: usize = clip.casters().iter().map(|c| c.triangles).sum();
+    let names: Vec<String> = clip.casters().iter().filter_map(|c| name(c.caster)).collect();
+    let which = if names.is_empty() { what.to_string() } else { names.join(", ") };
+    Some(format!(
+        "the near plane (at {near}) cuts into {which} ({triangles} triangles in front of it): {pixels} px look through the clipped part and are left out of the verdict, since no volume cast by one side is right there (a nearer near plane, or --two-sided, avoids it)"
+    ))
 }
 
 /// A light as `--light` spells it (`point:X,Y,Z` or `dir:X,Y,Z`), with its range if any.
@@ -330,7 +377,7 @@ fn light_arg(light: &Light) -> String {
 pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
     let f = o.figures;
     outln!(
-        "{name} {:?}: covered {} px, shadowed {} (truth {}), false shadow {} ({:.3}%), leak {} ({:.3}%), gross {}{}; depth {:.1} ms, volume {:.1} ms, truth {:.1} ms, refine {:.1} ms",
+        "{name} {:?}: covered {} px, shadowed {} (truth {}), false shadow {} ({:.3}%), leak {} ({:.3}%), gross {}{}{}; depth {:.1} ms, volume {:.1} ms, truth {:.1} ms, refine {:.1} ms",
         method,
         f.covered,
         f.shadowed,
@@ -345,6 +392,7 @@ pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
             (false, 0) => String::new(),
             (false, n) => format!(" ({n} more where the exact truth agrees with the volume)"),
         },
+        near_clipped_figure(&f),
         milliseconds(o.timings.depth_pass),
         milliseconds(o.timings.volume_pass),
         milliseconds(o.timings.truth),
@@ -352,10 +400,16 @@ pub fn print_figures(name: &str, method: Method, o: &VerifyOutcome) {
     );
 }
 
+/// `, near-clipped N px` when the verdict left near-clipped pixels out, else nothing.
+pub(super) fn near_clipped_figure(f: &Figures) -> String {
+    if f.near_clipped > 0 { format!(", near-clipped {} px", f.near_clipped) } else { String::new() }
+}
+
 /// The shaded scene (left) and the diff (right). The scene is Lambert-shaded by the light
 /// where the stencil mask says lit, with ambient light only where it says shadowed; the mesh
 /// is warm grey and the ground a checkerboard. In the diff, agreeing pixels are a dim copy of
-/// the scene, leaks red and false shadows blue (brighter where gross).
+/// the scene, leaks red and false shadows blue (brighter where gross), and pixels left out of
+/// the verdict by the near plane ([`NEAR_CLIPPED`]) purple.
 pub fn render_rgb(
     o: &VerifyOutcome,
     width: u32,
@@ -381,7 +435,9 @@ pub fn render_rgb(
         let diffuse = if o.mask[i] { 0.0 } else { p.normal.dot(to_light).max(0.0) };
         let color = albedo * (0.22 + 0.78 * diffuse);
         let scene = color.to_array().map(|c| (c.clamp(0.0, 1.0) * 255.0) as u8);
+        let near_clipped = o.near_clip.pixels().get(i).copied().unwrap_or(false);
         let diff = match (o.classes[i], o.gross[i]) {
+            _ if near_clipped => NEAR_CLIPPED,
             (PixelClass::Leak, true) => [255, 0, 0],
             (PixelClass::Leak, false) => [190, 40, 40],
             (PixelClass::FalseShadow, true) => [0, 90, 255],
@@ -391,6 +447,10 @@ pub fn render_rgb(
         (scene, diff)
     })
 }
+
+/// The diff colour of a pixel left out of the verdict because it looks through a part of a
+/// caster that the near plane clips away.
+pub(super) const NEAR_CLIPPED: [u8; 3] = [120, 70, 130];
 
 /// The left and right colours of an uncovered pixel.
 pub(super) const UNCOVERED: ([u8; 3], [u8; 3]) = ([46, 52, 64], [24, 24, 24]);

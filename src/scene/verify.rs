@@ -29,8 +29,10 @@ use std::time::{Duration, Instant};
 use glam::Mat4;
 
 use super::{Camera, DepthInterval, FramePlan, PlanCounts, Scene, SceneError, ScreenRect, Skips};
+use crate::caster::CastingRule;
 use crate::mesh::{Mesh, MeshError};
 use crate::verify::compare::{Figures, Method, View, compare, volume_state};
+use crate::verify::near_clip::NearClip;
 use crate::verify::raster::{Framebuffer, RasterError, rasterize_homogeneous, rasterize_indexed};
 use crate::verify::run::{check_view, refine_gross, shadow_back_faces};
 use crate::verify::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, TruthSampler, shadow_truth};
@@ -59,6 +61,12 @@ pub enum SceneCheckError {
     Verify(#[from] crate::verify::run::VerifyError),
     #[error("the scene has no triangles to render")]
     Empty,
+    /// The eye is inside a closed instance cast by one side, where no shadow volume is right
+    /// (see [`NearClip`]).
+    #[error(
+        "the camera's eye is inside instance {instance}, a closed mesh cast by one side, where no shadow volume is right: move the eye out of it, or cast it two-sided (--two-sided)"
+    )]
+    EyeInsideInstance { instance: usize },
 }
 
 /// Wall times of one light's part of a frame.
@@ -120,6 +128,7 @@ pub struct SceneCheck {
     params: Vec<TruthParams>,
     truths: Vec<TruthImage>,
     reach: Vec<Vec<bool>>,
+    near_clip: NearClip,
 }
 
 impl SceneCheck {
@@ -135,11 +144,20 @@ impl SceneCheck {
         framebuffer.clear_depth(view.clear_depth());
         let vp = view.view_projection();
         let mut parts = Vec::with_capacity(scene.instances.len() + 1);
-        for instance in &scene.instances {
-            let mesh = scene.casters[instance.caster as usize].mesh();
+        let mut near_clip = NearClip::new(view);
+        for (index, instance) in scene.instances.iter().enumerate() {
+            let caster = &scene.casters[instance.caster as usize];
+            let mesh = caster.mesh();
             let model = Mat4::from(instance.transform);
             draw_depth(&mut framebuffer, view, vp * model, mesh)?;
-            parts.push(mesh.transformed(model)?);
+            let world = mesh.transformed(model)?;
+            if scene.options().casting.resolve(caster.is_closed()) != CastingRule::TwoSided {
+                near_clip.add_caster(index, world.positions(), world.triangles(), caster.is_closed());
+            }
+            parts.push(world);
+        }
+        if let Some(inside) = near_clip.casters().iter().find(|c| c.eye_inside) {
+            return Err(SceneCheckError::EyeInsideInstance { instance: inside.caster });
         }
         if let Some(ground) = ground {
             draw_depth(&mut framebuffer, view, vp, ground)?;
@@ -169,7 +187,20 @@ impl SceneCheck {
             params.push(p);
             truths.push(truth);
         }
-        Ok(SceneCheck { view: *view, camera, framebuffer, rays, params, truths, reach })
+        Ok(SceneCheck { view: *view, camera, framebuffer, rays, params, truths, reach, near_clip })
+    }
+
+    /// Where the near plane cuts instances cast by one side (instance indices in
+    /// [`NearClip::casters`]): those pixels are left out of [`figures`](Self::figures) and
+    /// counted in [`Figures::near_clipped`].
+    pub fn near_clip(&self) -> &NearClip {
+        &self.near_clip
+    }
+
+    /// The pixels of [`near_clip`](Self::near_clip) that light `light`'s verdict leaves out:
+    /// covered and within its reach.
+    pub fn near_clipped_in_reach(&self, light: usize) -> usize {
+        self.reach[light].iter().zip(self.near_clip.pixels()).filter(|&(&r, &n)| r && n).count()
     }
 
     pub fn camera(&self) -> &Camera {
@@ -251,7 +282,8 @@ impl SceneCheck {
     }
 
     /// Mismatches of `mask` against light `light`'s truth, over the pixels within its reach
-    /// (gross candidates refined by sub-pixel truth as in [`crate::verify::run`]).
+    /// and outside [`near_clip`](Self::near_clip) (gross candidates refined by sub-pixel truth
+    /// as in [`crate::verify::run`]).
     pub fn figures(&self, light: usize, mask: &[bool]) -> Result<Figures, SceneCheckError> {
         self.figures_and_gross(light, mask).map(|(figures, _)| figures)
     }
@@ -260,9 +292,15 @@ impl SceneCheck {
     /// top), to find them.
     pub fn figures_and_gross(&self, light: usize, mask: &[bool]) -> Result<(Figures, Vec<bool>), SceneCheckError> {
         let truth = self.truths[light].pixels();
-        let truth_mask: Vec<Option<bool>> =
-            truth.iter().zip(&self.reach[light]).map(|(t, &r)| (t.covered && r).then_some(t.shadowed)).collect();
+        let near_clipped = self.near_clip.pixels();
+        let truth_mask: Vec<Option<bool>> = truth
+            .iter()
+            .zip(&self.reach[light])
+            .zip(near_clipped)
+            .map(|((t, &r), &n)| (t.covered && r && !n).then_some(t.shadowed))
+            .collect();
         let (mut figures, _, mut gross) = compare(self.view.width, self.view.height, mask, &truth_mask);
+        figures.near_clipped = self.near_clipped_in_reach(light);
         if figures.covered > 0 {
             let sampler = TruthSampler::new(&self.rays, &self.params[light])?;
             refine_gross(&sampler, self.view.width as usize, &truth_mask, &mut gross, &mut figures);

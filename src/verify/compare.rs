@@ -226,6 +226,12 @@ pub struct Figures {
     /// `gross_upper_bound`; still counted in `false_shadow` or `leak`. Set by
     /// [`crate::verify::run`] only.
     pub truth_corrected: usize,
+    /// Covered pixels left out of the verdict (not in `covered` or any count above) because the
+    /// view ray may pass through a part of a one-sided caster that the near plane clips away,
+    /// or start inside one, where no volume is right: see
+    /// [`NearClip`](crate::verify::run::NearClip). Set by [`crate::verify::run`] and the scene
+    /// check only.
+    pub near_clipped: usize,
 }
 
 impl Figures {

@@ -9,6 +9,9 @@
 #[cfg_attr(docsrs, doc(cfg(feature = "raster")))]
 pub mod compare;
 pub mod light_side;
+#[cfg(feature = "truth")]
+#[cfg_attr(docsrs, doc(cfg(feature = "truth")))]
+pub mod near_clip;
 pub mod planar;
 pub mod projective;
 #[cfg(feature = "raster")]

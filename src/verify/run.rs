@@ -5,10 +5,11 @@ use std::time::{Duration, Instant};
 
 use glam::{DVec3, Vec3, Vec4};
 
+use super::near_clip::NearClip;
 use super::compare::{Figures, Method, PixelClass, ProjectionKind, View, compare, depth_pass, volume_pass};
 use super::raster::{Framebuffer, RasterError};
 use super::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, TruthSampler, shadow_truth};
-use crate::caster::Casting;
+use crate::caster::{Casting, CastingRule};
 use crate::caster::{ShadowCaster, VolumeBuildError, VolumeOptions, VolumeScratch, VolumeStats};
 use crate::light::Light;
 use crate::mesh::{Bounds, Mesh};
@@ -36,6 +37,18 @@ pub enum VerifyError {
     /// was checked.
     #[error("the view covers no pixel of the scene, so nothing was checked")]
     NothingCovered,
+    /// The eye is inside a closed caster that casts by one side, where no shadow volume is
+    /// right (see [`NearClip`]).
+    #[error(
+        "the camera's eye is inside caster {caster}, a closed mesh cast by one side, where no shadow volume is right: move the eye out of it, or cast it two-sided (--two-sided)"
+    )]
+    EyeInsideCaster { caster: usize },
+    /// Every covered pixel sees through a part of a caster that the near plane clips away
+    /// (see [`NearClip`]), so nothing was checked.
+    #[error(
+        "all {pixels} covered pixels look through a part of a caster that the near plane clips away, so nothing was checked: bring the near plane closer to the eye, move the eye off the caster, or cast it two-sided (--two-sided)"
+    )]
+    AllNearClipped { pixels: usize },
 }
 
 /// The spacing, in pixels, at which truth is sampled within 1 px of a candidate gross
@@ -76,6 +89,9 @@ pub struct VerifyOutcome {
     /// The mask compared with truth: stencil ≠ 0, or the surface faces away from the light.
     pub mask: Vec<bool>,
     pub truth: TruthImage,
+    /// Where the near plane cuts the caster (if it casts by one side): those pixels are left
+    /// out of the figures (counted in [`Figures::near_clipped`]).
+    pub near_clip: NearClip,
     pub volume: VolumeBuffers,
     pub stats: VolumeStats,
     pub timings: VerifyTimings,
@@ -199,6 +215,15 @@ pub fn verify_with(
     options: &VolumeOptions,
 ) -> Result<VerifyOutcome, VerifyError> {
     check_view(view)?;
+    // Where the near plane cuts a caster cast by one side, no volume is right: found first, so
+    // that a camera inside the caster is refused before any work.
+    let mut near_clip = NearClip::new(view);
+    if options.casting.resolve(caster.is_closed()) != CastingRule::TwoSided {
+        near_clip.add_caster(0, caster.mesh().positions(), caster.mesh().triangles(), caster.is_closed());
+    }
+    if let Some(inside) = near_clip.casters().iter().find(|c| c.eye_inside) {
+        return Err(VerifyError::EyeInsideCaster { caster: inside.caster });
+    }
     let scene = scene_mesh(caster, ground);
     let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
     let mut fb = Framebuffer::new(view.width, view.height)?;
@@ -235,7 +260,8 @@ pub fn verify_with(
     let mut mask: Vec<bool> = stencil.iter().map(|&s| s != 0).collect();
     shadow_back_faces(&truth, &mut mask);
     let start = Instant::now();
-    let (figures, classes, gross) = figures_against_truth(&rays, &params, &truth, &mask)?;
+    let excluded = (!near_clip.is_empty()).then(|| near_clip.pixels());
+    let (figures, classes, gross) = figures_against_truth_excluding(&rays, &params, &truth, &mask, excluded)?;
     let refine_time = start.elapsed();
     Ok(VerifyOutcome {
         figures,
@@ -244,6 +270,7 @@ pub fn verify_with(
         stencil,
         mask,
         truth,
+        near_clip,
         volume,
         stats,
         timings: VerifyTimings {
@@ -272,10 +299,39 @@ pub fn figures_against_truth(
     truth: &TruthImage,
     mask: &[bool],
 ) -> Result<(Figures, Vec<PixelClass>, Vec<bool>), VerifyError> {
-    let truth_mask: Vec<Option<bool>> = truth.pixels().iter().map(|p| p.covered.then_some(p.shadowed)).collect();
+    figures_against_truth_excluding(rays, params, truth, mask, None)
+}
+
+/// [`figures_against_truth`] leaving the pixels flagged in `excluded` (one flag per pixel, such
+/// as [`NearClip::pixels`]) out of the verdict: they count as uncovered, and the covered ones
+/// among them go to [`Figures::near_clipped`]. A view whose every covered pixel is excluded is
+/// [`VerifyError::NothingCovered`] as well.
+pub fn figures_against_truth_excluding(
+    rays: &RayScene,
+    params: &TruthParams,
+    truth: &TruthImage,
+    mask: &[bool],
+    excluded: Option<&[bool]>,
+) -> Result<(Figures, Vec<PixelClass>, Vec<bool>), VerifyError> {
+    let mut near_clipped = 0;
+    let truth_mask: Vec<Option<bool>> = truth
+        .pixels()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let out = p.covered && excluded.is_some_and(|e| e.get(i).copied().unwrap_or(false));
+            near_clipped += usize::from(out);
+            (p.covered && !out).then_some(p.shadowed)
+        })
+        .collect();
     let (mut figures, classes, mut gross) = compare(params.width, params.height, mask, &truth_mask);
+    figures.near_clipped = near_clipped;
     if figures.covered == 0 {
-        return Err(VerifyError::NothingCovered);
+        return Err(if near_clipped > 0 {
+            VerifyError::AllNearClipped { pixels: near_clipped }
+        } else {
+            VerifyError::NothingCovered
+        });
     }
     refine_gross(&TruthSampler::new(rays, params)?, params.width as usize, &truth_mask, &mut gross, &mut figures);
     Ok((figures, classes, gross))
