@@ -149,3 +149,49 @@ fn verify_refuses_a_camera_inside_a_closed_caster_and_names_the_fix() {
     let out = run(&["verify", &mesh, "--size", "64x48", "--two-sided", "--camera", "eye=0.3,1,0.2,target=0.3,0,-0.6"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
 }
+
+/// An RGB PNG as (width, height, bytes).
+fn read_png(path: &Path) -> (usize, usize, Vec<u8>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut rgb = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut rgb).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    rgb.truncate(info.buffer_size());
+    (info.width as usize, info.height as usize, rgb)
+}
+
+#[test]
+fn demo_labels_its_panels_and_rings_the_mismatches() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("demo.png");
+    let out = run(&["demo", "--out", path.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (w, h, rgb) = read_png(&path);
+    assert_eq!((w, h), (2 * 384, 2 * 288), "two panels a row, a row per light");
+    let at = |x: usize, y: usize| [rgb[(y * w + x) * 3], rgb[(y * w + x) * 3 + 1], rgb[(y * w + x) * 3 + 2]];
+    let (white, background) = ([255; 3], [20, 22, 28]);
+    // Each panel's title starts at (4, 4) of the panel, at twice the 5x7 font: "POINT LIGHT" and
+    // "DIRECTIONAL LIGHT" on the left, "DIFF" on the right, all starting with a full left stem.
+    for (x0, y0) in [(4, 4), (384 + 4, 4), (4, 288 + 4), (384 + 4, 288 + 4)] {
+        assert!((0..14).all(|dy| at(x0, y0 + dy) == white), "a stem at ({x0}, {y0})");
+    }
+    // 'P' (top left): its bowl closes at font row 3, and the inside of it is background.
+    assert!((0..8).all(|dx| at(4 + dx, 4 + 6) == white));
+    assert_eq!(at(4 + 4, 4 + 2), background);
+    // 'D' (top right) is open inside.
+    assert_eq!(at(384 + 4 + 4, 4 + 6), background);
+    // The z-fail rows of the table: a mismatch means a ring somewhere in its row's panels,
+    // away from the labels.
+    let stdout = text(&out.stdout);
+    for (row, name) in ["point ", "directional "].iter().enumerate() {
+        let line = stdout.lines().find(|l| l.starts_with(name) && l.contains("zfail")).unwrap();
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let mismatch: f64 = fields[5].parse::<f64>().unwrap() + fields[6].parse::<f64>().unwrap();
+        let ring_pixels = (row * 288 + 40..row * 288 + 288 - 16)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .filter(|&(x, y)| at(x, y) == [255, 220, 0])
+            .count();
+        assert_eq!(mismatch > 0.0, ring_pixels > 0, "{line}: {ring_pixels} ring pixels");
+    }
+}

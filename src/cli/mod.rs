@@ -21,6 +21,7 @@ mod bake;
 mod compare;
 mod demo;
 mod inspect;
+mod label;
 mod merge;
 mod repair;
 mod scene;
