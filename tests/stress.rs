@@ -332,8 +332,10 @@ mod rasterized {
         let band_heights: RefCell<Vec<(f64, usize)>> = RefCell::default();
         // Lights exactly on a face (held to truth).
         let on_face = Cell::new(0usize);
-        // Views in which the mesh covers no pixel centre.
+        // Views in which the mesh covers no pixel centre (or only near-clipped ones).
         let uncovered = Cell::new(0usize);
+        // Cameras inside the caster, which verify refuses.
+        let refused = Cell::new(0usize);
         let scene = testing::closed_shape().prop_flat_map(|mesh| {
             let light = testing::adversarial_light(&mesh);
             (Just(mesh), light)
@@ -359,7 +361,11 @@ mod rasterized {
                     let gross = match figures {
                         Ok(_) => 0,
                         Err(testing::VolumeDefect::Gross { figures }) => figures.gross,
-                        Err(testing::VolumeDefect::Verify(VerifyError::NothingCovered)) => 0,
+                        Err(testing::VolumeDefect::Verify(
+                            VerifyError::NothingCovered
+                            | VerifyError::AllNearClipped { .. }
+                            | VerifyError::EyeInsideCaster { .. },
+                        )) => 0,
                         Err(e) => return Err(TestCaseError::fail(format!("{light:?} {method:?}: {e}"))),
                     };
                     let (cases, with_gross) = on_surface.get();
@@ -372,10 +378,19 @@ mod rasterized {
                     // Inside a caster the camera sees faces from behind, where neither the
                     // stencil nor truth defines a shadow: counted, not held to truth.
                     Err(testing::VolumeDefect::Gross { figures }) if place == CameraPlace::InCaster => figures.gross,
+                    // ... which verify now refuses, naming the fix.
+                    Err(testing::VolumeDefect::Verify(VerifyError::EyeInsideCaster { .. }))
+                        if place == CameraPlace::InCaster =>
+                    {
+                        refused.set(refused.get() + 1);
+                        0
+                    }
                     // ... and may see no pixel truth counts as covered at all; so may a near plane
                     // that cuts away a needle, or a needle thinner than the pixels between their
                     // centres: nothing to compare, no mismatch (counted, and bounded below).
-                    Err(testing::VolumeDefect::Verify(VerifyError::NothingCovered)) => {
+                    Err(testing::VolumeDefect::Verify(
+                        VerifyError::NothingCovered | VerifyError::AllNearClipped { .. },
+                    )) => {
                         uncovered.set(uncovered.get() + 1);
                         0
                     }
@@ -391,11 +406,12 @@ mod rasterized {
             })
             .unwrap();
         println!(
-            "rasterized: {cases} cases, (cases, with gross) per camera: {:?}; light exactly on a face (held to truth): {}; light on the surface by the band (cases, with gross): {:?}; covering no pixel: {}",
+            "rasterized: {cases} cases, (cases, with gross) per camera: {:?}; light exactly on a face (held to truth): {}; light on the surface by the band (cases, with gross): {:?}; covering no pixel: {}; eye inside the caster (refused): {}",
             places.into_inner(),
             on_face.get(),
             on_surface.get(),
-            uncovered.get()
+            uncovered.get(),
+            refused.get()
         );
         let heights: Vec<String> =
             band_heights.into_inner().iter().map(|(h, gross)| format!("2^{h:.1}: {gross}")).collect();

@@ -229,7 +229,7 @@ pub struct Figures {
     /// Covered pixels left out of the verdict (not in `covered` or any count above) because the
     /// view ray may pass through a part of a one-sided caster that the near plane clips away,
     /// or start inside one, where no volume is right: see
-    /// [`NearClip`](crate::verify::run::NearClip). Set by [`crate::verify::run`] and the scene
+    /// [`NearClip`](crate::verify::near_clip::NearClip). Set by [`crate::verify::run`] and the scene
     /// check only.
     pub near_clipped: usize,
 }
