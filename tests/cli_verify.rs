@@ -79,8 +79,7 @@ fn size_out_of_range_names_the_flag() {
 
 /// A closed box 2 × 1.5 × 2 standing on y = 0, written as an OBJ in `dir`.
 fn box_obj(dir: &Path) -> String {
-    let cube =
-        shadow_volume::mesh::shapes::cuboid(glam::Vec3::new(-1.0, 0.0, -1.0), glam::Vec3::new(1.0, 1.5, 1.0));
+    let cube = shadow_volume::mesh::shapes::cuboid(glam::Vec3::new(-1.0, 0.0, -1.0), glam::Vec3::new(1.0, 1.5, 1.0));
     let mut obj = String::new();
     for v in cube.positions() {
         obj += &format!("v {} {} {}\n", v.x, v.y, v.z);
@@ -110,7 +109,10 @@ fn verify_says_when_the_near_plane_cuts_a_caster_and_keeps_those_pixels_out_of_t
     let stdout = text(&out.stdout);
     assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
     assert!(stdout.contains("gross 0, near-clipped "), "{stdout}");
-    assert!(stdout.contains("the near plane (at 0.3") && stdout.contains("cuts into the caster (2 triangles"), "{stdout}");
+    assert!(
+        stdout.contains("the near plane (at 0.3") && stdout.contains("cuts into the caster (2 triangles"),
+        "{stdout}"
+    );
     assert!(stdout.contains("--two-sided"), "the note names a fix: {stdout}");
     let out = run(&[&base[..], &["--camera", &camera, "--json"]].concat());
     assert!(out.status.success(), "{}", text(&out.stderr));

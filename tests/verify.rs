@@ -338,7 +338,8 @@ fn a_shadow_thinner_than_the_truth_offset_is_not_gross() {
 fn over_the_box_top(near: f32) -> (Mesh, View, Light) {
     let cube = shapes::cuboid(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.5, 1.0));
     let eye = Vec3::new(0.8, 1.7, 0.0);
-    let view = View::look_at(eye, Vec3::new(2.5, 0.0, 0.0), Vec3::Y, 0.8, near, 100.0, ProjectionKind::ReverseZ, 96, 72);
+    let view =
+        View::look_at(eye, Vec3::new(2.5, 0.0, 0.0), Vec3::Y, 0.8, near, 100.0, ProjectionKind::ReverseZ, 96, 72);
     (cube, view, Light::point(Vec3::new(-1.5, 5.0, 0.8)).unwrap())
 }
 
@@ -355,8 +356,9 @@ fn a_near_plane_cutting_the_caster_is_reported_and_left_out_of_the_verdict() {
     assert_eq!(f.gross, 0, "{f:?}");
     // The pixels left out are the ones the volume gets wrong: inside the box, which truth
     // shades and the back-face volume does not enclose.
-    let wrong_inside =
-        (0..o.mask.len()).filter(|&i| o.near_clip.pixels()[i] && o.truth.pixels()[i].covered && o.mask[i] != o.truth.pixels()[i].shadowed);
+    let wrong_inside = (0..o.mask.len()).filter(|&i| {
+        o.near_clip.pixels()[i] && o.truth.pixels()[i].covered && o.mask[i] != o.truth.pixels()[i].shadowed
+    });
     assert!(wrong_inside.count() > 1000);
     // Two-sided casting is right there: nothing is left out.
     let o = verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::TwoSided).unwrap();
@@ -366,7 +368,17 @@ fn a_near_plane_cutting_the_caster_is_reported_and_left_out_of_the_verdict() {
     let o = verify(&caster, Some(&ground), &light, &view, Method::ZFail, Casting::Auto).unwrap();
     assert!(o.near_clip.is_empty() && o.figures.near_clipped == 0 && o.figures.gross == 0, "{:?}", o.figures);
     // With the eye inside the box the view is refused.
-    let inside = View::look_at(Vec3::new(0.3, 1.0, 0.2), Vec3::ZERO, Vec3::Y, 0.8, 0.05, 100.0, ProjectionKind::ReverseZ, 32, 24);
+    let inside = View::look_at(
+        Vec3::new(0.3, 1.0, 0.2),
+        Vec3::ZERO,
+        Vec3::Y,
+        0.8,
+        0.05,
+        100.0,
+        ProjectionKind::ReverseZ,
+        32,
+        24,
+    );
     let refused = verify(&caster, Some(&ground), &light, &inside, Method::ZFail, Casting::Auto);
     assert!(matches!(refused, Err(VerifyError::EyeInsideCaster { caster: 0 })), "{refused:?}");
 }
@@ -401,6 +413,19 @@ fn the_scene_check_reports_near_clipped_instances_and_leaves_their_pixels_out() 
     let f = check.figures(0, &render.lights[0].mask).unwrap();
     assert!(f.near_clipped == 0 && f.gross == 0, "{f:?}");
     // The eye inside an instance is refused.
-    let inside = View::look_at(Vec3::new(0.3, 1.0, 0.2), Vec3::ZERO, Vec3::Y, 0.8, 0.05, 100.0, ProjectionKind::ReverseZ, 32, 24);
-    assert!(matches!(SceneCheck::new(&scene, Some(&ground), &inside), Err(SceneCheckError::EyeInsideInstance { instance: 1 })));
+    let inside = View::look_at(
+        Vec3::new(0.3, 1.0, 0.2),
+        Vec3::ZERO,
+        Vec3::Y,
+        0.8,
+        0.05,
+        100.0,
+        ProjectionKind::ReverseZ,
+        32,
+        24,
+    );
+    assert!(matches!(
+        SceneCheck::new(&scene, Some(&ground), &inside),
+        Err(SceneCheckError::EyeInsideInstance { instance: 1 })
+    ));
 }

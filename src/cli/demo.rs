@@ -14,9 +14,7 @@ use shadow_volume::caster::ShadowCaster;
 use shadow_volume::mesh::obj::parse_obj;
 use shadow_volume::mesh::weld::{Weld, weld};
 use shadow_volume::verify::compare::{Method, PixelClass, ProjectionKind, View};
-use shadow_volume::verify::run::{
-    VerifyOutcome, bounds_radius, default_camera, default_ground_y, ground_quad, verify,
-};
+use shadow_volume::verify::run::{VerifyOutcome, bounds_radius, default_camera, default_ground_y, ground_quad, verify};
 
 use super::label::{Canvas, GLYPH};
 use super::verify::{render_rgb, write_png};

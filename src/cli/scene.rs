@@ -25,8 +25,8 @@ use shadow_volume::verify::run::{bounds_radius, ground_quad};
 
 use super::bake::{BakeArgs, bake_lights, caps_option, extrusion_for, far_cap_option, silhouette_option};
 use super::verify::{
-    MethodArg, NEAR_CLIPPED, ProjectionArg, UNCOVERED, VerifyArgs, exceeds_max_gross, figures_json, near_clip_json, near_clip_note,
-    near_clipped_figure, near_distance, per_light_path, side_by_side, write_png,
+    MethodArg, NEAR_CLIPPED, ProjectionArg, UNCOVERED, VerifyArgs, exceeds_max_gross, figures_json, near_clip_json,
+    near_clip_note, near_clipped_figure, near_distance, per_light_path, side_by_side, write_png,
 };
 use super::{CliError, milliseconds, write_output};
 

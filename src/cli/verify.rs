@@ -279,7 +279,9 @@ pub fn run(args: VerifyArgs) -> Result<ExitCode, CliError> {
             outln!("{value}");
         } else {
             print_figures(&format!("{} light {}", args.mesh.display(), light_arg(light)), method, &outcome);
-            if let Some(note) = near_clip_note(&outcome.near_clip, f.near_clipped, near_distance(&view), "the caster", |_| None) {
+            if let Some(note) =
+                near_clip_note(&outcome.near_clip, f.near_clipped, near_distance(&view), "the caster", |_| None)
+            {
                 outln!("  {note}");
             }
         }

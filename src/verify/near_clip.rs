@@ -41,11 +41,12 @@ pub struct ClippedCaster {
 /// use shadow_volume::verify::near_clip::NearClip;
 ///
 /// let cube = shapes::cuboid(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.5, 1.0));
+/// // The eye 0.2 above the top face, looking down past its edge.
 /// let looking_down = |near| {
-///     let eye = Vec3::new(0.3, 1.7, 0.2);
-///     View::look_at(eye, Vec3::new(0.3, 0.0, -0.6), Vec3::Y, 0.8, near, 100.0, ProjectionKind::ReverseZ, 64, 48)
+///     let eye = Vec3::new(0.8, 1.7, 0.0);
+///     View::look_at(eye, Vec3::new(2.5, 0.0, 0.0), Vec3::Y, 0.8, near, 100.0, ProjectionKind::ReverseZ, 64, 48)
 /// };
-/// // 0.2 above the top face, a near plane at 0.3 cuts into the cube.
+/// // A near plane at 0.3 cuts into the cube.
 /// let mut clip = NearClip::new(&looking_down(0.3));
 /// clip.add_caster(0, cube.positions(), cube.triangles(), true);
 /// assert_eq!(clip.casters()[0].triangles, 2); // the top face
@@ -214,7 +215,9 @@ impl NearClip {
                 let separated = area.abs() > 1e-12 * (w + h)
                     && (0..points.len()).any(|i| {
                         let (a, b) = (points[i], points[(i + 1) % points.len()]);
-                        let outside = |px: f64, py: f64| orientation * ((b.0 - a.0) * (py - a.1) - (b.1 - a.1) * (px - a.0)) < 0.0;
+                        let outside = |px: f64, py: f64| {
+                            orientation * ((b.0 - a.0) * (py - a.1) - (b.1 - a.1) * (px - a.0)) < 0.0
+                        };
                         outside(sx0, sy0) && outside(sx1, sy0) && outside(sx0, sy1) && outside(sx1, sy1)
                     });
                 let i = y * self.width + x;

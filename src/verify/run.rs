@@ -5,8 +5,8 @@ use std::time::{Duration, Instant};
 
 use glam::{DVec3, Vec3, Vec4};
 
-use super::near_clip::NearClip;
 use super::compare::{Figures, Method, PixelClass, ProjectionKind, View, compare, depth_pass, volume_pass};
+use super::near_clip::NearClip;
 use super::raster::{Framebuffer, RasterError};
 use super::truth::{DepthRange, RayScene, TruthError, TruthImage, TruthParams, TruthSampler, shadow_truth};
 use crate::caster::{Casting, CastingRule};

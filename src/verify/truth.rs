@@ -932,4 +932,3 @@ fn crosses_f64(s: DVec3, l: DVec3, [a, b, c]: [DVec3; 3], s_error: f64) -> Optio
     }
     (clear.len() == 3).then_some(true)
 }
-
