@@ -197,3 +197,86 @@ fn demo_labels_its_panels_and_rings_the_mismatches() {
         assert_eq!(mismatch > 0.0, ring_pixels > 0, "{line}: {ring_pixels} ring pixels");
     }
 }
+
+/// A glTF scene in `dir`: the box of [`box_obj`] as one node, a ground quad at y = −0.01 as
+/// another, and a point light above (node 2).
+fn box_scene(dir: &Path) -> String {
+    let cube =
+        shadow_volume::mesh::shapes::cuboid(glam::Vec3::new(-1.0, 0.0, -1.0), glam::Vec3::new(1.0, 1.5, 1.0));
+    let ground = [[-20.0f32, -0.01, -20.0], [-20.0, -0.01, 20.0], [20.0, -0.01, 20.0], [20.0, -0.01, -20.0]];
+    let mut bin = Vec::new();
+    let positions: Vec<[f32; 3]> = cube.positions().iter().map(|v| v.to_array()).collect();
+    for p in positions.iter().chain(&ground) {
+        bin.extend(p.iter().flat_map(|c| c.to_le_bytes()));
+    }
+    let indices: Vec<u32> = cube.triangles().iter().flatten().copied().chain([0, 1, 2, 0, 2, 3]).collect();
+    bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.join("scene.bin"), &bin).unwrap();
+    let (nv, ni) = (positions.len(), cube.triangles().len() * 3);
+    let bounds = |ps: &[[f32; 3]]| {
+        let min = (0..3).map(|k| ps.iter().map(|p| p[k]).fold(f32::INFINITY, f32::min)).collect::<Vec<_>>();
+        let max = (0..3).map(|k| ps.iter().map(|p| p[k]).fold(f32::NEG_INFINITY, f32::max)).collect::<Vec<_>>();
+        (min, max)
+    };
+    let ((cmin, cmax), (gmin, gmax)) = (bounds(&positions), bounds(&ground));
+    let gltf = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_lights_punctual"],
+        "extensions": {"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 10.0}]}},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1, 2]}],
+        "nodes": [
+            {"mesh": 0},
+            {"mesh": 1},
+            {"translation": [-1.5, 5.0, 0.8], "extensions": {"KHR_lights_punctual": {"light": 0}}},
+        ],
+        "meshes": [
+            {"primitives": [{"attributes": {"POSITION": 0}, "indices": 2}]},
+            {"primitives": [{"attributes": {"POSITION": 1}, "indices": 3}]},
+        ],
+        "buffers": [{"uri": "scene.bin", "byteLength": bin.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": nv * 12},
+            {"buffer": 0, "byteOffset": nv * 12, "byteLength": 48},
+            {"buffer": 0, "byteOffset": nv * 12 + 48, "byteLength": ni * 4},
+            {"buffer": 0, "byteOffset": nv * 12 + 48 + ni * 4, "byteLength": 24},
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": nv, "type": "VEC3", "min": cmin, "max": cmax},
+            {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3", "min": gmin, "max": gmax},
+            {"bufferView": 2, "componentType": 5125, "count": ni, "type": "SCALAR"},
+            {"bufferView": 3, "componentType": 5125, "count": 6, "type": "SCALAR"},
+        ],
+    });
+    let path = dir.join("scene.gltf");
+    std::fs::write(&path, gltf.to_string()).unwrap();
+    path.to_str().unwrap().to_owned()
+}
+
+#[test]
+fn verify_scene_says_when_the_near_plane_cuts_a_caster_per_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = box_scene(dir.path());
+    let base = ["verify", &scene, "--size", "128x96", "--max-gross", "0"];
+    let camera = over_the_top("0.3");
+    let out = run(&[&base[..], &["--camera", &camera]].concat());
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", text(&out.stderr));
+    assert!(stdout.contains("gross 0, near-clipped "), "{stdout}");
+    assert!(stdout.contains("light 0: the near plane (at 0.3) cuts into node 0 (2 triangles"), "{stdout}");
+    let out = run(&[&base[..], &["--camera", &camera, "--json"]].concat());
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let light = &value["lights"][0];
+    let near_clipped = light["figures"]["near_clipped"].as_u64().unwrap();
+    assert!(near_clipped > 1000 && light["figures"]["gross"] == 0, "{light}");
+    assert_eq!(light["near_clip"]["pixels"].as_u64(), Some(near_clipped));
+    // The ground is open, so it casts two-sided and is right from anywhere: only the box is named.
+    assert_eq!(light["near_clip"]["casters"], serde_json::json!([{"caster": 0, "triangles": 2, "eye_inside": false}]));
+    // A nearer near plane: nothing said, nothing left out.
+    let out = run(&[&base[..], &["--camera", &over_the_top("0.05"), "--json"]].concat());
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(value["lights"][0]["figures"]["near_clipped"], 0);
+    assert_eq!(value["lights"][0]["near_clip"]["casters"], serde_json::json!([]));
+}

@@ -358,6 +358,8 @@ pub(super) fn near_clip_note(
     let triangles: usize = clip.casters().iter().map(|c| c.triangles).sum();
     let names: Vec<String> = clip.casters().iter().filter_map(|c| name(c.caster)).collect();
     let which = if names.is_empty() { what.to_string() } else { names.join(", ") };
+    // Six significant digits, so that `near=0.3` reads back as 0.3.
+    let near = format!("{:.6}", f64::from(near)).trim_end_matches('0').trim_end_matches('.').to_string();
     Some(format!(
         "the near plane (at {near}) cuts into {which} ({triangles} triangles in front of it): {pixels} px look through the clipped part and are left out of the verdict, since no volume cast by one side is right there (a nearer near plane, or --two-sided, avoids it)"
     ))
