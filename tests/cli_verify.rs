@@ -201,8 +201,7 @@ fn demo_labels_its_panels_and_rings_the_mismatches() {
 /// A glTF scene in `dir`: the box of [`box_obj`] as one node, a ground quad at y = −0.01 as
 /// another, and a point light above (node 2).
 fn box_scene(dir: &Path) -> String {
-    let cube =
-        shadow_volume::mesh::shapes::cuboid(glam::Vec3::new(-1.0, 0.0, -1.0), glam::Vec3::new(1.0, 1.5, 1.0));
+    let cube = shadow_volume::mesh::shapes::cuboid(glam::Vec3::new(-1.0, 0.0, -1.0), glam::Vec3::new(1.0, 1.5, 1.0));
     let ground = [[-20.0f32, -0.01, -20.0], [-20.0, -0.01, 20.0], [20.0, -0.01, 20.0], [20.0, -0.01, -20.0]];
     let mut bin = Vec::new();
     let positions: Vec<[f32; 3]> = cube.positions().iter().map(|v| v.to_array()).collect();

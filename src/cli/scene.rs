@@ -256,14 +256,7 @@ pub fn verify(args: &VerifyArgs) -> Result<Option<ExitCode>, CliError> {
         let value = scene_json(&loaded, &check, &view, &camera_source, args, skips, &render, &figures);
         outln!("{value}");
     } else {
-        print_scene(&args.mesh, &loaded, skips, &render, &figures);
-        let clip = check.near_clip();
-        let name = |instance: usize| loaded.gltf.instances.get(instance).map(|i| format!("node {}", i.node));
-        for (light, f) in loaded.gltf.lights.iter().zip(&figures) {
-            if let Some(note) = near_clip_note(clip, f.near_clipped, near_distance(&view), "a caster", name) {
-                outln!("  light {}: {note}", light.index);
-            }
-        }
+        print_scene(&args.mesh, &loaded, &check, &view, skips, &render, &figures);
     }
     let mut exit = ExitCode::SUCCESS;
     for (light, f) in figures.iter().enumerate() {
@@ -362,7 +355,15 @@ fn scene_json(
     })
 }
 
-fn print_scene(path: &Path, loaded: &LoadedScene, skips: Skips, render: &SceneRender, figures: &[Figures]) {
+fn print_scene(
+    path: &Path,
+    loaded: &LoadedScene,
+    check: &SceneCheck,
+    view: &View,
+    skips: Skips,
+    render: &SceneRender,
+    figures: &[Figures],
+) {
     let total = loaded.scene.instance_count();
     outln!(
         "{}: {} meshes, {} instances, {} lights; --skip {}: {} volume fragments, plan {:.1} ms, frame {:.1} ms",
@@ -401,6 +402,10 @@ fn print_scene(path: &Path, loaded: &LoadedScene, skips: Skips, render: &SceneRe
             },
             near_clipped_figure(f)
         );
+        let name = |instance: usize| loaded.gltf.instances.get(instance).map(|i| format!("node {}", i.node));
+        if let Some(note) = near_clip_note(check.near_clip(), f.near_clipped, near_distance(view), "a caster", name) {
+            outln!("  light {}: {note}", gltf.index);
+        }
     }
 }
 
