@@ -63,6 +63,9 @@ pub struct NearClip {
     view_projection: DMat4,
     kind: ProjectionKind,
     eye: DVec3,
+    /// For a perspective, how far from the eye the near-clip region reaches (its farthest
+    /// points are the near rectangle's corners); `None` for a region without that bound.
+    reach: Option<f64>,
     casters: Vec<ClippedCaster>,
     pixels: Vec<bool>,
     count: usize,
@@ -75,17 +78,21 @@ impl NearClip {
         let view_projection = view.projection.as_dmat4() * view.view.as_dmat4();
         // A perspective's eye; an orthographic camera's near rectangle centre.
         let perspective = view.projection.w_axis.w == 0.0;
+        let corners = view.near_corners().map(|c| c.as_dvec3());
         let eye = if perspective {
             view.view.as_dmat4().inverse().transform_point3(DVec3::ZERO)
         } else {
-            view.near_corners().iter().map(|c| c.as_dvec3()).sum::<DVec3>() / 4.0
+            corners.iter().sum::<DVec3>() / 4.0
         };
+        let reach = perspective.then(|| corners.iter().map(|c| c.distance(eye)).fold(0.0, f64::max));
+        let reach = reach.filter(|r| r.is_finite());
         NearClip {
             width,
             height,
             view_projection,
             kind: view.kind,
             eye,
+            reach,
             casters: Vec::new(),
             pixels: vec![false; width.saturating_mul(height)],
             count: 0,
@@ -104,7 +111,22 @@ impl NearClip {
             }
             Some(v)
         };
-        if self.kind != ProjectionKind::DepthClamp {
+        // Cheap rejections first: a caster whose bounds are beyond the region's reach has no
+        // triangle in it, and one whose bounds do not hold the eye does not hold it.
+        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        for t in triangles {
+            for p in corners(t).into_iter().flatten() {
+                (lo, hi) = (lo.min(p), hi.max(p));
+            }
+        }
+        if lo.cmpgt(hi).any() {
+            return;
+        }
+        let distance = (lo - self.eye).max(self.eye - hi).max(DVec3::ZERO).length();
+        let margin = 1e-6 * (self.eye.abs().max_element() + hi.abs().max(lo.abs()).max_element() + 1.0);
+        let in_reach = self.reach.is_none_or(|r| distance <= r * (1.0 + 1e-6) + margin);
+        let holds_eye = distance <= margin;
+        if self.kind != ProjectionKind::DepthClamp && in_reach {
             for t in triangles {
                 let Some(v) = corners(t) else { continue };
                 let polygon = self.clipped_part(v);
@@ -115,7 +137,7 @@ impl NearClip {
                 self.mark(&polygon);
             }
         }
-        let eye_inside = closed && {
+        let eye_inside = closed && holds_eye && {
             let winding: f64 = triangles.iter().filter_map(corners).map(|v| solid_angle(v, self.eye)).sum();
             (winding / (4.0 * std::f64::consts::PI)).abs() > 0.5
         };
