@@ -388,7 +388,7 @@ fn a_near_plane_cutting_the_caster_is_reported_and_left_out_of_the_verdict() {
 fn the_scene_check_reports_near_clipped_instances_and_leaves_their_pixels_out() {
     use shadow_volume::glam::Affine3A;
     use shadow_volume::scene::verify::{SceneCheck, SceneCheckError};
-    use shadow_volume::scene::{FramePlan, Scene, SceneLight, Savings};
+    use shadow_volume::scene::{FramePlan, Savings, Scene, SceneLight};
 
     let (cube, view, light) = over_the_box_top(0.3);
     let mut scene = Scene::new();

@@ -605,7 +605,9 @@ fn print_scene(
             near_clipped_figure(f)
         );
         let name = |instance: usize| loaded.gltf.instances.get(instance).map(|i| format!("node {}", i.node));
-        if let Some(note) = near_clip_note(check.near_clip(), f.near_clipped, near_distance(&camera.view), "a caster", name) {
+        if let Some(note) =
+            near_clip_note(check.near_clip(), f.near_clipped, near_distance(&camera.view), "a caster", name)
+        {
             outln!("  light {}: {note}", gltf.index);
         }
     }
