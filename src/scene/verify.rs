@@ -187,6 +187,22 @@ impl SceneCheck {
             params.push(p);
             truths.push(truth);
         }
+        // Only pixels that see a clipped instance itself (from inside, through the cut) can be
+        // wrong; the primary hits are the same for every light.
+        if let Some(truth) = truths.first() {
+            let mut owner = Vec::with_capacity(parts.len());
+            let mut end = 0;
+            for part in &parts {
+                end += part.triangles().len();
+                owner.push(end);
+            }
+            let clipped: Vec<usize> = near_clip.casters().iter().map(|c| c.caster).collect();
+            near_clip.keep_only(|i| {
+                truth.pixels()[i]
+                    .triangle
+                    .is_some_and(|t| clipped.contains(&owner.partition_point(|&e| e <= t as usize)))
+            });
+        }
         Ok(SceneCheck { view: *view, camera, framebuffer, rays, params, truths, reach, near_clip })
     }
 

@@ -150,6 +150,20 @@ impl NearClip {
         }
     }
 
+    /// Unmarks every pixel for which `keep(pixel)` is false (pixels in row-major order, row 0
+    /// at the top), as verification does for pixels whose visible surface is not a clipped
+    /// caster's: a view ray that passes through a clipped-away part and leaves the solid there
+    /// sees a surface outside it, where z-fail counts only faces behind that surface, none of
+    /// them clipped.
+    pub fn keep_only(&mut self, keep: impl Fn(usize) -> bool) {
+        for (i, marked) in self.pixels.iter_mut().enumerate() {
+            if *marked && !keep(i) {
+                *marked = false;
+                self.count -= 1;
+            }
+        }
+    }
+
     /// The casters cut by the near plane or holding the eye, in the order added.
     pub fn casters(&self) -> &[ClippedCaster] {
         &self.casters

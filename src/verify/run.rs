@@ -259,6 +259,9 @@ pub fn verify_with(
     };
     let truth = shadow_truth(&rays, &params)?;
     let truth_time = start.elapsed();
+    // Only pixels that see the caster itself (from inside, through the cut) can be wrong.
+    let caster_triangles = caster.mesh().triangles().len();
+    near_clip.keep_only(|i| truth.pixels()[i].triangle.is_some_and(|t| (t as usize) < caster_triangles));
 
     let stencil = fb.stencil().to_vec();
     let mut mask: Vec<bool> = stencil.iter().map(|&s| s != 0).collect();
