@@ -15,9 +15,9 @@ use crate::silhouette::clusters::{CLUSTER_FACES, ClusterFacing, ClusterScratch, 
 use crate::topology::{EdgeCounts, Topology};
 pub use crate::volume::{Caps, Extrusion};
 use crate::volume::{
-    CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, FarCapScratch, GpuNumbering, IndexSink, VertexMap,
-    VolumeBuffers, VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
-    finite_reach_f64, split_long_far_edges,
+    CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, FarCapScratch, GpuFarVertices, GpuNumbering, HVertex,
+    IndexSink, VertexMap, VolumeBuffers, VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points,
+    direction_past_bounds, emit, finite_reach_f64, may_see_wide_far_edges, split_long_far_edges, split_wide_far_edges,
 };
 
 /// How the silhouette is found.
@@ -216,9 +216,9 @@ pub struct VolumeStats {
     pub far_cap_fallback: Option<FarCapFallback>,
     /// The stages' wall times, if [`VolumeOptions::timings`] asked for them.
     pub timings: Option<StageTimings>,
-    /// Edges at infinity wider than 120° that the CPU layout split at their bisector (each adds
-    /// one far vertex and one triangle on either side of the edge); the GPU layout keeps them
-    /// whole. See `docs/precision.md`.
+    /// Edges at infinity wider than 120° split at their bisector (each adds one far vertex and
+    /// one triangle on either side of the edge), in either layout: the GPU layout's bisectors
+    /// are its extra vertices ([`VolumeIndexBuffer::extra_vertices`]). See `docs/precision.md`.
     pub far_edges_split: usize,
 }
 
@@ -231,6 +231,8 @@ pub struct VolumeScratch {
     vertex_map: VertexMap,
     far_cap: FarCapScratch,
     cap_triangles: Vec<[u32; 3]>,
+    /// The GPU layout's indices for a light that may need wide far edges split.
+    staged: Vec<u32>,
 }
 
 impl VolumeScratch {
@@ -526,14 +528,40 @@ impl ShadowCaster {
     }
 
     /// Builds the per-light indices of the GPU layout into `out` (cleared first, storage
-    /// reused).
+    /// reused), with the light's extra far vertices in [`VolumeIndexBuffer::extra_vertices`].
+    ///
+    /// The indices refer to the `2N` light-independent vertices of
+    /// [`write_extrusion_vertices`](Self::write_extrusion_vertices) followed by
+    /// `out.extra_vertices()`: for a point light near the mesh (within `2/√3` of its bounding
+    /// radius from its centre), every edge at infinity wider than 120° is split at its bisector
+    /// as the CPU layout splits it (see `docs/precision.md`), and each bisector is one extra
+    /// vertex `(L + D, 0)`, which the same vertex shader extrudes to its direction `D`. Upload
+    /// them after the `2N` (they change with the light; most lights have none). The volume is
+    /// then the CPU layout's, triangle for triangle, once shaded
+    /// ([`ExtrusionVertices::shade_with_extra`]).
     ///
     /// Infinite extrusion only: [`Extrusion::ToRange`] gives
     /// [`VolumeBuildError::FiniteExtrusionNeedsCpuLayout`] whatever the light, since the shared
     /// far vertices cannot carry a per-light distance (an infinite volume would be clipped by
     /// the finite far plane that finite extrusion is for). A light for which the shader's f32
-    /// `v - L` overflows at a vertex the volume uses gives
+    /// `v - L` overflows at a vertex the volume uses (or an extra vertex's `L + D`) gives
     /// [`VolumeBuildError::GpuExtrusionOverflow`]; [`build`](Self::build) handles it.
+    ///
+    /// ```
+    /// use shadow_volume::{Light, ShadowCaster, VolumeOptions, VolumeScratch, glam::Vec3, mesh::shapes};
+    /// use shadow_volume::volume::VolumeIndexBuffer;
+    ///
+    /// // A light on a thin box's bottom face sees its long edges' ends nearly opposite ways.
+    /// let caster = ShadowCaster::new(&shapes::cuboid(Vec3::ZERO, Vec3::new(4.0, 0.01, 0.01)));
+    /// let light = Light::point(Vec3::new(2.0, 0.0, 0.005))?;
+    /// let mut gpu = VolumeIndexBuffer::new();
+    /// let stats = caster.build_indices(&light, &VolumeOptions::zfail(), &mut VolumeScratch::new(), &mut gpu)?;
+    /// assert!(stats.far_edges_split > 0);
+    /// assert_eq!(gpu.extra_vertices().len(), stats.far_edges_split);
+    /// let vertex_count = 2 * caster.mesh().positions().len() + gpu.extra_vertices().len();
+    /// assert!(gpu.indices().iter().all(|&i| (i as usize) < vertex_count));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     pub fn build_indices(
         &self,
         light: &Light,
@@ -542,26 +570,36 @@ impl ShadowCaster {
         out: &mut VolumeIndexBuffer,
     ) -> Result<VolumeStats, VolumeBuildError> {
         out.indices.clear();
+        out.extra_vertices.clear();
         out.ranges = VolumeRanges::default();
-        let (stats, ranges) = self.build_indices_into(light, options, scratch, &mut out.indices)?;
+        let (stats, ranges) =
+            self.build_indices_into(light, options, scratch, &mut out.indices, &mut out.extra_vertices)?;
         out.ranges = ranges;
         Ok(stats)
     }
 
     /// Builds the per-light indices of the GPU layout straight into `sink`, after what it
     /// already holds: a mapped GPU index buffer through [`SliceSink`](crate::volume::SliceSink),
-    /// say, or several casters' volumes one after another in one buffer. Returns the stats and
-    /// the volume's ranges, counted from where it starts (`sink.len()` before the call).
+    /// say, or several volumes one after another in one buffer. Returns the stats and the
+    /// volume's ranges, counted from where it starts (`sink.len()` before the call).
+    ///
+    /// The light's extra far vertices (see [`build_indices`](Self::build_indices)) are appended
+    /// to `extra_vertices`, and index `2N + k` means `extra_vertices[k]`: the vertex buffer
+    /// these indices are drawn with is the `2N` vertices followed by `extra_vertices` as it is
+    /// after the call. Pack several lights of one caster over one such buffer by passing the
+    /// same `Vec`; clear it for a new buffer (another caster's, say).
     ///
     /// The rules of [`build_indices`](Self::build_indices) apply. The volume is sized before
     /// anything is written: a sink without room for all of it gets nothing and
-    /// [`VolumeBuildError::IndexSinkFull`]. On any error the sink is left as it was.
+    /// [`VolumeBuildError::IndexSinkFull`]. On any error the sink and `extra_vertices` are left
+    /// as they were.
     pub fn build_indices_into<S: IndexSink>(
         &self,
         light: &Light,
         options: &VolumeOptions,
         scratch: &mut VolumeScratch,
         sink: &mut S,
+        extra_vertices: &mut Vec<HVertex>,
     ) -> Result<(VolumeStats, VolumeRanges), VolumeBuildError> {
         if options.extrusion == Extrusion::ToRange {
             return Err(VolumeBuildError::FiniteExtrusionNeedsCpuLayout);
@@ -570,28 +608,73 @@ impl ShadowCaster {
         let pass = self.silhouette(light, options, scratch)?;
         let far_cap = self.plan_far_cap(light, options, pass.casting, scratch);
         let mut numbering = GpuNumbering { vertex_count: self.mesh.positions().len() as u32 };
-        let start = sink.len();
-        let (ranges, compact_used) = emit(
-            &self.mesh,
-            &scratch.silhouette,
-            &scratch.lit,
-            pass.casting,
-            options.caps,
-            light.is_directional(),
-            far_cap.compact.then_some(&scratch.cap_triangles[..]),
-            &mut numbering,
-            sink,
-        )
-        .map_err(|needed| VolumeBuildError::IndexSinkFull { needed })?;
+        let (start, extra_start) = (sink.len(), extra_vertices.len());
+        // A light that may see a far edge wider than 120° gets its volume staged, so that the
+        // sink is sized once for the split volume.
+        let staged = may_see_wide_far_edges(light, &self.bounds);
+        let compact = far_cap.compact.then_some(&scratch.cap_triangles[..]);
+        let (silhouette, lit) = (&scratch.silhouette[..], &scratch.lit);
+        let emitted = if staged {
+            scratch.staged.clear();
+            let staging = &mut scratch.staged;
+            emit(&self.mesh, silhouette, lit, pass.casting, options.caps, false, compact, &mut numbering, staging)
+        } else {
+            let directional = light.is_directional();
+            emit(&self.mesh, silhouette, lit, pass.casting, options.caps, directional, compact, &mut numbering, sink)
+        };
+        let (mut ranges, compact_used) = emitted.map_err(|needed| VolumeBuildError::IndexSinkFull { needed })?;
         let far_cap = far_cap.settled(compact_used);
-        let overflow = self
-            .shader_overflow(light, &sink.written()[start..])
-            .map(|vertex| VolumeBuildError::GpuExtrusionOverflow { vertex });
-        if let Some(error) = overflow.or(check_index_count(sink.len() - start).err()) {
+        let mut far_edges_split = 0;
+        let error = if staged {
+            self.split_staged(light, scratch, &mut ranges, extra_vertices).and_then(|split| {
+                far_edges_split = split;
+                let indices = if split > 0 { scratch.vertex_map.rebuilt() } else { &scratch.staged[..] };
+                check_index_count(indices.len())?;
+                if !sink.reserve(indices.len()) {
+                    return Err(VolumeBuildError::IndexSinkFull { needed: indices.len() });
+                }
+                sink.extend_from_slice(indices);
+                Ok(())
+            })
+        } else {
+            match self.shader_overflow(light, &sink.written()[start..]) {
+                Some(vertex) => Err(VolumeBuildError::GpuExtrusionOverflow { vertex }),
+                None => check_index_count(sink.len() - start),
+            }
+        };
+        if let Err(error) = error {
             sink.truncate(start);
+            extra_vertices.truncate(extra_start);
             return Err(error);
         }
-        Ok((pass.stats(&scratch.silhouette, ranges, far_cap), ranges))
+        Ok((VolumeStats { far_edges_split, ..pass.stats(&scratch.silhouette, ranges, far_cap) }, ranges))
+    }
+
+    /// The GPU layout's split of wide far edges, on the volume staged in `scratch.staged`: the
+    /// bisectors appended to `extra`, the split indices in the vertex map's rebuilt list and
+    /// `ranges` updated; how many edges were split (0: the staged volume stands).
+    fn split_staged(
+        &self,
+        light: &Light,
+        scratch: &mut VolumeScratch,
+        ranges: &mut VolumeRanges,
+        extra: &mut Vec<HVertex>,
+    ) -> Result<usize, VolumeBuildError> {
+        if let Some(vertex) = self.shader_overflow(light, &scratch.staged) {
+            return Err(VolumeBuildError::GpuExtrusionOverflow { vertex });
+        }
+        let positions = self.mesh.positions();
+        let mut far = GpuFarVertices { positions, light, extra, overflow: None };
+        let split = split_wide_far_edges(&scratch.staged, *ranges, &mut far, &mut scratch.vertex_map);
+        if let Some(vertex) = far.overflow {
+            return Err(VolumeBuildError::GpuExtrusionOverflow { vertex });
+        }
+        let Some(split) = split else { return Ok(0) };
+        if 2 * positions.len() + far.extra.len() > u32::MAX as usize {
+            return Err(VolumeBuildError::TooLarge(2 * positions.len() + far.extra.len()));
+        }
+        *ranges = split;
+        Ok(scratch.vertex_map.splits())
     }
 
     /// Decides the far cap, and builds the compact one into `scratch.cap_triangles`.
@@ -639,7 +722,8 @@ impl ShadowCaster {
         }
         let positions = self.mesh.positions();
         let n = positions.len() as u32;
-        indices.iter().filter(|&&i| i >= n).map(|&i| i - n).find(|&v| !(positions[v as usize] - l).is_finite())
+        let far_copies = indices.iter().filter(|&&i| (n..2 * n).contains(&i));
+        far_copies.map(|&i| i - n).find(|&v| !(positions[v as usize] - l).is_finite())
     }
 
     /// Both layouts number up to 2N + 1 vertices (near and far copies, and an apex) in u32.

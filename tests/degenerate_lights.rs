@@ -145,6 +145,98 @@ mod against_truth {
         }
     }
 
+    /// The light exactly on a thin box's bottom face of `tests/stress.rs`, the pose it was
+    /// found in (depth clamp) and the same pose under the GL infinite projection.
+    fn thin_box_on_its_face() -> (ShadowCaster, Light, Vec<View>) {
+        let (lo, hi) = (Vec3::new(1.3493937, 0.0, 0.0), Vec3::new(5.349394, 0.009838603, 0.009838603));
+        let caster = ShadowCaster::new(&shapes::cuboid(lo, hi));
+        let light = Light::point(Vec3::new(3.3493938, 0.0, 0.0049193017)).unwrap();
+        #[rustfmt::skip]
+        let found = View {
+            view: glam::Mat4::from_cols_array(&[
+                0.7873748, -0.35417646, 0.50457895, 0.0, 0.0, 0.81849116, 0.57451916, 0.0,
+                -0.61647457, -0.4523619, 0.6444593, 0.0, -2.6341958, 1.1844753, -8.096069, 1.0,
+            ]),
+            projection: glam::Mat4::from_cols_array(&[
+                1.3728657, 0.0, 0.0, 0.0, 0.0, 1.8304876, 0.0, 0.0,
+                0.0, 0.0, -1.000125, -1.0, 0.0, 0.0, -0.100013115, 0.0,
+            ]),
+            kind: ProjectionKind::DepthClamp,
+            width: 96,
+            height: 72,
+        };
+        let (eye, forward) = (found.eye(), -found.view.row(2).truncate());
+        let fovy = 2.0 * (1.0 / found.projection.col(1).y).atan();
+        let posed = |kind| View::look_at(eye, eye + forward, Vec3::Y, fovy, 0.1, 1600.0, kind, 96, 72);
+        (caster, light, vec![found, posed(ProjectionKind::GlInfinite), posed(ProjectionKind::DepthClamp)])
+    }
+
+    /// What [`verify`] measures, with the volume of the GPU layout (`build_indices` over the
+    /// shared vertices and the light's extra ones, through the reference shader) drawn in
+    /// place of the CPU layout's.
+    fn gpu_layout_figures(
+        caster: &ShadowCaster,
+        ground: &Mesh,
+        light: &Light,
+        view: &View,
+        casting: Casting,
+    ) -> shadow_volume::verify::compare::Figures {
+        use shadow_volume::verify::compare::{depth_pass, draw_volume};
+        use shadow_volume::verify::raster::{ClipControl, Framebuffer};
+        use shadow_volume::verify::run::{figures_against_truth, scene_mesh};
+        use shadow_volume::verify::truth::{DepthRange, RayScene, TruthParams, shadow_truth};
+        let scene = scene_mesh(caster, Some(ground));
+        let indices: Vec<u32> = scene.triangles().iter().flatten().copied().collect();
+        let mut fb = Framebuffer::new(view.width, view.height).unwrap();
+        depth_pass(&mut fb, view, scene.positions(), &indices).unwrap();
+        let mut gpu = shadow_volume::volume::VolumeIndexBuffer::new();
+        let options = VolumeOptions { casting, ..VolumeOptions::zfail() };
+        caster.build_indices(light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
+        let shared = caster.to_extrusion_vertices();
+        let count = (shared.vertices().len() + gpu.extra_vertices().len()) as u32;
+        let shaded: Vec<_> = (0..count).map(|i| shared.shade_with_extra(i, gpu.extra_vertices(), light)).collect();
+        draw_volume(&mut fb, view, &shaded, &gpu.indices()[gpu.ranges().zfail()], Method::ZFail).unwrap();
+        let rays = RayScene::new(scene.positions(), scene.triangles()).unwrap();
+        let params = TruthParams {
+            inverse_view_projection: view.view_projection().as_dmat4().inverse().as_mat4(),
+            depth_range: if view.clip_control() == ClipControl::NegOneToOne {
+                DepthRange::NegOneToOne
+            } else {
+                DepthRange::ZeroToOne
+            },
+            width: view.width,
+            height: view.height,
+            light: light.homogeneous(),
+        };
+        let truth = shadow_truth(&rays, &params).unwrap();
+        let mask: Vec<bool> =
+            fb.stencil().iter().zip(truth.pixels()).map(|(&s, p)| s != 0 || p.back_facing_light).collect();
+        figures_against_truth(&rays, &params, &truth, &mask).unwrap().0
+    }
+
+    /// Issue 21 item 10: the GPU layout kept the thin box's far edges whole (179.7° wide), so
+    /// under depth clamp and the GL infinite projection its sides fell behind the ground just
+    /// below them (about 1,560 false-shadow pixels). It now splits them as the CPU layout does,
+    /// with per-light extra far vertices, and matches truth as the CPU layout does.
+    #[test]
+    fn a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow_in_the_gpu_layout() {
+        let (caster, light, views) = thin_box_on_its_face();
+        let bounds = caster.mesh().bounds();
+        let ground =
+            ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds)).unwrap();
+        for view in &views {
+            for casting in [Casting::BackFaces, Casting::LitFaces, Casting::TwoSided] {
+                let what = format!("{:?} {casting:?}", view.kind);
+                let gpu = gpu_layout_figures(&caster, &ground, &light, view, casting);
+                let cpu = verify(&caster, Some(&ground), &light, view, Method::ZFail, casting).unwrap().figures;
+                assert!(gpu.covered > 1000, "{what}: the view sees the scene");
+                assert_eq!(gpu.gross, 0, "{what}: GPU layout {gpu:?}, CPU layout {cpu:?}");
+                assert!(gpu.false_shadow + gpu.leak <= 4, "{what}: GPU layout {gpu:?}");
+                assert_eq!((gpu.false_shadow, gpu.leak), (cpu.false_shadow, cpu.leak), "{what}");
+            }
+        }
+    }
+
     #[test]
     fn cube_light_on_an_edge_matches_truth() {
         no_gross(&unit_cube(), Vec3::new(0.5, 1.0, 1.0));
@@ -178,8 +270,8 @@ fn widest_far_edge(volume: &VolumeBuffers) -> f64 {
 /// gets noise for depth where it crosses the camera's w = 0 plane (see
 /// `a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow` in `tests/stress.rs`), so the
 /// CPU layout splits every far edge wider than 120° at its bisector. The volume stays closed,
-/// well-formed and winds as the segment tests say; the GPU layout (which cannot split) keeps
-/// the edges whole, with a triangle fewer on either side of each.
+/// well-formed and winds as the segment tests say; the GPU layout splits the same edges, with
+/// a per-light extra vertex for each bisector, into the same triangles.
 #[test]
 fn far_edges_wider_than_120_degrees_are_split() {
     let thin = shapes::cuboid(Vec3::new(1.3493937, 0.0, 0.0), Vec3::new(5.349394, 0.009838603, 0.009838603));
@@ -216,17 +308,15 @@ fn far_edges_wider_than_120_degrees_are_split() {
                         points.iter().filter(|&&p| testing::expected_winding(&caster, &light, p, casting).is_some());
                     assert!(decided.count() >= 250, "{what}: the segment tests decide most points");
                 }
-                // One more triangle on either side of a split edge (z-pass has only the side);
-                // two-sided casting can put more triangles on one edge.
-                let per_split = if caps == Caps::ZFail { 2 } else { 1 };
-                let gpu_triangles = gpu_stats.side_triangles + gpu_stats.far_cap_triangles;
-                let cpu_triangles = stats.side_triangles + stats.far_cap_triangles;
-                if casting == Casting::TwoSided {
-                    assert!(cpu_triangles >= gpu_triangles + per_split * stats.far_edges_split, "{what}, {caps:?}");
-                } else {
-                    let expected = gpu_triangles + per_split * stats.far_edges_split;
-                    assert_eq!(cpu_triangles, expected, "{what}, {casting:?}, {caps:?}");
-                }
+                // The GPU layout splits the same edges, with one extra vertex per split, and
+                // its volume shaded is the CPU layout's, bit for bit.
+                assert_eq!(gpu_stats, stats, "{what}, {casting:?}, {caps:?}");
+                assert_eq!(gpu.extra_vertices().len(), stats.far_edges_split, "{what}, {casting:?}, {caps:?}");
+                assert_eq!(gpu.ranges(), cpu.ranges(), "{what}, {casting:?}, {caps:?}");
+                let shared = caster.to_extrusion_vertices();
+                let shaded = gpu.indices().iter().map(|&i| shared.shade_with_extra(i, gpu.extra_vertices(), &light));
+                let extruded = cpu.indices().iter().map(|&i| cpu.vertices()[i as usize]);
+                assert!(shaded.eq(extruded), "{what}, {casting:?}, {caps:?}: the layouts' triangles differ");
                 if casting == Casting::BackFaces && caps == Caps::ZFail {
                     assert!(stats.far_edges_split > 0, "{what}: the light sees an edge's ends > 120° apart");
                 }

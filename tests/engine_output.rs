@@ -69,8 +69,11 @@ fn a_slice_sink_gets_the_indices_build_indices_gives() {
             let stats = caster.build_indices(light, &options, &mut scratch, &mut gpu).unwrap();
             let mut mapped = vec![u32::MAX; gpu.indices().len() + 5];
             let mut sink = SliceSink::new(&mut mapped);
-            let (into_stats, ranges) = caster.build_indices_into(light, &options, &mut scratch, &mut sink).unwrap();
+            let mut extra = Vec::new();
+            let (into_stats, ranges) =
+                caster.build_indices_into(light, &options, &mut scratch, &mut sink, &mut extra).unwrap();
             assert_eq!((into_stats, ranges), (stats, gpu.ranges()), "{light:?} {caps:?}");
+            assert_eq!(extra, gpu.extra_vertices(), "{light:?} {caps:?}");
             assert_eq!(sink.written(), gpu.indices(), "{light:?} {caps:?}");
             assert_eq!(&mapped[gpu.indices().len()..], &[u32::MAX; 5], "nothing past the volume");
         }
@@ -88,7 +91,7 @@ fn a_sink_too_small_is_left_untouched_with_a_typed_error() {
     let needed = gpu.indices().len();
     let mut mapped = vec![7u32; needed - 1];
     let mut sink = SliceSink::new(&mut mapped);
-    let error = caster.build_indices_into(&light, &options, &mut scratch, &mut sink).unwrap_err();
+    let error = caster.build_indices_into(&light, &options, &mut scratch, &mut sink, &mut Vec::new()).unwrap_err();
     assert_eq!(error, VolumeBuildError::IndexSinkFull { needed });
     assert!(sink.is_empty());
     assert!(mapped.iter().all(|&i| i == 7), "nothing written");
@@ -106,7 +109,8 @@ fn casters_pack_one_after_another_into_one_sink() {
     let mut starts = Vec::new();
     for caster in &casters {
         starts.push(packed.len());
-        let (_, ranges) = caster.build_indices_into(&light, &options, &mut scratch, &mut packed).unwrap();
+        let (_, ranges) =
+            caster.build_indices_into(&light, &options, &mut scratch, &mut packed, &mut Vec::new()).unwrap();
         assert_eq!(ranges.total_indices(), packed.len() - starts.last().unwrap());
     }
     for (caster, start) in casters.iter().zip(&starts) {

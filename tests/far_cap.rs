@@ -55,17 +55,13 @@ fn check(caster: &ShadowCaster, light: &Light, view: &View, casting: Casting) ->
         let mut gpu = VolumeIndexBuffer::new();
         let g = caster.build_indices(light, &opts, &mut scratch, &mut gpu).unwrap();
         assert_eq!((g.far_cap, g.far_cap_fallback), (s.far_cap, s.far_cap_fallback));
-        // The CPU layout splits far edges wider than 120°: one more triangle on either side.
-        assert_eq!(
-            g.side_triangles + g.far_cap_triangles + 2 * s.far_edges_split,
-            s.side_triangles + s.far_cap_triangles
-        );
-        if s.far_edges_split == 0 {
-            assert_eq!(gpu.ranges(), volume.ranges(), "the layouts agree part by part");
-        }
-        assert_eq!(gpu.ranges().near_cap_indices, volume.ranges().near_cap_indices);
+        // Both layouts split far edges wider than 120° (the GPU layout with extra vertices).
+        assert_eq!(g, s);
+        assert_eq!(gpu.ranges(), volume.ranges(), "the layouts agree part by part");
         let shared = caster.to_extrusion_vertices();
-        let shaded: Vec<HVertex> = (0..shared.vertices().len() as u32).map(|i| shared.shade(i, light)).collect();
+        let count = (shared.vertices().len() + gpu.extra_vertices().len()) as u32;
+        let shaded: Vec<HVertex> =
+            (0..count).map(|i| shared.shade_with_extra(i, gpu.extra_vertices(), light)).collect();
         images.push(stencil(caster, view, |fb| {
             draw_volume(fb, view, &shaded, &gpu.indices()[gpu.ranges().zfail()], Method::ZFail).unwrap();
         }));

@@ -573,13 +573,15 @@ fn external_meshes_match_llvmpipe() {
     }
 }
 
-/// `tests/stress.rs`'s light exactly on a thin box's bottom face, on llvmpipe. The GPU layout
-/// keeps the sides' far edges whole (179.7° wide); with depth clamp and a finite far plane GL,
-/// like the CPU rasterizer, shadows the ground just below them (the clipper's vertex where
-/// such an edge crosses w = 0 has noise for depth). The CPU layout's split edges give GL the
-/// true shadow: the 6 pixels truth shadows, and GL 2 of them (`docs/precision.md`).
+/// `tests/stress.rs`'s light exactly on a thin box's bottom face, on llvmpipe. Whole far
+/// edges 179.7° wide made GL, like the CPU rasterizer, shadow the ground just below the sides
+/// under depth clamp and a finite far plane (the clipper's vertex where such an edge crosses
+/// w = 0 has noise for depth): 1,565 pixels on the CPU and 404 on llvmpipe, when the GPU layout
+/// kept them whole. Both layouts now split them (the GPU layout with per-light extra far
+/// vertices, which the reference shader extrudes like the others), and give GL the true
+/// shadow: the 6 pixels truth shadows, and GL 2 of them (`docs/precision.md`).
 #[test]
-fn a_light_on_a_thin_boxs_face_needs_split_far_edges_on_llvmpipe() {
+fn a_light_on_a_thin_boxs_face_gets_split_far_edges_in_both_layouts_on_llvmpipe() {
     use shadow_volume::volume::VolumeIndexBuffer;
     let caster = ShadowCaster::new(&shapes::cuboid(
         Vec3::new(1.3493937, 0.0, 0.0),
@@ -602,30 +604,33 @@ fn a_light_on_a_thin_boxs_face_needs_split_far_edges_on_llvmpipe() {
     };
     let bounds = caster.mesh().bounds();
     let ground = ground_quad(bounds.center(), bounds.size().max_element() * 60.0, default_ground_y(&bounds)).unwrap();
-    let (split, _, _) = volume_scene(&caster, Some(&ground), &light, &view, Method::ZFail);
+    let (cpu_layout, _, _) = volume_scene(&caster, Some(&ground), &light, &view, Method::ZFail);
     // The same scene with the GPU layout's volume, as its reference shader extrudes it.
     let mut gpu = VolumeIndexBuffer::new();
     let options = VolumeOptions { far_cap: shadow_volume::volume::FarCap::Compact, ..VolumeOptions::zfail() };
-    caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
+    let stats = caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
+    assert!(stats.far_edges_split > 0 && gpu.extra_vertices().len() == stats.far_edges_split, "{stats:?}");
     let shared = caster.to_extrusion_vertices();
-    let shaded: Vec<_> = (0..shared.vertices().len() as u32).map(|i| shared.shade(i, &light)).collect();
+    let count = (shared.vertices().len() + gpu.extra_vertices().len()) as u32;
+    let shaded: Vec<_> = (0..count).map(|i| shared.shade_with_extra(i, gpu.extra_vertices(), &light)).collect();
     let clip = project(view.view_projection(), &shaded);
-    let whole = Scene {
+    let gpu_layout = Scene {
         draws: vec![
-            Draw { state: split.draws[0].state, tris: split.draws[0].tris.clone() },
-            Draw { state: split.draws[1].state, tris: expand(&clip, &gpu.indices()[gpu.ranges().zfail()]) },
+            Draw { state: cpu_layout.draws[0].state, tris: cpu_layout.draws[0].tris.clone() },
+            Draw { state: cpu_layout.draws[1].state, tris: expand(&clip, &gpu.indices()[gpu.ranges().zfail()]) },
         ],
-        ..split
+        ..cpu_layout
     };
-    let Some(exe) = gl() else { return };
-    let images = run_gl(exe, &[&split, &whole]).unwrap();
     let shadowed = |stencil: &[u8]| stencil.iter().filter(|&&s| s != 0).count();
-    let (split_cpu, whole_cpu) = (shadowed(&split.cpu().stencil), shadowed(&whole.cpu().stencil));
-    let (split_gl, whole_gl) = (shadowed(&images[0].stencil), shadowed(&images[1].stencil));
+    let (cpu_layout_cpu, gpu_layout_cpu) = (cpu_layout.cpu().stencil, gpu_layout.cpu().stencil);
+    assert_eq!(cpu_layout_cpu, gpu_layout_cpu, "the layouts draw the same volume");
+    assert!(shadowed(&gpu_layout_cpu) <= 8, "GPU layout on the CPU rasterizer: {}", shadowed(&gpu_layout_cpu));
+    let Some(exe) = gl() else { return };
+    let images = run_gl(exe, &[&cpu_layout, &gpu_layout]).unwrap();
+    let (cpu_layout_gl, gpu_layout_gl) = (shadowed(&images[0].stencil), shadowed(&images[1].stencil));
     eprintln!(
-        "thin box: shadowed pixels, split edges CPU {split_cpu} GL {split_gl}; whole edges CPU {whole_cpu} GL {whole_gl}"
+        "thin box: shadowed pixels, CPU rasterizer {}; GL: CPU layout {cpu_layout_gl}, GPU layout {gpu_layout_gl}",
+        shadowed(&gpu_layout_cpu)
     );
-    assert!(split_cpu <= 8 && split_gl <= 8, "split: CPU {split_cpu}, GL {split_gl}");
-    // Measured: 1,565 on the CPU and 404 on llvmpipe, whose clipper rounds differently.
-    assert!(whole_cpu > 1000 && whole_gl > 100, "whole: CPU {whole_cpu}, GL {whole_gl}");
+    assert!(cpu_layout_gl <= 8 && gpu_layout_gl <= 8, "GL: CPU layout {cpu_layout_gl}, GPU layout {gpu_layout_gl}");
 }

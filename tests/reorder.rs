@@ -133,7 +133,8 @@ fn the_gpu_layout_indexes_the_casters_numbering() {
         let (mut cpu, mut gpu) = (VolumeBuffers::new(), VolumeIndexBuffer::new());
         caster.build(&light, &options, &mut VolumeScratch::new(), &mut cpu).unwrap();
         caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
-        let vertices: Vec<_> = gpu.indices().iter().map(|&i| extrusion.shade(i, &light)).collect();
+        let vertices: Vec<_> =
+            gpu.indices().iter().map(|&i| extrusion.shade_with_extra(i, gpu.extra_vertices(), &light)).collect();
         let resolved =
             VolumeBuffers::from_parts(vertices, (0..gpu.indices().len() as u32).collect(), gpu.ranges()).unwrap();
         let whole = 0..cpu.indices().len();

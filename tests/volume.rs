@@ -165,20 +165,17 @@ proptest! {
         let mut gpu = VolumeIndexBuffer::new();
         caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu).unwrap();
         let shared = caster.to_extrusion_vertices();
-        let gpu_triangles: Vec<[HVertex; 3]> = gpu.indices().chunks_exact(3).map(|t| [0, 1, 2].map(|k| shared.shade(t[k], &light))).collect();
+        let gpu_triangles: Vec<[HVertex; 3]> = gpu
+            .indices()
+            .chunks_exact(3)
+            .map(|t| [0, 1, 2].map(|k| shared.shade_with_extra(t[k], gpu.extra_vertices(), &light)))
+            .collect();
         let cpu_triangles: Vec<[HVertex; 3]> = cpu.triangles(cpu.ranges().zfail()).collect();
-        if stats.far_edges_split == 0 {
-            prop_assert_eq!(cpu.ranges(), gpu.ranges());
-            prop_assert_eq!(cpu_triangles, gpu_triangles);
-        } else {
-            // The CPU layout split far edges wider than 120° (at least one more triangle either
-            // side, the side alone for z-pass);
-            // the near caps are the same.
-            let (c, g) = (cpu.ranges(), gpu.ranges());
-            let per_split = if zfail { 6 } else { 3 };
-            prop_assert!(c.side_indices + c.far_cap_indices >= g.side_indices + g.far_cap_indices + per_split * stats.far_edges_split as u32);
-            prop_assert_eq!(&cpu_triangles[c.near_cap().start / 3..], &gpu_triangles[g.near_cap().start / 3..]);
-        }
+        // Far edges wider than 120° are split in both layouts (the GPU layout's bisectors are
+        // its extra vertices), so the triangles are the same, bit for bit, split or not.
+        prop_assert_eq!(gpu.extra_vertices().len(), stats.far_edges_split);
+        prop_assert_eq!(cpu.ranges(), gpu.ranges());
+        prop_assert_eq!(cpu_triangles, gpu_triangles);
     }
 }
 

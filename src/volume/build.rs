@@ -1,6 +1,6 @@
 //! Extrusion and caps: silhouette edges and casting faces into volume triangles.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
 use super::{HVertex, IndexSink, VolumeRanges};
 use crate::facing::FaceSet;
@@ -298,6 +298,16 @@ pub(crate) struct VertexMap {
 }
 
 impl VertexMap {
+    /// The index list of the last [`split_wide_far_edges`] that split something.
+    pub(crate) fn rebuilt(&self) -> &[u32] {
+        &self.rebuilt
+    }
+
+    /// How many edges the last [`split_wide_far_edges`] that split something split.
+    pub(crate) fn splits(&self) -> usize {
+        self.bisectors.len()
+    }
+
     pub(crate) fn begin(&mut self, vertex_count: usize) {
         if self.entries.len() != vertex_count || self.generation == u32::MAX {
             self.entries.clear();
@@ -399,8 +409,96 @@ impl VertexNumbering for GpuNumbering {
     }
 }
 
+/// Whether a point light at `l` may see two vertices within `bounds` more than 120° apart: a
+/// light farther than `2/√3` times the bounding sphere's radius from its centre sees the mesh
+/// within a cone of half-angle below 60°, so no edge at infinity can be split.
+pub(crate) fn may_see_wide_far_edges(light: &Light, bounds: &crate::mesh::Bounds) -> bool {
+    let l = light.homogeneous();
+    if l.w == 0.0 {
+        return false;
+    }
+    let (centre, radius) = (bounds.center().as_dvec3(), bounds.size().as_dvec3().length() / 2.0);
+    (l.truncate().as_dvec3() - centre).length() <= radius * 2.0 / 3f64.sqrt() * (1.0 + 1e-6)
+}
+
+/// The far vertices of one output layout, as the split of wide far edges reads and extends them.
+pub(crate) trait FarVertices {
+    /// The direction vertex `i` denotes when it is at infinity (w = 0), as drawn: for the GPU
+    /// layout, what the vertex shader outputs.
+    fn far_direction(&self, i: u32) -> Option<DVec3>;
+    /// Adds the bisector vertex of the edge at infinity from vertex `i` (direction `p`) to
+    /// direction `q`; its index.
+    fn push_bisector(&mut self, i: u32, p: DVec3, q: DVec3) -> u32;
+}
+
+/// The bisector of the edge at infinity from `p` to `q`, for a point light at `light`: `D` on
+/// the arc between them (at the mean of their lengths, or `|L|` if that is longer), as the pair
+/// (`S`, `S − L`) with `S = L + D` rounded once to f32 and `S − L` computed in f32 exactly as the
+/// GPU layout's vertex shader extrudes `(S, 0)`. Both layouts draw `S − L`, so they agree bit for
+/// bit. With `|D| ≥ |L|` the two roundings turn `D` by at most about `3·2⁻²⁴`, as f32 rounding of
+/// `D` itself would. `None` when `S` or `S − L` is beyond f32.
+pub(crate) fn far_bisector(p: DVec3, q: DVec3, light: &Light) -> Option<(Vec3, Vec3)> {
+    let l = light.homogeneous().truncate();
+    let length = ((p.length() + q.length()) / 2.0).max(l.as_dvec3().length());
+    let d = (p.normalize() + q.normalize()).normalize() * length;
+    let stored = (l.as_dvec3() + d).as_vec3();
+    let shaded = light.extrude(stored).truncate();
+    // `extrude` halves a difference that overflows; a shader cannot.
+    let exact = (stored - l).is_finite();
+    (stored.is_finite() && exact && shaded.is_finite()).then_some((stored, shaded))
+}
+
+/// CPU layout: the far vertices are the volume's own, and a bisector is one more of them.
+struct CpuFarVertices<'a> {
+    vertices: &'a mut Vec<HVertex>,
+    light: &'a Light,
+}
+
+impl FarVertices for CpuFarVertices<'_> {
+    fn far_direction(&self, i: u32) -> Option<DVec3> {
+        let v = self.vertices[i as usize];
+        (v[3] == 0.0).then(|| far_direction(v))
+    }
+    fn push_bisector(&mut self, _: u32, p: DVec3, q: DVec3) -> u32 {
+        let m = match far_bisector(p, q, self.light) {
+            Some((_, shaded)) => shaded,
+            // Near f32's limit: the direction alone, rounded once.
+            None => ((p.normalize() + q.normalize()).normalize() * ((p.length() + q.length()) / 2.0)).as_vec3(),
+        };
+        self.vertices.push(m.extend(0.0).to_array());
+        (self.vertices.len() - 1) as u32
+    }
+}
+
+/// GPU layout: vertex `i < n` is mesh vertex `i`, `n + i` its far copy (shaded to `v − L`), and
+/// `2n + k` is `extra[k]`, a per-light far vertex `(L + D, 0)` that the shader extrudes to `D`.
+pub(crate) struct GpuFarVertices<'a> {
+    pub positions: &'a [Vec3],
+    pub light: &'a Light,
+    pub extra: &'a mut Vec<HVertex>,
+    /// Set when a bisector cannot be expressed in f32: the mesh vertex of the edge's start.
+    pub overflow: Option<u32>,
+}
+
+impl FarVertices for GpuFarVertices<'_> {
+    fn far_direction(&self, i: u32) -> Option<DVec3> {
+        let n = self.positions.len() as u32;
+        (n..2 * n).contains(&i).then(|| self.light.extrude(self.positions[(i - n) as usize]).truncate().as_dvec3())
+    }
+    fn push_bisector(&mut self, i: u32, p: DVec3, q: DVec3) -> u32 {
+        let n = self.positions.len() as u32;
+        let stored = far_bisector(p, q, self.light).map(|(stored, _)| stored).unwrap_or_else(|| {
+            self.overflow.get_or_insert(i - n);
+            Vec3::ZERO
+        });
+        self.extra.push(stored.extend(0.0).to_array());
+        (2 * self.positions.len() + self.extra.len() - 1) as u32
+    }
+}
+
 /// Splits every edge at infinity wider than 120° at its bisector, in a CPU-extruded volume
 /// for a point light, so that no far edge joins nearly opposite directions; returns how many.
+/// The GPU layout does the same through [`split_wide_far_edges`] with [`GpuFarVertices`].
 ///
 /// Why: a far edge `(u₁, 0) → (u₂, 0)` is the great-circle arc of the directions `αu₁ + βu₂`
 /// (α, β ≥ 0). When `u₁` and `u₂` point nearly opposite ways (a light close to an edge's line
@@ -419,50 +517,55 @@ impl VertexNumbering for GpuNumbering {
 /// far cap triangle, or two far cap triangles), so the volume stays closed, and each triangle
 /// covers what it covered (the bisector lies on its arc).
 ///
-/// Nothing happens when no two far directions can be more than 120° apart: a light farther
-/// than `2/√3` times the bounding sphere's radius from its centre sees the mesh within a cone
-/// of half-angle below 60°. The GPU layout cannot split (its far vertices are the mesh's own,
-/// light-independent) and keeps such edges whole: see `docs/precision.md`.
+/// Nothing happens when no two far directions can be more than 120° apart (see
+/// [`may_see_wide_far_edges`]).
 pub(crate) fn split_long_far_edges(
     volume: &mut super::VolumeBuffers,
     light: &Light,
     bounds: &crate::mesh::Bounds,
     scratch: &mut VertexMap,
 ) -> usize {
-    let l = light.homogeneous();
-    if l.w == 0.0 || volume.ranges.far_cap_indices == 0 && volume.ranges.side_indices == 0 {
+    if !may_see_wide_far_edges(light, bounds) {
         return 0;
     }
-    let (centre, radius) = (bounds.center().as_dvec3(), bounds.size().as_dvec3().length() / 2.0);
-    if (l.truncate().as_dvec3() - centre).length() > radius * 2.0 / 3f64.sqrt() * (1.0 + 1e-6) {
+    let mut far = CpuFarVertices { vertices: &mut volume.vertices, light };
+    let Some(ranges) = split_wide_far_edges(&volume.indices, volume.ranges, &mut far, scratch) else {
         return 0;
-    }
-    let cast = volume.ranges.far_cap().end;
-    let vertices = &volume.vertices;
-    if !volume.indices[..cast].chunks_exact(3).any(|t| (0..3).any(|e| is_long(vertices, t[e], t[(e + 1) % 3]))) {
-        return 0;
+    };
+    // Copied back rather than swapped, so each buffer keeps its own storage across builds.
+    volume.indices.clear();
+    volume.indices.extend_from_slice(&scratch.rebuilt);
+    volume.ranges = ranges;
+    scratch.splits()
+}
+
+/// The split of [`split_long_far_edges`] on the index list `indices` (sides, far cap, near cap
+/// as `ranges` say) of any layout: `None` when no edge at infinity is wider than 120°, else the
+/// new ranges, with the new index list in [`VertexMap::rebuilt`] and one bisector (added through
+/// `far`) per entry of [`VertexMap::bisectors`].
+pub(crate) fn split_wide_far_edges<F: FarVertices>(
+    indices: &[u32],
+    ranges: VolumeRanges,
+    far: &mut F,
+    scratch: &mut VertexMap,
+) -> Option<VolumeRanges> {
+    let cast = ranges.far_cap().end;
+    if !indices[..cast].chunks_exact(3).any(|t| (0..3).any(|e| wide(far, t[e], t[(e + 1) % 3]).is_some())) {
+        return None;
     }
     let VertexMap { bisectors, rebuilt, .. } = scratch;
     bisectors.clear();
     rebuilt.clear();
-    let mut bisector = |vertices: &mut Vec<HVertex>, i: u32, j: u32| -> u32 {
-        let key = [i.min(j), i.max(j)];
-        *bisectors.entry(key).or_insert_with(|| {
-            let (p, q) = (far_direction(vertices[i as usize]), far_direction(vertices[j as usize]));
-            // On the arc between them, at the mean of their lengths.
-            let m = (p.normalize() + q.normalize()).normalize() * ((p.length() + q.length()) / 2.0);
-            vertices.push(m.as_vec3().extend(0.0).to_array());
-            (vertices.len() - 1) as u32
-        })
-    };
-    let ranges = volume.ranges;
     let mut side_indices = 0;
     for (part, range) in [ranges.sides(), ranges.far_cap()].into_iter().enumerate() {
         let start = rebuilt.len();
         for k in range.step_by(3) {
-            let t = [volume.indices[k], volume.indices[k + 1], volume.indices[k + 2]];
-            let split = [0, 1, 2].map(|e| is_long(&volume.vertices, t[e], t[(e + 1) % 3]));
-            let m = [0, 1, 2].map(|e| split[e].then(|| bisector(&mut volume.vertices, t[e], t[(e + 1) % 3])));
+            let t = [indices[k], indices[k + 1], indices[k + 2]];
+            let m = [0, 1, 2].map(|e| {
+                let (i, j) = (t[e], t[(e + 1) % 3]);
+                let (p, q) = wide(far, i, j)?;
+                Some(*bisectors.entry([i.min(j), i.max(j)]).or_insert_with(|| far.push_bisector(i, p, q)))
+            });
             fan_split(t, m, rebuilt);
         }
         if part == 0 {
@@ -470,35 +573,28 @@ pub(crate) fn split_long_far_edges(
         }
     }
     let far_cap_indices = rebuilt.len() - side_indices;
-    rebuilt.extend_from_slice(&volume.indices[ranges.near_cap()]);
-    // Copied back rather than swapped, so each buffer keeps its own storage across builds.
-    volume.indices.clear();
-    volume.indices.extend_from_slice(rebuilt);
-    volume.ranges = VolumeRanges {
+    rebuilt.extend_from_slice(&indices[ranges.near_cap()]);
+    Some(VolumeRanges {
         side_indices: side_indices as u32,
         far_cap_indices: far_cap_indices as u32,
         near_cap_indices: ranges.near_cap_indices,
-    };
-    bisectors.len()
+    })
 }
 
-/// Whether `i → j` is an edge at infinity spanning more than 120°.
+/// The directions of `i → j` if it is an edge at infinity spanning more than 120°.
 #[inline]
-fn is_long(vertices: &[HVertex], i: u32, j: u32) -> bool {
-    let (p, q) = (vertices[i as usize], vertices[j as usize]);
-    if p[3] != 0.0 || q[3] != 0.0 {
-        return false;
-    }
-    let (p, q) = (far_direction(p), far_direction(q));
+fn wide<F: FarVertices>(far: &F, i: u32, j: u32) -> Option<(DVec3, DVec3)> {
+    let p = far.far_direction(i)?;
+    let q = far.far_direction(j)?;
     // cos < −½, without square roots: most far edges join nearby directions (dot > 0).
     let dot = p.dot(q);
-    dot < 0.0 && 4.0 * dot * dot > p.length_squared() * q.length_squared()
+    (dot < 0.0 && 4.0 * dot * dot > p.length_squared() * q.length_squared()).then_some((p, q))
 }
 
 /// The direction of a far vertex `(x, y, z, 0)`, in f64.
 #[inline]
-fn far_direction(v: HVertex) -> glam::DVec3 {
-    glam::DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+fn far_direction(v: HVertex) -> DVec3 {
+    DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
 }
 
 /// Triangle `t` with bisector `m[e]` on those of its edges `t[e] → t[e + 1]` that are split,

@@ -144,7 +144,10 @@ mod far_cap;
 mod sink;
 
 pub use build::{Caps, Extrusion, finite_far_vertex, finite_reach};
-pub(crate) use build::{CpuNumbering, GpuNumbering, VertexMap, emit, finite_reach_f64, split_long_far_edges};
+pub(crate) use build::{
+    CpuNumbering, GpuFarVertices, GpuNumbering, VertexMap, emit, finite_reach_f64, may_see_wide_far_edges,
+    split_long_far_edges, split_wide_far_edges,
+};
 pub use far_cap::{FarCap, FarCapFallback};
 pub(crate) use far_cap::{FarCapScratch, compact_far_cap, direction_of_points, direction_past_bounds};
 pub use sink::{IndexSink, SliceSink};
@@ -176,10 +179,45 @@ impl ExtrusionVertices {
         &self.vertices
     }
 
-    /// What the vertex shader outputs for vertex `index` under `light` (a CPU reference, exact
-    /// for every volume [`build_indices`](crate::caster::ShadowCaster::build_indices) accepts).
+    /// What the vertex shader outputs for vertex `index` (below `2N`) under `light` (a CPU
+    /// reference, exact for every volume
+    /// [`build_indices`](crate::caster::ShadowCaster::build_indices) accepts). A volume's
+    /// indices from `2N` on refer to its extra vertices: use
+    /// [`shade_with_extra`](Self::shade_with_extra) for those.
+    ///
+    /// # Panics
+    /// If `index` is `2N` or more.
     pub fn shade(&self, index: u32, light: &Light) -> HVertex {
-        let v = self.vertices[index as usize];
+        self.shade_with_extra(index, &[], light)
+    }
+
+    /// What the vertex shader outputs for vertex `index` of the buffer made of these `2N`
+    /// vertices followed by `extra` (a volume's [`VolumeIndexBuffer::extra_vertices`]).
+    ///
+    /// ```
+    /// use shadow_volume::{Light, ShadowCaster, VolumeOptions, VolumeScratch, glam::Vec3, mesh::shapes};
+    /// use shadow_volume::volume::{VolumeBuffers, VolumeIndexBuffer};
+    ///
+    /// let caster = ShadowCaster::new(&shapes::cuboid(Vec3::ZERO, Vec3::new(4.0, 0.01, 0.01)));
+    /// let light = Light::point(Vec3::new(2.0, 0.0, 0.005))?; // on the bottom face
+    /// let (mut gpu, mut cpu, options) = (VolumeIndexBuffer::new(), VolumeBuffers::new(), VolumeOptions::zfail());
+    /// caster.build_indices(&light, &options, &mut VolumeScratch::new(), &mut gpu)?;
+    /// caster.build(&light, &options, &mut VolumeScratch::new(), &mut cpu)?;
+    /// let shared = caster.to_extrusion_vertices();
+    /// let shaded: Vec<_> = gpu.indices().iter().map(|&i| shared.shade_with_extra(i, gpu.extra_vertices(), &light)).collect();
+    /// let extruded: Vec<_> = cpu.indices().iter().map(|&i| cpu.vertices()[i as usize]).collect();
+    /// assert_eq!(shaded, extruded); // the same triangles, bit for bit
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
+    /// # Panics
+    /// If `index` is `2N + extra.len()` or more.
+    pub fn shade_with_extra(&self, index: u32, extra: &[HVertex], light: &Light) -> HVertex {
+        let index = index as usize;
+        let v = match self.vertices.get(index) {
+            Some(&v) => v,
+            None => extra[index - self.vertices.len()],
+        };
         if v[3] == 1.0 { v } else { light.extrude(glam::Vec3::new(v[0], v[1], v[2])).to_array() }
     }
 }
@@ -191,11 +229,13 @@ pub(crate) fn write_extrusion_vertices(mesh: &Mesh, out: &mut Vec<HVertex>) {
     out.extend(mesh.positions().iter().map(|p| p.extend(0.0).to_array()));
 }
 
-/// The per-light half of the GPU-extrusion layout: indices into [`ExtrusionVertices`], in the
-/// same order as [`VolumeBuffers`] (sides, far cap, near cap). Reused across frames.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+/// The per-light half of the GPU-extrusion layout: indices into [`ExtrusionVertices`] followed
+/// by [`extra_vertices`](Self::extra_vertices), in the same order as [`VolumeBuffers`] (sides,
+/// far cap, near cap). Reused across frames.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct VolumeIndexBuffer {
     pub(crate) indices: Vec<u32>,
+    pub(crate) extra_vertices: Vec<HVertex>,
     pub(crate) ranges: VolumeRanges,
 }
 
@@ -206,8 +246,15 @@ impl VolumeIndexBuffer {
     pub fn indices(&self) -> &[u32] {
         &self.indices
     }
+    /// This light's far vertices, vertex `2N + k` for `k` from 0: one `(L + D, 0)` per edge at
+    /// infinity split at its bisector `D` (see
+    /// [`build_indices`](crate::caster::ShadowCaster::build_indices)). Empty for most lights;
+    /// when not, upload them after the `2N` shared vertices before drawing these indices.
+    pub fn extra_vertices(&self) -> &[HVertex] {
+        &self.extra_vertices
+    }
     /// Writes the indices as `u16` into `out`, as [`VolumeBuffers::write_indices_u16`] does: the
-    /// `2N` extrusion vertices must number at most 65 536 (a mesh of up to 32 768 vertices).
+    /// `2N` extrusion vertices and the extra ones must number at most 65 536.
     #[must_use = "when it returns false, `out` holds no indices"]
     pub fn write_indices_u16(&self, out: &mut Vec<u16>) -> bool {
         narrow_indices(&self.indices, out)

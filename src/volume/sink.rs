@@ -57,9 +57,11 @@ impl IndexSink for Vec<u32> {
 /// let light = Light::point(Vec3::new(0.3, 4.0, 0.2))?;
 /// let mut mapped = vec![0u32; 1024]; // stands for a mapped GPU buffer
 /// let mut sink = SliceSink::new(&mut mapped);
+/// let mut extra = Vec::new(); // the light's extra far vertices, uploaded after the 2N
 /// let (stats, ranges) =
-///     caster.build_indices_into(&light, &VolumeOptions::zfail(), &mut VolumeScratch::new(), &mut sink)?;
+///     caster.build_indices_into(&light, &VolumeOptions::zfail(), &mut VolumeScratch::new(), &mut sink, &mut extra)?;
 /// assert_eq!(sink.len(), ranges.total_indices());
+/// assert!(extra.is_empty()); // a light this far from the cube sees no far edge wider than 120°
 /// assert!(stats.silhouette_edges > 0);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```

@@ -5,8 +5,9 @@
 //!
 //! Volumes come in two layouts, both drawn as they are:
 //! - [`Volume::GpuExtruded`]: the light-independent 2N vertices of
-//!   `ShadowCaster::write_extrusion_vertices` (w = 1 copies, then w = 0 copies) and per-light indices
-//!   from `ShadowCaster::build_indices`; the vertex shader extrudes.
+//!   `ShadowCaster::write_extrusion_vertices` (w = 1 copies, then w = 0 copies), the light's
+//!   extra far vertices after them (`VolumeIndexBuffer::extra_vertices`, usually none), and
+//!   per-light indices from `ShadowCaster::build_indices`; the vertex shader extrudes.
 //! - [`Volume::Extruded`]: vertices already extruded on the CPU (`VolumeBuffers`, or a `.svol`
 //!   entry's zero-copy views).
 #![forbid(unsafe_code)]
@@ -115,8 +116,9 @@ pub struct Scene<'a> {
 /// A shadow volume's triangles, drawn as they are given.
 #[derive(Clone, Copy, Debug)]
 pub enum Volume<'a> {
-    /// The 2N-vertex layout, extruded by the vertex shader.
-    GpuExtruded { vertices: &'a [HVertex], indices: &'a [u32] },
+    /// The 2N-vertex layout and the light's extra far vertices (drawn as vertices 2N and on),
+    /// extruded by the vertex shader.
+    GpuExtruded { vertices: &'a [HVertex], extra_vertices: &'a [HVertex], indices: &'a [u32] },
     /// Vertices already extruded (w = 0 at infinity).
     Extruded { vertices: &'a [HVertex], indices: &'a [u32] },
 }
@@ -374,13 +376,21 @@ impl Renderer {
         let scene_vertices =
             buffer("scene vertices", bytemuck::cast_slice(scene.positions), wgpu::BufferUsages::VERTEX);
         let scene_indices = buffer("scene indices", bytemuck::cast_slice(scene.indices), wgpu::BufferUsages::INDEX);
-        let (volume_vertices, volume_indices, gpu_extruded) = match volume {
-            Volume::GpuExtruded { vertices, indices } => (vertices, indices, true),
-            Volume::Extruded { vertices, indices } => (vertices, indices, false),
+        let (volume_vertices, extra_vertices, volume_indices, gpu_extruded) = match volume {
+            Volume::GpuExtruded { vertices, extra_vertices, indices } => (vertices, extra_vertices, indices, true),
+            Volume::Extruded { vertices, indices } => (vertices, &[][..], indices, false),
         };
-        // Straight from the caller's slices (a `.svol` entry's views included) into GPU buffers.
-        let volume_vertex_buffer =
-            buffer("volume vertices", bytemuck::cast_slice(volume_vertices), wgpu::BufferUsages::VERTEX);
+        // Straight from the caller's slices (a `.svol` entry's views included) into GPU buffers;
+        // the light's extra far vertices, if any, right after the shared ones.
+        let vertex_bytes = std::mem::size_of_val(volume_vertices) as u64;
+        let volume_vertex_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("volume vertices"),
+            size: (vertex_bytes + std::mem::size_of_val(extra_vertices) as u64).max(16),
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        gpu.queue.write_buffer(&volume_vertex_buffer, 0, bytemuck::cast_slice(volume_vertices));
+        gpu.queue.write_buffer(&volume_vertex_buffer, vertex_bytes, bytemuck::cast_slice(extra_vertices));
         let volume_index_buffer =
             buffer("volume indices", bytemuck::cast_slice(volume_indices), wgpu::BufferUsages::INDEX);
 
@@ -561,6 +571,15 @@ impl Readback {
     }
 }
 
+/// One light's volume in the GPU layout: indices over the 2N shared vertices followed by
+/// `extra_vertices` (far vertices `(L + D, 0)` for edges at infinity split at their bisector `D`;
+/// empty for most lights).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GpuVolume {
+    pub indices: Vec<u32>,
+    pub extra_vertices: Vec<HVertex>,
+}
+
 /// A caster on a ground quad, as `shadow-volume verify` draws it, with everything both the GPU
 /// and the CPU rasterizer need for one light.
 #[derive(Debug)]
@@ -592,8 +611,9 @@ impl ShadowScene {
         Scene { positions: &self.positions, indices: &self.indices, view_projection: view.view_projection(), light }
     }
 
-    /// Per-light indices over [`ShadowScene::extrusion`], only the range `method` draws.
-    pub fn volume_indices(&self, light: &Light, method: Method) -> Result<Vec<u32>, VolumeBuildError> {
+    /// Per-light indices over [`ShadowScene::extrusion`] and the light's extra far vertices,
+    /// only the range `method` draws.
+    pub fn volume_indices(&self, light: &Light, method: Method) -> Result<GpuVolume, VolumeBuildError> {
         let caps = if method == Method::ZPass { Caps::ZPass } else { Caps::ZFail };
         let mut out = VolumeIndexBuffer::new();
         self.caster.build_indices(
@@ -603,13 +623,24 @@ impl ShadowScene {
             &mut out,
         )?;
         let range = if method == Method::ZPass { out.ranges().zpass() } else { out.ranges().zfail() };
-        Ok(out.indices()[range].to_vec())
+        Ok(GpuVolume { indices: out.indices()[range].to_vec(), extra_vertices: out.extra_vertices().to_vec() })
     }
 
-    /// What the vertex shader makes of the 2N vertices under `light` (`ExtrusionVertices::shade`):
-    /// the CPU's copy of the GPU's input, before the view-projection.
-    pub fn shaded(&self, light: &Light) -> Vec<HVertex> {
-        (0..self.extrusion.vertices().len() as u32).map(|i| self.extrusion.shade(i, light)).collect()
+    /// What the vertex shader makes of the 2N vertices and `volume`'s extra ones under `light`
+    /// (`ExtrusionVertices::shade_with_extra`): the CPU's copy of the GPU's input, before the
+    /// view-projection.
+    pub fn shaded(&self, light: &Light, volume: &GpuVolume) -> Vec<HVertex> {
+        let count = (self.extrusion.vertices().len() + volume.extra_vertices.len()) as u32;
+        (0..count).map(|i| self.extrusion.shade_with_extra(i, &volume.extra_vertices, light)).collect()
+    }
+
+    /// `volume` over [`ShadowScene::extrusion`], for [`Renderer::render`].
+    pub fn gpu_extruded<'a>(&'a self, volume: &'a GpuVolume) -> Volume<'a> {
+        Volume::GpuExtruded {
+            vertices: self.extrusion.vertices(),
+            extra_vertices: &volume.extra_vertices,
+            indices: &volume.indices,
+        }
     }
 
     /// The crate's CPU rasterizer on the same input: the depth pass, then the volume.

@@ -38,12 +38,10 @@ fn main() -> Result<(), Box<dyn Error>> {
     );
     let renderer = Renderer::new(&gpu);
     let scene = shadow.scene(&view, light);
-    let shaded = shadow.shaded(&light);
     for method in [Method::ZPass, Method::ZFail] {
-        let indices = shadow.volume_indices(&light, method)?;
-        let volume = Volume::GpuExtruded { vertices: shadow.extrusion.vertices(), indices: &indices };
-        let frame = renderer.render(&gpu, WIDTH, HEIGHT, &scene, volume, method)?;
-        let cpu = shadow.cpu_stencil(&view, &shaded, &indices, method)?;
+        let volume = shadow.volume_indices(&light, method)?;
+        let frame = renderer.render(&gpu, WIDTH, HEIGHT, &scene, shadow.gpu_extruded(&volume), method)?;
+        let cpu = shadow.cpu_stencil(&view, &shadow.shaded(&light, &volume), &volume.indices, method)?;
         println!(
             "GPU extrusion, {method:?}: stencil identical to the CPU rasterizer at {:.3}% of pixels",
             identical(&frame.stencil, &cpu)

@@ -185,12 +185,13 @@ fn check_gpu_extrusion(label: &str, shadow: &ShadowScene) {
     let Some((gpu, renderer)) = gpu() else { return };
     let (mut total, mut shadowed) = (Agreement::default(), 0);
     for (name, light, view) in cases(shadow) {
-        let shaded = shadow.shaded(&light);
         for method in [Method::ZPass, Method::ZFail] {
-            let indices = shadow.volume_indices(&light, method).unwrap();
-            let volume = Volume::GpuExtruded { vertices: shadow.extrusion.vertices(), indices: &indices };
-            let frame = renderer.render(&gpu, WIDTH, HEIGHT, &shadow.scene(&view, light), volume, method).unwrap();
-            let scene = cpu_scene(shadow, &view, &shaded, &indices, method);
+            let volume = shadow.volume_indices(&light, method).unwrap();
+            let shaded = shadow.shaded(&light, &volume);
+            let frame =
+                renderer.render(&gpu, WIDTH, HEIGHT, &shadow.scene(&view, light), shadow.gpu_extruded(&volume), method);
+            let frame = frame.unwrap();
+            let scene = cpu_scene(shadow, &view, &shaded, &volume.indices, method);
             let (a, s) = agreement(&format!("{label}: {name}, {method:?}"), &scene, &frame);
             total.add(&a);
             shadowed += s;
@@ -287,10 +288,11 @@ fn lighting_pass_tests_the_stencil_against_zero() {
     let Some((gpu, renderer)) = gpu() else { return };
     let shadow = bunny();
     let (name, light, view) = cases(&shadow).swap_remove(0);
-    let indices = shadow.volume_indices(&light, Method::ZFail).unwrap();
-    let volume = Volume::GpuExtruded { vertices: shadow.extrusion.vertices(), indices: &indices };
-    let frame = renderer.render(&gpu, WIDTH, HEIGHT, &shadow.scene(&view, light), volume, Method::ZFail).unwrap();
-    let cpu = shadow.cpu_stencil(&view, &shadow.shaded(&light), &indices, Method::ZFail).unwrap();
+    let volume = shadow.volume_indices(&light, Method::ZFail).unwrap();
+    let frame =
+        renderer.render(&gpu, WIDTH, HEIGHT, &shadow.scene(&view, light), shadow.gpu_extruded(&volume), Method::ZFail);
+    let frame = frame.unwrap();
+    let cpu = shadow.cpu_stencil(&view, &shadow.shaded(&light, &volume), &volume.indices, Method::ZFail).unwrap();
     let pixel = |i: usize| &frame.color[4 * i..4 * i + 4];
     let depth = frame.depth.as_ref();
     let shadowed: Vec<usize> = (0..cpu.len()).filter(|&i| frame.stencil[i] != 0).collect();
