@@ -3,7 +3,9 @@
 #![cfg(feature = "repair")]
 
 use glam::Vec3;
-use shadow_volume::mesh::repair::{HoleRefusal, RepairOptions, fill_holes, orient, repair};
+use shadow_volume::mesh::repair::{
+    FillMethod, HoleRefusal, MAX_SPACE_FILL_VERTICES, RepairOptions, fill_holes, orient, repair,
+};
 use shadow_volume::mesh::{Mesh, load_path, shapes, weld};
 use shadow_volume::topology::{MeshDiagnostics, Topology};
 
@@ -22,27 +24,136 @@ fn canonical(t: [u32; 3]) -> [u32; 3] {
     [t[k], t[(k + 1) % 3], t[(k + 2) % 3]]
 }
 
+/// The triangles from `first_new` on that meet another triangle of `mesh` beyond what they
+/// share, by parry3d (an independent test, in f32): each triangle shrunk towards its centroid
+/// by 1% of its size (the mesh scaled to a size of 1000 first), so that neighbours sharing an
+/// edge or a vertex meet only if they fold onto or cut through each other.
+fn intersecting_new_triangles(mesh: &Mesh, first_new: usize) -> Vec<(usize, usize)> {
+    use parry3d::math::Pose;
+    use parry3d::query::intersection_test;
+    use parry3d::shape::Triangle;
+    let scale = 1000.0 / mesh.bounds().size().max_element();
+    let shrunk: Vec<(Triangle, shadow_volume::mesh::Bounds)> = mesh
+        .triangles()
+        .iter()
+        .map(|t| {
+            // Scaled to a size of 1000: parry's tolerances are absolute.
+            let p = t.map(|v| (mesh.positions()[v as usize] - mesh.bounds().min) * scale);
+            let centroid = (p[0] + p[1] + p[2]) / 3.0;
+            let q = p.map(|v| centroid + (v - centroid) * 0.99);
+            let v = |p: Vec3| parry3d::math::Vector::new(p.x, p.y, p.z);
+            let bounds = shadow_volume::mesh::Bounds { min: q[0].min(q[1]).min(q[2]), max: q[0].max(q[1]).max(q[2]) };
+            (Triangle::new(v(q[0]), v(q[1]), v(q[2])), bounds)
+        })
+        .collect();
+    let overlap = |a: &shadow_volume::mesh::Bounds, b: &shadow_volume::mesh::Bounds| {
+        a.min.cmple(b.max).all() && b.min.cmple(a.max).all()
+    };
+    let mut found = Vec::new();
+    for i in first_new..shrunk.len() {
+        for j in 0..shrunk.len() {
+            if j == i || (j >= first_new && j < i) || !overlap(&shrunk[i].1, &shrunk[j].1) {
+                continue;
+            }
+            let hit = intersection_test(&Pose::IDENTITY, &shrunk[i].0, &Pose::IDENTITY, &shrunk[j].0).unwrap();
+            if hit.intersecting {
+                found.push((i, j));
+            }
+        }
+    }
+    found
+}
+
+/// Issue 21 item 11: the 3 loops whose projection is not simple were refused; they are filled
+/// in 3D now, so every one of the 171 is, and the scan comes out closed and outward, with no
+/// fill triangle crossing the surface or another fill.
 #[test]
-fn elephant_with_holes_closes_or_reports_each_refused_loop() {
+fn elephant_with_holes_is_closed_by_filling_every_hole() {
     let mesh = fixture("elephant-with-holes.off");
     let before = diagnose(&mesh);
     assert!(before.boundary_edges > 1000, "the fixture is open: {before:?}");
     let (repaired, report) = repair(&mesh, &RepairOptions::default());
     let after = diagnose(&repaired);
-    assert!(report.holes_filled > 0, "{report:?}");
     assert_eq!(repaired.triangles().len(), mesh.triangles().len() + report.triangles_added);
-    // Every boundary edge left belongs to a refused loop.
-    let refused_edges: usize = report.holes_refused.iter().map(|h| h.vertices.len()).sum();
-    assert_eq!(after.boundary_edges, refused_edges, "{:?}", report.holes_refused);
-    for hole in &report.holes_refused {
-        let text = hole.to_string();
-        assert!(text.starts_with(&format!("hole {}", hole.index)), "{text}");
+    assert!(report.holes_refused.is_empty(), "{:?}", report.holes_refused);
+    assert_eq!(report.holes_filled, 171);
+    assert!(after.closed, "{after:?}");
+    assert!(after.signed_volume > 0.0);
+    assert_eq!((after.non_manifold_edges, after.inconsistent_edges), (0, 0));
+    let crossings = intersecting_new_triangles(&repaired, mesh.triangles().len());
+    assert!(crossings.is_empty(), "fill triangles meet others: {crossings:?}");
+    // The loops the plane fill refused (their projection is not simple) are the 3D ones.
+    let (_, holes) = fill_holes(&shadow_volume::mesh::repair::orient(&mesh).0);
+    let in_space: Vec<usize> = holes.filled.iter().filter(|h| h.method == FillMethod::Space).map(|h| h.index).collect();
+    assert_eq!(in_space, PLANE_REFUSED_ELEPHANT_HOLES, "{:?}", holes.filled);
+}
+
+/// The loops of `elephant-with-holes.off` (after orientation) that the plane fill refused
+/// before issue 21, each because its projection onto its best-fit plane is not simple.
+const PLANE_REFUSED_ELEPHANT_HOLES: [usize; 3] = [9, 24, 71];
+
+/// A thick helical ribbon (1.5 turns, radius 1 to 2, rising 0.3 a turn, 0.1 thick) without its
+/// top face: the hole's rim is two helices joined at the ends, and its projection along the
+/// axis (and onto any plane) overlaps itself, but the top helicoid fills it.
+fn helical_ribbon_without_its_top(stations: u32) -> Mesh {
+    let (turns, pitch, thickness) = (1.5f32, 0.3f32, 0.1f32);
+    let mut positions = Vec::new();
+    for k in 0..stations {
+        let theta = std::f32::consts::TAU * turns * k as f32 / (stations - 1) as f32;
+        let z = pitch * theta / std::f32::consts::TAU;
+        let (s, c) = theta.sin_cos();
+        for (r, dz) in [(1.0, 0.0), (2.0, 0.0), (2.0, thickness), (1.0, thickness)] {
+            positions.push(Vec3::new(r * c, r * s, z + dz));
+        }
     }
-    if report.holes_refused.is_empty() {
-        assert!(after.closed, "{after:?}");
-        assert!(after.signed_volume > 0.0);
-        assert_eq!((after.non_manifold_edges, after.inconsistent_edges), (0, 0));
+    // Corners at station k: 4k + (0 inner bottom, 1 outer bottom, 2 outer top, 3 inner top).
+    let at = |k: u32, corner: u32| 4 * k + corner;
+    let mut triangles = Vec::new();
+    let mut quad = |a: u32, b: u32, c: u32, d: u32| triangles.extend([[a, b, c], [a, c, d]]);
+    for k in 0..stations - 1 {
+        // Bottom, outer wall, inner wall (the top, corners 2 → 3, is the hole).
+        for (p, q) in [(0, 1), (1, 2), (3, 0)] {
+            quad(at(k, p), at(k + 1, p), at(k + 1, q), at(k, q));
+        }
     }
+    let last = stations - 1;
+    quad(at(0, 0), at(0, 3), at(0, 2), at(0, 1));
+    quad(at(last, 0), at(last, 1), at(last, 2), at(last, 3));
+    Mesh::new(positions, triangles).unwrap()
+}
+
+#[test]
+fn a_helical_hole_whose_projection_overlaps_itself_is_filled_in_3d() {
+    let ribbon = helical_ribbon_without_its_top(25);
+    let (oriented, _) = orient(&ribbon);
+    let (filled, report) = fill_holes(&oriented);
+    assert!(report.refused.is_empty(), "{:?}", report.refused);
+    let [hole] = report.filled.as_slice() else { panic!("one hole: {report:?}") };
+    assert_eq!((hole.vertices, hole.triangles, hole.method), (50, 48, FillMethod::Space));
+    let d = diagnose(&filled);
+    assert!(d.closed && d.non_manifold_edges == 0 && d.inconsistent_edges == 0, "{d:?}");
+    let crossings = intersecting_new_triangles(&filled, oriented.triangles().len());
+    assert!(crossings.is_empty(), "fill triangles meet others: {crossings:?}");
+    // The fill is the top helicoid: the volume is the ribbon's, its 24 segments' projected
+    // area times the thickness. The top's quads are twisted, so each diagonal moves it by up to
+    // a tetrahedron (about 2% in all).
+    let (repaired, _) = repair(&ribbon, &RepairOptions::default());
+    let volume = diagnose(&repaired).signed_volume;
+    let segment = std::f64::consts::TAU * 1.5 / 24.0;
+    let expected = 24.0 * 0.5 * (2.0f64 * 2.0 - 1.0) * segment.sin() * 0.1;
+    assert!((volume - expected).abs() < 0.03 * expected, "volume {volume}, expected about {expected}");
+}
+
+/// A loop too long for the 3D search is refused with its size, when no plane fill is valid.
+#[test]
+fn a_non_planar_hole_longer_than_the_3d_limit_is_refused_naming_its_size() {
+    let stations = (MAX_SPACE_FILL_VERTICES as u32) / 2 + 1;
+    let (oriented, _) = orient(&helical_ribbon_without_its_top(stations));
+    let (_, report) = fill_holes(&oriented);
+    let [hole] = report.refused.as_slice() else { panic!("one refusal: {report:?}") };
+    let vertices = 2 * stations as usize;
+    assert_eq!(hole.reason, HoleRefusal::TooLongForSpaceFill { vertices, max: MAX_SPACE_FILL_VERTICES });
+    assert!(hole.to_string().contains(&format!("{vertices} vertices")), "{hole}");
 }
 
 #[test]
@@ -110,9 +221,10 @@ fn non_simple_hole_is_refused_with_a_reason_naming_it() {
     assert_eq!((report.filled.len(), report.triangles_added), (0, 0));
     let [hole] = report.refused.as_slice() else { panic!("one refusal: {report:?}") };
     assert_eq!(hole.vertices.len(), 4);
-    assert!(matches!(hole.reason, HoleRefusal::Crossing(..)), "{hole:?}");
+    // Flat and crossing itself: both triangulations fold over themselves, in 3D as on the plane.
+    assert!(matches!(hole.reason, HoleRefusal::Intersecting { .. }), "{hole:?}");
     let text = hole.to_string();
-    assert!(text.contains("hole 0 (4 vertices") && text.contains("not simple"), "{text}");
+    assert!(text.contains("hole 0 (4 vertices") && text.contains("intersects the surface or itself"), "{text}");
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! Hole filling: each boundary loop triangulated on its best-fit plane with spade's constrained
-//! Delaunay triangulation.
+//! Delaunay triangulation, or, where no plane fill is valid, in 3D by Liepa's minimum-weight
+//! triangulation ([`space_fill`](super::space_fill)).
 //!
 //! Boundary edges (one face) are chained into directed loops that run opposite to their faces,
 //! so the fill traverses each boundary edge the other way and continues the surface's winding.
@@ -8,16 +9,28 @@
 //! Newell's area-weighted normal; if the projection is not simple there, the least-squares
 //! plane is tried too) and triangulated with its edges as constraints (spade's `try_`
 //! insertion, which refuses crossings instead of panicking); the triangles inside it are the
-//! fill. A loop is refused, with a [`HoleRefusal`] naming why, when that would not give a
-//! correct surface: when its boundary does not close, when its projection is not a simple
-//! polygon (two vertices on one point, edges crossing or touching), or when the fill would add
-//! an edge the mesh already has (which would become non-manifold).
+//! fill. Every fill is then checked, exactly, against itself and against the mesh's triangles
+//! (earlier fills included) whose boxes overlap it: no two may share a point other than the
+//! vertices and edges they have in common.
+//!
+//! When the projection is not a simple polygon (edges crossing or touching, vertices on one
+//! point), or the plane fill would add an edge the mesh already has (which would become
+//! non-manifold) or intersect the surface, the loop is triangulated in 3D instead: the
+//! minimum-weight triangulation of its rim (largest dihedral angle, then area), which never
+//! uses an existing edge, checked the same way. If that fill intersects, the diagonals of its
+//! offending triangle are forbidden and the search runs again, a few times.
+//!
+//! A loop is refused, with a [`HoleRefusal`] naming why, when no fill gives a correct surface:
+//! its boundary does not close, it encloses no area, two of its vertices are one point, every
+//! fill tried intersects the surface or itself, or it is too long for the 3D search
+//! ([`MAX_SPACE_FILL_VERTICES`]).
 //!
 //! The fill adds no vertices: a loop of n vertices gets n − 2 triangles.
 
 use spade::handles::FixedVertexHandle;
 use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 
+use super::space_fill::{Box3, MAX_SPACE_FILL_VERTICES, first_intersection, min_weight_triangulation};
 use super::{EdgeTable, Mesh, edge_key};
 use glam::DVec3;
 
@@ -37,6 +50,17 @@ pub struct FilledHole {
     pub index: usize,
     pub vertices: usize,
     pub triangles: usize,
+    /// How it was triangulated.
+    pub method: FillMethod,
+}
+
+/// How a loop was triangulated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FillMethod {
+    /// On its best-fit plane (constrained Delaunay).
+    Plane,
+    /// In 3D, by minimum-weight triangulation (no plane fill was valid).
+    Space,
 }
 
 /// A loop that was left open, and why.
@@ -60,8 +84,8 @@ pub enum HoleRefusal {
     /// The loop encloses no area on any plane (all its points on one line, say).
     #[error("it has no best-fit plane: it encloses no area")]
     NoPlane,
-    /// Two vertices of the loop land on the same point of its best-fit plane.
-    #[error("its projection onto its best-fit plane is not simple: vertices {0} and {1} land on the same point")]
+    /// Two vertices of the loop are one point (in 3D), so every fill touches itself there.
+    #[error("vertices {0} and {1} of its boundary are one point, so any fill would touch itself there")]
     CoincidentVertices(u32, u32),
     /// An edge of the loop crosses another, or passes through one of its vertices.
     #[error(
@@ -74,6 +98,25 @@ pub enum HoleRefusal {
     /// A projected coordinate is outside what spade accepts.
     #[error("a projected coordinate is outside the triangulator's range")]
     OutOfRange,
+    /// Every fill tried (on the plane, and in 3D) intersects the surface or itself: `fill` is a
+    /// triangle of the last one, and `other` the triangle it meets (of the mesh or the fill).
+    #[error(
+        "every fill tried intersects the surface or itself: its triangle {}-{}-{} meets the triangle {}-{}-{}",
+        fill[0], fill[1], fill[2], other[0], other[1], other[2]
+    )]
+    Intersecting { fill: [u32; 3], other: [u32; 3] },
+    /// No plane fill is valid, and no triangulation in 3D avoids triangles of zero area and
+    /// edges the mesh already has.
+    #[error(
+        "no plane fill is valid, and every triangulation in 3D has a triangle of zero area or an edge the mesh already has"
+    )]
+    NoSpaceTriangulation,
+    /// No plane fill is valid, and the loop is longer than the 3D search takes (its time grows
+    /// as the cube of the length).
+    #[error(
+        "no plane fill is valid, and at {vertices} vertices it is longer than the {max} that the 3D fill takes (its search grows as n³)"
+    )]
+    TooLongForSpaceFill { vertices: usize, max: usize },
 }
 
 /// The mesh with every boundary loop filled that can be (see the module docs), and the report.
@@ -94,21 +137,27 @@ pub fn fill_holes(mesh: &Mesh) -> (Mesh, HoleReport) {
     let mut triangles = mesh.triangles().to_vec();
     let mut report = HoleReport::default();
     let mut added_edges = std::collections::HashSet::new();
+    let mut boxes: Vec<Box3> = triangles.iter().map(|&t| Box3::of(t, positions)).collect();
     for (index, boundary) in loops.into_iter().enumerate() {
         let result = match boundary {
             Boundary::Open(vertices) => Err((vertices, HoleRefusal::OpenChain)),
-            Boundary::Loop(vertices) => match triangulate_loop(&vertices, positions) {
-                Ok(fill) => check_new_edges(&vertices, &fill, &table, &added_edges).map(|()| (vertices, fill)),
-                Err(reason) => Err((vertices, reason)),
-            },
+            Boundary::Loop(vertices) => {
+                let surface =
+                    Surface { table: &table, original: mesh.triangles(), triangles: &triangles, boxes: &boxes };
+                match fill_loop(&vertices, positions, &surface, &added_edges) {
+                    Ok((fill, method)) => Ok((vertices, fill, method)),
+                    Err(reason) => Err((vertices, reason)),
+                }
+            }
         };
         match result {
-            Ok((vertices, fill)) => {
+            Ok((vertices, fill, method)) => {
                 for t in &fill {
                     added_edges.extend((0..3).map(|k| edge_key(t[k], t[(k + 1) % 3])));
                 }
-                report.filled.push(FilledHole { index, vertices: vertices.len(), triangles: fill.len() });
+                report.filled.push(FilledHole { index, vertices: vertices.len(), triangles: fill.len(), method });
                 report.triangles_added += fill.len();
+                boxes.extend(fill.iter().map(|&t| Box3::of(t, positions)));
                 triangles.extend(fill);
             }
             Err((vertices, reason)) => report.refused.push(RefusedHole { index, vertices, reason }),
@@ -309,13 +358,98 @@ fn triangulate_on_plane(
     Ok(fill)
 }
 
+/// The surface a fill must fit into: the mesh's edges, its original faces (which border the
+/// loops) and every triangle so far (earlier fills included), with their boxes.
+struct Surface<'a> {
+    table: &'a EdgeTable,
+    original: &'a [[u32; 3]],
+    triangles: &'a [[u32; 3]],
+    boxes: &'a [Box3],
+}
+
+/// How many times the 3D search runs again after its fill intersected.
+const SPACE_FILL_ATTEMPTS: usize = 8;
+
+/// The fill of one loop: on its plane if that is valid, else in 3D (see the module docs).
+fn fill_loop(
+    vertices: &[u32],
+    positions: &[glam::Vec3],
+    surface: &Surface<'_>,
+    added: &std::collections::HashSet<u64>,
+) -> Result<(Vec<[u32; 3]>, FillMethod), HoleRefusal> {
+    let valid = |fill: &[[u32; 3]]| -> Result<(), HoleRefusal> {
+        check_new_edges(vertices, fill, surface.table, added)?;
+        match first_intersection(fill, surface.triangles, surface.boxes, positions) {
+            Some((fill, other)) => Err(HoleRefusal::Intersecting { fill, other }),
+            None => Ok(()),
+        }
+    };
+    match triangulate_loop(vertices, positions) {
+        Ok(fill) => match valid(&fill) {
+            Ok(()) => return Ok((fill, FillMethod::Plane)),
+            Err(_) => {}
+        },
+        Err(HoleRefusal::NoPlane) => return Err(HoleRefusal::NoPlane),
+        Err(_) => {}
+    }
+    let n = vertices.len();
+    let mut seen = std::collections::HashMap::with_capacity(n);
+    for &v in vertices {
+        if let Some(first) = seen.insert(positions[v as usize].to_array().map(|c| (c + 0.0).to_bits()), v) {
+            return Err(HoleRefusal::CoincidentVertices(first, v));
+        }
+    }
+    if n > MAX_SPACE_FILL_VERTICES {
+        return Err(HoleRefusal::TooLongForSpaceFill { vertices: n, max: MAX_SPACE_FILL_VERTICES });
+    }
+    let points: Vec<DVec3> = vertices.iter().map(|&v| positions[v as usize].as_dvec3()).collect();
+    // The normal of the mesh face across each loop edge (it runs the edge the other way).
+    let beyond: Vec<Option<DVec3>> = (0..n)
+        .map(|k| {
+            let face = surface.table.only_face(vertices[k], vertices[(k + 1) % n])?;
+            let [a, b, c] = surface.original[face as usize].map(|v| positions[v as usize].as_dvec3());
+            (b - a).cross(c - a).try_normalize()
+        })
+        .collect();
+    let mut refused = std::collections::HashSet::new();
+    let mut last = HoleRefusal::NoSpaceTriangulation;
+    for _ in 0..SPACE_FILL_ATTEMPTS {
+        let forbidden = |a: u32, b: u32| {
+            let key = edge_key(a, b);
+            refused.contains(&key) || surface.table.contains(a, b) || added.contains(&key)
+        };
+        let Some(fill) = min_weight_triangulation(vertices, &points, &beyond, forbidden) else { return Err(last) };
+        match valid(&fill) {
+            Ok(()) => return Ok((fill, FillMethod::Space)),
+            Err(reason) => {
+                let HoleRefusal::Intersecting { fill: offending, .. } = reason else { return Err(reason) };
+                let loop_edge = |a: u32, b: u32| {
+                    let (i, j) = (vertices.iter().position(|&v| v == a), vertices.iter().position(|&v| v == b));
+                    i.zip(j).is_some_and(|(i, j)| (i + 1) % n == j || (j + 1) % n == i)
+                };
+                let diagonals: Vec<u64> = (0..3)
+                    .map(|k| (offending[k], offending[(k + 1) % 3]))
+                    .filter(|&(a, b)| !loop_edge(a, b))
+                    .map(|(a, b)| edge_key(a, b))
+                    .collect();
+                if diagonals.is_empty() {
+                    return Err(reason);
+                }
+                refused.extend(diagonals);
+                last = reason;
+            }
+        }
+    }
+    Err(last)
+}
+
 /// Refuses a fill whose diagonals the mesh (or an earlier fill) already has.
 fn check_new_edges(
     vertices: &[u32],
     fill: &[[u32; 3]],
     table: &EdgeTable,
     added: &std::collections::HashSet<u64>,
-) -> Result<(), (Vec<u32>, HoleRefusal)> {
+) -> Result<(), HoleRefusal> {
     let n = vertices.len();
     let loop_edges: std::collections::HashSet<u64> =
         (0..n).map(|k| edge_key(vertices[k], vertices[(k + 1) % n])).collect();
@@ -324,7 +458,7 @@ fn check_new_edges(
             let (a, b) = (t[k], t[(k + 1) % 3]);
             let key = edge_key(a, b);
             if !loop_edges.contains(&key) && (table.contains(a, b) || added.contains(&key)) {
-                return Err((vertices.to_vec(), HoleRefusal::ExistingEdge(a.min(b), a.max(b))));
+                return Err(HoleRefusal::ExistingEdge(a.min(b), a.max(b)));
             }
         }
     }

@@ -5,7 +5,8 @@
 //! 1. orientation ([`orient()`]): faces are made to agree with their neighbours across every
 //!    manifold edge, so that boundaries chain into directed loops;
 //! 2. hole filling ([`holes`]): each boundary loop is triangulated on its best-fit plane with
-//!    spade's constrained Delaunay triangulation, or refused with a reason;
+//!    spade's constrained Delaunay triangulation, or in 3D by minimum-weight triangulation where
+//!    no plane fill is valid, or refused with a reason;
 //! 3. orientation again, so that the components the fill has closed are turned outward.
 //!
 //! Input and output are plain data: a welded [`Mesh`] in, a new mesh and a [`RepairReport`] out.
@@ -33,9 +34,11 @@
 
 pub mod holes;
 pub mod orient;
+mod space_fill;
 
-pub use holes::{FilledHole, HoleRefusal, HoleReport, RefusedHole, fill_holes};
+pub use holes::{FillMethod, FilledHole, HoleRefusal, HoleReport, RefusedHole, fill_holes};
 pub use orient::{OrientReport, orient};
+pub use space_fill::MAX_SPACE_FILL_VERTICES;
 
 use super::Mesh;
 
@@ -149,6 +152,14 @@ impl EdgeTable {
 
     fn non_manifold_edges(&self) -> usize {
         self.runs().filter(|run| run.len() > 2).count()
+    }
+
+    /// The face of the undirected edge `a`–`b` when it has exactly one.
+    fn only_face(&self, a: u32, b: u32) -> Option<u32> {
+        let key = edge_key(a, b);
+        let (at, end) =
+            (self.half_edges.partition_point(|h| h.key < key), self.half_edges.partition_point(|h| h.key <= key));
+        (end == at + 1).then(|| self.half_edges[at].face)
     }
 
     /// Whether the mesh has the undirected edge `a`–`b`.
