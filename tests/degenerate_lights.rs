@@ -215,9 +215,10 @@ mod against_truth {
     }
 
     /// Issue 21 item 10: the GPU layout kept the thin box's far edges whole (179.7° wide), so
-    /// under depth clamp and the GL infinite projection its sides fell behind the ground just
-    /// below them (about 1,560 false-shadow pixels). It now splits them as the CPU layout does,
-    /// with per-light extra far vertices, and matches truth as the CPU layout does.
+    /// under depth clamp its sides fell behind the ground just below them (1,520 false-shadow
+    /// pixels, 256 gross, with back-face and two-sided casting). It now splits them as the CPU
+    /// layout does, with per-light extra far vertices, and matches truth as the CPU layout does,
+    /// under depth clamp and the GL infinite projection.
     #[test]
     fn a_light_exactly_on_a_thin_boxs_face_casts_no_false_shadow_in_the_gpu_layout() {
         let (caster, light, views) = thin_box_on_its_face();
