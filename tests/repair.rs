@@ -76,7 +76,7 @@ fn elephant_with_holes_is_closed_by_filling_every_hole() {
     let after = diagnose(&repaired);
     assert_eq!(repaired.triangles().len(), mesh.triangles().len() + report.triangles_added);
     assert!(report.holes_refused.is_empty(), "{:?}", report.holes_refused);
-    assert_eq!(report.holes_filled, 171);
+    assert_eq!((report.holes_filled, report.holes_filled_in_3d), (171, 3));
     assert!(after.closed, "{after:?}");
     assert!(after.signed_volume > 0.0);
     assert_eq!((after.non_manifold_edges, after.inconsistent_edges), (0, 0));
@@ -361,6 +361,8 @@ fn cli_repair_reports_fills_refusals_and_the_result() {
     assert!(status.success(), "{stderr}");
     let (library, report) = repair(&fixture("elephant-with-holes.off"), &RepairOptions::default());
     assert_eq!(json["holes_filled"], report.holes_filled);
+    assert_eq!((json["holes_filled"].as_u64(), json["holes_filled_in_3d"].as_u64()), (Some(171), Some(3)));
+    assert_eq!(json["closed"], true, "every hole filled: {json}");
     assert_eq!(json["triangles_added"], report.triangles_added);
     assert_eq!(json["faces_flipped"], report.faces_flipped);
     let refused = json["holes_refused"].as_array().unwrap();

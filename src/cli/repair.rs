@@ -84,6 +84,7 @@ pub fn run(args: RepairCommandArgs) -> Result<ExitCode, CliError> {
                 })
             })
             .collect();
+        value["holes_filled_in_3d"] = json!(report.holes_filled_in_3d);
         value["triangles_added"] = json!(report.triangles_added);
         value["faces_flipped"] = json!(report.faces_flipped);
         value["components_turned_outward"] = json!(report.components_turned_outward);
@@ -97,9 +98,10 @@ pub fn run(args: RepairCommandArgs) -> Result<ExitCode, CliError> {
         println!("{value}");
     } else {
         println!(
-            "{}: {} holes filled ({} triangles added), {} refused, {} faces flipped, {} components turned outward",
+            "{}: {} holes filled ({} in 3D, {} triangles added), {} refused, {} faces flipped, {} components turned outward",
             args.mesh.display(),
             report.holes_filled,
+            report.holes_filled_in_3d,
             report.triangles_added,
             report.holes_refused.len(),
             report.faces_flipped,

@@ -1,6 +1,6 @@
 //! Hole filling: each boundary loop triangulated on its best-fit plane with spade's constrained
 //! Delaunay triangulation, or, where no plane fill is valid, in 3D by Liepa's minimum-weight
-//! triangulation ([`space_fill`](super::space_fill)).
+//! triangulation ("Filling holes in meshes", SGP 2003).
 //!
 //! Boundary edges (one face) are chained into directed loops that run opposite to their faces,
 //! so the fill traverses each boundary edge the other way and continues the surface's winding.
@@ -18,7 +18,10 @@
 //! non-manifold) or intersect the surface, the loop is triangulated in 3D instead: the
 //! minimum-weight triangulation of its rim (largest dihedral angle, then area), which never
 //! uses an existing edge, checked the same way. If that fill intersects, the diagonals of its
-//! offending triangle are forbidden and the search runs again, a few times.
+//! offending triangle are forbidden and the search runs again, a few times. The search takes
+//! `O(n³)` time and `O(n²)` memory for a loop of `n` vertices. Liepa's later steps, refinement
+//! (new vertices inside the fill to match the rim's edge lengths) and fairing (smoothing them),
+//! are not done.
 //!
 //! A loop is refused, with a [`HoleRefusal`] naming why, when no fill gives a correct surface:
 //! its boundary does not close, it encloses no area, two of its vertices are one point, every
@@ -384,13 +387,11 @@ fn fill_loop(
             None => Ok(()),
         }
     };
+    // Any other failure of the plane fill sends the loop to 3D.
     match triangulate_loop(vertices, positions) {
-        Ok(fill) => match valid(&fill) {
-            Ok(()) => return Ok((fill, FillMethod::Plane)),
-            Err(_) => {}
-        },
+        Ok(fill) if valid(&fill).is_ok() => return Ok((fill, FillMethod::Plane)),
         Err(HoleRefusal::NoPlane) => return Err(HoleRefusal::NoPlane),
-        Err(_) => {}
+        _ => {}
     }
     let n = vertices.len();
     let mut seen = std::collections::HashMap::with_capacity(n);

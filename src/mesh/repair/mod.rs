@@ -62,6 +62,9 @@ impl Default for RepairOptions {
 pub struct RepairReport {
     /// Boundary loops triangulated.
     pub holes_filled: usize,
+    /// Of those, the loops triangulated in 3D because no plane fill was valid
+    /// ([`FillMethod::Space`]).
+    pub holes_filled_in_3d: usize,
     /// Boundary loops left open, each with its reason.
     pub holes_refused: Vec<RefusedHole>,
     /// Triangles the fills added (appended after the original triangles).
@@ -98,6 +101,7 @@ pub fn repair(mesh: &Mesh, options: &RepairOptions) -> (Mesh, RepairReport) {
     if options.fill_holes {
         let (filled, holes) = fill_holes(&current);
         report.holes_filled = holes.filled.len();
+        report.holes_filled_in_3d = holes.filled.iter().filter(|h| h.method == FillMethod::Space).count();
         report.triangles_added = holes.triangles_added;
         report.holes_refused = holes.refused;
         current = filled;
