@@ -44,7 +44,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t = Instant::now();
         caster.build_indices(&light, &options, &mut scratch, &mut gpu)?;
         gpu_time += t.elapsed();
-        // Upload `gpu.indices()` and draw with the extrusion shader.
+        // Upload `gpu.indices()`, and `gpu.extra_vertices()` (if any: far vertices for edges
+        // split at their bisector) at vertex 2N on, then draw with the extrusion shader.
 
         if frame % 40 == 0 {
             println!(
