@@ -69,8 +69,8 @@ pub enum MeshError {
     /// module's docs state the limits.
     #[error("{path} is over the intake budget: {message} ({needed} bytes needed, {budget} allowed)")]
     OverBudget { path: PathBuf, needed: u64, budget: u64, message: String },
-    /// A glTF scene places more triangles, over all its instances, than its
-    /// [`SceneBudget`](crate::mesh::gltf::SceneBudget) allows; refused before anything is decoded.
+    /// A glTF scene places more triangles, over all its instances, than its scene budget
+    /// (`mesh::gltf::SceneBudget`, feature `gltf`) allows; refused before anything is decoded.
     /// `lights` counts the nodes carrying a `KHR_lights_punctual` light, for a caller that
     /// reads a file without lights as one mesh instead.
     #[error(
