@@ -661,6 +661,29 @@ fn a_scene_over_the_triangle_budget_is_refused_at_once_in_little_memory() {
     assert!(!dir.path().join("crowd.svol").exists());
 }
 
+/// `bake SCENE` takes `--max-scene-triangles N` as `verify` does: the same refusal naming the
+/// flag below it, a bake at it, and the same parser's message for a value that is not a count.
+#[test]
+fn scene_bake_takes_the_scene_triangle_budget_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = sphere_crowd(dir.path(), 8);
+    let output = dir.path().join("crowd.svol");
+    let out = run(&["bake", s(&small), "-o", s(&output), "--max-scene-triangles", "4000"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "8 × 576 = 4608 > 4000: {err}");
+    assert!(err.contains("4608 triangles over 8 instances"), "{err}");
+    assert!(err.contains("scene budget of 4000 instanced triangles"), "{err}");
+    assert!(err.contains("raise it with --max-scene-triangles N"), "{err}");
+    assert!(!output.exists());
+    ok(&["bake", s(&small), "-o", s(&output), "-q", "--max-scene-triangles", "4608"]);
+    assert!(output.exists());
+    for command in ["bake", "verify"] {
+        let out = run(&[command, s(&small), "--max-scene-triangles", "-5"]);
+        assert_eq!(out.status.code(), Some(2), "{command}: {}", stderr(&out));
+        assert!(stderr(&out).contains("\"-5\" is not a count (a whole number >= 0)"), "{command}: {}", stderr(&out));
+    }
+}
+
 /// The cube [0, 1]³ whose every other triangle has its coordinates at 0 moved to 6e-17: apart
 /// bit for bit, so an exact weld in the mesh's own space leaves seams.
 fn seamed_cube() -> Mesh {

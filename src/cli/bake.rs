@@ -1,7 +1,7 @@
 //! `shadow-volume bake <MESH> [--light point:X,Y,Z | dir:X,Y,Z ...] [--lights FILE] [--range R]
 //! [--caps zfail|zpass] [--far-cap compact|full] [--two-sided] [--silhouette linear|clustered] [-o OUT.svol]
 //! [--glb OUT.glb] [--obj OUT.obj] [--shard I/N|auto|auto/N] [--max-output-mb MIB] [--threads N]
-//! [--quiet] [--json]`
+//! [--max-scene-triangles N] [--quiet] [--json]`
 //!
 //! Lights bake in parallel, one batch of one light per core at a time, in light order, and each
 //! batch goes straight to the `.svol` writer ([`SvolWriter`]), which streams: peak memory is the
@@ -113,6 +113,10 @@ pub struct BakeArgs {
     /// output replaces anything (exit 2), and no more memory is taken for it.
     #[arg(long, value_name = "MIB", default_value_t = DEFAULT_MAX_OUTPUT_MB, value_parser = clap::value_parser!(u64).range(1..))]
     pub(super) max_output_mb: u64,
+    /// Scene: refuse a scene whose instances place more triangles than N in all (each mesh
+    /// counted once per node that places it), before it is baked.
+    #[arg(long, value_name = "N", default_value_t = shadow_volume::mesh::gltf::MAX_SCENE_TRIANGLES, allow_hyphen_values = true, value_parser = super::verify::parse_count_u64)]
+    pub(super) max_scene_triangles: u64,
     /// Worker threads (default: `RAYON_NUM_THREADS` if set, else one per core). `--threads 1`
     /// gives single-thread per-light timings.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]

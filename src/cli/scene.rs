@@ -94,13 +94,9 @@ fn is_gltf(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
 }
 
-/// The file as a scene, if it is one (see the module docs): `wanted` says a scene-only flag
-/// asked for scene mode. Within the default scene budget.
-fn scene_file(path: &Path, lights_given: bool, wanted: bool) -> Result<Option<GltfScene>, CliError> {
-    scene_file_within(path, lights_given, wanted, SceneBudget::default(), None)
-}
-
-/// [`scene_file`] within `budget`; `flag` is the option that raises it, named in the refusal.
+/// The file as a scene, if it is one (see the module docs), within `budget`: `wanted` says a
+/// scene-only flag asked for scene mode; `flag` is the option that raises the budget, named in
+/// the refusal.
 fn scene_file_within(
     path: &Path,
     lights_given: bool,
@@ -636,7 +632,8 @@ pub fn bake(args: &BakeArgs, shard: Option<(Shard, Source)>) -> Result<Option<Ex
             args.mesh.display()
         );
     }
-    let Some(gltf) = scene_file(&args.mesh, lights_given, false)? else {
+    let budget = SceneBudget::with_max_instanced_triangles(args.max_scene_triangles);
+    let Some(gltf) = scene_file_within(&args.mesh, lights_given, false, budget, Some("--max-scene-triangles"))? else {
         return Ok(None);
     };
     let flat_only = [

@@ -96,7 +96,7 @@ pub(super) fn parse_count(text: &str) -> Result<usize, String> {
 }
 
 /// A count that may exceed `usize` on small targets.
-fn parse_count_u64(text: &str) -> Result<u64, String> {
+pub(super) fn parse_count_u64(text: &str) -> Result<u64, String> {
     text.trim().parse().map_err(|_| format!("{text:?} is not a count (a whole number >= 0)"))
 }
 
