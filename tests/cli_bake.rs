@@ -803,8 +803,8 @@ fn bake_threads_are_honoured_and_reported() {
     assert!(!zero.status.success() && stderr(&zero).contains("--threads"), "{}", stderr(&zero));
 }
 
-/// SIGTERM or SIGINT in the middle of a bake removes its temporary file: the old output is
-/// intact, nothing is left next to it, and the exit status says it was interrupted (130).
+/// SIGTERM, SIGINT or SIGHUP in the middle of a bake removes its temporary file: the old output
+/// is intact, nothing is left next to it, and the exit status is 128 + the signal's number.
 #[cfg(unix)]
 #[test]
 fn sigterm_and_sigint_during_a_bake_remove_the_temporary_file() {
@@ -820,7 +820,7 @@ fn sigterm_and_sigint_during_a_bake_remove_the_temporary_file() {
     for light in &lights {
         args.extend(["--light", light.as_str()]);
     }
-    for signal in ["TERM", "INT"] {
+    for (signal, status) in [("TERM", 143), ("INT", 130), ("HUP", 129)] {
         let mut child = command(&args, &[]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
         // The temporary file exists from before the first volume until the commit.
         let start = Instant::now();
@@ -834,7 +834,7 @@ fn sigterm_and_sigint_during_a_bake_remove_the_temporary_file() {
         let sent = Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap();
         assert!(sent.success());
         let out = child.wait_with_output().unwrap();
-        assert_eq!(out.status.code(), Some(130), "SIG{signal}: {:?} {}", out.status, stderr(&out));
+        assert_eq!(out.status.code(), Some(status), "SIG{signal}: {:?} {}", out.status, stderr(&out));
         assert!(stderr(&out).contains("interrupted"), "{}", stderr(&out));
         assert_eq!(std::fs::read(&target).unwrap(), b"old bake", "SIG{signal}: the old output is intact");
         let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();

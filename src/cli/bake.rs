@@ -129,19 +129,57 @@ pub struct BakeArgs {
     pub(super) json: bool,
 }
 
-/// The exit status after SIGINT, SIGTERM or SIGHUP (128 + SIGINT). The handler is not told which
-/// of them arrived, so all three exit with it.
-pub const INTERRUPTED: i32 = 130;
+/// The exit status after a signal: 128 + its number, as shells report it (130 for SIGINT, 143
+/// for SIGTERM, 129 for SIGHUP).
+const fn exit_status_after_signal(signal: i32) -> i32 {
+    128 + signal
+}
 
-/// On SIGINT, SIGTERM or SIGHUP: removes the temporary files being written, so an interrupted
-/// bake or merge leaves the old outputs and nothing else, and exits with [`INTERRUPTED`].
+/// Removes the temporary files being written and exits with `status`: an interrupted bake or
+/// merge leaves the old outputs and nothing else.
+fn interrupted(status: i32) -> ! {
+    shadow_volume::bake::atomic::remove_temp_files_in_progress();
+    errln!("shadow-volume: interrupted; temporary files removed, outputs left as they were");
+    std::process::exit(status)
+}
+
+/// On SIGINT, SIGTERM or SIGHUP: removes the temporary files being written and exits with
+/// [`exit_status_after_signal`]. A thread waits for them (signal-hook's iterator, whose handler
+/// only writes to a pipe); this returns once they are caught. Set up once per process.
+#[cfg(unix)]
+pub(super) fn remove_temp_files_on_signal() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    static INSTALLED: std::sync::Once = std::sync::Once::new();
+    INSTALLED.call_once(|| {
+        // The signals are caught on the waiting thread, so that they keep their default action
+        // (exit, no cleanup) if the thread cannot start.
+        let (registered, wait_for_registration) = std::sync::mpsc::channel();
+        let waiter = std::thread::Builder::new().name("signals".into()).spawn(move || {
+            let signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]);
+            let _ = registered.send(());
+            match signals {
+                Ok(mut signals) => {
+                    if let Some(signal) = signals.forever().next() {
+                        interrupted(exit_status_after_signal(signal));
+                    }
+                }
+                Err(e) => errln!(
+                    "warning: cannot catch SIGINT, SIGTERM and SIGHUP ({e}); an interrupted write leaves its temporary file"
+                ),
+            }
+        });
+        if waiter.is_ok() {
+            let _ = wait_for_registration.recv();
+        }
+    });
+}
+
+/// On Ctrl-C (or a closed console): removes the temporary files being written and exits 130
+/// (ctrlc's handler is not told which event arrived).
+#[cfg(not(unix))]
 pub(super) fn remove_temp_files_on_signal() {
     // Only fails if a handler is already set (one per process): then that one stays.
-    let _ = ctrlc::set_handler(|| {
-        shadow_volume::bake::atomic::remove_temp_files_in_progress();
-        errln!("shadow-volume: interrupted; temporary files removed, outputs left as they were");
-        std::process::exit(INTERRUPTED);
-    });
+    let _ = ctrlc::set_handler(|| interrupted(exit_status_after_signal(2)));
 }
 
 pub fn run(args: BakeArgs) -> Result<ExitCode, CliError> {
