@@ -64,6 +64,9 @@ struct SceneSpec {
     camera: Option<(Vec3, Vec3)>,
     /// The camera's far plane (`None`: infinite).
     zfar: Option<f32>,
+    /// An orthographic camera's `[xmag, ymag, znear, zfar]` instead of the perspective one
+    /// (`zfar` above is then unused).
+    orthographic: Option<[f32; 4]>,
 }
 
 /// Turns −Z (how lights and cameras look) towards `direction`.
@@ -98,7 +101,13 @@ fn standard() -> SceneSpec {
         ),
         (json!({"type": "directional"}), Vec3::ZERO, looking(Vec3::new(0.35, -1.0, 0.3))),
     ];
-    SceneSpec { nodes, lights, camera: Some((Vec3::new(5.0, 6.0, 8.0), Vec3::new(0.0, 0.0, 0.0))), zfar: None }
+    SceneSpec {
+        nodes,
+        lights,
+        camera: Some((Vec3::new(5.0, 6.0, 8.0), Vec3::new(0.0, 0.0, 0.0))),
+        zfar: None,
+        orthographic: None,
+    }
 }
 
 /// The meshes: a unit cube, an icosphere (radius 0.6) and a ground slab 16 wide, its top at 0.
@@ -162,10 +171,12 @@ fn gltf_parts(spec: &SceneSpec, meshes: &[Mesh], uri: Option<&str>) -> (Value, V
         "accessors": accessors,
         "meshes": gltf_meshes,
         "nodes": nodes,
-        "cameras": [{"type": "perspective", "perspective": match spec.zfar {
-            Some(zfar) => json!({"yfov": 0.9, "znear": 0.1, "zfar": zfar}),
-            None => json!({"yfov": 0.9, "znear": 0.1}),
-        }}],
+        "cameras": [match (spec.orthographic, spec.zfar) {
+            (Some([xmag, ymag, znear, zfar]), _) => json!({"type": "orthographic",
+                "orthographic": {"xmag": xmag, "ymag": ymag, "znear": znear, "zfar": zfar}}),
+            (None, Some(zfar)) => json!({"type": "perspective", "perspective": {"yfov": 0.9, "znear": 0.1, "zfar": zfar}}),
+            (None, None) => json!({"type": "perspective", "perspective": {"yfov": 0.9, "znear": 0.1}}),
+        }],
         "scenes": [{"nodes": (0..spec.nodes.len() + spec.lights.len() + usize::from(spec.camera.is_some())).collect::<Vec<_>>()}],
         "scene": 0,
     });
@@ -601,12 +612,89 @@ fn camera_flag_keeps_the_files_projection_for_what_it_does_not_set() {
     assert_eq!(report["near_source"], "framed", "{report}");
 }
 
+/// The standard scene seen through an orthographic file camera (node 9) from above and beside,
+/// 18 × 12 wide (the 96 × 64 image's aspect), its near plane at `znear` from the eye.
+fn orthographic_scene(dir: &Path, name: &str, znear: f32) -> PathBuf {
+    let camera = Some((Vec3::new(4.0, 10.0, 6.0), Vec3::ZERO));
+    write_glb(dir, name, &SceneSpec { camera, orthographic: Some([9.0, 6.0, znear, 40.0]), ..standard() })
+}
+
+/// An orthographic glTF camera verifies as glTF defines it (x scale 1 / xmag, y scale
+/// 1 / ymag, last row (0, 0, 0, 1), its znear, depth clamp), with znear = 0 and above, every
+/// light checked against truth (parallel rays) with 0 gross, every saving matching the baseline.
+#[test]
+fn orthographic_file_camera_verifies_with_its_projection() {
+    let dir = tempfile::tempdir().unwrap();
+    for znear in [0.0, 2.5] {
+        let scene = orthographic_scene(dir.path(), &format!("ortho-{znear}.glb"), znear);
+        let (all, all_masks, reach) = verify(&scene, &[]);
+        let p = &all["projection"];
+        let column_major = |k: usize| p[k].as_f64().unwrap();
+        assert!((column_major(0) - 1.0 / 9.0).abs() < 1e-6 && (column_major(5) - 1.0 / 6.0).abs() < 1e-6, "{p}");
+        assert_eq!([3, 7, 11, 15].map(column_major), [0.0, 0.0, 0.0, 1.0], "orthographic: {p}");
+        assert_eq!((&all["near"], &all["near_source"]), (&json!(znear), &json!("node 9")), "{all}");
+        assert_eq!((&all["camera"], &all["projection_source"]), (&json!("node 9"), &json!("node 9")));
+        assert_eq!(all["orthographic"], json!({"xmag": 9.0, "ymag": 6.0}));
+        assert_eq!(all["projection_kind"], "DepthClamp");
+        assert_eq!(gross(&all), [0, 0, 0], "znear {znear}: {all}");
+        for light in all["lights"].as_array().unwrap() {
+            assert!(light["figures"]["truth_shadowed"].as_u64().unwrap() > 50, "znear {znear}: {light}");
+        }
+        let (none, none_masks, _) = verify(&scene, &["--savings", "none"]);
+        assert_eq!(gross(&none), [0, 0, 0], "znear {znear}: {none}");
+        assert_eq!(differences_in_reach(&none_masks, &all_masks, &reach), [0, 0, 0], "znear {znear}");
+        let text = String::from_utf8_lossy(&ok(&["verify", s(&scene), "--size", SIZE]).stdout).into_owned();
+        assert!(
+            text.contains(&format!(
+                "(projection of node 9: orthographic, xmag 9, ymag 6), near plane {znear} (node 9)"
+            )),
+            "{text}"
+        );
+    }
+}
+
+/// `--camera` moves an orthographic file camera and keeps its magnification, near and far
+/// planes; `fov=` and the infinite projections do not apply to it and are refused by name.
+#[test]
+fn camera_flag_keeps_an_orthographic_files_magnification() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = orthographic_scene(dir.path(), "ortho.glb", 0.0);
+    let (moved, _, _) = verify(&scene, &["--camera", "eye=-6,9,5,target=0,0.5,0"]);
+    let p = &moved["projection"];
+    assert!((p[0].as_f64().unwrap() - 1.0 / 9.0).abs() < 1e-6 && (p[5].as_f64().unwrap() - 1.0 / 6.0).abs() < 1e-6);
+    assert_eq!(p[15], 1.0, "{p}");
+    assert_eq!((&moved["camera"], &moved["projection_source"]), (&json!("--camera"), &json!("node 9")));
+    assert_eq!((&moved["near"], &moved["near_source"]), (&json!(0.0), &json!("node 9")));
+    assert_eq!(gross(&moved), [0, 0, 0], "{moved}");
+    let (near, _, _) = verify(&scene, &["--camera", "eye=-6,9,5,target=0,0.5,0,near=1.5"]);
+    assert_eq!((&near["near"], &near["near_source"]), (&json!(1.5), &json!("--camera")));
+    let refused = [
+        (vec!["--camera", "eye=-6,9,5,target=0,0.5,0,fov=40"], "--camera fov= does not apply"),
+        (vec!["--projection", "reverse-z"], "--projection reverse-z is an infinite perspective projection"),
+        (vec!["--projection", "gl-infinite"], "--projection gl-infinite is an infinite perspective projection"),
+    ];
+    for (extra, message) in refused {
+        let mut args = vec!["verify", s(&scene), "--size", SIZE];
+        args.extend(&extra);
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains("node 9: the file camera is orthographic"), "{}", stderr(&out));
+        assert!(stderr(&out).contains(message), "{extra:?}: {}", stderr(&out));
+    }
+}
+
 /// A GLB of `instances` nodes placing one 576-triangle UV sphere, with a light and a camera.
 fn sphere_crowd(dir: &Path, instances: usize) -> PathBuf {
     let nodes =
         (0..instances).map(|i| node(0, Vec3::new((i % 500) as f32 * 2.5, 1.0, (i / 500) as f32 * 2.5))).collect();
     let lights = vec![(json!({"type": "directional"}), Vec3::ZERO, looking(Vec3::new(0.3, -1.0, 0.2)))];
-    let spec = SceneSpec { nodes, lights, camera: Some((Vec3::new(-20.0, 30.0, -20.0), Vec3::ZERO)), zfar: None };
+    let spec = SceneSpec {
+        nodes,
+        lights,
+        camera: Some((Vec3::new(-20.0, 30.0, -20.0), Vec3::ZERO)),
+        zfar: None,
+        orthographic: None,
+    };
     let sphere = shapes::uv_sphere(Vec3::ZERO, 1.0, 13, 24);
     assert_eq!(sphere.triangles().len(), 576);
     write_glb_of(dir, &format!("crowd-{instances}.glb"), &spec, &[sphere])
@@ -709,6 +797,7 @@ fn scene_meshes_weld_as_the_mesh_path_does_and_report_how_they_cast() {
         lights,
         camera: Some((Vec3::new(3.0, 6.0, 8.0), Vec3::ZERO)),
         zfar: None,
+        orthographic: None,
     };
     let open = shapes::open_cylinder(0.5, 1.0, 16);
     let ground = shapes::cuboid(Vec3::new(-8.0, -0.3, -8.0), Vec3::new(8.0, 0.0, 8.0));

@@ -10,6 +10,7 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use clap::ValueEnum;
 use glam::{Affine3A, Vec3};
 use serde_json::{Value, json};
 use shadow_volume::bake::svol::{BakeOptions, EntryToWrite, Provenance, SvolWriter, WriteOptions, mesh_hash};
@@ -287,72 +288,92 @@ struct SceneView {
     view: View,
     /// `--camera`, `node N`, or `framed`.
     source: String,
-    /// Where the field of view and far plane came from: `--camera` (or its defaults), `node N`
-    /// (a file camera moved by `--camera` keeps its projection), or `framed`.
+    /// Where the field of view (or magnification) and far plane came from: `--camera` (or its
+    /// defaults), `node N` (a file camera moved by `--camera` keeps its projection), or `framed`.
     projection_source: String,
     near: f32,
     /// `--camera`, `node N` (the file camera's `znear`), or `framed` (5% of the radius).
     near_source: String,
+    /// An orthographic file camera's `(xmag, ymag)`: the view spans `[-xmag, xmag]` ×
+    /// `[-ymag, ymag]` in eye space.
+    orthographic: Option<(f32, f32)>,
 }
 
 /// The view: `--camera`, else the file's first camera, else framed from the bounds. A glTF
-/// camera without `zfar` is infinite (reverse-Z unless `--projection`); with one, its far
-/// plane is kept with depth clamp (unless `--projection`), so that far caps are not clipped.
-/// `--camera` with a perspective file camera moves that camera: its field of view, near and
-/// far planes stay unless `--camera` sets `fov=` or `near=` (or `--far` the far plane).
+/// perspective camera without `zfar` is infinite (reverse-Z unless `--projection`); with one,
+/// its far plane is kept with depth clamp (unless `--projection`), so that far caps are not
+/// clipped. A glTF orthographic camera (always with `zfar`; `znear` may be 0) keeps its
+/// projection as glTF defines it (`xmag`, `ymag` the half-extents, whatever `--size`) with
+/// depth clamp, which z-fail needs without an eye (`--projection finite` drops it; the infinite
+/// projections do not apply). `--camera` with a file camera moves that camera: its field of view
+/// (or magnification), near and far planes stay unless `--camera` sets `fov=` (perspective
+/// only) or `near=` (or `--far` the far plane).
 fn scene_view(args: &VerifyArgs, loaded: &LoadedScene) -> Result<SceneView, CliError> {
     let size = args.size;
     let (w, h) = size;
     let radius = bounds_radius(&loaded.bounds) as f32;
     let file = loaded.gltf.cameras.first();
-    let perspective = file.and_then(|camera| match camera.projection {
-        GltfProjection::Perspective { yfov, znear, zfar, .. } => Some((camera, yfov, znear, zfar)),
-        GltfProjection::Orthographic { .. } => None,
-    });
-    match (args.camera.as_ref(), perspective) {
-        (Some(given), Some((camera, yfov, znear, zfar))) => {
-            let mut moved = super::Camera::resolve(Some(given), &loaded.bounds)?;
-            moved.fov_degrees = given.fov_degrees.unwrap_or(yfov.to_degrees());
-            let node = format!("node {}", camera.node);
-            let near_source = if given.near.is_some() { "--camera".to_string() } else { node.clone() };
-            moved.near = given.near.unwrap_or(znear);
+    let Some(camera) = file else {
+        let camera = super::Camera::resolve(args.camera.as_ref(), &loaded.bounds)?;
+        let given = args.camera.as_ref();
+        let kind = projection_kind(args.projection.unwrap_or(ProjectionArg::ReverseZ));
+        let source = if given.is_some() { "--camera" } else { "framed" };
+        let near_source = if given.is_some_and(|c| c.near.is_some()) { "--camera" } else { "framed" };
+        let view = camera.view(kind, args.far, size);
+        let (source, near_source) = (source.to_string(), near_source.to_string());
+        return Ok(SceneView {
+            view,
+            projection_source: source.clone(),
+            source,
+            near: camera.near,
+            near_source,
+            orthographic: None,
+        });
+    };
+    let node = format!("node {}", camera.node);
+    // Where the camera is: moved by `--camera`, or the file's.
+    let (eye, target, up, source) = match args.camera.as_ref() {
+        Some(given) => {
+            let moved = super::Camera::resolve(Some(given), &loaded.bounds)?;
+            (moved.eye, moved.target, moved.up, "--camera".to_string())
+        }
+        None => (camera.eye, camera.eye + camera.forward, camera.up, node.clone()),
+    };
+    let given_near = args.camera.as_ref().and_then(|c| c.near);
+    let near_source = if given_near.is_some() { "--camera".to_string() } else { node.clone() };
+    match camera.projection {
+        GltfProjection::Perspective { yfov, znear, zfar, .. } => {
+            let fov = args.camera.as_ref().and_then(|c| c.fov_degrees).map_or(yfov, f32::to_radians);
+            let near = given_near.unwrap_or(znear);
             let default_kind = if zfar.is_some() { ProjectionArg::DepthClamp } else { ProjectionArg::ReverseZ };
             let kind = projection_kind(args.projection.unwrap_or(default_kind));
             let far = args.far.or(zfar).unwrap_or(radius * 1000.0);
-            let view = moved.view(kind, Some(far), size);
-            let source = "--camera".to_string();
-            Ok(SceneView { view, source, projection_source: node, near: moved.near, near_source })
+            let view = View::look_at(eye, target, up, fov, near, far, kind, w, h);
+            Ok(SceneView { view, source, projection_source: node, near, near_source, orthographic: None })
         }
-        (given, None) if given.is_some() || file.is_none() => {
-            let camera = super::Camera::resolve(given, &loaded.bounds)?;
-            let kind = projection_kind(args.projection.unwrap_or(ProjectionArg::ReverseZ));
-            let source = if given.is_some() { "--camera" } else { "framed" };
-            let near_source = if given.is_some_and(|c| c.near.is_some()) { "--camera" } else { "framed" };
-            let view = camera.view(kind, args.far, size);
-            let (source, near_source) = (source.to_string(), near_source.to_string());
-            Ok(SceneView { view, projection_source: source.clone(), source, near: camera.near, near_source })
-        }
-        (_, None) => {
-            let node = file.map_or(0, |camera| camera.node);
-            Err(CliError(format!(
-                "{}: node {node}: orthographic cameras are not supported; give --camera",
-                args.mesh.display()
-            )))
-        }
-        (None, Some((camera, yfov, znear, zfar))) => {
-            let default_kind = if zfar.is_some() { ProjectionArg::DepthClamp } else { ProjectionArg::ReverseZ };
-            let kind = projection_kind(args.projection.unwrap_or(default_kind));
-            let far = args.far.or(zfar).unwrap_or(radius * 1000.0);
-            let target = camera.eye + camera.forward;
-            let view = View::look_at(camera.eye, target, camera.up, yfov, znear, far, kind, w, h);
-            let node = format!("node {}", camera.node);
-            Ok(SceneView {
-                view,
-                source: node.clone(),
-                projection_source: node.clone(),
-                near: znear,
-                near_source: node,
-            })
+        GltfProjection::Orthographic { xmag, ymag, znear, zfar } => {
+            let refuse = |why: String| CliError(format!("{}: {node}: {why}", args.mesh.display()));
+            if args.camera.as_ref().is_some_and(|c| c.fov_degrees.is_some()) {
+                return Err(refuse(format!(
+                    "the file camera is orthographic (xmag {xmag}, ymag {ymag}), so --camera fov= does not apply; drop it"
+                )));
+            }
+            let kind = match args.projection.unwrap_or(ProjectionArg::DepthClamp) {
+                ProjectionArg::DepthClamp => ProjectionKind::DepthClamp,
+                ProjectionArg::Finite => ProjectionKind::FiniteUnclamped,
+                infinite => {
+                    let name = infinite.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default();
+                    return Err(refuse(format!(
+                        "the file camera is orthographic, with a far plane: --projection {name} is an infinite perspective projection; give depth-clamp (the default) or finite"
+                    )));
+                }
+            };
+            let near = given_near.unwrap_or(znear);
+            let far = args.far.unwrap_or(zfar);
+            let projection = glam::camera::rh::proj::directx::orthographic(-xmag, xmag, -ymag, ymag, near, far);
+            // The look-at view (in f64), with the glTF projection in place of the perspective.
+            let view = View { projection, ..View::look_at(eye, target, up, 1.0, 1.0, 2.0, kind, w, h) };
+            Ok(SceneView { view, source, projection_source: node, near, near_source, orthographic: Some((xmag, ymag)) })
         }
     }
 }
@@ -525,6 +546,7 @@ fn scene_json(
         "projection_source": camera.projection_source,
         "near": camera.near,
         "near_source": camera.near_source,
+        "orthographic": camera.orthographic.map(|(xmag, ymag)| json!({"xmag": xmag, "ymag": ymag})),
         "view": view.view.to_cols_array(),
         "projection": view.projection.to_cols_array(),
         "projection_kind": format!("{:?}", view.kind),
@@ -559,7 +581,10 @@ fn print_scene(
         total,
         render.lights.len(),
         camera.source,
-        camera.projection_source,
+        match camera.orthographic {
+            Some((xmag, ymag)) => format!("{}: orthographic, xmag {xmag}, ymag {ymag}", camera.projection_source),
+            None => camera.projection_source.clone(),
+        },
         camera.near,
         camera.near_source,
         savings_name(skips),

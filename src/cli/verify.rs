@@ -139,9 +139,10 @@ pub struct VerifyArgs {
     #[arg(long, value_parser = parse_light)]
     pub(super) light: Vec<Light>,
     /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds,
-    /// 45°, near plane 5% of the radius). For a scene with a perspective camera, it moves that
-    /// camera: the file's field of view, near and far planes stay unless `fov=`, `near=` or
-    /// `--far` set them; the report says which near plane was used.
+    /// 45°, near plane 5% of the radius). For a scene with a camera, it moves that camera: the
+    /// file's field of view (or an orthographic camera's xmag and ymag, where `fov=` does not
+    /// apply), near and far planes stay unless `fov=`, `near=` or `--far` set them; the report
+    /// says which near plane was used.
     #[arg(long, value_parser = parse_camera)]
     pub(super) camera: Option<CameraArg>,
     #[arg(long, default_value = "512x384", allow_hyphen_values = true, value_parser = parse_size)]
@@ -151,7 +152,8 @@ pub struct VerifyArgs {
     /// rectangle and the light), z-fail otherwise.
     #[arg(long, value_enum, default_value = "auto")]
     pub(super) method: MethodArg,
-    /// Default: reverse-z; for a scene camera with `zfar`, depth-clamp at its far plane.
+    /// Default: reverse-z; for a scene camera with `zfar` (every orthographic one), depth-clamp
+    /// at its far plane. An orthographic scene camera takes depth-clamp or finite.
     #[arg(long, value_enum)]
     pub(super) projection: Option<ProjectionArg>,
     /// Far-plane distance of the finite projections (default: 1000 × the mesh radius).
