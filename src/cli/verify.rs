@@ -97,7 +97,7 @@ pub(super) fn parse_count(text: &str) -> Result<usize, String> {
 }
 
 /// A count that may exceed `usize` on small targets.
-fn parse_count_u64(text: &str) -> Result<u64, String> {
+pub(super) fn parse_count_u64(text: &str) -> Result<u64, String> {
     text.trim().parse().map_err(|_| format!("{text:?} is not a count (a whole number >= 0)"))
 }
 
@@ -140,9 +140,10 @@ pub struct VerifyArgs {
     #[arg(long, value_parser = parse_light)]
     pub(super) light: Vec<Light>,
     /// `eye=X,Y,Z,target=X,Y,Z[,up=X,Y,Z][,fov=DEG][,near=N]` (default: framed from the bounds,
-    /// 45°, near plane 5% of the radius). For a scene with a perspective camera, it moves that
-    /// camera: the file's field of view, near and far planes stay unless `fov=`, `near=` or
-    /// `--far` set them; the report says which near plane was used.
+    /// 45°, near plane 5% of the radius). For a scene with a camera, it moves that camera: the
+    /// file's field of view (or an orthographic camera's xmag and ymag, where `fov=` does not
+    /// apply), near and far planes stay unless `fov=`, `near=` or `--far` set them; the report
+    /// says which near plane was used.
     #[arg(long, value_parser = parse_camera)]
     pub(super) camera: Option<CameraArg>,
     #[arg(long, default_value = "512x384", allow_hyphen_values = true, value_parser = parse_size)]
@@ -152,7 +153,8 @@ pub struct VerifyArgs {
     /// rectangle and the light), z-fail otherwise.
     #[arg(long, value_enum, default_value = "auto")]
     pub(super) method: MethodArg,
-    /// Default: reverse-z; for a scene camera with `zfar`, depth-clamp at its far plane.
+    /// Default: reverse-z; for a scene camera with `zfar` (every orthographic one), depth-clamp
+    /// at its far plane. An orthographic scene camera takes depth-clamp or finite.
     #[arg(long, value_enum)]
     pub(super) projection: Option<ProjectionArg>,
     /// Far-plane distance of the finite projections (default: 1000 × the mesh radius).
