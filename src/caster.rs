@@ -1,5 +1,8 @@
 //! A mesh prepared for shadow volumes: topology, face planes and clusters, built once; then a
-//! volume per light into caller-owned buffers.
+//! volume per light into caller-owned buffers; [`ShadowCaster::refit`] and [`DeformingCaster`]
+//! pose a prepared caster anew for a deforming mesh.
+
+mod refit;
 
 use std::time::{Duration, Instant};
 
@@ -14,6 +17,7 @@ use crate::silhouette::SilhouetteEdge;
 use crate::silhouette::clusters::{CLUSTER_FACES, ClusterFacing, ClusterScratch, ClusteredEdges};
 use crate::topology::{EdgeCounts, Topology};
 pub use crate::volume::{Caps, Extrusion};
+pub use refit::{DeformingCaster, RefitError, RefitStats};
 use crate::volume::{
     CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, FarCapScratch, GpuNumbering, IndexSink, VertexMap,
     VolumeBuffers, VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
@@ -291,8 +295,7 @@ impl ShadowCaster {
         let topology = Topology::build_in(&mesh, &mut scratch);
         let (edges, planes) = ClusteredEdges::new(&mesh, &topology, &mut scratch);
         drop(scratch);
-        let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
-        let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
+        let (clusters_pay, _) = refit::clusters_pay(mesh.triangles().len(), &edges);
         let bounds = mesh.bounds();
         ShadowCaster { mesh, face_order, vertex_order, topology, planes, edges, clusters_pay, bounds }
     }

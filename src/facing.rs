@@ -122,7 +122,7 @@ pub(crate) struct FacePlane {
 ///
 /// Internal: classifying needs the mesh the planes came from, which
 /// [`ShadowCaster::classify`](crate::caster::ShadowCaster::classify) guarantees.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct FacePlanes {
     /// Normal x, y, z and offset of every face.
     components: [Vec<f32>; 4],
@@ -337,20 +337,24 @@ pub(crate) struct FacePlanesBuilder {
 
 impl FacePlanesBuilder {
     pub fn new(mesh: &Mesh) -> FacePlanesBuilder {
+        FacePlanesBuilder::reusing(mesh, FacePlanes::default())
+    }
+
+    /// A builder that writes into the storage of `planes` (its contents dropped): a refit of
+    /// the same mesh's faces then allocates nothing.
+    pub fn reusing(mesh: &Mesh, planes: FacePlanes) -> FacePlanesBuilder {
         let faces = mesh.triangles().len();
-        let reach = mesh
-            .positions()
-            .iter()
-            .map(|p| p.abs().element_sum() as f64)
-            .fold(0.0, f64::max)
-            .max(f32::MIN_POSITIVE as f64);
-        FacePlanesBuilder {
-            components: std::array::from_fn(|_| Vec::with_capacity(faces)),
-            tolerances: Vec::with_capacity(faces),
-            blocks: Vec::with_capacity(faces.div_ceil(64)),
-            reach,
-            inverse_reach: inverse_rounded_up(reach),
+        let FacePlanes { mut components, mut tolerances, mut blocks, .. } = planes;
+        for component in &mut components {
+            component.clear();
+            component.reserve_exact(faces);
         }
+        tolerances.clear();
+        tolerances.reserve_exact(faces);
+        blocks.clear();
+        blocks.reserve_exact(faces.div_ceil(64));
+        let reach = reach_of(mesh.positions()).max(f32::MIN_POSITIVE as f64);
+        FacePlanesBuilder { components, tolerances, blocks, reach, inverse_reach: inverse_rounded_up(reach) }
     }
 
     /// The planes and the band block of the next run of faces, in face order.
@@ -376,6 +380,19 @@ impl FacePlanesBuilder {
         let FacePlanesBuilder { components, tolerances, blocks, reach, .. } = self;
         FacePlanes { components, tolerances, blocks, reach: reach * (1.0 + 4.0 * U64) }
     }
+}
+
+/// `R = max |v|₁` over `positions`, summed in f32 as the planes' bound takes it: infinite when
+/// some vertex's `|x| + |y| + |z|` overflows f32, and the planes' error bound is then unusable
+/// (see [`first_beyond_reach`]).
+fn reach_of(positions: &[glam::Vec3]) -> f64 {
+    positions.iter().map(|p| p.abs().element_sum() as f64).fold(0.0, f64::max)
+}
+
+/// The first of `positions` whose `|x| + |y| + |z|` overflows f32: the planes' error bound
+/// scales the light by the mesh's reach `R` (see the module docs), which must be finite.
+pub(crate) fn first_beyond_reach(positions: &[glam::Vec3]) -> Option<usize> {
+    positions.iter().position(|p| !p.abs().element_sum().is_finite())
 }
 
 /// The absolute part of the fast path's bound, `2⁻¹⁴⁶ ≥ 10·2⁻¹⁵⁰` (see the module docs).

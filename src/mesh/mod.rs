@@ -225,6 +225,11 @@ impl Mesh {
         &self.positions
     }
 
+    /// The positions to overwrite in place (a caster's refit): the caller keeps them finite.
+    pub(crate) fn positions_mut(&mut self) -> &mut [Vec3] {
+        &mut self.positions
+    }
+
     pub fn triangles(&self) -> &[[u32; 3]] {
         &self.triangles
     }

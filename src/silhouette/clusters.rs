@@ -148,17 +148,23 @@ impl ClusteredEdges {
         let mut planes = FacePlanesBuilder::new(mesh);
         let mut geometry = [FaceGeometry::default(); CLUSTER_FACES];
         let cones = (0..face_count.div_ceil(CLUSTER_FACES))
-            .map(|k| {
-                let faces = k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(face_count);
-                let geometry = &mut geometry[..faces.len()];
-                FaceGeometry::gather(mesh, faces, geometry);
-                for run in geometry.chunks(64) {
-                    planes.push_run(run);
-                }
-                cone_of(geometry)
-            })
+            .map(|k| fit_cluster(mesh, k, &mut geometry, &mut planes))
             .collect();
         (ClusteredEdges::regroup(face_count, topology, cones, scratch), planes.finish())
+    }
+
+    /// Recomputes every cluster's cone and bounding sphere, and every face plane (into the
+    /// storage of `planes`, which it returns), for `mesh`: the mesh these records were built
+    /// from, with its vertices moved. Membership (faces `k·CLUSTER_FACES ..`) and the records
+    /// depend on connectivity alone and stay. Allocates nothing.
+    pub(crate) fn refit(&mut self, mesh: &Mesh, planes: FacePlanes) -> FacePlanes {
+        debug_assert_eq!(mesh.triangles().len(), self.face_count);
+        let mut planes = FacePlanesBuilder::reusing(mesh, planes);
+        let mut geometry = [FaceGeometry::default(); CLUSTER_FACES];
+        for (k, cone) in self.cones.iter_mut().enumerate() {
+            *cone = fit_cluster(mesh, k, &mut geometry, &mut planes);
+        }
+        planes.finish()
     }
 
     /// `topology`'s records regrouped by cluster, with the clusters' cones.
@@ -453,6 +459,23 @@ fn scan_single(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut 
             out.push(SilhouetteEdge { v: e.v, multiplicity: m });
         }
     }
+}
+
+/// Cluster `k`'s face planes (pushed to `planes`) and its cone: each face's geometry is
+/// gathered once, into `geometry`, for both.
+fn fit_cluster(
+    mesh: &Mesh,
+    k: usize,
+    geometry: &mut [FaceGeometry; CLUSTER_FACES],
+    planes: &mut FacePlanesBuilder,
+) -> NormalCone {
+    let faces = k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(mesh.triangles().len());
+    let geometry = &mut geometry[..faces.len()];
+    FaceGeometry::gather(mesh, faces, geometry);
+    for run in geometry.chunks(64) {
+        planes.push_run(run);
+    }
+    cone_of(geometry)
 }
 
 /// The bounding sphere and normal cone of a cluster's faces, widened for rounding so that every
