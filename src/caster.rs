@@ -17,12 +17,12 @@ use crate::silhouette::SilhouetteEdge;
 use crate::silhouette::clusters::{CLUSTER_FACES, ClusterFacing, ClusterScratch, ClusteredEdges};
 use crate::topology::{EdgeCounts, Topology};
 pub use crate::volume::{Caps, Extrusion};
-pub use refit::{DeformingCaster, RefitError, RefitStats};
 use crate::volume::{
     CpuNumbering, ExtrusionVertices, FarCap, FarCapFallback, FarCapScratch, GpuNumbering, IndexSink, VertexMap,
     VolumeBuffers, VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points, direction_past_bounds, emit,
     finite_reach_f64, split_long_far_edges,
 };
+pub use refit::{DeformingCaster, RefitError, RefitStats};
 
 /// How the silhouette is found.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -267,7 +267,9 @@ impl VolumeScratch {
 /// assert_eq!(volume.ranges().side_indices, 4 * 6);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
-#[derive(Clone, Debug)]
+/// Two casters are equal when every prepared part is: the mesh in caster order, both orders,
+/// the topology, planes, clusters and bounds.
+#[derive(Clone, Debug, PartialEq)]
 pub struct ShadowCaster {
     mesh: Mesh,
     /// Caster face `i` is input face `face_order[i]`.

@@ -147,9 +147,8 @@ impl ClusteredEdges {
         let face_count = mesh.triangles().len();
         let mut planes = FacePlanesBuilder::new(mesh);
         let mut geometry = [FaceGeometry::default(); CLUSTER_FACES];
-        let cones = (0..face_count.div_ceil(CLUSTER_FACES))
-            .map(|k| fit_cluster(mesh, k, &mut geometry, &mut planes))
-            .collect();
+        let cones =
+            (0..face_count.div_ceil(CLUSTER_FACES)).map(|k| fit_cluster(mesh, k, &mut geometry, &mut planes)).collect();
         (ClusteredEdges::regroup(face_count, topology, cones, scratch), planes.finish())
     }
 
