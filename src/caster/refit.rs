@@ -183,9 +183,9 @@ impl ShadowCaster {
 /// let (mut scratch, mut volume) = (VolumeScratch::new(), VolumeBuffers::new());
 /// let light = Light::point(Vec3::new(0.3, 4.0, 0.2))?;
 /// for frame in 0..3 {
-///     // Every copy of a corner moves alike: a shear growing frame by frame.
-///     let shear = 0.2 * frame as f32;
-///     let pose: Vec<Vec3> = source.positions().iter().map(|p| *p + Vec3::X * shear * p.y).collect();
+///     // Every copy of a corner moves alike: the cube stretched taller frame by frame.
+///     let stretch = Vec3::new(1.0, 1.0 + 0.2 * frame as f32, 1.0);
+///     let pose: Vec<Vec3> = source.positions().iter().map(|p| *p * stretch).collect();
 ///     deforming.refit(&pose)?;
 ///     let built = deforming.caster().build(&light, &VolumeOptions::zfail(), &mut scratch, &mut volume)?;
 ///     assert_eq!(built.silhouette_edges, 4);
