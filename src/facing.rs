@@ -292,14 +292,25 @@ impl FaceGeometry {
     /// distance to it widened for rounding. sqrt is monotone and correctly rounded, so one root
     /// of the largest square is the largest distance.
     pub fn bounding_sphere(faces: &[FaceGeometry]) -> (DVec3, f64) {
-        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-        for q in faces.iter().flat_map(|face| face.corners) {
-            (lo, hi) = (lo.min(q), hi.max(q));
+        // Plain comparisons rather than `f64::min`/`max` (whose NaN rules cost several
+        // instructions each; every corner is finite), over each corner array: this runs for
+        // every face on every refit.
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for face in faces {
+            for q in &face.corners {
+                for (k, &x) in q.as_ref().iter().enumerate() {
+                    lo[k] = if x < lo[k] { x } else { lo[k] };
+                    hi[k] = if x > hi[k] { x } else { hi[k] };
+                }
+            }
         }
-        let center = (lo + hi) * 0.5;
+        let center = (DVec3::from_array(lo) + DVec3::from_array(hi)) * 0.5;
         let mut farthest = 0.0f64;
-        for q in faces.iter().flat_map(|face| face.corners) {
-            farthest = farthest.max((q - center).length_squared());
+        for face in faces {
+            for q in &face.corners {
+                let d = (*q - center).length_squared();
+                farthest = if d > farthest { d } else { farthest };
+            }
         }
         (center, farthest.sqrt() * (1.0 + 1e-12))
     }
