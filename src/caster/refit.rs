@@ -80,7 +80,8 @@ fn check_position(vertex: usize, p: Vec3) -> Result<(), RefitError> {
 impl ShadowCaster {
     /// Moves the caster's vertices to `positions`, given in the numbering of the mesh passed to
     /// [`new`](Self::new) (one per vertex of it), and recomputes what depends on them: face
-    /// planes with their rounding bands, cluster cones and spheres, and the bounds. The
+    /// planes with their rounding bands, cluster cones and spheres, the bounds, and whether
+    /// the cones pay for the clustered silhouette ([`RefitStats::clusters_pay`]). The
     /// topology, the face and vertex orders and the clusters' membership stay, and the caster
     /// then builds the same volumes, triangle for triangle by position, as one freshly prepared
     /// from the posed mesh. Every position is checked before anything changes,
