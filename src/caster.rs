@@ -267,6 +267,7 @@ impl VolumeScratch {
 /// assert_eq!(volume.ranges().side_indices, 4 * 6);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
+///
 /// Two casters are equal when every prepared part is: the mesh in caster order, both orders,
 /// the topology, planes, clusters and bounds.
 #[derive(Clone, Debug, PartialEq)]
