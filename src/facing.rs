@@ -330,7 +330,7 @@ impl FaceGeometry {
         FaceGeometry {
             corners,
             normal: e1.cross(e2),
-            largest_edge_product: (ab * ac).max(ab * bc).max(ac * bc).sqrt(),
+            largest_edge_product: larger(larger(ab * ac, ab * bc), ac * bc).sqrt(),
             first_edges_product: (ab * ac).sqrt(),
         }
     }
@@ -380,7 +380,7 @@ impl FacePlanesBuilder {
             }
             self.tolerances.push(tolerance);
             if let Some(k) = product {
-                (k_min, k_max) = (k_min.min(k), k_max.max(k));
+                (k_min, k_max) = (if k < k_min { k } else { k_min }, larger(k_max, k));
             }
         }
         let (center, radius) = FaceGeometry::bounding_sphere(run);
@@ -424,7 +424,7 @@ fn plane_with_tolerance(face: &FaceGeometry, inverse_reach: f64) -> (FacePlane, 
         (e1.x * e2.y).abs() + (e1.y * e2.x).abs(),
     );
     let normal_error = 8.0 * U64 * terms;
-    let magnitude = normal.abs().max_element().max(normal_error.max_element());
+    let magnitude = larger(largest(normal.abs()), largest(normal_error));
     if magnitude == 0.0 {
         // Exactly degenerate: the zero plane and bound make it in-plane for every light.
         return (FacePlane::default(), 0.0, None);
@@ -440,13 +440,26 @@ fn plane_with_tolerance(face: &FaceGeometry, inverse_reach: f64) -> (FacePlane, 
         return (plane, f32::INFINITY, None);
     }
     let normal_f = normal.as_vec3().as_dvec3();
-    let normal_total = (normal_error + U32 * normal.abs()).max_element() + 5.0 * U32 * normal_f.abs().max_element();
+    let normal_total = largest(normal_error + U32 * normal.abs()) + 5.0 * U32 * largest(normal_f.abs());
     // 2⁻¹⁵⁰: an offset rounded into the subnormal range errs absolutely, not relatively.
     let offset_total = offset_error
         + U32 * offset.abs()
         + 5.0 * U32 * (plane.offset as f64).abs()
         + f64::from(f32::from_bits(1)) / 2.0;
     (plane, round_up_f32(2.0 * normal_total.max(offset_total * inverse_reach)), Some(product))
+}
+
+/// The larger of two numbers that are not NaN, by one comparison (`f64::max`'s NaN rules cost
+/// several instructions, in loops that run for every face on every refit).
+#[inline]
+pub(crate) fn larger(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// The largest component of a vector without NaN (see [`larger`]).
+#[inline]
+fn largest(v: DVec3) -> f64 {
+    larger(larger(v.x, v.y), v.z)
 }
 
 /// An upper bound on `1/x` for a positive normal `x`, such that `y·bound`, rounded, is still at

@@ -11,7 +11,9 @@
 use glam::{DVec3, Vec4};
 
 use super::{CastingRule, SilhouetteEdge};
-use crate::facing::{BAND_SLACK, FaceGeometry, FacePlanes, FacePlanesBuilder, FaceSet, IN_PLANE_BAND, RangeCull};
+use crate::facing::{
+    BAND_SLACK, FaceGeometry, FacePlanes, FacePlanesBuilder, FaceSet, IN_PLANE_BAND, RangeCull, larger,
+};
 use crate::light::Light;
 use crate::mesh::Mesh;
 use crate::topology::{Edge, Topology};
@@ -504,8 +506,8 @@ fn cone_of(faces: &[FaceGeometry]) -> NormalCone {
         // One division: normalizing by the reciprocal turns n by 3u at most, inside the slack.
         let inverse = 1.0 / length;
         *unit = face.normal * inverse;
-        widest_error = widest_error.max(error * inverse);
-        band_factor = band_factor.max(2.0 * face.largest_edge_product * inverse);
+        widest_error = larger(widest_error, error * inverse);
+        band_factor = larger(band_factor, 2.0 * face.largest_edge_product * inverse);
     }
     let normals = &normals[..faces.len()];
     let axis = normals.iter().fold(DVec3::ZERO, |s, n| s + *n).normalize_or_zero();
