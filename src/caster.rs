@@ -1,5 +1,8 @@
 //! A mesh prepared for shadow volumes: topology, face planes and clusters, built once; then a
-//! volume per light into caller-owned buffers.
+//! volume per light into caller-owned buffers; [`ShadowCaster::refit`] and [`DeformingCaster`]
+//! pose a prepared caster anew for a deforming mesh.
+
+mod refit;
 
 use std::time::{Duration, Instant};
 
@@ -19,6 +22,7 @@ use crate::volume::{
     IndexSink, VertexMap, VolumeBuffers, VolumeIndexBuffer, VolumeRanges, compact_far_cap, direction_of_points,
     direction_past_bounds, emit, finite_reach_f64, may_see_wide_far_edges, split_long_far_edges, split_wide_far_edges,
 };
+pub use refit::{DeformingCaster, RefitError, RefitStats};
 
 /// How the silhouette is found.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -265,7 +269,10 @@ impl VolumeScratch {
 /// assert_eq!(volume.ranges().side_indices, 4 * 6);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
-#[derive(Clone, Debug)]
+///
+/// Two casters are equal when every prepared part is: the mesh in caster order, both orders,
+/// the topology, planes, clusters and bounds.
+#[derive(Clone, Debug, PartialEq)]
 pub struct ShadowCaster {
     mesh: Mesh,
     /// Caster face `i` is input face `face_order[i]`.
@@ -293,8 +300,7 @@ impl ShadowCaster {
         let topology = Topology::build_in(&mesh, &mut scratch);
         let (edges, planes) = ClusteredEdges::new(&mesh, &topology, &mut scratch);
         drop(scratch);
-        let useful = edges.cones().iter().filter(|c| c.cos_half_angle > 0.0).count();
-        let clusters_pay = mesh.triangles().len() >= 16 * CLUSTER_FACES && 2 * useful >= edges.cluster_count();
+        let (clusters_pay, _) = refit::clusters_pay(mesh.triangles().len(), &edges);
         let bounds = mesh.bounds();
         ShadowCaster { mesh, face_order, vertex_order, topology, planes, edges, clusters_pay, bounds }
     }

@@ -122,7 +122,7 @@ pub(crate) struct FacePlane {
 ///
 /// Internal: classifying needs the mesh the planes came from, which
 /// [`ShadowCaster::classify`](crate::caster::ShadowCaster::classify) guarantees.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct FacePlanes {
     /// Normal x, y, z and offset of every face.
     components: [Vec<f32>; 4],
@@ -292,14 +292,25 @@ impl FaceGeometry {
     /// distance to it widened for rounding. sqrt is monotone and correctly rounded, so one root
     /// of the largest square is the largest distance.
     pub fn bounding_sphere(faces: &[FaceGeometry]) -> (DVec3, f64) {
-        let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-        for q in faces.iter().flat_map(|face| face.corners) {
-            (lo, hi) = (lo.min(q), hi.max(q));
+        // Plain comparisons rather than `f64::min`/`max` (whose NaN rules cost several
+        // instructions each; every corner is finite), over each corner array: this runs for
+        // every face on every refit.
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for face in faces {
+            for q in &face.corners {
+                for (k, &x) in q.as_ref().iter().enumerate() {
+                    lo[k] = if x < lo[k] { x } else { lo[k] };
+                    hi[k] = if x > hi[k] { x } else { hi[k] };
+                }
+            }
         }
-        let center = (lo + hi) * 0.5;
+        let center = (DVec3::from_array(lo) + DVec3::from_array(hi)) * 0.5;
         let mut farthest = 0.0f64;
-        for q in faces.iter().flat_map(|face| face.corners) {
-            farthest = farthest.max((q - center).length_squared());
+        for face in faces {
+            for q in &face.corners {
+                let d = (*q - center).length_squared();
+                farthest = if d > farthest { d } else { farthest };
+            }
         }
         (center, farthest.sqrt() * (1.0 + 1e-12))
     }
@@ -319,7 +330,7 @@ impl FaceGeometry {
         FaceGeometry {
             corners,
             normal: e1.cross(e2),
-            largest_edge_product: (ab * ac).max(ab * bc).max(ac * bc).sqrt(),
+            largest_edge_product: larger(larger(ab * ac, ab * bc), ac * bc).sqrt(),
             first_edges_product: (ab * ac).sqrt(),
         }
     }
@@ -337,20 +348,24 @@ pub(crate) struct FacePlanesBuilder {
 
 impl FacePlanesBuilder {
     pub fn new(mesh: &Mesh) -> FacePlanesBuilder {
+        FacePlanesBuilder::reusing(mesh, FacePlanes::default())
+    }
+
+    /// A builder that writes into the storage of `planes` (its contents dropped): a refit of
+    /// the same mesh's faces then allocates nothing.
+    pub fn reusing(mesh: &Mesh, planes: FacePlanes) -> FacePlanesBuilder {
         let faces = mesh.triangles().len();
-        let reach = mesh
-            .positions()
-            .iter()
-            .map(|p| p.abs().element_sum() as f64)
-            .fold(0.0, f64::max)
-            .max(f32::MIN_POSITIVE as f64);
-        FacePlanesBuilder {
-            components: std::array::from_fn(|_| Vec::with_capacity(faces)),
-            tolerances: Vec::with_capacity(faces),
-            blocks: Vec::with_capacity(faces.div_ceil(64)),
-            reach,
-            inverse_reach: inverse_rounded_up(reach),
+        let FacePlanes { mut components, mut tolerances, mut blocks, .. } = planes;
+        for component in &mut components {
+            component.clear();
+            component.reserve_exact(faces);
         }
+        tolerances.clear();
+        tolerances.reserve_exact(faces);
+        blocks.clear();
+        blocks.reserve_exact(faces.div_ceil(64));
+        let reach = reach_of(mesh.positions()).max(f32::MIN_POSITIVE as f64);
+        FacePlanesBuilder { components, tolerances, blocks, reach, inverse_reach: inverse_rounded_up(reach) }
     }
 
     /// The planes and the band block of the next run of faces, in face order.
@@ -365,7 +380,7 @@ impl FacePlanesBuilder {
             }
             self.tolerances.push(tolerance);
             if let Some(k) = product {
-                (k_min, k_max) = (k_min.min(k), k_max.max(k));
+                (k_min, k_max) = (if k < k_min { k } else { k_min }, larger(k_max, k));
             }
         }
         let (center, radius) = FaceGeometry::bounding_sphere(run);
@@ -376,6 +391,19 @@ impl FacePlanesBuilder {
         let FacePlanesBuilder { components, tolerances, blocks, reach, .. } = self;
         FacePlanes { components, tolerances, blocks, reach: reach * (1.0 + 4.0 * U64) }
     }
+}
+
+/// `R = max |v|₁` over `positions`, summed in f32 as the planes' bound takes it: infinite when
+/// some vertex's `|x| + |y| + |z|` overflows f32, and the planes' error bound is then unusable
+/// (see [`first_beyond_reach`]).
+fn reach_of(positions: &[glam::Vec3]) -> f64 {
+    positions.iter().map(|p| p.abs().element_sum() as f64).fold(0.0, f64::max)
+}
+
+/// The first of `positions` whose `|x| + |y| + |z|` overflows f32: the planes' error bound
+/// scales the light by the mesh's reach `R` (see the module docs), which must be finite.
+pub(crate) fn first_beyond_reach(positions: &[glam::Vec3]) -> Option<usize> {
+    positions.iter().position(|p| !p.abs().element_sum().is_finite())
 }
 
 /// The absolute part of the fast path's bound, `2⁻¹⁴⁶ ≥ 10·2⁻¹⁵⁰` (see the module docs).
@@ -396,7 +424,7 @@ fn plane_with_tolerance(face: &FaceGeometry, inverse_reach: f64) -> (FacePlane, 
         (e1.x * e2.y).abs() + (e1.y * e2.x).abs(),
     );
     let normal_error = 8.0 * U64 * terms;
-    let magnitude = normal.abs().max_element().max(normal_error.max_element());
+    let magnitude = larger(largest(normal.abs()), largest(normal_error));
     if magnitude == 0.0 {
         // Exactly degenerate: the zero plane and bound make it in-plane for every light.
         return (FacePlane::default(), 0.0, None);
@@ -412,13 +440,26 @@ fn plane_with_tolerance(face: &FaceGeometry, inverse_reach: f64) -> (FacePlane, 
         return (plane, f32::INFINITY, None);
     }
     let normal_f = normal.as_vec3().as_dvec3();
-    let normal_total = (normal_error + U32 * normal.abs()).max_element() + 5.0 * U32 * normal_f.abs().max_element();
+    let normal_total = largest(normal_error + U32 * normal.abs()) + 5.0 * U32 * largest(normal_f.abs());
     // 2⁻¹⁵⁰: an offset rounded into the subnormal range errs absolutely, not relatively.
     let offset_total = offset_error
         + U32 * offset.abs()
         + 5.0 * U32 * (plane.offset as f64).abs()
         + f64::from(f32::from_bits(1)) / 2.0;
     (plane, round_up_f32(2.0 * normal_total.max(offset_total * inverse_reach)), Some(product))
+}
+
+/// The larger of two numbers that are not NaN, by one comparison (`f64::max`'s NaN rules cost
+/// several instructions, in loops that run for every face on every refit).
+#[inline]
+pub(crate) fn larger(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// The largest component of a vector without NaN (see [`larger`]).
+#[inline]
+fn largest(v: DVec3) -> f64 {
+    larger(larger(v.x, v.y), v.z)
 }
 
 /// An upper bound on `1/x` for a positive normal `x`, such that `y·bound`, rounded, is still at
