@@ -33,6 +33,7 @@ pub mod facing;
 pub(crate) mod geometry;
 pub mod light;
 pub mod mesh;
+pub mod pose;
 pub mod silhouette;
 pub mod topology;
 pub mod volume;
