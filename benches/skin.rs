@@ -1,0 +1,141 @@
+//! Skinning (issue 18 item 2), 4 influences per vertex, warm, one thread, side by side in one
+//! run with a streaming pass over the same bytes: positions, joints and weights read, positions
+//! written. Target: skinning ≤ 2× the streaming pass.
+//!
+//! The real scans (`common::scans`) and the procedural tori are rigged procedurally: a chain of
+//! bones along the mesh's principal axis, each vertex weighted to its four nearest joints by
+//! inverse distance along the axis. The pose bends every bone a little, so every vertex moves.
+//!
+//! `SHADOW_VOLUME_BENCH_TRIANGLES` sizes the procedural meshes, `SHADOW_VOLUME_SCANS` adds scans.
+
+mod common;
+
+use std::hint::black_box;
+
+use common::scans;
+use criterion::{Criterion, criterion_group};
+use glam::{Mat3, Mat4, Vec3};
+use shadow_volume::mesh::Mesh;
+use shadow_volume::pose::{InfluenceSet, JointMatrices, Skin};
+
+const BONES: usize = 12;
+
+/// The principal axis of the vertices (power iteration on their covariance) and their centre.
+fn principal_axis(positions: &[Vec3]) -> (Vec3, Vec3) {
+    let n = positions.len() as f32;
+    let center = positions.iter().copied().sum::<Vec3>() / n;
+    let mut covariance = Mat3::ZERO;
+    for p in positions {
+        let d = *p - center;
+        covariance += Mat3::from_cols(d * d.x, d * d.y, d * d.z);
+    }
+    let mut axis = Vec3::new(1.0, 0.7, 0.3).normalize();
+    for _ in 0..64 {
+        axis = (covariance * axis).normalize_or(Vec3::X);
+    }
+    (center, axis)
+}
+
+/// A chain of `BONES` joints along the principal axis, and every vertex's four nearest joints
+/// along it, weighted by inverse distance (normalised to sum to 1).
+struct Rig {
+    skin: Skin,
+    set: InfluenceSet,
+    joint_positions: Vec<Vec3>,
+    axis: Vec3,
+}
+
+fn rig(mesh: &Mesh) -> Rig {
+    let positions = mesh.positions();
+    let (center, axis) = principal_axis(positions);
+    let along: Vec<f32> = positions.iter().map(|p| (*p - center).dot(axis)).collect();
+    let (low, high) = along.iter().fold((f32::MAX, f32::MIN), |(l, h), &t| (l.min(t), h.max(t)));
+    let step = (high - low) / (BONES - 1) as f32;
+    let joint_positions: Vec<Vec3> = (0..BONES).map(|k| center + axis * (low + step * k as f32)).collect();
+    let mut set = InfluenceSet::default();
+    for &t in &along {
+        let mut nearest: Vec<(f32, usize)> = (0..BONES).map(|k| ((t - (low + step * k as f32)).abs(), k)).collect();
+        nearest.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let inverse = nearest[..4].iter().map(|&(d, _)| 1.0 / (d + 1e-3 * step)).collect::<Vec<f32>>();
+        let total: f32 = inverse.iter().sum();
+        set.joints.push([0, 1, 2, 3].map(|i| nearest[i].1 as u16));
+        set.weights.push([0, 1, 2, 3].map(|i| inverse[i] / total));
+    }
+    let inverse_binds = joint_positions.iter().map(|&p| Mat4::from_translation(-p)).collect();
+    let skin = Skin::new(positions.len(), inverse_binds, vec![set.clone()]).expect("a valid procedural rig");
+    Rig { skin, set, joint_positions, axis }
+}
+
+/// The joints' global transforms: each bone turned by `angle` about an axis across the chain,
+/// relative to its parent.
+fn pose(rig: &Rig, angle: f32) -> Vec<Mat4> {
+    let across = rig.axis.any_orthonormal_vector();
+    let mut globals = Vec::with_capacity(BONES);
+    let mut parent = Mat4::IDENTITY;
+    let mut parent_position = Vec3::ZERO;
+    for &p in &rig.joint_positions {
+        let local = Mat4::from_translation(p - parent_position) * Mat4::from_axis_angle(across, angle);
+        parent = parent * local;
+        parent_position = p;
+        globals.push(parent);
+    }
+    globals
+}
+
+/// Reads positions, joints and weights once and writes positions once, with next to no work.
+fn stream(positions: &[Vec3], set: &InfluenceSet, out: &mut [Vec3]) {
+    for (((o, p), j), w) in out.iter_mut().zip(positions).zip(&set.joints).zip(&set.weights) {
+        let bits = f32::from(j[0] ^ j[1] ^ j[2] ^ j[3]);
+        *o = *p * (w[0] + w[1] + w[2] + w[3]) + Vec3::splat(bits);
+    }
+}
+
+fn skin(c: &mut Criterion) {
+    let mut meshes = scans::real_scans();
+    meshes.extend(scans::procedural(scans::procedural_size()));
+    let mut summary = Vec::new();
+    for bench in meshes {
+        let mesh = &bench.mesh;
+        let rig = rig(mesh);
+        let mut matrices = JointMatrices::new();
+        rig.skin.update_joint_matrices(&pose(&rig, 0.08), &mut matrices).unwrap();
+        let (mut skinned, mut streamed) = (Vec::new(), vec![Vec3::ZERO; mesh.positions().len()]);
+        let name = format!("{} ({} vertices, 4 influences)", bench.name, mesh.positions().len());
+        let medians = common::print_ratios(
+            &format!("{name}: skinning, warm, 1 thread"),
+            31,
+            &mut [
+                ("streaming, positions+joints+weights in, positions out", &mut || {
+                    stream(mesh.positions(), &rig.set, &mut streamed);
+                    black_box(&streamed);
+                }),
+                ("skin (Skin::apply)", &mut || {
+                    rig.skin.apply(&matrices, mesh.positions(), &mut skinned).unwrap();
+                    black_box(&skinned);
+                }),
+            ],
+        );
+        let [streaming, skinning] = [0, 1].map(|k| medians[k].as_secs_f64());
+        let line = format!(
+            "{name}: skinning / streaming {:.2} (target <= 2); skinning {:.2} ns/vertex",
+            skinning / streaming,
+            skinning * 1e9 / mesh.positions().len() as f64
+        );
+        println!("  {line}");
+        summary.push(line);
+        c.bench_function(&format!("skin/{}", bench.name), |b| {
+            b.iter(|| rig.skin.apply(&matrices, mesh.positions(), &mut skinned).unwrap())
+        });
+    }
+    println!("\nskinning summary");
+    for line in summary {
+        println!("  {line}");
+    }
+}
+
+criterion_group!(benches, skin);
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
