@@ -35,22 +35,22 @@ pub struct Skin {
 
 /// The joint matrices of one frame, `global transform of joint j × inverse bind matrix j`,
 /// kept by the caller and refilled every frame (a warm refill allocates nothing). Each is
-/// stored as its affine part, 12 floats (the columns' x, y, z).
+/// stored as its affine part, three rows of four, so that blending is three 4-wide
+/// multiply-adds per influence.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct JointMatrices {
-    columns: Vec<[f32; 12]>,
+    rows: Vec<[Vec4; 3]>,
 }
 
 /// The first element of `matrix` that makes it unusable as a joint matrix.
-fn check_joint_matrix(joint: usize, matrix: &Mat4) -> Result<[f32; 12], PoseError> {
+fn check_joint_matrix(joint: usize, matrix: &Mat4) -> Result<[Vec4; 3], PoseError> {
     if !matrix.is_finite() {
         return Err(PoseError::NonFiniteMatrix { joint });
     }
     if matrix.row(3) != Vec4::W {
         return Err(PoseError::NotAffine { joint });
     }
-    let [x, y, z, w] = [matrix.x_axis, matrix.y_axis, matrix.z_axis, matrix.w_axis];
-    Ok([x.x, x.y, x.z, y.x, y.y, y.z, z.x, z.y, z.z, w.x, w.y, w.z])
+    Ok([matrix.row(0), matrix.row(1), matrix.row(2)])
 }
 
 impl JointMatrices {
@@ -64,12 +64,12 @@ impl JointMatrices {
     /// Errors: [`PoseError::NonFiniteMatrix`], [`PoseError::NotAffine`], naming the joint; the
     /// matrices are then left empty.
     pub fn set(&mut self, matrices: &[Mat4]) -> Result<(), PoseError> {
-        self.columns.clear();
+        self.rows.clear();
         for (joint, matrix) in matrices.iter().enumerate() {
             match check_joint_matrix(joint, matrix) {
-                Ok(columns) => self.columns.push(columns),
+                Ok(rows) => self.rows.push(rows),
                 Err(error) => {
-                    self.columns.clear();
+                    self.rows.clear();
                     return Err(error);
                 }
             }
@@ -79,24 +79,17 @@ impl JointMatrices {
 
     /// How many joint matrices there are.
     pub fn len(&self) -> usize {
-        self.columns.len()
+        self.rows.len()
     }
 
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
-        self.columns.is_empty()
+        self.rows.is_empty()
     }
 
     /// Joint matrix `joint`, if there is one.
     pub fn get(&self, joint: usize) -> Option<Mat4> {
-        self.columns.get(joint).map(|c| {
-            Mat4::from_cols(
-                Vec4::new(c[0], c[1], c[2], 0.0),
-                Vec4::new(c[3], c[4], c[5], 0.0),
-                Vec4::new(c[6], c[7], c[8], 0.0),
-                Vec4::new(c[9], c[10], c[11], 1.0),
-            )
-        })
+        self.rows.get(joint).map(|r| Mat4::from_cols(r[0], r[1], r[2], Vec4::W).transpose())
     }
 }
 
@@ -175,16 +168,16 @@ impl Skin {
                 got: global_transforms.len(),
             });
         }
-        out.columns.clear();
+        out.rows.clear();
         for (joint, (global, inverse_bind)) in global_transforms.iter().zip(&self.inverse_binds).enumerate() {
             if !global.is_finite() {
-                out.columns.clear();
+                out.rows.clear();
                 return Err(PoseError::NonFiniteMatrix { joint });
             }
             match check_joint_matrix(joint, &(*global * *inverse_bind)) {
-                Ok(columns) => out.columns.push(columns),
+                Ok(rows) => out.rows.push(rows),
                 Err(error) => {
-                    out.columns.clear();
+                    out.rows.clear();
                     return Err(error);
                 }
             }
@@ -203,32 +196,39 @@ impl Skin {
         if positions.len() != self.vertices {
             return Err(PoseError::WrongLength { what: "the positions to skin", expected: self.vertices, got: positions.len() });
         }
-        if matrices.columns.len() != self.inverse_binds.len() {
+        if matrices.rows.len() != self.inverse_binds.len() {
             return Err(PoseError::WrongLength {
                 what: "the joint matrices",
                 expected: self.inverse_binds.len(),
-                got: matrices.columns.len(),
+                got: matrices.rows.len(),
             });
         }
         out.clear();
         out.resize(self.vertices, Vec3::ZERO);
-        let columns = &matrices.columns[..];
-        for (vertex, (skinned, p)) in out.iter_mut().zip(positions).enumerate() {
-            let mut blend = [0.0f32; 12];
-            for (joints, weights) in self.joints.iter().zip(&self.weights) {
-                for (&joint, &weight) in joints[vertex].iter().zip(&weights[vertex]) {
-                    let matrix = &columns[usize::from(joint)];
-                    for (b, &m) in blend.iter_mut().zip(matrix) {
-                        *b += weight * m;
-                    }
-                }
+        let rows = &matrices.rows[..];
+        let (Some((first_joints, other_joints)), Some((first_weights, other_weights))) =
+            (self.joints.split_first(), self.weights.split_first())
+        else {
+            // No influence sets means no vertices (every vertex needs weights summing to 1).
+            return Ok(());
+        };
+        let blend_set = |blend: &mut [Vec4; 3], joints: &[u16; 4], weights: &[f32; 4]| {
+            for (&joint, &weight) in joints.iter().zip(weights) {
+                let matrix = &rows[usize::from(joint)];
+                blend[0] += weight * matrix[0];
+                blend[1] += weight * matrix[1];
+                blend[2] += weight * matrix[2];
             }
-            let b = &blend;
-            *skinned = Vec3::new(
-                b[0] * p.x + b[3] * p.y + b[6] * p.z + b[9],
-                b[1] * p.x + b[4] * p.y + b[7] * p.z + b[10],
-                b[2] * p.x + b[5] * p.y + b[8] * p.z + b[11],
-            );
+        };
+        let per_vertex = out.iter_mut().zip(positions).zip(first_joints).zip(first_weights);
+        for (vertex, (((skinned, p), joints), weights)) in per_vertex.enumerate() {
+            let mut blend = [Vec4::ZERO; 3];
+            blend_set(&mut blend, joints, weights);
+            for (joints, weights) in other_joints.iter().zip(other_weights) {
+                blend_set(&mut blend, &joints[vertex], &weights[vertex]);
+            }
+            let p = p.extend(1.0);
+            *skinned = Vec3::new(blend[0].dot(p), blend[1].dot(p), blend[2].dot(p));
         }
         Ok(())
     }
