@@ -43,9 +43,11 @@ fn joint_matrices_are_global_transform_times_inverse_bind() {
     // Joint 1 is bound at y = 1 and turned a quarter about z there: the point (0, 2, 0), one
     // above the joint, swings to (-1, 1, 0).
     let bind = Mat4::from_translation(Vec3::Y);
-    let skin = Skin::new(1, vec![Mat4::IDENTITY, bind.inverse()], vec![set(vec![[1, 0, 0, 0]], vec![[1.0, 0.0, 0.0, 0.0]])])
-        .unwrap();
-    let globals = [Mat4::from_translation(Vec3::new(5.0, 0.0, 0.0)), bind * Mat4::from_rotation_z(std::f32::consts::FRAC_PI_2)];
+    let skin =
+        Skin::new(1, vec![Mat4::IDENTITY, bind.inverse()], vec![set(vec![[1, 0, 0, 0]], vec![[1.0, 0.0, 0.0, 0.0]])])
+            .unwrap();
+    let globals =
+        [Mat4::from_translation(Vec3::new(5.0, 0.0, 0.0)), bind * Mat4::from_rotation_z(std::f32::consts::FRAC_PI_2)];
     let mut matrices = JointMatrices::new();
     skin.update_joint_matrices(&globals, &mut matrices).unwrap();
     assert_eq!(matrices.len(), 2);
@@ -67,12 +69,17 @@ fn two_sets_of_four_influences_combine() {
     let binds = vec![Mat4::IDENTITY; 8];
     let matrices: Vec<Mat4> = (0..8).map(|j| Mat4::from_translation(Vec3::new(j as f32, 0.0, 0.0))).collect();
     let w = [0.125f32; 4];
-    let skin = Skin::new(1, binds.clone(), vec![set(vec![[0, 1, 2, 3]], vec![w]), set(vec![[4, 5, 6, 7]], vec![w])]).unwrap();
+    let skin =
+        Skin::new(1, binds.clone(), vec![set(vec![[0, 1, 2, 3]], vec![w]), set(vec![[4, 5, 6, 7]], vec![w])]).unwrap();
     let out = skinned(&skin, &matrices, &[Vec3::ZERO]);
     assert_eq!(out[0], Vec3::new(3.5, 0.0, 0.0));
     // The second set alone carries weight: only its joints count.
-    let skin = Skin::new(1, binds, vec![set(vec![[0, 1, 2, 3]], vec![[0.0; 4]]), set(vec![[4, 5, 6, 7]], vec![[0.5, 0.5, 0.0, 0.0]])])
-        .unwrap();
+    let skin = Skin::new(
+        1,
+        binds,
+        vec![set(vec![[0, 1, 2, 3]], vec![[0.0; 4]]), set(vec![[4, 5, 6, 7]], vec![[0.5, 0.5, 0.0, 0.0]])],
+    )
+    .unwrap();
     assert_eq!(skinned(&skin, &matrices, &[Vec3::ZERO])[0], Vec3::new(4.5, 0.0, 0.0));
 }
 
@@ -113,8 +120,11 @@ fn bad_weights_and_joints_are_refused_naming_the_vertex_and_set() {
         vec![set(vec![[0; 4]], vec![[0.5, 0.0, 0.0, 0.0]]), set(vec![[1, 1, 1, 1]], vec![[0.5, -0.0, 0.0, -1e-3]])],
     );
     assert!(matches!(two_sets, Err(PoseError::BadWeight { vertex: 0, set: 1, .. })));
-    let two_sets =
-        Skin::new(1, binds(), vec![set(vec![[0; 4]], vec![[0.5, 0.0, 0.0, 0.0]]), set(vec![[1, 1, 1, 1]], vec![[0.5; 4]])]);
+    let two_sets = Skin::new(
+        1,
+        binds(),
+        vec![set(vec![[0; 4]], vec![[0.5, 0.0, 0.0, 0.0]]), set(vec![[1, 1, 1, 1]], vec![[0.5; 4]])],
+    );
     assert!(matches!(two_sets, Err(PoseError::WeightSum { vertex: 0, sum: 2.5, .. })));
     // Lengths.
     assert!(matches!(
@@ -131,30 +141,42 @@ fn singular_and_non_finite_matrices_are_refused() {
     nan.w_axis.x = f32::NAN;
     let tiny = Mat4::from_scale(Vec3::splat(1e-20)); // determinant underflows to 0
     for bad in [flat, nan, tiny] {
-        assert_eq!(Skin::new(1, vec![Mat4::IDENTITY, bad], one()).unwrap_err(), PoseError::SingularInverseBind { joint: 1 });
+        assert_eq!(
+            Skin::new(1, vec![Mat4::IDENTITY, bad], one()).unwrap_err(),
+            PoseError::SingularInverseBind { joint: 1 }
+        );
     }
     let skin = Skin::new(1, vec![Mat4::IDENTITY; 2], one()).unwrap();
     let mut matrices = JointMatrices::new();
-    assert_eq!(skin.update_joint_matrices(&[Mat4::IDENTITY, nan], &mut matrices), Err(PoseError::NonFiniteMatrix { joint: 1 }));
+    assert_eq!(
+        skin.update_joint_matrices(&[Mat4::IDENTITY, nan], &mut matrices),
+        Err(PoseError::NonFiniteMatrix { joint: 1 })
+    );
     assert!(matrices.is_empty(), "a refused frame leaves no stale matrices");
     let mut projective = Mat4::IDENTITY;
     projective.z_axis.w = -1.0; // a perspective divide by -z
     assert_eq!(matrices.set(&[projective, Mat4::IDENTITY]), Err(PoseError::NotAffine { joint: 0 }));
-    assert_eq!(skin.update_joint_matrices(&[Mat4::IDENTITY], &mut matrices), Err(PoseError::WrongLength {
-        what: "the joints' global transforms",
-        expected: 2,
-        got: 1
-    }));
+    assert_eq!(
+        skin.update_joint_matrices(&[Mat4::IDENTITY], &mut matrices),
+        Err(PoseError::WrongLength { what: "the joints' global transforms", expected: 2, got: 1 })
+    );
     let mut out = Vec::new();
-    assert!(matches!(skin.apply(&matrices, &[Vec3::ZERO], &mut out), Err(PoseError::WrongLength { expected: 2, got: 0, .. })));
+    assert!(matches!(
+        skin.apply(&matrices, &[Vec3::ZERO], &mut out),
+        Err(PoseError::WrongLength { expected: 2, got: 0, .. })
+    ));
     matrices.set(&[Mat4::IDENTITY; 2]).unwrap();
-    assert!(matches!(skin.apply(&matrices, &[Vec3::ZERO; 2], &mut out), Err(PoseError::WrongLength { expected: 1, got: 2, .. })));
+    assert!(matches!(
+        skin.apply(&matrices, &[Vec3::ZERO; 2], &mut out),
+        Err(PoseError::WrongLength { expected: 1, got: 2, .. })
+    ));
 }
 
 #[test]
 fn morph_targets_add_weighted_deltas() {
     let base = [Vec3::new(1.0, 2.0, 3.0), Vec3::ZERO];
-    let targets = MorphTargets::new(2, &[vec![Vec3::X, Vec3::Y], vec![Vec3::new(0.0, 0.0, 4.0), Vec3::splat(2.0)]]).unwrap();
+    let targets =
+        MorphTargets::new(2, &[vec![Vec3::X, Vec3::Y], vec![Vec3::new(0.0, 0.0, 4.0), Vec3::splat(2.0)]]).unwrap();
     assert_eq!(targets.len(), 2);
     let mut out = Vec::new();
     targets.apply(&base, &[0.5, 0.25], &mut out).unwrap();
@@ -162,8 +184,14 @@ fn morph_targets_add_weighted_deltas() {
     targets.apply(&base, &[0.0, 0.0], &mut out).unwrap();
     assert_eq!(out, base.to_vec());
     assert_eq!(targets.apply(&base, &[1.0], &mut out), Err(PoseError::MorphWeightCount { targets: 2, got: 1 }));
-    assert!(matches!(targets.apply(&base, &[1.0, f32::NAN], &mut out), Err(PoseError::NonFiniteMorphWeight { target: 1, .. })));
-    assert!(matches!(targets.apply(&base[..1], &[1.0, 0.0], &mut out), Err(PoseError::WrongLength { expected: 2, got: 1, .. })));
+    assert!(matches!(
+        targets.apply(&base, &[1.0, f32::NAN], &mut out),
+        Err(PoseError::NonFiniteMorphWeight { target: 1, .. })
+    ));
+    assert!(matches!(
+        targets.apply(&base[..1], &[1.0, 0.0], &mut out),
+        Err(PoseError::WrongLength { expected: 2, got: 1, .. })
+    ));
     assert_eq!(
         MorphTargets::new(2, &[vec![Vec3::X, Vec3::Y], vec![Vec3::X, Vec3::new(0.0, f32::INFINITY, 0.0)]]),
         Err(PoseError::NonFiniteDelta { target: 1, vertex: 1 })

@@ -52,7 +52,8 @@ fn a_warm_skinned_and_morphed_frame_allocates_nothing() {
             [1.0 - upper, upper, 0.0, 0.0]
         })
         .collect();
-    let skin = Skin::new(n, vec![Mat4::IDENTITY; 2], vec![InfluenceSet { joints: vec![[0, 1, 0, 0]; n], weights }]).unwrap();
+    let skin =
+        Skin::new(n, vec![Mat4::IDENTITY; 2], vec![InfluenceSet { joints: vec![[0, 1, 0, 0]; n], weights }]).unwrap();
     // One target that swells the sphere (a function of position, so copies move alike).
     let targets = MorphTargets::new(n, &[source.positions().iter().map(|p| 0.2 * *p).collect()]).unwrap();
     let mut deforming = DeformingCaster::new(&source, Weld::Exact).unwrap();

@@ -22,7 +22,11 @@ impl MorphTargets {
         let mut deltas = Vec::with_capacity(targets.len());
         for (target, positions) in targets.iter().enumerate() {
             if positions.len() != vertices {
-                return Err(PoseError::WrongLength { what: "a morph target", expected: vertices, got: positions.len() });
+                return Err(PoseError::WrongLength {
+                    what: "a morph target",
+                    expected: vertices,
+                    got: positions.len(),
+                });
             }
             if let Some(vertex) = positions.iter().position(|d| !d.is_finite()) {
                 return Err(PoseError::NonFiniteDelta { target, vertex });
@@ -50,7 +54,11 @@ impl MorphTargets {
     /// weights do not match the targets, [`PoseError::NonFiniteMorphWeight`].
     pub fn apply(&self, base: &[Vec3], weights: &[f32], out: &mut Vec<Vec3>) -> Result<(), PoseError> {
         if base.len() != self.vertices {
-            return Err(PoseError::WrongLength { what: "the base positions", expected: self.vertices, got: base.len() });
+            return Err(PoseError::WrongLength {
+                what: "the base positions",
+                expected: self.vertices,
+                got: base.len(),
+            });
         }
         if weights.len() != self.deltas.len() {
             return Err(PoseError::MorphWeightCount { targets: self.deltas.len(), got: weights.len() });

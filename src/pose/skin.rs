@@ -194,7 +194,11 @@ impl Skin {
     /// Errors: [`PoseError::WrongLength`] for `positions` or for `matrices` (one per joint).
     pub fn apply(&self, matrices: &JointMatrices, positions: &[Vec3], out: &mut Vec<Vec3>) -> Result<(), PoseError> {
         if positions.len() != self.vertices {
-            return Err(PoseError::WrongLength { what: "the positions to skin", expected: self.vertices, got: positions.len() });
+            return Err(PoseError::WrongLength {
+                what: "the positions to skin",
+                expected: self.vertices,
+                got: positions.len(),
+            });
         }
         if matrices.rows.len() != self.inverse_binds.len() {
             return Err(PoseError::WrongLength {
