@@ -75,7 +75,7 @@ fn pose(rig: &Rig, angle: f32) -> Vec<Mat4> {
     let mut parent_position = Vec3::ZERO;
     for &p in &rig.joint_positions {
         let local = Mat4::from_translation(p - parent_position) * Mat4::from_axis_angle(across, angle);
-        parent = parent * local;
+        parent *= local;
         parent_position = p;
         globals.push(parent);
     }

@@ -307,7 +307,7 @@ fn a_skinned_cylinder_bending_through_90_degrees_stays_closed_and_equals_a_fresh
             let options = VolumeOptions { caps: Caps::ZFail, far_cap: FarCap::Full, ..VolumeOptions::default() };
             caster.build(light, &options, &mut sa, &mut va).unwrap();
             fresh.build(light, &options, &mut sb, &mut vb).unwrap();
-            assert!(va.ranges().sides().len() > 0, "frame {frame}: the test needs a silhouette");
+            assert!(!va.ranges().sides().is_empty(), "frame {frame}: the test needs a silhouette");
             for (ra, rb) in [
                 (va.ranges().sides(), vb.ranges().sides()),
                 (va.ranges().far_cap(), vb.ranges().far_cap()),

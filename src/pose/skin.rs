@@ -135,8 +135,8 @@ impl Skin {
                     sum += weight;
                 }
             }
-            // Negated so that a NaN sum (impossible after the checks above) would be refused too.
-            if !((sum - 1.0).abs() <= tolerance) {
+            // Finite: every weight was checked above.
+            if (sum - 1.0).abs() > tolerance {
                 return Err(PoseError::WeightSum { vertex, sum, tolerance });
             }
         }
