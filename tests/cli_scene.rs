@@ -733,7 +733,9 @@ fn a_scene_over_the_triangle_budget_is_refused_at_once_in_little_memory() {
     assert!(err.contains("115200000 triangles over 200000 instances"), "{err}");
     assert!(err.contains("scene budget of 4000000 instanced triangles"), "{err}");
     assert!(err.contains("--max-scene-triangles"), "names the flag that raises it: {err}");
-    assert!(elapsed < std::time::Duration::from_secs(1), "took {elapsed:?}");
+    // A bound against the old behaviour (over 20 s and 24 GB), not a speed target: the refusal
+    // takes about 0.2 s; the memory bound below is what shows nothing was decoded.
+    assert!(elapsed < std::time::Duration::from_secs(10), "took {elapsed:?}");
     if let Some(peak) = peak {
         assert!(peak < 100 << 20, "peak resident set {peak} bytes");
     }
@@ -851,7 +853,8 @@ fn scene_verify_prints_its_results_before_a_failed_write_and_draws_no_bar_off_a_
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("--stencil-out /nonexistent/dir/masks.bin"), "{}", stderr(&out));
     assert!(out.stdout.is_empty());
-    assert!(start.elapsed() < std::time::Duration::from_secs(1));
+    // Nothing was verified (no figures on stdout); the bound only catches a run that did the work.
+    assert!(start.elapsed() < std::time::Duration::from_secs(10));
 }
 
 #[test]

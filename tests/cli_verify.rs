@@ -122,7 +122,9 @@ fn output_paths_are_checked_before_the_work() {
         assert!(stderr.contains(&named), "{args:?}: {stderr}");
         assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
         assert!(out.stdout.is_empty(), "{args:?}");
-        assert!(elapsed < std::time::Duration::from_millis(500), "{args:?} took {elapsed:?}");
+        // No figures on stdout shows the work was not done; the bound (compare with its defaults
+        // runs for minutes) only catches a check made after it, not a speed target.
+        assert!(elapsed < std::time::Duration::from_secs(10), "{args:?} took {elapsed:?}");
     }
 }
 

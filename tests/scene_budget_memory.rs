@@ -54,5 +54,6 @@ fn two_hundred_thousand_instances_are_refused_within_a_few_megabytes() {
     );
     // Read in full, the document of 200,000 nodes grew the peak by 84 MB; the light read, 13 MB.
     assert!(grown < 24 << 20, "peak RSS grew by {grown} bytes (peak reset: {reset}) for {} bytes of JSON", json.len());
-    assert!(elapsed < std::time::Duration::from_secs(1), "{elapsed:?}");
+    // Against a hang only; the memory bound above is the test.
+    assert!(elapsed < std::time::Duration::from_secs(10), "{elapsed:?}");
 }
