@@ -254,23 +254,9 @@ fn cylinder_skin(positions: &[Vec3], height: f32) -> (Skin, Mat4) {
     (skin, elbow)
 }
 
-type PositionTriangle = [[u32; 4]; 3];
-
-/// The triangles of `range` by the bits of their corners, each rotated to its least corner,
-/// sorted: a multiset that no vertex numbering changes.
-fn position_triangles(volume: &VolumeBuffers, range: std::ops::Range<usize>) -> Vec<PositionTriangle> {
-    let mut out: Vec<PositionTriangle> = volume
-        .triangles(range)
-        .map(|t| {
-            let mut t = t.map(|v| v.map(f32::to_bits));
-            let least = (0..3).min_by_key(|&k| t[k]).unwrap();
-            t.rotate_left(least);
-            t
-        })
-        .collect();
-    out.sort_unstable();
-    out
-}
+#[path = "common/position_triangles.rs"]
+mod position_triangles;
+use position_triangles::position_triangles;
 
 #[test]
 fn a_skinned_cylinder_bending_through_90_degrees_stays_closed_and_equals_a_fresh_prepare() {
