@@ -59,13 +59,16 @@ use std::fmt;
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 use shadow_volume::Light;
-use shadow_volume::caster::{Casting, CastingRule, ShadowCaster};
+use shadow_volume::caster::{Casting, ShadowCaster};
 use shadow_volume::facing::Facing;
-use shadow_volume::topology::EdgeCounts;
+use shadow_volume::topology::{Edge, EdgeCounts};
 use shadow_volume::verify::compare::Method;
 use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex};
 use wgpu::util::DeviceExt;
 
+use crate::compute::{read_buffer, submit_validated};
+use crate::gpu_silhouette_batch::{BatchPipelines, BatchVolumeOutput};
+use crate::gpu_silhouette_set::MAX_CASTERS;
 use crate::{Frame, FrameTargets, Gpu, GpuError, Readback, Renderer, Scene, begin_shadow_pass, volume_pipeline_index};
 
 /// The compute shader: `face_pass`, `edge_pass` and `finish`.
@@ -74,9 +77,6 @@ pub const SILHOUETTE_SHADER: &str = include_str!("silhouette.wgsl");
 /// Words of a [`GpuVolumeOutput`] buffer before its indices: the five arguments of
 /// `draw_indexed_indirect`, the count asked for, the overflow flag and the wide-far-edge flag.
 pub const HEADER_WORDS: u32 = 8;
-
-pub(crate) const GROUP: u32 = 64;
-pub(crate) const MAX_GROUPS: u32 = 65535;
 
 /// Why a GPU silhouette cannot be set up or run.
 #[derive(Debug)]
@@ -98,11 +98,21 @@ pub enum GpuSilhouetteError {
     /// The read-back status says a side quad's far edge spans more than 120° seen from the
     /// light, which the GPU path does not split: nothing was drawn ([`IndexStatus::check`]).
     WideFarEdges,
-    /// A batch needs between 1 and `limit` lights ([`crate::gpu_silhouette_batch::MAX_LIGHTS`],
+    /// A batch needs between 1 and `limit` slots (lights) ([`crate::gpu_silhouette_batch::MAX_LIGHTS`],
     /// or the device's `max_compute_workgroups_per_dimension` if lower).
     TooManyLights { lights: usize, limit: usize },
-    /// A batch was given a different number of lights than its output has slots.
+    /// A batch was given a different number of lights (runs) than its output has slots.
     LightCountMismatch { lights: usize, slots: usize },
+    /// A caster set needs between 1 and `limit` casters ([`crate::gpu_silhouette_set::MAX_CASTERS`]).
+    TooManyCasters { casters: usize, limit: usize },
+    /// A slot names caster `caster` of a set of `casters`.
+    NoSuchCaster { caster: usize, casters: usize },
+    /// Slot `slot` of an output of `slots`.
+    NoSuchSlot { slot: usize, slots: usize },
+    /// An output is encoded with another caster (or set) than the one it was made for.
+    ForeignOutput,
+    /// A caster given to refresh caster `caster` of a set has other counts than the one it holds.
+    MismatchedCaster { caster: usize },
 }
 
 impl fmt::Display for GpuSilhouetteError {
@@ -135,6 +145,20 @@ impl fmt::Display for GpuSilhouetteError {
             GpuSilhouetteError::LightCountMismatch { lights, slots } => {
                 write!(f, "{lights} lights for a batched output of {slots} slots: give one light per slot")
             }
+            GpuSilhouetteError::TooManyCasters { casters, limit } => {
+                write!(f, "a caster set of {casters} casters: it needs between 1 and {limit}")
+            }
+            GpuSilhouetteError::NoSuchCaster { caster, casters } => {
+                write!(f, "no caster {caster} in a set of {casters}")
+            }
+            GpuSilhouetteError::NoSuchSlot { slot, slots } => write!(f, "no slot {slot} in an output of {slots}"),
+            GpuSilhouetteError::ForeignOutput => {
+                write!(f, "the output was made for another caster or caster set than the one given")
+            }
+            GpuSilhouetteError::MismatchedCaster { caster } => write!(
+                f,
+                "caster {caster} of the set has other face, edge or vertex counts than the caster given to refresh it"
+            ),
         }
     }
 }
@@ -150,25 +174,40 @@ impl From<GpuError> for GpuSilhouetteError {
 /// One face as the shader reads it.
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 #[repr(C)]
-struct FaceRecord {
+pub(crate) struct FaceRecord {
     plane: [f32; 4],
     band: [f32; 4],
     corners: [u32; 4],
 }
 
-/// The per-light uniforms (see `Params` in the shader).
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+/// One caster's row of the shader's caster table (`Caster` in the shader): where its faces,
+/// edge records and 2N vertices start in the bound buffers, and how many there are.
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 #[repr(C)]
-struct Params {
-    light: [f32; 4],
-    face_count: u32,
-    edge_count: u32,
-    manifold_end: u32,
-    inconsistent_end: u32,
-    vertex_count: u32,
-    capacity: u32,
-    casting: u32,
-    flags: u32,
+pub(crate) struct CasterEntry {
+    pub(crate) face_offset: u32,
+    pub(crate) face_count: u32,
+    pub(crate) edge_offset: u32,
+    pub(crate) edge_count: u32,
+    pub(crate) manifold_end: u32,
+    pub(crate) inconsistent_end: u32,
+    pub(crate) vertex_offset: u32,
+    pub(crate) vertex_count: u32,
+}
+
+/// What the host needs of one caster to encode its slots.
+#[derive(Clone, Debug)]
+pub(crate) struct CasterInfo {
+    pub(crate) entry: CasterEntry,
+    pub(crate) closed: bool,
+    pub(crate) counts: EdgeCounts,
+    /// The face planes are recomputed on the GPU (a skinned caster's): the face pass takes
+    /// `D = n·(L − a)` from corner `a`, as the CPU's rule states it.
+    pub(crate) relative_planes: bool,
+    /// `R = max |v|₁` over the vertices, for scaling the light.
+    reach: f64,
+    /// `max |v|∞` over the vertices, for the extrusion's overflow check.
+    reach_max: f64,
 }
 
 /// A caster's light-independent buffers on the GPU, uploaded once: the 2N-vertex layout
@@ -180,20 +219,20 @@ pub struct GpuCaster {
     pub vertices: wgpu::Buffer,
     pub(crate) faces: wgpu::Buffer,
     pub(crate) edges: wgpu::Buffer,
-    pub(crate) face_count: u32,
-    pub(crate) edge_count: u32,
-    pub(crate) manifold_end: u32,
-    pub(crate) inconsistent_end: u32,
-    pub(crate) vertex_count: u32,
-    pub(crate) closed: bool,
-    /// The face planes are recomputed on the GPU (a skinned caster's): the face pass takes
-    /// `D = n·(L − a)` from corner `a`, as the CPU's rule states it.
-    pub(crate) relative_planes: bool,
-    pub(crate) counts: EdgeCounts,
-    /// `R = max |v|₁` over the vertices, for scaling the light.
-    reach: f64,
-    /// `max |v|∞` over the vertices, for the extrusion's overflow check.
-    reach_max: f64,
+    /// The caster table of one row (offsets 0).
+    table: wgpu::Buffer,
+    pub(crate) info: CasterInfo,
+}
+
+/// The buffers the silhouette passes bind and the casters they hold: a [`GpuCaster`], or a
+/// [`GpuCasterSet`](crate::gpu_silhouette_set::GpuCasterSet).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Geometry<'a> {
+    pub(crate) vertices: &'a wgpu::Buffer,
+    pub(crate) faces: &'a wgpu::Buffer,
+    pub(crate) edges: &'a wgpu::Buffer,
+    pub(crate) table: &'a wgpu::Buffer,
+    pub(crate) casters: &'a [CasterInfo],
 }
 
 /// The band products of one face: `|e₁(v)|·|e₂(v)|` at each corner in the scale of its stored
@@ -223,9 +262,17 @@ pub(crate) fn storage_limit(gpu: &Gpu, what: &'static str, bytes: u64) -> Result
     if bytes > limit { Err(GpuSilhouetteError::BufferTooLarge { what, bytes, limit }) } else { Ok(()) }
 }
 
-impl GpuCaster {
-    /// Uploads `caster`'s buffers.
-    pub fn new(gpu: &Gpu, caster: &ShadowCaster) -> Result<GpuCaster, GpuSilhouetteError> {
+/// One caster's records as the shader reads them, before upload, with its table row at
+/// offset 0 (a set moves the offsets as it concatenates).
+struct CasterRecords {
+    faces: Vec<FaceRecord>,
+    edges: Vec<Edge>,
+    vertices: Vec<HVertex>,
+    info: CasterInfo,
+}
+
+impl CasterRecords {
+    fn new(caster: &ShadowCaster) -> Result<CasterRecords, GpuSilhouetteError> {
         let mesh = caster.mesh();
         let positions = mesh.positions();
         let n = positions.len();
@@ -244,60 +291,120 @@ impl GpuCaster {
             })
             .collect();
         let topology = caster.topology();
-        let edges = topology.edges();
         let mut vertices = Vec::new();
         caster.write_extrusion_vertices(&mut vertices);
-        storage_limit(gpu, "faces", std::mem::size_of_val(&faces[..]) as u64)?;
-        storage_limit(gpu, "edges", std::mem::size_of_val(edges) as u64)?;
-        storage_limit(gpu, "vertices", std::mem::size_of_val(&vertices[..]) as u64)?;
-        storage_limit(gpu, "scratch", 4 * (faces.len() + edges.len()) as u64)?;
-        let buffer = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
-            // Bindings may not be empty: pad an empty mesh's buffers.
-            let padded;
-            let contents = if contents.is_empty() {
-                padded = [0u8; 48];
-                &padded[..]
-            } else {
-                contents
-            };
-            gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
-        };
-        let storage = wgpu::BufferUsages::STORAGE;
         let manifold_end = topology.manifold_edges().len();
-        Ok(GpuCaster {
-            vertices: buffer(
-                "caster vertices",
-                bytemuck::cast_slice(&vertices),
-                storage | wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
-            ),
-            faces: buffer("caster faces", bytemuck::cast_slice(&faces), storage),
-            edges: buffer("caster edges", bytemuck::cast_slice(edges), storage),
+        let entry = CasterEntry {
             face_count: faces.len() as u32,
-            edge_count: edges.len() as u32,
+            edge_count: topology.edges().len() as u32,
             manifold_end: manifold_end as u32,
             inconsistent_end: (manifold_end + topology.inconsistent_edges().len()) as u32,
             vertex_count: n as u32,
+            ..CasterEntry::default()
+        };
+        let info = CasterInfo {
+            entry,
             closed: topology.is_closed(),
             counts: topology.counts(),
             relative_planes: false,
             reach: positions.iter().map(|p| p.abs().element_sum() as f64).fold(f64::MIN_POSITIVE, f64::max),
             reach_max: positions.iter().map(|p| f64::from(p.abs().max_element())).fold(0.0, f64::max),
-        })
+        };
+        Ok(CasterRecords { faces, edges: topology.edges().to_vec(), vertices, info })
+    }
+}
+
+/// The contents of one geometry buffer: bytes, or that many zeroed bytes (to be filled on the GPU).
+#[derive(Clone, Copy)]
+pub(crate) enum Fill<'a> {
+    Bytes(&'a [u8]),
+    Zeroed(u64),
+}
+
+/// Creates the vertex, face, edge and caster-table buffers, in that order, checking the
+/// storage binding limit. Each can be copied from and into (a set is filled from casters).
+pub(crate) fn upload_geometry(
+    gpu: &Gpu,
+    [vertices, faces, edges]: [Fill<'_>; 3],
+    table: &[CasterEntry],
+) -> Result<[wgpu::Buffer; 4], GpuSilhouetteError> {
+    let copies = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+    let buffer = |what: &'static str, fill: Fill<'_>, usage: wgpu::BufferUsages| -> Result<wgpu::Buffer, GpuSilhouetteError> {
+        let label = Some(what);
+        match fill {
+            // Bindings may not be empty: pad an empty mesh's buffers.
+            Fill::Bytes([]) | Fill::Zeroed(0) => {
+                Ok(gpu.device.create_buffer(&wgpu::BufferDescriptor { label, size: 48, usage, mapped_at_creation: false }))
+            }
+            Fill::Bytes(contents) => {
+                storage_limit(gpu, what, contents.len() as u64)?;
+                Ok(gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label, contents, usage }))
+            }
+            Fill::Zeroed(size) => {
+                storage_limit(gpu, what, size)?;
+                // wgpu zeroes new buffers.
+                Ok(gpu.device.create_buffer(&wgpu::BufferDescriptor { label, size, usage, mapped_at_creation: false }))
+            }
+        }
+    };
+    // The table is a fixed-size uniform array (MAX_CASTERS rows in the shader).
+    let mut rows = vec![CasterEntry::default(); MAX_CASTERS];
+    rows[..table.len()].copy_from_slice(table);
+    Ok([
+        buffer("caster vertices", vertices, copies | wgpu::BufferUsages::VERTEX)?,
+        buffer("caster faces", faces, copies)?,
+        buffer("caster edges", edges, copies)?,
+        gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("caster table"),
+            contents: bytemuck::cast_slice(&rows),
+            usage: wgpu::BufferUsages::UNIFORM,
+        }),
+    ])
+}
+
+impl GpuCaster {
+    /// Uploads `caster`'s buffers.
+    pub fn new(gpu: &Gpu, caster: &ShadowCaster) -> Result<GpuCaster, GpuSilhouetteError> {
+        let records = CasterRecords::new(caster)?;
+        let fills = [
+            Fill::Bytes(bytemuck::cast_slice(&records.vertices)),
+            Fill::Bytes(bytemuck::cast_slice(&records.faces)),
+            Fill::Bytes(bytemuck::cast_slice(&records.edges)),
+        ];
+        let [vertices, faces, edges, table] = upload_geometry(gpu, fills, &[records.info.entry])?;
+        Ok(GpuCaster { vertices, faces, edges, table, info: records.info })
     }
 
     pub fn face_count(&self) -> usize {
-        self.face_count as usize
+        self.info.entry.face_count as usize
     }
 
     /// Edge records, as in `Topology::edges`.
     pub fn edge_count(&self) -> usize {
-        self.edge_count as usize
+        self.info.entry.edge_count as usize
     }
 
     /// The most indices any light's volume can need: a near and a far cap triangle per face,
     /// and two quads per edge record (`|m| ≤ 2`). An output this large never overflows.
     pub fn max_indices(&self) -> u64 {
-        6 * u64::from(self.face_count) + 12 * u64::from(self.edge_count)
+        self.info.max_indices()
+    }
+
+    pub(crate) fn geometry(&self) -> Geometry<'_> {
+        Geometry {
+            vertices: &self.vertices,
+            faces: &self.faces,
+            edges: &self.edges,
+            table: &self.table,
+            casters: std::slice::from_ref(&self.info),
+        }
+    }
+}
+
+impl CasterInfo {
+    /// See [`GpuCaster::max_indices`].
+    pub(crate) fn max_indices(&self) -> u64 {
+        6 * u64::from(self.entry.face_count) + 12 * u64::from(self.entry.edge_count)
     }
 
     /// Whether the vertex shader's f32 `v·L.w − L.xyz` could overflow at some vertex: each
@@ -339,20 +446,14 @@ impl GpuSilhouetteOptions {
 }
 
 /// The index buffer of one light's GPU volume, with its indirect-draw header, and the scratch
-/// that holds each face's facing and each edge record's multiplicity. Reused across frames.
+/// that holds each face's facing and each edge record's multiplicity: a batch output of one
+/// slot. Reused across frames.
 #[derive(Debug)]
 pub struct GpuVolumeOutput {
     /// [`HEADER_WORDS`] header words (the first five are the arguments of
     /// `draw_indexed_indirect`, whose first index skips the header), then the indices.
     pub buffer: wgpu::Buffer,
-    scratch: wgpu::Buffer,
-    params: wgpu::Buffer,
-    capacity: u32,
-    face_bind_group: wgpu::BindGroup,
-    edge_bind_group: wgpu::BindGroup,
-    finish_bind_group: wgpu::BindGroup,
-    face_count: u32,
-    edge_count: u32,
+    slot: BatchVolumeOutput,
 }
 
 /// What the GPU reported about one output's index buffer.
@@ -397,95 +498,22 @@ pub struct GpuSilhouetteReadback {
     pub indices: Vec<u32>,
 }
 
-/// The three compute pipelines.
+/// The compute pipelines of one light's volume: [`BatchPipelines`] running a batch of one.
 #[derive(Debug)]
 pub struct SilhouettePipelines {
-    face_pass: wgpu::ComputePipeline,
-    edge_pass: wgpu::ComputePipeline,
-    finish: wgpu::ComputePipeline,
+    batch: BatchPipelines,
 }
 
 impl SilhouettePipelines {
     /// Compiles the shader; fails where the device has no compute shaders.
     pub fn new(gpu: &Gpu) -> Result<SilhouettePipelines, GpuSilhouetteError> {
-        let device = &gpu.device;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("silhouette.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(SILHOUETTE_SHADER.into()),
-        });
-        let pipeline = |entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: None,
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let pipelines = SilhouettePipelines {
-            face_pass: pipeline("face_pass"),
-            edge_pass: pipeline("edge_pass"),
-            finish: pipeline("finish"),
-        };
-        match pollster::block_on(scope.pop()) {
-            Some(error) => Err(GpuError(format!("the silhouette shader: {error}")).into()),
-            None => Ok(pipelines),
-        }
+        Ok(SilhouettePipelines { batch: BatchPipelines::new(gpu)? })
     }
 
     /// An output for `caster` with room for `capacity` indices.
     pub fn output(&self, gpu: &Gpu, caster: &GpuCaster, capacity: u32) -> Result<GpuVolumeOutput, GpuSilhouetteError> {
-        let device = &gpu.device;
-        // One index more than asked for: a binding must hold the whole `Output` struct.
-        let bytes = 4 * (u64::from(HEADER_WORDS) + u64::from(capacity) + 1);
-        storage_limit(gpu, "index", bytes)?;
-        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("gpu volume indices"),
-            size: bytes,
-            usage: wgpu::BufferUsages::STORAGE
-                | wgpu::BufferUsages::INDEX
-                | wgpu::BufferUsages::INDIRECT
-                | wgpu::BufferUsages::COPY_SRC
-                | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let scratch = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("gpu silhouette scratch"),
-            size: (4 * (u64::from(caster.face_count) + u64::from(caster.edge_count))).max(16),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let params = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("gpu silhouette params"),
-            size: std::mem::size_of::<Params>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bind = |pipeline: &wgpu::ComputePipeline, entries: &[(u32, &wgpu::Buffer)]| {
-            compute_bind_group(device, "gpu silhouette", pipeline, entries)
-        };
-        let face_bind_group = bind(
-            &self.face_pass,
-            &[(0, &params), (1, &caster.faces), (2, &caster.vertices), (3, &scratch), (4, &buffer)],
-        );
-        let edge_bind_group = bind(
-            &self.edge_pass,
-            &[(0, &params), (2, &caster.vertices), (3, &scratch), (4, &buffer), (5, &caster.edges)],
-        );
-        let finish_bind_group = bind(&self.finish, &[(0, &params), (4, &buffer)]);
-        Ok(GpuVolumeOutput {
-            buffer,
-            scratch,
-            params,
-            capacity,
-            face_bind_group,
-            edge_bind_group,
-            finish_bind_group,
-            face_count: caster.face_count,
-            edge_count: caster.edge_count,
-        })
+        let slot = self.batch.output(gpu, caster, &[capacity])?;
+        Ok(GpuVolumeOutput { buffer: slot.buffer.clone(), slot })
     }
 
     /// Records the volume of `light` into `output` (made for `caster`). The light's uniforms are
@@ -499,7 +527,7 @@ impl SilhouettePipelines {
         light: &Light,
         options: &GpuSilhouetteOptions,
     ) -> Result<(), GpuSilhouetteError> {
-        self.record(gpu, encoder, caster, output, light, options, None)
+        self.batch.record(gpu, encoder, caster.geometry(), &output.slot, std::iter::once((light, options)), None)
     }
 
     /// [`encode`](Self::encode), with the compute pass's start and end written to `timestamps`
@@ -521,65 +549,7 @@ impl SilhouettePipelines {
             beginning_of_pass_write_index: Some(indices[0]),
             end_of_pass_write_index: Some(indices[1]),
         };
-        self.record(gpu, encoder, caster, output, light, options, Some(writes))
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn record(
-        &self,
-        gpu: &Gpu,
-        encoder: &mut wgpu::CommandEncoder,
-        caster: &GpuCaster,
-        output: &GpuVolumeOutput,
-        light: &Light,
-        options: &GpuSilhouetteOptions,
-        timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
-    ) -> Result<(), GpuSilhouetteError> {
-        let casting = options.casting.resolve(caster.closed);
-        if casting != CastingRule::TwoSided && !caster.closed {
-            return Err(GpuSilhouetteError::NotClosed(caster.counts));
-        }
-        if caster.extrusion_may_overflow(light) {
-            return Err(GpuSilhouetteError::ExtrusionOverflow);
-        }
-        let params = Params {
-            light: caster.scaled_light(light),
-            face_count: caster.face_count,
-            edge_count: caster.edge_count,
-            manifold_end: caster.manifold_end,
-            inconsistent_end: caster.inconsistent_end,
-            vertex_count: caster.vertex_count,
-            capacity: output.capacity,
-            casting: match casting {
-                CastingRule::BackFaces => 0,
-                CastingRule::LitFaces => 1,
-                _ => 2,
-            },
-            flags: u32::from(options.caps == Caps::ZFail)
-                | (u32::from(light.is_directional()) << 1)
-                | (u32::from(caster.relative_planes) << 2),
-        };
-        gpu.queue.write_buffer(&output.params, 0, bytemuck::bytes_of(&params));
-        encoder.clear_buffer(&output.buffer, 0, Some(4 * u64::from(HEADER_WORDS)));
-        let mut pass = encoder
-            .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("gpu silhouette"), timestamp_writes });
-        for (pipeline, bind_group, items) in [
-            (&self.face_pass, &output.face_bind_group, caster.face_count),
-            (&self.edge_pass, &output.edge_bind_group, caster.edge_count),
-        ] {
-            let groups = items.div_ceil(GROUP);
-            if groups == 0 {
-                continue;
-            }
-            let (x, y) = if groups <= MAX_GROUPS { (groups, 1) } else { (MAX_GROUPS, groups.div_ceil(MAX_GROUPS)) };
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, bind_group, &[]);
-            pass.dispatch_workgroups(x, y, 1);
-        }
-        pass.set_pipeline(&self.finish);
-        pass.set_bind_group(0, &output.finish_bind_group, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
-        Ok(())
+        self.batch.record(gpu, encoder, caster.geometry(), &output.slot, std::iter::once((light, options)), Some(writes))
     }
 
     /// Runs the volume of `light` once with timestamp queries around its compute pass and
@@ -597,7 +567,6 @@ impl SilhouettePipelines {
             return Ok(None);
         }
         let device = &gpu.device;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let timestamps = device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("gpu silhouette timestamps"),
             ty: wgpu::QueryType::Timestamp,
@@ -609,13 +578,11 @@ impl SilhouettePipelines {
             usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        let mut encoder = device.create_command_encoder(&Default::default());
-        self.encode_timed(gpu, &mut encoder, caster, output, light, options, &timestamps, [0, 1])?;
-        encoder.resolve_query_set(&timestamps, 0..2, &resolved, 0);
-        gpu.queue.submit([encoder.finish()]);
-        if let Some(error) = pollster::block_on(scope.pop()) {
-            return Err(GpuError(format!("wgpu validation: {error}")).into());
-        }
+        submit_validated(gpu, |encoder| {
+            self.encode_timed(gpu, encoder, caster, output, light, options, &timestamps, [0, 1])?;
+            encoder.resolve_query_set(&timestamps, 0..2, &resolved, 0);
+            Ok::<(), GpuSilhouetteError>(())
+        })?;
         let ticks: Vec<u64> = bytemuck::pod_collect_to_vec(&read_buffer(gpu, &resolved, 0, 16)?);
         let nanoseconds = ticks[1].saturating_sub(ticks[0]) as f64 * f64::from(gpu.queue.get_timestamp_period());
         Ok(Some(nanoseconds * 1e-6))
@@ -630,87 +597,24 @@ impl SilhouettePipelines {
         light: &Light,
         options: &GpuSilhouetteOptions,
     ) -> Result<(), GpuSilhouetteError> {
-        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        self.encode(gpu, &mut encoder, caster, output, light, options)?;
-        gpu.queue.submit([encoder.finish()]);
-        match pollster::block_on(scope.pop()) {
-            Some(error) => Err(GpuError(format!("wgpu validation: {error}")).into()),
-            None => Ok(()),
-        }
+        submit_validated(gpu, |encoder| self.encode(gpu, encoder, caster, output, light, options))
     }
-}
-
-/// Copies `size` bytes of `buffer` from `offset` into a mappable buffer and reads them.
-pub(crate) fn read_buffer(gpu: &Gpu, buffer: &wgpu::Buffer, offset: u64, size: u64) -> Result<Vec<u8>, GpuError> {
-    if size == 0 {
-        return Ok(Vec::new());
-    }
-    let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("gpu silhouette readback"),
-        size,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let mut encoder = gpu.device.create_command_encoder(&Default::default());
-    encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
-    gpu.queue.submit([encoder.finish()]);
-    let (sender, receiver) = std::sync::mpsc::channel();
-    staging.map_async(wgpu::MapMode::Read, .., move |result| {
-        let _ = sender.send(result);
-    });
-    gpu.device
-        .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-        .map_err(|e| GpuError(format!("waiting for the GPU: {e}")))?;
-    receiver
-        .recv()
-        .map_err(|_| GpuError("the readback never completed".into()))?
-        .map_err(|e| GpuError(format!("mapping the readback: {e}")))?;
-    let mapped = staging.get_mapped_range(..).map_err(|e| GpuError(format!("mapping the readback: {e:?}")))?;
-    Ok(mapped.to_vec())
 }
 
 impl GpuVolumeOutput {
     /// Room for indices.
     pub fn capacity(&self) -> u32 {
-        self.capacity
+        self.slot.capacity(0)
     }
 
     /// Reads the header back: how many indices were needed and whether they overflowed.
     pub fn read_status(&self, gpu: &Gpu) -> Result<IndexStatus, GpuError> {
-        let header: Vec<u32> =
-            bytemuck::pod_collect_to_vec(&read_buffer(gpu, &self.buffer, 0, 4 * u64::from(HEADER_WORDS))?);
-        Ok(IndexStatus {
-            needed: header[5],
-            capacity: self.capacity,
-            overflowed: header[6] != 0,
-            index_count: header[0],
-            wide_far_edges: header[7] != 0,
-        })
+        self.slot.status(gpu, 0)
     }
 
     /// Reads back the facing, the multiplicities and the drawn indices.
     pub fn read_back(&self, gpu: &Gpu) -> Result<GpuSilhouetteReadback, GpuError> {
-        let status = self.read_status(gpu)?;
-        let words = u64::from(self.face_count) + u64::from(self.edge_count);
-        let scratch: Vec<u32> = bytemuck::pod_collect_to_vec(&read_buffer(gpu, &self.scratch, 0, 4 * words)?);
-        let (facing, multiplicities) = scratch.split_at(self.face_count as usize);
-        let facing = facing
-            .iter()
-            .map(|&code| match code {
-                0 => Facing::Back,
-                1 => Facing::Lit,
-                _ => Facing::InPlane,
-            })
-            .collect();
-        let multiplicities = multiplicities.iter().map(|&m| m as i32).collect();
-        let indices = bytemuck::pod_collect_to_vec(&read_buffer(
-            gpu,
-            &self.buffer,
-            4 * u64::from(HEADER_WORDS),
-            4 * u64::from(status.index_count),
-        )?);
-        Ok(GpuSilhouetteReadback { status, facing, multiplicities, indices })
+        self.slot.readback(gpu, 0)
     }
 }
 
@@ -863,22 +767,4 @@ impl Renderer {
         };
         Ok(Frame { width, height, color: color_readback.read(gpu)?, stencil: stencil_readback.read(gpu)?, depth })
     }
-}
-
-/// Bind group 0 of a compute pipeline: each `(binding, buffer)` bound whole.
-pub(crate) fn compute_bind_group(
-    device: &wgpu::Device,
-    label: &str,
-    pipeline: &wgpu::ComputePipeline,
-    entries: &[(u32, &wgpu::Buffer)],
-) -> wgpu::BindGroup {
-    let entries: Vec<wgpu::BindGroupEntry<'_>> = entries
-        .iter()
-        .map(|&(binding, buffer)| wgpu::BindGroupEntry { binding, resource: buffer.as_entire_binding() })
-        .collect();
-    device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &entries,
-    })
 }

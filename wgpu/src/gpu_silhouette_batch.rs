@@ -1,17 +1,21 @@
-//! GPU silhouettes of many lights in one dispatch per pass (issue 19): the K lights of one
-//! caster are read from a storage buffer and the dispatch's z workgroup id picks the light, so
-//! the face pass, the edge pass and the finishing pass are one dispatch each whatever K is.
-//! Each light (a *slot*) writes into its own range of one [`BatchVolumeOutput`] buffer: a header
-//! of [`HEADER_WORDS`] words, laid out as a [`GpuVolumeOutput`]'s (the five arguments of
+//! GPU silhouettes of many slots in one dispatch per pass (issue 19): each *slot* names a light
+//! and what to build (its [`GpuSilhouetteOptions`]) for one caster of the bound buffers, and the
+//! dispatch's z workgroup id picks the slot, so the face pass, the edge pass and the finishing
+//! pass are one dispatch each whatever the number of slots. This is the only GPU-silhouette
+//! kernel: [`SilhouettePipelines`] runs a batch of one, [`BatchPipelines::run`] the K lights of
+//! one [`GpuCaster`], and [`BatchPipelines::run_set`] any (caster, light, method) slots over a
+//! [`GpuCasterSet`].
+//!
+//! Each slot writes into its own range of one [`BatchVolumeOutput`] buffer: a header of
+//! [`HEADER_WORDS`] words, laid out as a [`GpuVolumeOutput`]'s (the five arguments of
 //! `draw_indexed_indirect`, the count needed, the overflow and wide-far-edge flags), then room
 //! for its indices. Slot `s` is drawn with `draw_indexed_indirect(&output.buffer,
 //! output.indirect_offset(s))` over the caster's vertices
 //! ([`BatchVolumeOutput::indirect_draw`] for [`ShadowPasses::volume_pass_indirect`]).
 //!
-//! The rules per slot are [`SilhouettePipelines`]'s: the same facing, multiplicities, caps and
-//! refusals, so a slot's volume equals the single-light path's index for index, up to the order
-//! in which workgroups append. A slot whose range is too small is flagged in its own header and
-//! draws nothing (never a truncated volume); the other slots are not affected.
+//! A slot's volume equals the single-light path's index for index, up to the order in which
+//! workgroups append. A slot whose range is too small is flagged in its own header and draws
+//! nothing (never a truncated volume); the other slots are not affected.
 //!
 //! ```
 //! use shadow_volume::{Light, ShadowCaster, glam::Vec3, mesh::shapes, verify::compare::Method};
@@ -37,40 +41,28 @@
 //!
 //! [`SilhouettePipelines`]: crate::gpu_silhouette::SilhouettePipelines
 //! [`GpuVolumeOutput`]: crate::gpu_silhouette::GpuVolumeOutput
+//! [`GpuCasterSet`]: crate::gpu_silhouette_set::GpuCasterSet
 //! [`ShadowPasses::volume_pass_indirect`]: crate::passes::ShadowPasses::volume_pass_indirect
 
-use crate::gpu_silhouette::compute_bind_group;
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec4};
 use shadow_volume::Light;
 use shadow_volume::caster::CastingRule;
+use shadow_volume::facing::Facing;
 use shadow_volume::verify::compare::Method;
 use shadow_volume::volume::Caps;
 
+use crate::compute::{compute_bind_group, compute_pipelines, dispatch_items, read_words, submit_validated};
 use crate::gpu_silhouette::{
-    GROUP, GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, HEADER_WORDS, IndexStatus, MAX_GROUPS, read_buffer,
-    storage_limit,
+    Geometry, GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, GpuSilhouetteReadback, HEADER_WORDS,
+    IndexStatus, SILHOUETTE_SHADER, storage_limit,
 };
 use crate::passes::IndirectVolumeDraw;
 use crate::{Gpu, GpuError};
 
-/// The batched compute shader: `face_pass`, `edge_pass` and `finish`, each over every slot.
-pub const BATCH_SILHOUETTE_SHADER: &str = include_str!("silhouette_batch.wgsl");
-
-/// The most lights one batch holds: their slots are a uniform array of this size (8 KiB).
+/// The most slots (lights, or (caster, light, method) triples) one batch holds: they are a
+/// uniform array of this size (12 KiB) in the shader.
 pub const MAX_LIGHTS: usize = 256;
-
-/// The caster-wide uniforms (`Shared` in the shader).
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-#[repr(C)]
-struct SharedParams {
-    face_count: u32,
-    edge_count: u32,
-    manifold_end: u32,
-    inconsistent_end: u32,
-    vertex_count: u32,
-    pad: [u32; 3],
-}
 
 /// One slot's light and range (`Slot` in the shader).
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
@@ -81,9 +73,26 @@ struct SlotParams {
     capacity: u32,
     casting: u32,
     flags: u32,
+    caster: u32,
+    scratch_base: u32,
+    pad: [u32; 2],
 }
 
-/// The three batched compute pipelines.
+/// Where one slot lives in an output, fixed when the output is made.
+#[derive(Clone, Copy, Debug)]
+struct SlotLayout {
+    /// The word of its header.
+    base: u32,
+    capacity: u32,
+    /// Its caster, an index into the geometry's casters.
+    caster: u32,
+    /// Its facing and multiplicities in the scratch: `face_count + edge_count` words.
+    scratch_base: u32,
+    face_count: u32,
+    edge_count: u32,
+}
+
+/// The three compute pipelines of the silhouette shader.
 #[derive(Debug)]
 pub struct BatchPipelines {
     face_pass: wgpu::ComputePipeline,
@@ -91,50 +100,40 @@ pub struct BatchPipelines {
     finish: wgpu::ComputePipeline,
 }
 
-/// The volumes of K lights of one caster, one slot per light, in one buffer; reused across frames.
+/// The volumes of K slots in one buffer, each with its own header and index range, and the
+/// facing and multiplicities of each slot in a scratch buffer; reused across frames.
 #[derive(Debug)]
 pub struct BatchVolumeOutput {
     /// Every slot's header and indices: slot `s` starts at word [`base`](Self::base)`(s)`.
     pub buffer: wgpu::Buffer,
-    slots: wgpu::Buffer,
-    bases: Vec<u32>,
-    capacities: Vec<u32>,
+    slot_params: wgpu::Buffer,
+    scratch: wgpu::Buffer,
+    slots: Vec<SlotLayout>,
+    /// The caster table of the geometry it was made for: encoding it with another is refused.
+    table: wgpu::Buffer,
+    /// The invocations of the face and edge passes: the most faces and edge records of any slot's caster.
+    face_items: u32,
+    edge_items: u32,
     face_bind_group: wgpu::BindGroup,
     edge_bind_group: wgpu::BindGroup,
     finish_bind_group: wgpu::BindGroup,
-    // Kept alive for the bind groups.
-    _scratch: wgpu::Buffer,
-    _shared: wgpu::Buffer,
+}
+
+/// The `casting` word of a slot (`CastingRule` as the shader reads it).
+fn casting_code(casting: CastingRule) -> u32 {
+    match casting {
+        CastingRule::BackFaces => 0,
+        CastingRule::LitFaces => 1,
+        _ => 2,
+    }
 }
 
 impl BatchPipelines {
     /// Compiles the shader; fails where the device has no compute shaders.
     pub fn new(gpu: &Gpu) -> Result<BatchPipelines, GpuSilhouetteError> {
-        let device = &gpu.device;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("silhouette_batch.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(BATCH_SILHOUETTE_SHADER.into()),
-        });
-        let pipeline = |entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: None,
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let pipelines = BatchPipelines {
-            face_pass: pipeline("face_pass"),
-            edge_pass: pipeline("edge_pass"),
-            finish: pipeline("finish"),
-        };
-        match pollster::block_on(scope.pop()) {
-            Some(error) => Err(GpuError(format!("the batched silhouette shader: {error}")).into()),
-            None => Ok(pipelines),
-        }
+        let [face_pass, edge_pass, finish] =
+            compute_pipelines(gpu, "the silhouette shader", SILHOUETTE_SHADER, ["face_pass", "edge_pass", "finish"])?;
+        Ok(BatchPipelines { face_pass, edge_pass, finish })
     }
 
     /// An output for `caster` with one slot per entry of `capacities`, each with room for that
@@ -146,29 +145,44 @@ impl BatchPipelines {
         caster: &GpuCaster,
         capacities: &[u32],
     ) -> Result<BatchVolumeOutput, GpuSilhouetteError> {
+        let slots: Vec<(usize, u32)> = capacities.iter().map(|&capacity| (0, capacity)).collect();
+        self.slot_output(gpu, caster.geometry(), &slots)
+    }
+
+    /// An output over `geometry` with one slot per `(caster, capacity)`.
+    pub(crate) fn slot_output(
+        &self,
+        gpu: &Gpu,
+        geometry: Geometry<'_>,
+        slots: &[(usize, u32)],
+    ) -> Result<BatchVolumeOutput, GpuSilhouetteError> {
         let device = &gpu.device;
         let limit = MAX_LIGHTS.min(device.limits().max_compute_workgroups_per_dimension as usize);
-        if capacities.is_empty() || capacities.len() > limit {
-            return Err(GpuSilhouetteError::TooManyLights { lights: capacities.len(), limit });
+        if slots.is_empty() || slots.len() > limit {
+            return Err(GpuSilhouetteError::TooManyLights { lights: slots.len(), limit });
         }
-        let mut bases = Vec::with_capacity(capacities.len());
-        let mut words = 0u64;
-        for &capacity in capacities {
-            bases.push(words);
+        let mut layouts = Vec::with_capacity(slots.len());
+        let (mut words, mut scratch_words) = (0u64, 0u64);
+        for &(caster, capacity) in slots {
+            let info = geometry
+                .casters
+                .get(caster)
+                .ok_or(GpuSilhouetteError::NoSuchCaster { caster, casters: geometry.casters.len() })?;
+            let (face_count, edge_count) = (info.entry.face_count, info.entry.edge_count);
+            layouts.push((words, scratch_words, caster as u32, capacity, face_count, edge_count));
             words += u64::from(HEADER_WORDS) + u64::from(capacity);
+            scratch_words += u64::from(face_count) + u64::from(edge_count);
         }
-        // One word more: the binding must not be empty past the last header (as `output`).
+        // One word more: the binding must not be empty past the last header.
         let bytes = 4 * (words + 1);
-        // A slot's first index is a u32 word offset.
-        if words + 1 > u64::from(u32::MAX) {
-            return Err(GpuSilhouetteError::BufferTooLarge {
-                what: "batched index",
-                bytes,
-                limit: 4 * u64::from(u32::MAX),
-            });
+        // Slots' first indices and scratch bases are u32 word offsets.
+        for (what, words) in [("batched index", words + 1), ("batched scratch", scratch_words)] {
+            if words > u64::from(u32::MAX) {
+                return Err(GpuSilhouetteError::BufferTooLarge { what, bytes: 4 * words, limit: 4 * u64::from(u32::MAX) });
+            }
         }
         storage_limit(gpu, "batched index", bytes)?;
-        let scratch_bytes = (4 * capacities.len() as u64 * u64::from(caster.face_count)).max(16);
+        let scratch_bytes = (4 * scratch_words).max(16);
         storage_limit(gpu, "batched scratch", scratch_bytes)?;
         let buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("batched gpu volume indices"),
@@ -181,62 +195,73 @@ impl BatchPipelines {
             mapped_at_creation: false,
         });
         let scratch = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("batched gpu silhouette scratch"),
+            label: Some("gpu silhouette scratch"),
             size: scratch_bytes,
-            usage: wgpu::BufferUsages::STORAGE,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        let slots = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("batched gpu silhouette slots"),
+        let slot_params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("gpu silhouette slots"),
             size: (std::mem::size_of::<SlotParams>() * MAX_LIGHTS) as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let shared_params = SharedParams {
-            face_count: caster.face_count,
-            edge_count: caster.edge_count,
-            manifold_end: caster.manifold_end,
-            inconsistent_end: caster.inconsistent_end,
-            vertex_count: caster.vertex_count,
-            pad: [0; 3],
-        };
-        let shared = wgpu::util::DeviceExt::create_buffer_init(
-            device,
-            &wgpu::util::BufferInitDescriptor {
-                label: Some("batched gpu silhouette caster"),
-                contents: bytemuck::bytes_of(&shared_params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            },
-        );
         let bind = |pipeline: &wgpu::ComputePipeline, entries: &[(u32, &wgpu::Buffer)]| {
-            compute_bind_group(device, "batched gpu silhouette", pipeline, entries)
+            compute_bind_group(device, "gpu silhouette", pipeline, entries)
         };
         let face_bind_group = bind(
             &self.face_pass,
-            &[(0, &shared), (1, &caster.faces), (2, &caster.vertices), (3, &scratch), (4, &buffer), (6, &slots)],
+            &[
+                (0, geometry.table),
+                (1, geometry.faces),
+                (2, geometry.vertices),
+                (3, &scratch),
+                (4, &buffer),
+                (6, &slot_params),
+            ],
         );
         let edge_bind_group = bind(
             &self.edge_pass,
-            &[(0, &shared), (2, &caster.vertices), (3, &scratch), (4, &buffer), (5, &caster.edges), (6, &slots)],
+            &[
+                (0, geometry.table),
+                (2, geometry.vertices),
+                (3, &scratch),
+                (4, &buffer),
+                (5, geometry.edges),
+                (6, &slot_params),
+            ],
         );
-        let finish_bind_group = bind(&self.finish, &[(4, &buffer), (6, &slots)]);
+        let finish_bind_group = bind(&self.finish, &[(4, &buffer), (6, &slot_params)]);
+        let slots: Vec<SlotLayout> = layouts
+            .into_iter()
+            .map(|(base, scratch_base, caster, capacity, face_count, edge_count)| SlotLayout {
+                base: base as u32,
+                capacity,
+                caster,
+                scratch_base: scratch_base as u32,
+                face_count,
+                edge_count,
+            })
+            .collect();
         Ok(BatchVolumeOutput {
             buffer,
+            slot_params,
+            scratch,
+            face_items: slots.iter().map(|s| s.face_count).max().unwrap_or(0),
+            edge_items: slots.iter().map(|s| s.edge_count).max().unwrap_or(0),
             slots,
-            bases: bases.into_iter().map(|b| b as u32).collect(),
-            capacities: capacities.to_vec(),
+            table: geometry.table.clone(),
             face_bind_group,
             edge_bind_group,
             finish_bind_group,
-            _scratch: scratch,
-            _shared: shared,
         })
     }
 
     /// Records the volumes of `lights` (one per slot, in order) into `output` (made for
     /// `caster`) with one dispatch per pass. The lights are written through the queue, so encode
     /// one batch per output per submission. Refuses a light count other than the slot count
-    /// ([`GpuSilhouetteError::LightCountMismatch`]) and, for any light, what
+    /// ([`GpuSilhouetteError::LightCountMismatch`]), an output made for another caster
+    /// ([`GpuSilhouetteError::ForeignOutput`]) and, for any light, what
     /// [`SilhouettePipelines::encode`](crate::gpu_silhouette::SilhouettePipelines::encode)
     /// refuses, before anything is encoded.
     pub fn encode(
@@ -248,58 +273,8 @@ impl BatchPipelines {
         lights: &[Light],
         options: &GpuSilhouetteOptions,
     ) -> Result<(), GpuSilhouetteError> {
-        if lights.len() != output.bases.len() {
-            return Err(GpuSilhouetteError::LightCountMismatch { lights: lights.len(), slots: output.bases.len() });
-        }
-        let casting = options.casting.resolve(caster.closed);
-        if casting != CastingRule::TwoSided && !caster.closed {
-            return Err(GpuSilhouetteError::NotClosed(caster.counts));
-        }
-        let mut slots = Vec::with_capacity(lights.len());
-        for (slot, light) in lights.iter().enumerate() {
-            if caster.extrusion_may_overflow(light) {
-                return Err(GpuSilhouetteError::ExtrusionOverflow);
-            }
-            slots.push(SlotParams {
-                light: caster.scaled_light(light),
-                base: output.bases[slot],
-                capacity: output.capacities[slot],
-                casting: match casting {
-                    CastingRule::BackFaces => 0,
-                    CastingRule::LitFaces => 1,
-                    _ => 2,
-                },
-                flags: u32::from(options.caps == Caps::ZFail)
-                    | (u32::from(light.is_directional()) << 1)
-                    | (u32::from(caster.relative_planes) << 2),
-            });
-        }
-        gpu.queue.write_buffer(&output.slots, 0, bytemuck::cast_slice(&slots));
-        for &base in &output.bases {
-            encoder.clear_buffer(&output.buffer, 4 * u64::from(base), Some(4 * u64::from(HEADER_WORDS)));
-        }
-        let k = lights.len() as u32;
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("batched gpu silhouette"),
-            timestamp_writes: None,
-        });
-        for (pipeline, bind_group, items) in [
-            (&self.face_pass, &output.face_bind_group, caster.face_count),
-            (&self.edge_pass, &output.edge_bind_group, caster.edge_count),
-        ] {
-            let groups = items.div_ceil(GROUP);
-            if groups == 0 {
-                continue;
-            }
-            let (x, y) = if groups <= MAX_GROUPS { (groups, 1) } else { (MAX_GROUPS, groups.div_ceil(MAX_GROUPS)) };
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, bind_group, &[]);
-            pass.dispatch_workgroups(x, y, k);
-        }
-        pass.set_pipeline(&self.finish);
-        pass.set_bind_group(0, &output.finish_bind_group, &[]);
-        pass.dispatch_workgroups(1, 1, k);
-        Ok(())
+        let runs = lights.iter().map(|light| (light, options));
+        self.record(gpu, encoder, caster.geometry(), output, runs, None)
     }
 
     /// [`encode`](Self::encode) and submit.
@@ -311,21 +286,66 @@ impl BatchPipelines {
         lights: &[Light],
         options: &GpuSilhouetteOptions,
     ) -> Result<(), GpuSilhouetteError> {
-        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        self.encode(gpu, &mut encoder, caster, output, lights, options)?;
-        gpu.queue.submit([encoder.finish()]);
-        match pollster::block_on(scope.pop()) {
-            Some(error) => Err(GpuError(format!("wgpu validation: {error}")).into()),
-            None => Ok(()),
+        submit_validated(gpu, |encoder| self.encode(gpu, encoder, caster, output, lights, options))
+    }
+
+    /// Records one run per slot of `output` (made over `geometry`): each slot's light and options.
+    pub(crate) fn record<'r>(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        geometry: Geometry<'_>,
+        output: &BatchVolumeOutput,
+        runs: impl ExactSizeIterator<Item = (&'r Light, &'r GpuSilhouetteOptions)>,
+        timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+    ) -> Result<(), GpuSilhouetteError> {
+        if runs.len() != output.slots.len() {
+            return Err(GpuSilhouetteError::LightCountMismatch { lights: runs.len(), slots: output.slots.len() });
         }
+        if output.table != *geometry.table {
+            return Err(GpuSilhouetteError::ForeignOutput);
+        }
+        let mut params = Vec::with_capacity(output.slots.len());
+        for (slot, (light, options)) in output.slots.iter().zip(runs) {
+            let caster = &geometry.casters[slot.caster as usize];
+            let casting = options.casting.resolve(caster.closed);
+            if casting != CastingRule::TwoSided && !caster.closed {
+                return Err(GpuSilhouetteError::NotClosed(caster.counts));
+            }
+            if caster.extrusion_may_overflow(light) {
+                return Err(GpuSilhouetteError::ExtrusionOverflow);
+            }
+            params.push(SlotParams {
+                light: caster.scaled_light(light),
+                base: slot.base,
+                capacity: slot.capacity,
+                casting: casting_code(casting),
+                flags: u32::from(options.caps == Caps::ZFail)
+                    | (u32::from(light.is_directional()) << 1)
+                    | (u32::from(caster.relative_planes) << 2),
+                caster: slot.caster,
+                scratch_base: slot.scratch_base,
+                pad: [0; 2],
+            });
+        }
+        gpu.queue.write_buffer(&output.slot_params, 0, bytemuck::cast_slice(&params));
+        for slot in &output.slots {
+            encoder.clear_buffer(&output.buffer, 4 * u64::from(slot.base), Some(4 * u64::from(HEADER_WORDS)));
+        }
+        let k = output.slots.len() as u32;
+        let mut pass =
+            encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("gpu silhouette"), timestamp_writes });
+        dispatch_items(&mut pass, &self.face_pass, &output.face_bind_group, output.face_items, k);
+        dispatch_items(&mut pass, &self.edge_pass, &output.edge_bind_group, output.edge_items, k);
+        dispatch_items(&mut pass, &self.finish, &output.finish_bind_group, 1, k);
+        Ok(())
     }
 }
 
 impl BatchVolumeOutput {
     /// Slots, one per light.
     pub fn slot_count(&self) -> usize {
-        self.bases.len()
+        self.slots.len()
     }
 
     /// The word where `slot`'s header starts (its indices follow the header).
@@ -333,7 +353,7 @@ impl BatchVolumeOutput {
     /// # Panics
     /// If `slot` is not below [`slot_count`](Self::slot_count).
     pub fn base(&self, slot: usize) -> u32 {
-        self.bases[slot]
+        self.slots[slot].base
     }
 
     /// Room for `slot`'s indices.
@@ -341,7 +361,7 @@ impl BatchVolumeOutput {
     /// # Panics
     /// If `slot` is not below [`slot_count`](Self::slot_count).
     pub fn capacity(&self, slot: usize) -> u32 {
-        self.capacities[slot]
+        self.slots[slot].capacity
     }
 
     /// The byte offset of `slot`'s `draw_indexed_indirect` arguments in [`buffer`](Self::buffer)
@@ -350,7 +370,7 @@ impl BatchVolumeOutput {
     /// # Panics
     /// If `slot` is not below [`slot_count`](Self::slot_count).
     pub fn indirect_offset(&self, slot: usize) -> u64 {
-        4 * u64::from(self.bases[slot])
+        4 * u64::from(self.slots[slot].base)
     }
 
     /// `slot`'s volume over `caster`'s vertices, for
@@ -366,8 +386,19 @@ impl BatchVolumeOutput {
         model_view_projection: Mat4,
         light: Vec4,
     ) -> IndirectVolumeDraw<'a> {
+        self.draw_over(&caster.vertices, slot, method, model_view_projection, light)
+    }
+
+    pub(crate) fn draw_over<'a>(
+        &'a self,
+        vertices: &'a wgpu::Buffer,
+        slot: usize,
+        method: Method,
+        model_view_projection: Mat4,
+        light: Vec4,
+    ) -> IndirectVolumeDraw<'a> {
         IndirectVolumeDraw {
-            vertices: &caster.vertices,
+            vertices,
             indices: &self.buffer,
             indirect: &self.buffer,
             indirect_offset: self.indirect_offset(slot),
@@ -379,27 +410,37 @@ impl BatchVolumeOutput {
         }
     }
 
+    pub(crate) fn slot(&self, slot: usize) -> Result<usize, GpuSilhouetteError> {
+        if slot < self.slots.len() {
+            Ok(slot)
+        } else {
+            Err(GpuSilhouetteError::NoSuchSlot { slot, slots: self.slots.len() })
+        }
+    }
+
     /// `slot`'s whole header as the GPU left it (the five indirect arguments, the count needed,
-    /// the overflow and the wide-far-edge flags).
-    pub fn read_header(&self, gpu: &Gpu, slot: usize) -> Result<[u32; HEADER_WORDS as usize], GpuError> {
-        let base = *self.bases.get(slot).ok_or_else(|| GpuError(format!("no slot {slot}")))?;
-        let words: Vec<u32> = bytemuck::pod_collect_to_vec(&read_buffer(
-            gpu,
-            &self.buffer,
-            4 * u64::from(base),
-            4 * u64::from(HEADER_WORDS),
-        )?);
+    /// the overflow and the wide-far-edge flags); [`GpuSilhouetteError::NoSuchSlot`] past the slots.
+    pub fn read_header(&self, gpu: &Gpu, slot: usize) -> Result<[u32; HEADER_WORDS as usize], GpuSilhouetteError> {
+        Ok(self.header(gpu, self.slot(slot)?)?)
+    }
+
+    fn header(&self, gpu: &Gpu, slot: usize) -> Result<[u32; HEADER_WORDS as usize], GpuError> {
+        let words = read_words(gpu, &self.buffer, u64::from(self.slots[slot].base), u64::from(HEADER_WORDS))?;
         let mut header = [0; HEADER_WORDS as usize];
         header.copy_from_slice(&words);
         Ok(header)
     }
 
     /// `slot`'s status, as [`GpuVolumeOutput::read_status`](crate::gpu_silhouette::GpuVolumeOutput::read_status).
-    pub fn read_status(&self, gpu: &Gpu, slot: usize) -> Result<IndexStatus, GpuError> {
-        let header = self.read_header(gpu, slot)?;
+    pub fn read_status(&self, gpu: &Gpu, slot: usize) -> Result<IndexStatus, GpuSilhouetteError> {
+        Ok(self.status(gpu, self.slot(slot)?)?)
+    }
+
+    pub(crate) fn status(&self, gpu: &Gpu, slot: usize) -> Result<IndexStatus, GpuError> {
+        let header = self.header(gpu, slot)?;
         Ok(IndexStatus {
             needed: header[5],
-            capacity: self.capacities[slot],
+            capacity: self.slots[slot].capacity,
             overflowed: header[6] != 0,
             index_count: header[0],
             wide_far_edges: header[7] != 0,
@@ -407,13 +448,39 @@ impl BatchVolumeOutput {
     }
 
     /// The indices `slot`'s indirect draw draws (none on overflow), in no fixed order.
-    pub fn read_indices(&self, gpu: &Gpu, slot: usize) -> Result<Vec<u32>, GpuError> {
-        let header = self.read_header(gpu, slot)?;
-        Ok(bytemuck::pod_collect_to_vec(&read_buffer(
-            gpu,
-            &self.buffer,
-            4 * u64::from(header[2]),
-            4 * u64::from(header[0]),
-        )?))
+    pub fn read_indices(&self, gpu: &Gpu, slot: usize) -> Result<Vec<u32>, GpuSilhouetteError> {
+        let slot = self.slot(slot)?;
+        let status = self.status(gpu, slot)?;
+        Ok(self.indices(gpu, slot, &status)?)
+    }
+
+    fn indices(&self, gpu: &Gpu, slot: usize, status: &IndexStatus) -> Result<Vec<u32>, GpuError> {
+        let first = u64::from(self.slots[slot].base) + u64::from(HEADER_WORDS);
+        read_words(gpu, &self.buffer, first, u64::from(status.index_count))
+    }
+
+    /// Everything `slot` left: its status, each face's facing and each edge record's
+    /// multiplicity (of the slot's caster, in its order), and the drawn indices.
+    pub fn read_back(&self, gpu: &Gpu, slot: usize) -> Result<GpuSilhouetteReadback, GpuSilhouetteError> {
+        Ok(self.readback(gpu, self.slot(slot)?)?)
+    }
+
+    pub(crate) fn readback(&self, gpu: &Gpu, slot: usize) -> Result<GpuSilhouetteReadback, GpuError> {
+        let status = self.status(gpu, slot)?;
+        let layout = self.slots[slot];
+        let words = u64::from(layout.face_count) + u64::from(layout.edge_count);
+        let scratch = read_words(gpu, &self.scratch, u64::from(layout.scratch_base), words)?;
+        let (facing, multiplicities) = scratch.split_at(layout.face_count as usize);
+        let facing = facing
+            .iter()
+            .map(|&code| match code {
+                0 => Facing::Back,
+                1 => Facing::Lit,
+                _ => Facing::InPlane,
+            })
+            .collect();
+        let multiplicities = multiplicities.iter().map(|&m| m as i32).collect();
+        let indices = self.indices(gpu, slot, &status)?;
+        Ok(GpuSilhouetteReadback { status, facing, multiplicities, indices })
     }
 }

@@ -32,8 +32,10 @@ use shadow_volume::verify::run::{default_ground_y, ground_quad};
 use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex, VolumeIndexBuffer};
 use wgpu::util::DeviceExt;
 
+mod compute;
 pub mod gpu_silhouette;
 pub mod gpu_silhouette_batch;
+pub mod gpu_silhouette_set;
 pub mod skinned_silhouette;
 
 /// The shader: scene, extrusion and lighting entry points.

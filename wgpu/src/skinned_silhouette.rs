@@ -62,7 +62,6 @@
 //! # }
 //! ```
 
-use crate::gpu_silhouette::compute_bind_group;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use shadow_volume::caster::DeformingCaster;
@@ -71,7 +70,8 @@ use shadow_volume::pose::{PoseError, Skin};
 use shadow_volume::volume::HVertex;
 use wgpu::util::DeviceExt;
 
-use crate::gpu_silhouette::{GROUP, GpuCaster, GpuSilhouetteError, MAX_GROUPS, read_buffer, storage_limit};
+use crate::compute::{compute_bind_group, compute_pipelines, dispatch_items, read_buffer, submit_validated};
+use crate::gpu_silhouette::{GpuCaster, GpuSilhouetteError, storage_limit};
 use crate::{Gpu, GpuError};
 
 /// The skinning and plane passes, after `SKINNING_WGSL`.
@@ -145,27 +145,9 @@ pub struct SkinningPipelines {
 impl SkinningPipelines {
     /// Compiles the shader; fails where the device has no compute shaders.
     pub fn new(gpu: &Gpu) -> Result<SkinningPipelines, GpuSilhouetteError> {
-        let device = &gpu.device;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("skinned_silhouette.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(skinned_silhouette_shader_source().into()),
-        });
-        let pipeline = |entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: None,
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let pipelines = SkinningPipelines { skin_pass: pipeline("skin_pass"), plane_pass: pipeline("plane_pass") };
-        match pollster::block_on(scope.pop()) {
-            Some(error) => Err(GpuError(format!("the skinning shader: {error}")).into()),
-            None => Ok(pipelines),
-        }
+        let source = skinned_silhouette_shader_source();
+        let [skin_pass, plane_pass] = compute_pipelines(gpu, "the skinning shader", &source, ["skin_pass", "plane_pass"])?;
+        Ok(SkinningPipelines { skin_pass, plane_pass })
     }
 
     /// Records the skinning of `caster` with this frame's `joint_matrices`
@@ -186,20 +168,9 @@ impl SkinningPipelines {
         }
         let mut pass = encoder
             .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("skinned caster"), timestamp_writes: None });
-        let faces = caster.caster.face_count;
-        for (pipeline, bind_group, items) in [
-            (&self.skin_pass, &caster.skin_bind_group, caster.caster.vertex_count),
-            (&self.plane_pass, &caster.plane_bind_group, faces),
-        ] {
-            let groups = items.div_ceil(GROUP);
-            if groups == 0 {
-                continue;
-            }
-            let (x, y) = if groups <= MAX_GROUPS { (groups, 1) } else { (MAX_GROUPS, groups.div_ceil(MAX_GROUPS)) };
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, bind_group, &[]);
-            pass.dispatch_workgroups(x, y, 1);
-        }
+        let entry = caster.caster.info.entry;
+        dispatch_items(&mut pass, &self.skin_pass, &caster.skin_bind_group, entry.vertex_count, 1);
+        dispatch_items(&mut pass, &self.plane_pass, &caster.plane_bind_group, entry.face_count, 1);
         Ok(())
     }
 
@@ -210,14 +181,7 @@ impl SkinningPipelines {
         caster: &SkinnedGpuCaster,
         joint_matrices: &[GpuJointMatrix],
     ) -> Result<(), SkinnedSilhouetteError> {
-        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        self.encode(gpu, &mut encoder, caster, joint_matrices)?;
-        gpu.queue.submit([encoder.finish()]);
-        match pollster::block_on(scope.pop()) {
-            Some(error) => Err(GpuError(format!("wgpu validation: {error}")).into()),
-            None => Ok(()),
-        }
+        submit_validated(gpu, |encoder| self.encode(gpu, encoder, caster, joint_matrices))
     }
 }
 
@@ -250,7 +214,7 @@ impl SkinnedGpuCaster {
         skin: &Skin,
     ) -> Result<SkinnedGpuCaster, SkinnedSilhouetteError> {
         let mut on_gpu = GpuCaster::new(gpu, caster.caster())?;
-        on_gpu.relative_planes = true;
+        on_gpu.info.relative_planes = true;
         let (mut base, mut influences): (Vec<HVertex>, Vec<GpuInfluences>) = (Vec::new(), Vec::new());
         write_base_extrusion_vertices(caster, base_positions, &mut base)?;
         skin.write_gpu_influences(caster, &mut influences)?;
@@ -277,7 +241,12 @@ impl SkinnedGpuCaster {
             mapped_at_creation: false,
         });
         let params =
-            SkinParams { vertex_count: on_gpu.vertex_count, face_count: on_gpu.face_count, sets: sets as u32, pad: 0 };
+            SkinParams {
+            vertex_count: on_gpu.info.entry.vertex_count,
+            face_count: on_gpu.info.entry.face_count,
+            sets: sets as u32,
+            pad: 0,
+        };
         let params = buffer("skinning params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
         let bind = |pipeline: &wgpu::ComputePipeline, entries: &[(u32, &wgpu::Buffer)]| {
             compute_bind_group(device, "skinned caster", pipeline, entries)
@@ -307,7 +276,7 @@ impl SkinnedGpuCaster {
     /// Reads the skinned 2N vertices back (for tests and checks; an engine draws from
     /// [`GpuCaster::vertices`]).
     pub fn read_vertices(&self, gpu: &Gpu) -> Result<Vec<HVertex>, GpuError> {
-        let bytes = 2 * 16 * u64::from(self.caster.vertex_count);
+        let bytes = 2 * 16 * u64::from(self.caster.info.entry.vertex_count);
         Ok(bytemuck::pod_collect_to_vec(&read_buffer(gpu, &self.caster.vertices, 0, bytes)?))
     }
 }
