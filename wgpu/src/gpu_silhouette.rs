@@ -8,8 +8,10 @@
 //! from the casting faces. The output's header holds the arguments of `draw_indexed_indirect`,
 //! so the CPU never reads the count ([`Renderer::render_gpu_silhouette`] draws it).
 //!
-//! Many lights of one caster go in one dispatch per pass with [`crate::gpu_silhouette_batch`]:
-//! one slot (header and index range) per light in one buffer.
+//! One shader ([`SILHOUETTE_SHADER`]) holds these rules once, over *slots*: one light here is a
+//! batch of one. Many lights of one caster go in one dispatch per pass with
+//! [`crate::gpu_silhouette_batch`] (one slot, a header and an index range, per light in one
+//! buffer), and several casters with [`crate::gpu_silhouette_set`].
 //!
 //! A skinned caster is skinned (and its face planes recomputed) by a compute pass before these
 //! ([`crate::skinned_silhouette`]); the passes here then run over its buffers unchanged.
@@ -71,7 +73,8 @@ use crate::gpu_silhouette_batch::{BatchPipelines, BatchVolumeOutput};
 use crate::gpu_silhouette_set::MAX_CASTERS;
 use crate::{Frame, FrameTargets, Gpu, GpuError, Readback, Renderer, Scene, begin_shadow_pass, volume_pipeline_index};
 
-/// The compute shader: `face_pass`, `edge_pass` and `finish`.
+/// The compute shader of every GPU silhouette (one light, a batch, a caster set): `face_pass`,
+/// `edge_pass` and `finish`, each over every slot of a dispatch.
 pub const SILHOUETTE_SHADER: &str = include_str!("silhouette.wgsl");
 
 /// Words of a [`GpuVolumeOutput`] buffer before its indices: the five arguments of

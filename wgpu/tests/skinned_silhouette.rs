@@ -5,6 +5,8 @@
 //! CPU-skinned positions (`Skin::apply`, `DeformingCaster::refit`, `ShadowCaster::classify` and
 //! `build_indices`): the skinned positions, each facing bit (every disagreement at the band's
 //! edge, counted), the volume's closure, and the stencil against the CPU rasterizer (≥ 99.9%).
+//! In a batch of lights, and in a caster set beside a rigid caster (refreshed after each
+//! frame's skinning), every slot equals its single run.
 //!
 //! Without an adapter the tests print a notice and pass on a developer's machine, but FAIL under
 //! CI (`CI` set): run `bash .ci/install-vulkan` first.
@@ -28,7 +30,11 @@ use shadow_volume::pose::{JointMatrices, Skin};
 use shadow_volume::verify::compare::{Method, View};
 use shadow_volume::verify::run::ground_quad;
 use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex, VolumeIndexBuffer};
-use shadow_volume_wgpu::gpu_silhouette::{GpuSilhouetteOptions, SilhouettePipelines, unmatched_edges};
+use shadow_volume_wgpu::gpu_silhouette::{
+    GpuCaster, GpuSilhouetteOptions, GpuSilhouetteReadback, SilhouettePipelines, unmatched_edges,
+};
+use shadow_volume_wgpu::gpu_silhouette_batch::BatchPipelines;
+use shadow_volume_wgpu::gpu_silhouette_set::{GpuCasterSet, SetSlot, SlotRun};
 use shadow_volume_wgpu::skinned_silhouette::{SkinnedGpuCaster, SkinnedSilhouetteError, SkinningPipelines};
 use shadow_volume_wgpu::{Gpu, Renderer, reverse_z_view};
 use skinned_cylinder::{agreement, bent, cylinder, skin_of};
@@ -43,6 +49,7 @@ struct Setup {
     gpu: Gpu,
     renderer: Renderer,
     silhouettes: SilhouettePipelines,
+    batch: BatchPipelines,
     skinning: SkinningPipelines,
 }
 
@@ -54,7 +61,8 @@ fn setup() -> Option<Setup> {
             let renderer = Renderer::new(&gpu);
             let silhouettes = SilhouettePipelines::new(&gpu).unwrap();
             let skinning = SkinningPipelines::new(&gpu).unwrap();
-            Some(Setup { gpu, renderer, silhouettes, skinning })
+            let batch = BatchPipelines::new(&gpu).unwrap();
+            Some(Setup { gpu, renderer, silhouettes, batch, skinning })
         }
         Err(why) if std::env::var_os("CI").is_some() => {
             panic!("CI is set but wgpu finds no adapter; run `bash .ci/install-vulkan`.\n{why}")
@@ -427,5 +435,71 @@ fn joint_matrices_not_one_per_joint_are_refused() {
     match setup.skinning.run(&setup.gpu, &skinned.on_gpu, &one) {
         Err(SkinnedSilhouetteError::JointCount { expected: 2, got: 1 }) => {}
         other => panic!("one matrix for two joints: {other:?}"),
+    }
+}
+
+/// The triangles as a sorted list (workgroups append in no fixed order), shifted down by `offset`.
+fn triangles(indices: &[u32], offset: u32) -> Vec<[u32; 3]> {
+    let mut list: Vec<[u32; 3]> = indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]].map(|i| i - offset)).collect();
+    list.sort_unstable();
+    list
+}
+
+/// `got` (a batch or set slot, its indices `offset` into the set's vertices) equals `expected`
+/// (a single run): status, facing, multiplicities and triangles.
+fn assert_same_slot(name: &str, got: &GpuSilhouetteReadback, offset: u32, expected: &GpuSilhouetteReadback) {
+    // A real comparison: the single run fitted and drew something.
+    expected.status.check().unwrap();
+    assert!(!expected.indices.is_empty(), "{name}: an empty single run");
+    assert_eq!(got.status, expected.status, "{name}");
+    assert_eq!(got.facing, expected.facing, "{name}");
+    assert_eq!(got.multiplicities, expected.multiplicities, "{name}");
+    assert_eq!(triangles(&got.indices, offset), triangles(&expected.indices, 0), "{name}");
+}
+
+/// At each pose: the skinned caster's lights in one batch, and the skinned caster beside a rigid
+/// one in a caster set (refreshed in the frame's encoder after the skinning pass), slot for
+/// slot equal to single runs over the skinned caster.
+#[test]
+fn a_skinned_caster_in_a_batch_and_in_a_caster_set_equals_its_single_runs() {
+    let Some(setup) = setup() else { return };
+    let gpu = &setup.gpu;
+    let skinned = Skinned::new(&setup);
+    let rigid = GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
+    let set = GpuCasterSet::new(gpu, &[&rigid, skinned.on_gpu.caster()]).unwrap();
+    let mut lights: Vec<Light> = cases().into_iter().map(|(_, light, _)| light).collect();
+    lights.push(Light::point(Vec3::new(-3.0, 4.0, -2.0)).unwrap());
+    let options = GpuSilhouetteOptions::for_method(Method::ZFail);
+    let batch = setup.batch.output(gpu, skinned.on_gpu.caster(), &vec![CAPACITY; lights.len()]).unwrap();
+    // Slots: the rigid cube under the first light, then the skinned caster under each.
+    let slots: Vec<SetSlot> = std::iter::once(0).chain(lights.iter().map(|_| 1)).map(|caster| SetSlot { caster, capacity: CAPACITY }).collect();
+    let runs: Vec<SlotRun> = std::iter::once(&lights[0]).chain(&lights).map(|&light| SlotRun { light, options }).collect();
+    let in_set = setup.batch.set_output(gpu, &set, &slots).unwrap();
+    let single = setup.silhouettes.output(gpu, skinned.on_gpu.caster(), CAPACITY).unwrap();
+    let offset = set.vertex_offset(1).unwrap();
+    for degrees in POSES_DEGREES {
+        // One frame: skin, refresh the set's copy, every silhouette.
+        let (mut matrices, mut joint_rows) = (JointMatrices::new(), Vec::new());
+        skinned.skin.update_joint_matrices(&bent(degrees), &mut matrices).unwrap();
+        matrices.write_gpu(&mut joint_rows);
+        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        setup.skinning.encode(gpu, &mut encoder, &skinned.on_gpu, &joint_rows).unwrap();
+        set.refresh(&mut encoder, 1, skinned.on_gpu.caster()).unwrap();
+        setup.batch.encode(gpu, &mut encoder, skinned.on_gpu.caster(), &batch, &lights, &options).unwrap();
+        setup.batch.encode_set(gpu, &mut encoder, &set, &in_set, &runs).unwrap();
+        gpu.queue.submit([encoder.finish()]);
+        assert!(pollster::block_on(scope.pop()).is_none());
+        let cube = setup.silhouettes.output(gpu, &rigid, CAPACITY).unwrap();
+        setup.silhouettes.run(gpu, &rigid, &cube, &lights[0], &options).unwrap();
+        assert_same_slot(&format!("{degrees}°, rigid cube"), &in_set.read_back(gpu, 0).unwrap(), 0, &cube.read_back(gpu).unwrap());
+        for (k, light) in lights.iter().enumerate() {
+            setup.silhouettes.run(gpu, skinned.on_gpu.caster(), &single, light, &options).unwrap();
+            let expected = single.read_back(gpu).unwrap();
+            let name = format!("{degrees}°, light {k}");
+            assert_same_slot(&format!("{name}, batch"), &batch.read_back(gpu, k).unwrap(), 0, &expected);
+            assert_same_slot(&format!("{name}, set"), &in_set.read_back(gpu, k + 1).unwrap(), offset, &expected);
+            eprintln!("{name}: {} indices, the batch's and the set's slots equal the single run", expected.indices.len());
+        }
     }
 }
