@@ -110,6 +110,12 @@ pub(crate) fn read_buffer(gpu: &Gpu, buffer: &wgpu::Buffer, offset: u64, size: u
     let mut encoder = gpu.device.create_command_encoder(&Default::default());
     encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
     gpu.queue.submit([encoder.finish()]);
+    Ok(wait_mapped(gpu, &staging)?.to_vec())
+}
+
+/// Maps a `MAP_READ` buffer whose copies are submitted, waiting for the GPU, and returns its
+/// contents (for every readback of the package: buffers here, textures in `Readback`).
+pub(crate) fn wait_mapped(gpu: &Gpu, staging: &wgpu::Buffer) -> Result<wgpu::BufferView, GpuError> {
     let (sender, receiver) = std::sync::mpsc::channel();
     staging.map_async(wgpu::MapMode::Read, .., move |result| {
         let _ = sender.send(result);
@@ -121,8 +127,7 @@ pub(crate) fn read_buffer(gpu: &Gpu, buffer: &wgpu::Buffer, offset: u64, size: u
         .recv()
         .map_err(|_| GpuError("the readback never completed".into()))?
         .map_err(|e| GpuError(format!("mapping the readback: {e}")))?;
-    let mapped = staging.get_mapped_range(..).map_err(|e| GpuError(format!("mapping the readback: {e:?}")))?;
-    Ok(mapped.to_vec())
+    staging.get_mapped_range(..).map_err(|e| GpuError(format!("mapping the readback: {e:?}")))
 }
 
 /// [`read_buffer`] as `u32` words: `words` of them from word `first`.

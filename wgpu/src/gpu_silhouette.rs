@@ -332,13 +332,19 @@ pub(crate) fn upload_geometry(
     table: &[CasterEntry],
 ) -> Result<[wgpu::Buffer; 4], GpuSilhouetteError> {
     let copies = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-    let buffer = |what: &'static str, fill: Fill<'_>, usage: wgpu::BufferUsages| -> Result<wgpu::Buffer, GpuSilhouetteError> {
+    let buffer = |what: &'static str,
+                  fill: Fill<'_>,
+                  usage: wgpu::BufferUsages|
+     -> Result<wgpu::Buffer, GpuSilhouetteError> {
         let label = Some(what);
         match fill {
             // Bindings may not be empty: pad an empty mesh's buffers.
-            Fill::Bytes([]) | Fill::Zeroed(0) => {
-                Ok(gpu.device.create_buffer(&wgpu::BufferDescriptor { label, size: 48, usage, mapped_at_creation: false }))
-            }
+            Fill::Bytes([]) | Fill::Zeroed(0) => Ok(gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label,
+                size: 48,
+                usage,
+                mapped_at_creation: false,
+            })),
             Fill::Bytes(contents) => {
                 storage_limit(gpu, what, contents.len() as u64)?;
                 Ok(gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label, contents, usage }))
@@ -552,7 +558,14 @@ impl SilhouettePipelines {
             beginning_of_pass_write_index: Some(indices[0]),
             end_of_pass_write_index: Some(indices[1]),
         };
-        self.batch.record(gpu, encoder, caster.geometry(), &output.slot, std::iter::once((light, options)), Some(writes))
+        self.batch.record(
+            gpu,
+            encoder,
+            caster.geometry(),
+            &output.slot,
+            std::iter::once((light, options)),
+            Some(writes),
+        )
     }
 
     /// Runs the volume of `light` once with timestamp queries around its compute pass and

@@ -54,8 +54,8 @@ use shadow_volume::volume::Caps;
 
 use crate::compute::{compute_bind_group, compute_pipelines, dispatch_items, read_words, submit_validated};
 use crate::gpu_silhouette::{
-    Geometry, GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, GpuSilhouetteReadback, HEADER_WORDS,
-    IndexStatus, SILHOUETTE_SHADER, storage_limit,
+    Geometry, GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, GpuSilhouetteReadback, HEADER_WORDS, IndexStatus,
+    SILHOUETTE_SHADER, storage_limit,
 };
 use crate::passes::IndirectVolumeDraw;
 use crate::{Gpu, GpuError};
@@ -178,7 +178,11 @@ impl BatchPipelines {
         // Slots' first indices and scratch bases are u32 word offsets.
         for (what, words) in [("batched index", words + 1), ("batched scratch", scratch_words)] {
             if words > u64::from(u32::MAX) {
-                return Err(GpuSilhouetteError::BufferTooLarge { what, bytes: 4 * words, limit: 4 * u64::from(u32::MAX) });
+                return Err(GpuSilhouetteError::BufferTooLarge {
+                    what,
+                    bytes: 4 * words,
+                    limit: 4 * u64::from(u32::MAX),
+                });
             }
         }
         storage_limit(gpu, "batched index", bytes)?;
@@ -333,8 +337,8 @@ impl BatchPipelines {
             encoder.clear_buffer(&output.buffer, 4 * u64::from(slot.base), Some(4 * u64::from(HEADER_WORDS)));
         }
         let k = output.slots.len() as u32;
-        let mut pass =
-            encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("gpu silhouette"), timestamp_writes });
+        let mut pass = encoder
+            .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("gpu silhouette"), timestamp_writes });
         dispatch_items(&mut pass, &self.face_pass, &output.face_bind_group, output.face_items, k);
         dispatch_items(&mut pass, &self.edge_pass, &output.edge_bind_group, output.edge_items, k);
         dispatch_items(&mut pass, &self.finish, &output.finish_bind_group, 1, k);

@@ -56,7 +56,8 @@ use shadow_volume::verify::compare::Method;
 use crate::Gpu;
 use crate::compute::submit_validated;
 use crate::gpu_silhouette::{
-    CasterEntry, CasterInfo, FaceRecord, Fill, Geometry, GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, upload_geometry,
+    CasterEntry, CasterInfo, FaceRecord, Fill, Geometry, GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions,
+    upload_geometry,
 };
 use crate::gpu_silhouette_batch::{BatchPipelines, BatchVolumeOutput};
 use crate::passes::IndirectVolumeDraw;
@@ -127,7 +128,8 @@ impl GpuCasterSet {
         }
         let table: Vec<CasterEntry> = infos.iter().map(|info| info.entry).collect();
         // Buffers of the concatenated sizes, filled by copies from each caster.
-        let fills = [Fill::Zeroed(vertices * VERTEX_BYTES), Fill::Zeroed(faces * FACE_BYTES), Fill::Zeroed(edges * EDGE_BYTES)];
+        let fills =
+            [Fill::Zeroed(vertices * VERTEX_BYTES), Fill::Zeroed(faces * FACE_BYTES), Fill::Zeroed(edges * EDGE_BYTES)];
         let [vertex_buffer, face_buffer, edge_buffer, table_buffer] = upload_geometry(gpu, fills, &table)?;
         let set = GpuCasterSet {
             vertices: vertex_buffer,
@@ -149,11 +151,26 @@ impl GpuCasterSet {
     fn copy(&self, encoder: &mut wgpu::CommandEncoder, index: usize, caster: &GpuCaster, edges: bool) {
         let entry = self.casters[index].entry;
         let mut copies = vec![
-            (&caster.vertices, &self.vertices, u64::from(entry.vertex_offset) * VERTEX_BYTES, 2 * u64::from(entry.vertex_count) * VERTEX_BYTES),
-            (&caster.faces, &self.faces, u64::from(entry.face_offset) * FACE_BYTES, u64::from(entry.face_count) * FACE_BYTES),
+            (
+                &caster.vertices,
+                &self.vertices,
+                u64::from(entry.vertex_offset) * VERTEX_BYTES,
+                2 * u64::from(entry.vertex_count) * VERTEX_BYTES,
+            ),
+            (
+                &caster.faces,
+                &self.faces,
+                u64::from(entry.face_offset) * FACE_BYTES,
+                u64::from(entry.face_count) * FACE_BYTES,
+            ),
         ];
         if edges {
-            copies.push((&caster.edges, &self.edges, u64::from(entry.edge_offset) * EDGE_BYTES, u64::from(entry.edge_count) * EDGE_BYTES));
+            copies.push((
+                &caster.edges,
+                &self.edges,
+                u64::from(entry.edge_offset) * EDGE_BYTES,
+                u64::from(entry.edge_count) * EDGE_BYTES,
+            ));
         }
         for (from, to, offset, bytes) in copies {
             if bytes > 0 {

@@ -146,7 +146,8 @@ impl SkinningPipelines {
     /// Compiles the shader; fails where the device has no compute shaders.
     pub fn new(gpu: &Gpu) -> Result<SkinningPipelines, GpuSilhouetteError> {
         let source = skinned_silhouette_shader_source();
-        let [skin_pass, plane_pass] = compute_pipelines(gpu, "the skinning shader", &source, ["skin_pass", "plane_pass"])?;
+        let [skin_pass, plane_pass] =
+            compute_pipelines(gpu, "the skinning shader", &source, ["skin_pass", "plane_pass"])?;
         Ok(SkinningPipelines { skin_pass, plane_pass })
     }
 
@@ -240,8 +241,7 @@ impl SkinnedGpuCaster {
             usage: storage | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let params =
-            SkinParams {
+        let params = SkinParams {
             vertex_count: on_gpu.info.entry.vertex_count,
             face_count: on_gpu.info.entry.face_count,
             sets: sets as u32,

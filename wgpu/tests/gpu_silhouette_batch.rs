@@ -5,22 +5,39 @@
 //! mixing point and directional, z-pass and z-fail, closed and two-sided open casters. A slot
 //! too small for its volume is flagged and draws nothing, and leaves the other slots intact.
 //!
+//! Several casters in one dispatch: a `GpuCasterSet` of three casters and slots naming (caster,
+//! light, method). Each slot must equal its own single run (status, facing, multiplicities, and
+//! the triangle multiset shifted by its caster's vertex offset); a slot too small is flagged
+//! without touching its neighbours; drawing every slot through
+//! `ShadowPasses::volume_pass_indirect` gives the stencil of separate runs drawn separately; bad
+//! caster and slot indices, empty and oversized sets and batches, and outputs of another set are
+//! refused with typed errors.
+//!
 //! Without an adapter the tests print a notice and pass on a developer's machine, but FAIL
 //! under CI (`CI` set): run `bash .ci/install-vulkan` first.
 
-use glam::Vec3;
+use glam::{Mat4, Vec3};
 use shadow_volume::caster::{Casting, ShadowCaster};
 use shadow_volume::mesh::shapes;
-use shadow_volume::verify::compare::Method;
+use shadow_volume::scene::Camera;
+use shadow_volume::verify::compare::{Method, ProjectionKind, View};
+use shadow_volume::verify::run::ground_quad;
 use shadow_volume::volume::Caps;
 use shadow_volume::{Light, Mesh};
 use shadow_volume_wgpu::Gpu;
 use shadow_volume_wgpu::gpu_silhouette::{
-    GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, HEADER_WORDS, IndexStatus, SilhouettePipelines,
+    GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, GpuSilhouetteReadback, HEADER_WORDS, IndexStatus,
+    SilhouettePipelines,
 };
-use shadow_volume_wgpu::gpu_silhouette_batch::BatchPipelines;
+use shadow_volume_wgpu::gpu_silhouette_batch::{BatchPipelines, MAX_LIGHTS};
+use shadow_volume_wgpu::gpu_silhouette_set::{GpuCasterSet, MAX_CASTERS, SetSlot, SlotRun};
+use shadow_volume_wgpu::passes::{
+    DepthConvention, DepthDraw, DrawUniforms, GpuMesh, IndirectVolumeDraw, PassConfig, ShadowPasses, read_texture,
+};
 
 const CAPACITY: u32 = 1 << 18;
+const WIDTH: u32 = 320;
+const HEIGHT: u32 = 240;
 
 struct Setup {
     gpu: Gpu,
@@ -183,4 +200,304 @@ fn a_batch_refuses_a_light_count_other_than_its_slots_and_an_empty_batch() {
     let one_sided = GpuSilhouetteOptions { casting: Casting::BackFaces, caps: Caps::ZFail };
     let error = setup.batch.run(&setup.gpu, &open, &output, &lights()[..1], &one_sided).unwrap_err();
     assert!(matches!(error, GpuSilhouetteError::NotClosed(_)), "{error}");
+}
+
+/// Three casters side by side above the ground (y = −1.2): a torus, an icosphere and an open
+/// cylinder (cast two-sided), each in world space.
+fn set_meshes() -> Vec<Mesh> {
+    let torus = shapes::torus(0.8, 0.3, 40, 20).transformed(Mat4::from_translation(Vec3::new(-2.0, 0.0, 0.0)));
+    let cylinder = shapes::open_cylinder(0.5, 1.0, 24).transformed(Mat4::from_translation(Vec3::new(2.0, 0.0, 0.3)));
+    vec![torus.unwrap(), shapes::icosphere(Vec3::new(0.0, 0.2, -0.1), 0.7, 3), cylinder.unwrap()]
+}
+
+/// The options for a caster (two-sided for the open cylinder) and a method.
+fn set_options(caster: usize, method: Method) -> GpuSilhouetteOptions {
+    let caps = if method == Method::ZPass { Caps::ZPass } else { Caps::ZFail };
+    let casting = if caster == 2 { Casting::TwoSided } else { Casting::Auto };
+    GpuSilhouetteOptions { casting, caps }
+}
+
+fn set_lights() -> [Light; 3] {
+    [
+        Light::point(Vec3::new(0.3, 5.0, 0.2)).unwrap(),
+        Light::directional(Vec3::new(0.2, -1.0, 0.1)).unwrap(),
+        Light::point(Vec3::new(-4.0, 3.5, 2.5)).unwrap(),
+    ]
+}
+
+/// Slots mixing every caster, light and method, the same caster more than once, not in order.
+fn slots_and_runs() -> (Vec<SetSlot>, Vec<SlotRun>) {
+    let lights = set_lights();
+    let picks = [
+        (1, 0, Method::ZFail),
+        (0, 1, Method::ZPass),
+        (2, 2, Method::ZFail),
+        (0, 0, Method::ZFail),
+        (2, 1, Method::ZPass),
+        (1, 2, Method::ZPass),
+        (0, 2, Method::ZFail),
+    ];
+    picks
+        .iter()
+        .map(|&(caster, light, method)| {
+            (
+                SetSlot { caster, capacity: CAPACITY },
+                SlotRun { light: lights[light], options: set_options(caster, method) },
+            )
+        })
+        .unzip()
+}
+
+/// One single run of `caster`: everything it left.
+fn single(setup: &Setup, caster: &GpuCaster, run: &SlotRun, capacity: u32) -> GpuSilhouetteReadback {
+    let output = setup.single.output(&setup.gpu, caster, capacity).unwrap();
+    setup.single.run(&setup.gpu, caster, &output, &run.light, &run.options).unwrap();
+    output.read_back(&setup.gpu).unwrap()
+}
+
+fn gpu_casters(gpu: &Gpu) -> Vec<GpuCaster> {
+    set_meshes().iter().map(|mesh| GpuCaster::new(gpu, &ShadowCaster::new(mesh)).unwrap()).collect()
+}
+
+#[test]
+fn each_slot_of_a_caster_set_equals_its_own_single_run() {
+    let Some(setup) = setup() else { return };
+    let casters = gpu_casters(&setup.gpu);
+    let set = GpuCasterSet::new(&setup.gpu, &casters.iter().collect::<Vec<_>>()).unwrap();
+    assert_eq!(set.caster_count(), 3);
+    let (slots, runs) = slots_and_runs();
+    let output = setup.batch.set_output(&setup.gpu, &set, &slots).unwrap();
+    setup.batch.run_set(&setup.gpu, &set, &output, &runs).unwrap();
+    let mut offset = 0;
+    for (c, caster) in casters.iter().enumerate() {
+        // The casters lie one after another in the set's vertex buffer.
+        assert_eq!(set.vertex_offset(c).unwrap(), offset);
+        offset += (caster.vertices.size() / 16) as u32;
+    }
+    for (s, (slot, run)) in slots.iter().zip(&runs).enumerate() {
+        let expected = single(&setup, &casters[slot.caster], run, CAPACITY);
+        // A real comparison: every single run fitted and drew something.
+        expected.status.check().unwrap();
+        assert!(!expected.indices.is_empty(), "slot {s}: an empty single run");
+        let got = output.read_back(&setup.gpu, s).unwrap();
+        let name = format!("slot {s} (caster {}, {:?})", slot.caster, run.options);
+        assert_eq!(got.status, expected.status, "{name}");
+        assert_eq!(got.facing, expected.facing, "{name}");
+        assert_eq!(got.multiplicities, expected.multiplicities, "{name}");
+        let offset = set.vertex_offset(slot.caster).unwrap();
+        let local: Vec<u32> = got.indices.iter().map(|&i| i.checked_sub(offset).unwrap()).collect();
+        assert_eq!(triangles(&local), triangles(&expected.indices), "{name}");
+        assert_eq!(output.read_indices(&setup.gpu, s).unwrap(), got.indices, "{name}");
+        eprintln!("{name}: {} indices, equal to its single run", got.indices.len());
+    }
+}
+
+#[test]
+fn an_overflowing_set_slot_is_flagged_and_its_neighbours_are_intact() {
+    let Some(setup) = setup() else { return };
+    let casters = gpu_casters(&setup.gpu);
+    let set = GpuCasterSet::new(&setup.gpu, &casters.iter().collect::<Vec<_>>()).unwrap();
+    let (slots, runs) = slots_and_runs();
+    let (slots, runs) = (&slots[..3], &runs[..3]);
+    let expected: Vec<GpuSilhouetteReadback> =
+        slots.iter().zip(runs).map(|(slot, run)| single(&setup, &casters[slot.caster], run, CAPACITY)).collect();
+    // The middle slot is one index short; its neighbours have exactly the room they need, so a
+    // write past the middle slot's range would land in the next slot's header or indices.
+    let exact: Vec<SetSlot> = slots
+        .iter()
+        .zip(&expected)
+        .enumerate()
+        .map(|(s, (slot, e))| SetSlot { caster: slot.caster, capacity: e.status.needed - u32::from(s == 1) })
+        .collect();
+    let output = setup.batch.set_output(&setup.gpu, &set, &exact).unwrap();
+    setup.batch.run_set(&setup.gpu, &set, &output, runs).unwrap();
+    let short = output.read_status(&setup.gpu, 1).unwrap();
+    assert!(short.overflowed && short.index_count == 0, "{short:?}");
+    assert_eq!(short.needed, expected[1].status.needed);
+    assert!(matches!(short.check(), Err(GpuSilhouetteError::IndexOverflow { .. })));
+    assert!(output.read_indices(&setup.gpu, 1).unwrap().is_empty());
+    for s in [0, 2] {
+        let got = output.read_back(&setup.gpu, s).unwrap();
+        let mut status = expected[s].status;
+        status.capacity = exact[s].capacity;
+        assert_eq!(got.status, status, "slot {s}");
+        let offset = set.vertex_offset(slots[s].caster).unwrap();
+        let local: Vec<u32> = got.indices.iter().map(|&i| i - offset).collect();
+        assert_eq!(triangles(&local), triangles(&expected[s].indices), "slot {s}");
+    }
+}
+
+/// The stencil of a depth-stencil pass: the depth pre-pass of the scene, then `draws` indirectly.
+fn stencil(gpu: &Gpu, passes: &ShadowPasses, depth: &[DepthDraw<'_>], draws: &[IndirectVolumeDraw<'_>]) -> Vec<u8> {
+    let device = &gpu.device;
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("depth-stencil"),
+        size: wgpu::Extent3d { width: WIDTH, height: HEIGHT, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: passes.config().depth_format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+        texture_binding_view_dimension: None,
+    });
+    let view = texture.create_view(&Default::default());
+    let mut uniforms = DrawUniforms::new(device, passes, 4);
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let (depth_ops, stencil_ops) = passes.depth_stencil_ops();
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("depth and volumes"),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &view,
+                depth_ops: Some(depth_ops),
+                stencil_ops: Some(stencil_ops),
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        passes.depth_pre_pass(device, &gpu.queue, &mut uniforms, &mut pass, depth);
+        passes.volume_pass_indirect(device, &gpu.queue, &mut uniforms, &mut pass, (WIDTH, HEIGHT), draws).unwrap();
+    }
+    gpu.queue.submit([encoder.finish()]);
+    if let Some(error) = pollster::block_on(scope.pop()) {
+        panic!("wgpu validation: {error}");
+    }
+    read_texture(gpu, &texture, wgpu::TextureAspect::StencilOnly, 1).unwrap()
+}
+
+#[test]
+fn a_caster_set_drawn_indirectly_gives_the_stencil_of_separate_runs() {
+    let Some(setup) = setup() else { return };
+    let gpu = &setup.gpu;
+    let meshes = set_meshes();
+    let casters = gpu_casters(gpu);
+    let set = GpuCasterSet::new(gpu, &casters.iter().collect::<Vec<_>>()).unwrap();
+    // The scene for depth: the casters and the ground.
+    let (mut positions, mut indices) = (Vec::new(), Vec::new());
+    let ground = ground_quad(Vec3::ZERO, 12.0, -1.2).unwrap();
+    for mesh in meshes.iter().chain([&ground]) {
+        let base = positions.len() as u32;
+        positions.extend_from_slice(mesh.positions());
+        indices.extend(mesh.triangles().iter().flatten().map(|&i| i + base));
+    }
+    let scene = GpuMesh::new(&gpu.device, &positions, &indices).unwrap();
+    let view = View::look_at(
+        Vec3::new(1.0, 4.0, 7.5),
+        Vec3::new(0.0, -0.8, 0.0),
+        Vec3::Y,
+        0.9,
+        0.2,
+        f32::INFINITY,
+        ProjectionKind::ReverseZ,
+        WIDTH,
+        HEIGHT,
+    );
+    let vp: Mat4 = view.view_projection();
+    let convention = DepthConvention::of_camera(&Camera::from_view(&view).unwrap());
+    let passes =
+        ShadowPasses::new(&gpu.device, PassConfig::for_device(&gpu.device, gpu.depth_format, convention)).unwrap();
+    let depth = [DepthDraw { mesh: &scene, model_view_projection: vp }];
+    let lights = set_lights();
+    for method in [Method::ZPass, Method::ZFail] {
+        for light in &lights {
+            // Every caster under one light, in one set output, against one output per caster.
+            let slots: Vec<SetSlot> = (0..3).map(|caster| SetSlot { caster, capacity: CAPACITY }).collect();
+            let runs: Vec<SlotRun> =
+                (0..3).map(|caster| SlotRun { light: *light, options: set_options(caster, method) }).collect();
+            let output = setup.batch.set_output(gpu, &set, &slots).unwrap();
+            setup.batch.run_set(gpu, &set, &output, &runs).unwrap();
+            let h = light.homogeneous();
+            let set_draws: Vec<IndirectVolumeDraw<'_>> =
+                (0..3).map(|s| set.indirect_draw(&output, s, method, vp, h).unwrap()).collect();
+            let outputs: Vec<_> = casters
+                .iter()
+                .zip(&runs)
+                .map(|(caster, run)| {
+                    let output = setup.single.output(gpu, caster, CAPACITY).unwrap();
+                    setup.single.run(gpu, caster, &output, &run.light, &run.options).unwrap();
+                    output.read_status(gpu).unwrap().check().unwrap();
+                    output
+                })
+                .collect();
+            let separate: Vec<IndirectVolumeDraw<'_>> = casters
+                .iter()
+                .zip(&outputs)
+                .map(|(caster, output)| IndirectVolumeDraw::from_gpu_silhouette(caster, output, method, vp, h))
+                .collect();
+            let from_set = stencil(gpu, &passes, &depth, &set_draws);
+            let expected = stencil(gpu, &passes, &depth, &separate);
+            let shadowed = expected.iter().filter(|&&s| s != 0).count();
+            assert!(shadowed > 1000, "{method:?}, {light:?}: {shadowed} shadowed pixels prove little");
+            let differ = from_set.iter().zip(&expected).filter(|(a, b)| a != b).count();
+            assert_eq!(differ, 0, "{method:?}, {light:?}: {differ} stencil values differ");
+            eprintln!("{method:?}, {light:?}: {shadowed} shadowed pixels, the set's stencil identical");
+        }
+    }
+}
+
+#[test]
+fn caster_sets_refuse_bad_indices_sizes_and_foreign_outputs() {
+    let Some(setup) = setup() else { return };
+    let gpu = &setup.gpu;
+    let casters = gpu_casters(gpu);
+    let all: Vec<&GpuCaster> = casters.iter().collect();
+    let set = GpuCasterSet::new(gpu, &all).unwrap();
+    let error = GpuCasterSet::new(gpu, &[]).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::TooManyCasters { casters: 0, limit: MAX_CASTERS }), "{error}");
+    let too_many = vec![all[1]; MAX_CASTERS + 1];
+    let error = GpuCasterSet::new(gpu, &too_many).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::TooManyCasters { casters, .. } if casters == MAX_CASTERS + 1));
+    // A caster index past the set's.
+    let error = setup.batch.set_output(gpu, &set, &[SetSlot { caster: 3, capacity: 64 }]).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::NoSuchCaster { caster: 3, casters: 3 }), "{error}");
+    assert!(matches!(set.vertex_offset(7), Err(GpuSilhouetteError::NoSuchCaster { caster: 7, casters: 3 })));
+    assert!(matches!(set.max_indices(3), Err(GpuSilhouetteError::NoSuchCaster { .. })));
+    // No slots, and more than a batch holds.
+    let error = setup.batch.set_output(gpu, &set, &[]).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::TooManyLights { lights: 0, .. }), "{error}");
+    let many = vec![SetSlot { caster: 0, capacity: 16 }; MAX_LIGHTS + 1];
+    let error = setup.batch.set_output(gpu, &set, &many).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::TooManyLights { lights, .. } if lights == MAX_LIGHTS + 1), "{error}");
+    // Runs other than one per slot.
+    let slots = [SetSlot { caster: 0, capacity: 1 << 16 }, SetSlot { caster: 2, capacity: 1 << 16 }];
+    let output = setup.batch.set_output(gpu, &set, &slots).unwrap();
+    let run = SlotRun { light: set_lights()[0], options: set_options(0, Method::ZFail) };
+    let error = setup.batch.run_set(gpu, &set, &output, &[run]).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::LightCountMismatch { lights: 1, slots: 2 }), "{error}");
+    // One-sided casting of the open cylinder (slot 1) is refused, as for a single run.
+    let one_sided = SlotRun {
+        light: set_lights()[0],
+        options: GpuSilhouetteOptions { casting: Casting::BackFaces, caps: Caps::ZFail },
+    };
+    let error = setup.batch.run_set(gpu, &set, &output, &[run, one_sided]).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::NotClosed(_)), "{error}");
+    // A slot index past the output's.
+    for error in [
+        output.read_status(gpu, 2).unwrap_err(),
+        output.read_indices(gpu, 5).unwrap_err(),
+        output.read_back(gpu, 2).unwrap_err(),
+        set.indirect_draw(&output, 2, Method::ZFail, Mat4::IDENTITY, set_lights()[0].homogeneous()).unwrap_err(),
+    ] {
+        assert!(matches!(error, GpuSilhouetteError::NoSuchSlot { slots: 2, .. }), "{error}");
+    }
+    // An output of another set, or of one caster, is not encoded with this set (and back).
+    let other = GpuCasterSet::new(gpu, &all).unwrap();
+    let two = [run, SlotRun { light: set_lights()[1], options: set_options(2, Method::ZPass) }];
+    let error = setup.batch.run_set(gpu, &other, &output, &two).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::ForeignOutput), "{error}");
+    let single = setup.batch.output(gpu, &casters[0], &[64]).unwrap();
+    let error = setup.batch.run_set(gpu, &set, &single, &[run]).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::ForeignOutput), "{error}");
+    let error = setup.batch.run(gpu, &casters[1], &single, &[run.light], &run.options).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::ForeignOutput), "{error}");
+    // Refreshing a caster of the set with one of other counts.
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    let error = set.refresh(&mut encoder, 0, &casters[1]).unwrap_err();
+    assert!(matches!(error, GpuSilhouetteError::MismatchedCaster { caster: 0 }), "{error}");
+    assert!(matches!(set.refresh(&mut encoder, 3, &casters[0]), Err(GpuSilhouetteError::NoSuchCaster { .. })));
+    set.refresh(&mut encoder, 0, &casters[0]).unwrap();
 }

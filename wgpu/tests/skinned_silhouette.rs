@@ -465,15 +465,20 @@ fn a_skinned_caster_in_a_batch_and_in_a_caster_set_equals_its_single_runs() {
     let Some(setup) = setup() else { return };
     let gpu = &setup.gpu;
     let skinned = Skinned::new(&setup);
-    let rigid = GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
+    let rigid =
+        GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
     let set = GpuCasterSet::new(gpu, &[&rigid, skinned.on_gpu.caster()]).unwrap();
     let mut lights: Vec<Light> = cases().into_iter().map(|(_, light, _)| light).collect();
     lights.push(Light::point(Vec3::new(-3.0, 4.0, -2.0)).unwrap());
     let options = GpuSilhouetteOptions::for_method(Method::ZFail);
     let batch = setup.batch.output(gpu, skinned.on_gpu.caster(), &vec![CAPACITY; lights.len()]).unwrap();
     // Slots: the rigid cube under the first light, then the skinned caster under each.
-    let slots: Vec<SetSlot> = std::iter::once(0).chain(lights.iter().map(|_| 1)).map(|caster| SetSlot { caster, capacity: CAPACITY }).collect();
-    let runs: Vec<SlotRun> = std::iter::once(&lights[0]).chain(&lights).map(|&light| SlotRun { light, options }).collect();
+    let slots: Vec<SetSlot> = std::iter::once(0)
+        .chain(lights.iter().map(|_| 1))
+        .map(|caster| SetSlot { caster, capacity: CAPACITY })
+        .collect();
+    let runs: Vec<SlotRun> =
+        std::iter::once(&lights[0]).chain(&lights).map(|&light| SlotRun { light, options }).collect();
     let in_set = setup.batch.set_output(gpu, &set, &slots).unwrap();
     let single = setup.silhouettes.output(gpu, skinned.on_gpu.caster(), CAPACITY).unwrap();
     let offset = set.vertex_offset(1).unwrap();
@@ -492,14 +497,22 @@ fn a_skinned_caster_in_a_batch_and_in_a_caster_set_equals_its_single_runs() {
         assert!(pollster::block_on(scope.pop()).is_none());
         let cube = setup.silhouettes.output(gpu, &rigid, CAPACITY).unwrap();
         setup.silhouettes.run(gpu, &rigid, &cube, &lights[0], &options).unwrap();
-        assert_same_slot(&format!("{degrees}°, rigid cube"), &in_set.read_back(gpu, 0).unwrap(), 0, &cube.read_back(gpu).unwrap());
+        assert_same_slot(
+            &format!("{degrees}°, rigid cube"),
+            &in_set.read_back(gpu, 0).unwrap(),
+            0,
+            &cube.read_back(gpu).unwrap(),
+        );
         for (k, light) in lights.iter().enumerate() {
             setup.silhouettes.run(gpu, skinned.on_gpu.caster(), &single, light, &options).unwrap();
             let expected = single.read_back(gpu).unwrap();
             let name = format!("{degrees}°, light {k}");
             assert_same_slot(&format!("{name}, batch"), &batch.read_back(gpu, k).unwrap(), 0, &expected);
             assert_same_slot(&format!("{name}, set"), &in_set.read_back(gpu, k + 1).unwrap(), offset, &expected);
-            eprintln!("{name}: {} indices, the batch's and the set's slots equal the single run", expected.indices.len());
+            eprintln!(
+                "{name}: {} indices, the batch's and the set's slots equal the single run",
+                expected.indices.len()
+            );
         }
     }
 }
