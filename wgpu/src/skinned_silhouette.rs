@@ -8,6 +8,11 @@
 //! volume is drawn over the skinned vertex buffer, whose first N vertices are the posed caster
 //! for the engine's own depth pre-pass and lighting.
 //!
+//! A skinned caster joins a batch of lights as any [`GpuCaster`] does, and a
+//! [`GpuCasterSet`](crate::gpu_silhouette_set::GpuCasterSet) beside other casters: the set holds
+//! a copy, so encode [`GpuCasterSet::refresh`](crate::gpu_silhouette_set::GpuCasterSet::refresh)
+//! after each frame's skinning pass.
+//!
 //! # The facing rule on the GPU, and how far it is from the CPU's
 //!
 //! The CPU's f64 planes are not available per frame, so the GPU evaluates the crate's rule
