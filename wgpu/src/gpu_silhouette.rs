@@ -66,7 +66,8 @@ use shadow_volume::verify::compare::Method;
 use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex};
 use wgpu::util::DeviceExt;
 
-use crate::{Frame, FrameTargets, Gpu, GpuError, Readback, Renderer, Scene, begin_shadow_pass, volume_pipeline_index};
+use crate::passes::IndirectVolumeDraw;
+use crate::{Frame, Gpu, GpuError, Renderer, Scene, Stage};
 
 /// The compute shader: `face_pass`, `edge_pass` and `finish`.
 pub const SILHOUETTE_SHADER: &str = include_str!("silhouette.wgsl");
@@ -804,64 +805,28 @@ impl Renderer {
         output: &GpuVolumeOutput,
         method: Method,
     ) -> Result<Frame, GpuError> {
-        if width == 0 || height == 0 {
-            return Err(GpuError(format!("empty frame {width}×{height}")));
-        }
         if !gpu.stencil_copies {
             return Err(GpuError("GPU silhouettes are drawn only where the stencil can be copied out".into()));
         }
-        let device = &gpu.device;
-        let error_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let buffer = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
-        };
-        let mut uniforms = [0f32; 20];
-        uniforms[..16].copy_from_slice(&scene.view_projection.to_cols_array());
-        uniforms[16..].copy_from_slice(&scene.light.homogeneous().to_array());
-        let uniform_buffer = buffer("uniforms", bytemuck::cast_slice(&uniforms), wgpu::BufferUsages::UNIFORM);
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("uniforms"),
-            layout: &self.layout,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: uniform_buffer.as_entire_binding() }],
-        });
-        let scene_vertices =
-            buffer("scene vertices", bytemuck::cast_slice(scene.positions), wgpu::BufferUsages::VERTEX);
-        let scene_indices = buffer("scene indices", bytemuck::cast_slice(scene.indices), wgpu::BufferUsages::INDEX);
-        let FrameTargets { color, depth_stencil, color_view, depth_view } =
-            FrameTargets::new(device, width, height, self.depth_format);
-        let mut encoder = device.create_command_encoder(&Default::default());
-        {
-            let mut pass = begin_shadow_pass(&mut encoder, "shadow, GPU silhouette", &color_view, &depth_view);
-            pass.set_bind_group(0, &bind_group, &[]);
-            pass.set_stencil_reference(0);
-            pass.set_pipeline(&self.depth_pre_pass);
-            pass.set_vertex_buffer(0, scene_vertices.slice(..));
-            pass.set_index_buffer(scene_indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..scene.indices.len() as u32, 0, 0..1);
-            // The volume: as many indices as the GPU wrote (none on overflow), never read here.
-            pass.set_pipeline(&self.volume_passes[volume_pipeline_index(method, true)]);
-            pass.set_vertex_buffer(0, caster.vertices.slice(..));
-            pass.set_index_buffer(output.buffer.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed_indirect(&output.buffer, 0);
-            pass.set_pipeline(&self.lighting);
-            pass.set_vertex_buffer(0, scene_vertices.slice(..));
-            pass.set_index_buffer(scene_indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..scene.indices.len() as u32, 0, 0..1);
-        }
-        let color_readback = Readback::copy(device, &mut encoder, &color, wgpu::TextureAspect::All, 4);
-        let stencil_readback =
-            Readback::copy(device, &mut encoder, &depth_stencil, wgpu::TextureAspect::StencilOnly, 1);
-        let depth_readback = (self.depth_format == wgpu::TextureFormat::Depth32FloatStencil8)
-            .then(|| Readback::copy(device, &mut encoder, &depth_stencil, wgpu::TextureAspect::DepthOnly, 4));
-        gpu.queue.submit([encoder.finish()]);
-        if let Some(error) = pollster::block_on(error_scope.pop()) {
-            return Err(GpuError(format!("wgpu validation: {error}")));
-        }
-        let depth = match depth_readback {
-            Some(readback) => Some(bytemuck::pod_collect_to_vec(&readback.read(gpu)?)),
-            None => None,
-        };
-        Ok(Frame { width, height, color: color_readback.read(gpu)?, stencil: stencil_readback.read(gpu)?, depth })
+        // The volume: as many indices as the GPU wrote (none on overflow), never read here.
+        let draw = IndirectVolumeDraw::from_gpu_silhouette(
+            caster,
+            output,
+            method,
+            scene.view_projection,
+            scene.light.homogeneous(),
+        );
+        self.render_frame(gpu, width, height, scene, |stage, pass, uniforms| match stage {
+            Stage::Volume => self.passes.volume_pass_indirect(
+                &gpu.device,
+                &gpu.queue,
+                uniforms,
+                pass,
+                (width, height),
+                std::slice::from_ref(&draw),
+            ),
+            _ => Ok(()),
+        })
     }
 }
 

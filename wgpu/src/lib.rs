@@ -29,14 +29,21 @@ use shadow_volume::mesh::Mesh;
 use shadow_volume::verify::compare::{Method, ProjectionKind, View, depth_pass, draw_volume};
 use shadow_volume::verify::raster::{Framebuffer, RasterError};
 use shadow_volume::verify::run::{default_ground_y, ground_quad};
-use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex, VolumeIndexBuffer};
+use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex, VolumeIndexBuffer, VolumeRanges};
 use wgpu::util::DeviceExt;
+
+use passes::{
+    DepthConvention, DepthDraw, DrawUniforms, GpuMesh, PASSES_SHADER, PassConfig, PassError, ShadowPasses,
+    UploadedVolume, VolumeDraw, VolumeLayout,
+};
+pub use passes::{lit_stencil, volume_stencil};
 
 pub mod gpu_silhouette;
 pub mod gpu_silhouette_batch;
 pub mod skinned_silhouette;
 
-/// The shader: scene, extrusion and lighting entry points.
+/// The demo's shading (ambient, lighting, the stencil readback where it cannot be copied), to
+/// follow [`passes::PASSES_SHADER`] ([`shader_source`]).
 pub const SHADER: &str = include_str!("shadow.wgsl");
 
 pub mod passes;
@@ -54,6 +61,12 @@ impl fmt::Display for GpuError {
 }
 
 impl std::error::Error for GpuError {}
+
+impl From<PassError> for GpuError {
+    fn from(error: PassError) -> GpuError {
+        GpuError(error.to_string())
+    }
+}
 
 /// A device and queue on the first adapter found: Vulkan (lavapipe on a machine without a
 /// GPU), then OpenGL ES (llvmpipe through EGL).
@@ -164,205 +177,195 @@ impl Frame {
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const STENCIL_VALUE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
 
-/// Pipelines for one colour and depth-stencil format.
+/// The offscreen demo's pipelines: the engine passes of [`passes`] (reverse-Z, depth clipped)
+/// and the demo's colour shading on top of them.
+///
+/// A frame is two render passes, as an engine's would be: the depth pre-pass and the volume pass
+/// ([`ShadowPasses`], depth-stencil only), then colour, which loads that depth and stencil:
+/// ambient on every surface (depth `Equal`), then the light added where the stencil is 0
+/// ([`ShadowPasses::lit_stencil_state`]).
 #[derive(Debug)]
 pub struct Renderer {
-    layout: wgpu::BindGroupLayout,
-    depth_format: wgpu::TextureFormat,
-    depth_pre_pass: wgpu::RenderPipeline,
-    /// Indexed by [`volume_pipeline_index`].
-    volume_passes: [wgpu::RenderPipeline; 4],
-    lighting: wgpu::RenderPipeline,
+    pub(crate) passes: ShadowPasses,
+    shading: Shading,
     stencil_value: wgpu::RenderPipeline,
 }
 
-fn volume_pipeline_index(method: Method, gpu_extruded: bool) -> usize {
-    usize::from(method == Method::ZFail) * 2 + usize::from(gpu_extruded)
+/// The demo's colour pipelines for one vertex layout: ambient, then the light added.
+#[derive(Debug)]
+pub(crate) struct Shading {
+    pub(crate) ambient: wgpu::RenderPipeline,
+    pub(crate) lit: wgpu::RenderPipeline,
 }
 
-/// Depth state of every pass: reverse-Z, so nearer is greater.
-fn depth_state(format: wgpu::TextureFormat, write: bool, compare: wgpu::CompareFunction) -> wgpu::DepthStencilState {
-    wgpu::DepthStencilState {
-        format,
-        depth_write_enabled: Some(write),
-        depth_compare: Some(compare),
-        stencil: wgpu::StencilState::default(),
-        bias: wgpu::DepthBiasState::default(),
-    }
-}
-
-/// The volume pass's two-sided stencil: one draw, both windings, wrapping.
-/// z-pass: front faces increment and back faces decrement where the depth test passes.
-/// z-fail: back faces increment and front faces decrement where it fails.
-pub fn volume_stencil(method: Method) -> wgpu::StencilState {
-    use wgpu::StencilOperation::{DecrementWrap, IncrementWrap, Keep};
-    let face = |pass_op, depth_fail_op| wgpu::StencilFaceState {
-        compare: wgpu::CompareFunction::Always,
-        fail_op: Keep,
-        depth_fail_op,
-        pass_op,
-    };
-    let (front, back) = match method {
-        Method::ZPass => (face(IncrementWrap, Keep), face(DecrementWrap, Keep)),
-        Method::ZFail => (face(Keep, DecrementWrap), face(Keep, IncrementWrap)),
-    };
-    wgpu::StencilState { front, back, read_mask: 0xff, write_mask: 0xff }
-}
-
-/// The lighting pass's stencil: draw only where the stencil equals the reference, 0.
-pub fn lit_stencil() -> wgpu::StencilState {
-    let face = wgpu::StencilFaceState { compare: wgpu::CompareFunction::Equal, ..wgpu::StencilFaceState::IGNORE };
-    wgpu::StencilState { front: face, back: face, read_mask: 0xff, write_mask: 0 }
-}
-
-impl Renderer {
-    pub fn new(gpu: &Gpu) -> Renderer {
-        let device = &gpu.device;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("shadow.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
-        });
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("uniforms"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("shadow"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let scene_vertex = wgpu::VertexBufferLayout {
-            array_stride: 12,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &wgpu::vertex_attr_array![0 => Float32x3],
-        };
-        let volume_vertex = wgpu::VertexBufferLayout {
-            array_stride: 16,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &wgpu::vertex_attr_array![0 => Float32x4],
-        };
-        let pipeline = |label: &str,
-                        vertex_entry: &str,
-                        vertex: &wgpu::VertexBufferLayout<'_>,
-                        fragment_entry: &str,
-                        blend: Option<wgpu::BlendState>,
-                        write_mask: wgpu::ColorWrites,
-                        depth_stencil: wgpu::DepthStencilState,
-                        color_format: wgpu::TextureFormat| {
+impl Shading {
+    /// `entry` (a vertex shader returning `SceneOut` of `shadow.wgsl`) in `module`, whose
+    /// pipeline layout's group 0 is the passes' draw uniforms.
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        passes: &ShadowPasses,
+        (module, layout): (&wgpu::ShaderModule, &wgpu::PipelineLayout),
+        entry: &str,
+        buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+    ) -> Shading {
+        let gl_depth = passes::gl_depth_constant(passes.config());
+        let pipeline = |label: &str, fragment_entry: &str, blend, depth_stencil| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
-                layout: Some(&pipeline_layout),
+                layout: Some(layout),
                 vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some(vertex_entry),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(vertex.clone())],
+                    module,
+                    entry_point: Some(entry),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &gl_depth,
+                        ..Default::default()
+                    },
+                    buffers,
                 },
-                // Counter-clockwise is front, as the crate winds; nothing culled (the volume
-                // pass needs both windings, and the scene is small).
+                // The pre-pass's surfaces again, nothing culled (as the pre-pass).
                 primitive: wgpu::PrimitiveState {
                     front_face: wgpu::FrontFace::Ccw,
                     cull_mode: None,
+                    unclipped_depth: passes.config().unclipped_depth,
                     ..Default::default()
                 },
                 depth_stencil: Some(depth_stencil),
                 multisample: wgpu::MultisampleState::default(),
                 fragment: Some(wgpu::FragmentState {
-                    module: &module,
+                    module,
                     entry_point: Some(fragment_entry),
                     compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState { format: color_format, blend, write_mask })],
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOR_FORMAT,
+                        blend,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
                 }),
                 multiview_mask: None,
                 cache: None,
             })
         };
-        let format = gpu.depth_format;
-        let depth_pre_pass = pipeline(
-            "depth pre-pass",
-            "vs_scene",
-            &scene_vertex,
-            "fs_ambient",
-            None,
-            wgpu::ColorWrites::ALL,
-            depth_state(format, true, wgpu::CompareFunction::Greater),
-            COLOR_FORMAT,
-        );
-        let volume = |method: Method, gpu_extruded: bool| {
-            let entry = if gpu_extruded { "vs_extrude" } else { "vs_baked" };
-            let state = wgpu::DepthStencilState {
-                stencil: volume_stencil(method),
-                ..depth_state(format, false, wgpu::CompareFunction::Greater)
-            };
-            pipeline(
-                "volume",
-                entry,
-                &volume_vertex,
-                "fs_volume",
-                None,
-                wgpu::ColorWrites::empty(),
-                state,
-                COLOR_FORMAT,
-            )
+        // Ambient everywhere the pre-pass drew: its depth, stencil ignored.
+        let ambient_state =
+            wgpu::DepthStencilState { stencil: wgpu::StencilState::default(), ..passes.lit_stencil_state() };
+        let add = wgpu::BlendState {
+            color: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+            alpha: wgpu::BlendComponent::REPLACE,
         };
-        let volume_passes =
-            [(Method::ZPass, false), (Method::ZPass, true), (Method::ZFail, false), (Method::ZFail, true)].map(
-                |(method, gpu_extruded)| {
-                    debug_assert!(volume_pipeline_index(method, gpu_extruded) < 4);
-                    volume(method, gpu_extruded)
-                },
-            );
-        let lighting = pipeline(
-            "lighting",
-            "vs_scene",
-            &scene_vertex,
-            "fs_lit",
-            Some(wgpu::BlendState {
-                color: wgpu::BlendComponent {
-                    src_factor: wgpu::BlendFactor::One,
-                    dst_factor: wgpu::BlendFactor::One,
-                    operation: wgpu::BlendOperation::Add,
-                },
-                alpha: wgpu::BlendComponent::REPLACE,
+        Shading {
+            ambient: pipeline("ambient", "fs_ambient", None, ambient_state),
+            lit: pipeline("lighting", "fs_lit", Some(add), passes.lit_stencil_state()),
+        }
+    }
+}
+
+/// Where [`Renderer::render_frame`] lets a caller draw its own parts of a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Stage {
+    /// In the depth pre-pass, after the scene.
+    Depth,
+    /// The volume pass.
+    Volume,
+    /// The colour pass's ambient, after the scene's.
+    Ambient,
+    /// The colour pass's lighting, after the scene's.
+    Lit,
+}
+
+/// The WGSL module of the demo's pipelines: the passes' shader, then the demo's shading.
+pub fn shader_source() -> String {
+    format!("{PASSES_SHADER}\n{SHADER}")
+}
+
+/// Vertex buffer 0 of the scene: `Vec3` positions.
+pub(crate) const POSITIONS: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
+    array_stride: 12,
+    step_mode: wgpu::VertexStepMode::Vertex,
+    attributes: &wgpu::vertex_attr_array![0 => Float32x3],
+};
+
+impl Renderer {
+    pub fn new(gpu: &Gpu) -> Renderer {
+        let device = &gpu.device;
+        let config = |depth_format| PassConfig {
+            depth_format,
+            depth: DepthConvention::REVERSE_Z,
+            // Clipped, as the CPU rasterizer (and OpenGL) clips: the infinite reverse-Z
+            // projection keeps points at infinity in range.
+            unclipped_depth: false,
+            mask_format: wgpu::TextureFormat::R8Unorm,
+        };
+        // `Gpu::new` only picks a format its device has; a hand-made `Gpu` with another falls
+        // back to `Depth24PlusStencil8`, which every device has.
+        let passes = ShadowPasses::new(device, config(gpu.depth_format)).unwrap_or_else(|_| {
+            ShadowPasses::new(device, config(wgpu::TextureFormat::Depth24PlusStencil8))
+                .unwrap_or_else(|e| unreachable!("Depth24PlusStencil8, clipped depth: {e}"))
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("shadow.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(shader_source().into()),
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("shading"),
+            bind_group_layouts: &[Some(passes.draw_layout())],
+            immediate_size: 0,
+        });
+        let shading = Shading::new(device, &passes, (&module, &layout), "vs_shade", &[Some(POSITIONS)]);
+        let no_bindings = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("stencil value"),
+            bind_group_layouts: &[],
+            immediate_size: 0,
+        });
+        let stencil_value = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("stencil value"),
+            layout: Some(&no_bindings),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_stencil_value"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: 4,
+                    step_mode: wgpu::VertexStepMode::Instance,
+                    attributes: &wgpu::vertex_attr_array![0 => Float32],
+                })],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: passes.config().depth_format,
+                depth_write_enabled: Some(false),
+                depth_compare: Some(wgpu::CompareFunction::Always),
+                stencil: lit_stencil(),
+                bias: wgpu::DepthBiasState::default(),
             }),
-            wgpu::ColorWrites::ALL,
-            wgpu::DepthStencilState {
-                stencil: lit_stencil(),
-                ..depth_state(format, false, wgpu::CompareFunction::Equal)
-            },
-            COLOR_FORMAT,
-        );
-        let stencil_value = pipeline(
-            "stencil value",
-            "vs_stencil_value",
-            &wgpu::VertexBufferLayout {
-                array_stride: 4,
-                step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &wgpu::vertex_attr_array![0 => Float32],
-            },
-            "fs_stencil_value",
-            None,
-            wgpu::ColorWrites::ALL,
-            wgpu::DepthStencilState {
-                stencil: lit_stencil(),
-                ..depth_state(format, false, wgpu::CompareFunction::Always)
-            },
-            STENCIL_VALUE_FORMAT,
-        );
-        Renderer { layout, depth_format: format, depth_pre_pass, volume_passes, lighting, stencil_value }
+            multisample: wgpu::MultisampleState::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs_stencil_value"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: STENCIL_VALUE_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        Renderer { passes, shading, stencil_value }
+    }
+
+    /// The engine passes the frames are drawn with.
+    pub fn passes(&self) -> &ShadowPasses {
+        &self.passes
     }
 
     /// Draws `scene` with `volume` (its z-pass or z-fail index range, as `method` needs) and
-    /// reads back colour and stencil.
+    /// reads back colour and stencil. Fails on an empty frame, or a volume with an index out of
+    /// range, a partial triangle or a non-finite vertex.
     pub fn render(
         &self,
         gpu: &Gpu,
@@ -372,102 +375,108 @@ impl Renderer {
         volume: Volume<'_>,
         method: Method,
     ) -> Result<Frame, GpuError> {
+        let (layout, vertices, extra_vertices, indices) = match volume {
+            Volume::GpuExtruded { vertices, extra_vertices, indices } => {
+                (VolumeLayout::GpuExtruded, vertices, extra_vertices, indices)
+            }
+            Volume::Extruded { vertices, indices } => (VolumeLayout::Extruded, vertices, &[][..], indices),
+        };
+        let index_count = u32::try_from(indices.len()).map_err(|_| PassError::TooManyIndices(indices.len()))?;
+        // Drawn whole: the caller gave the range `method` draws.
+        let ranges = VolumeRanges { side_indices: index_count, ..VolumeRanges::default() };
+        let uploaded = UploadedVolume::from_parts(&gpu.device, layout, vertices, extra_vertices, indices, ranges)?;
+        let draw = VolumeDraw {
+            volume: &uploaded,
+            indices: 0..index_count,
+            method,
+            mirrored: false,
+            scissor: None,
+            model_view_projection: scene.view_projection,
+            light: scene.light.homogeneous(),
+        };
+        self.render_frame(gpu, width, height, scene, |stage, pass, uniforms| match stage {
+            Stage::Volume => self.passes.volume_pass(
+                &gpu.device,
+                &gpu.queue,
+                uniforms,
+                pass,
+                (width, height),
+                std::slice::from_ref(&draw),
+            ),
+            _ => Ok(()),
+        })
+    }
+
+    /// One offscreen frame of `scene`, read back: the depth pre-pass and the volume pass
+    /// ([`ShadowPasses`]), then the colour pass (ambient, then light where the stencil is 0).
+    /// `draw` adds the caller's parts at each [`Stage`]; the volume is all its own.
+    pub(crate) fn render_frame(
+        &self,
+        gpu: &Gpu,
+        width: u32,
+        height: u32,
+        scene: &Scene<'_>,
+        mut draw: impl FnMut(Stage, &mut wgpu::RenderPass<'_>, &mut DrawUniforms) -> Result<(), PassError>,
+    ) -> Result<Frame, GpuError> {
         if width == 0 || height == 0 {
             return Err(GpuError(format!("empty frame {width}×{height}")));
         }
-        let device = &gpu.device;
+        let (device, queue) = (&gpu.device, &gpu.queue);
+        let depth_format = self.passes.config().depth_format;
         let error_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let buffer = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
-        };
-        let mut uniforms = [0f32; 20];
-        uniforms[..16].copy_from_slice(&scene.view_projection.to_cols_array());
-        uniforms[16..].copy_from_slice(&scene.light.homogeneous().to_array());
-        let uniform_buffer = buffer("uniforms", bytemuck::cast_slice(&uniforms), wgpu::BufferUsages::UNIFORM);
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("uniforms"),
-            layout: &self.layout,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: uniform_buffer.as_entire_binding() }],
-        });
-        let scene_vertices =
-            buffer("scene vertices", bytemuck::cast_slice(scene.positions), wgpu::BufferUsages::VERTEX);
-        let scene_indices = buffer("scene indices", bytemuck::cast_slice(scene.indices), wgpu::BufferUsages::INDEX);
-        let (volume_vertices, extra_vertices, volume_indices, gpu_extruded) = match volume {
-            Volume::GpuExtruded { vertices, extra_vertices, indices } => (vertices, extra_vertices, indices, true),
-            Volume::Extruded { vertices, indices } => (vertices, &[][..], indices, false),
-        };
-        // Straight from the caller's slices (a `.svol` entry's views included) into GPU buffers;
-        // the light's extra far vertices, if any, right after the shared ones.
-        let vertex_bytes = std::mem::size_of_val(volume_vertices) as u64;
-        let volume_vertex_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("volume vertices"),
-            size: (vertex_bytes + std::mem::size_of_val(extra_vertices) as u64).max(16),
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        gpu.queue.write_buffer(&volume_vertex_buffer, 0, bytemuck::cast_slice(volume_vertices));
-        gpu.queue.write_buffer(&volume_vertex_buffer, vertex_bytes, bytemuck::cast_slice(extra_vertices));
-        let volume_index_buffer =
-            buffer("volume indices", bytemuck::cast_slice(volume_indices), wgpu::BufferUsages::INDEX);
-
-        let FrameTargets { color, depth_stencil, color_view, depth_view } =
-            FrameTargets::new(device, width, height, self.depth_format);
-        let target = |label: &str, format| frame_texture(device, width, height, label, format);
-
+        let mesh = GpuMesh::new(device, scene.positions, scene.indices)?;
+        let mut uniforms = DrawUniforms::new(device, &self.passes, 16);
+        let color = frame_texture(device, width, height, "colour", COLOR_FORMAT);
+        let depth_stencil = frame_texture(device, width, height, "depth-stencil", depth_format);
+        let (color_view, depth_view) =
+            (color.create_view(&Default::default()), depth_stencil.create_view(&Default::default()));
         let mut encoder = device.create_command_encoder(&Default::default());
         {
-            let mut pass = begin_shadow_pass(&mut encoder, "shadow", &color_view, &depth_view);
-            pass.set_bind_group(0, &bind_group, &[]);
+            let clears = Some(self.passes.depth_stencil_ops());
+            let mut pass = begin_pass(&mut encoder, "depth and volumes", None, &depth_view, clears);
+            let depth_draw = DepthDraw { mesh: &mesh, model_view_projection: scene.view_projection };
+            self.passes.depth_pre_pass(device, queue, &mut uniforms, &mut pass, &[depth_draw]);
+            draw(Stage::Depth, &mut pass, &mut uniforms)?;
+            draw(Stage::Volume, &mut pass, &mut uniforms)?;
+        }
+        {
+            let background = wgpu::Color { r: 0.05, g: 0.06, b: 0.08, a: 1.0 };
+            let mut pass = begin_pass(&mut encoder, "shading", Some((&color_view, background)), &depth_view, None);
             pass.set_stencil_reference(0);
-            // 1. Depth pre-pass (and ambient light).
-            pass.set_pipeline(&self.depth_pre_pass);
-            pass.set_vertex_buffer(0, scene_vertices.slice(..));
-            pass.set_index_buffer(scene_indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..scene.indices.len() as u32, 0, 0..1);
-            // 2. The volume into the stencil, both windings in one draw.
-            if !volume_indices.is_empty() {
-                pass.set_pipeline(&self.volume_passes[volume_pipeline_index(method, gpu_extruded)]);
-                pass.set_vertex_buffer(0, volume_vertex_buffer.slice(..));
-                pass.set_index_buffer(volume_index_buffer.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..volume_indices.len() as u32, 0, 0..1);
+            let light = scene.light.homogeneous();
+            for (pipeline, stage) in [(&self.shading.ambient, Stage::Ambient), (&self.shading.lit, Stage::Lit)] {
+                if mesh.index_count > 0 {
+                    pass.set_pipeline(pipeline);
+                    uniforms.bind_one(device, queue, &self.passes, &mut pass, scene.view_projection, light);
+                    pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                    pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+                }
+                draw(stage, &mut pass, &mut uniforms)?;
             }
-            // 3. Light where the stencil is 0.
-            pass.set_pipeline(&self.lighting);
-            pass.set_vertex_buffer(0, scene_vertices.slice(..));
-            pass.set_index_buffer(scene_indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..scene.indices.len() as u32, 0, 0..1);
         }
         let color_readback = Readback::copy(device, &mut encoder, &color, wgpu::TextureAspect::All, 4);
         let stencil_readback = if gpu.stencil_copies {
             Readback::copy(device, &mut encoder, &depth_stencil, wgpu::TextureAspect::StencilOnly, 1)
         } else {
-            let values = target("stencil values", STENCIL_VALUE_FORMAT);
+            // One full-screen draw per stencil value k, stencil test `Equal` k, writing k / 255.
+            let values = frame_texture(device, width, height, "stencil values", STENCIL_VALUE_FORMAT);
             let values_view = values.create_view(&Default::default());
             let levels: Vec<f32> = (0..=255u8).map(|k| f32::from(k) / 255.0).collect();
-            let levels = buffer("stencil levels", bytemuck::cast_slice(&levels), wgpu::BufferUsages::VERTEX);
+            let levels = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("stencil levels"),
+                contents: bytemuck::cast_slice(&levels),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
             {
-                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some("stencil values"),
-                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: &values_view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                            store: wgpu::StoreOp::Store,
-                        },
-                    })],
-                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                        view: &depth_view,
-                        depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store }),
-                        stencil_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store }),
-                    }),
-                    timestamp_writes: None,
-                    occlusion_query_set: None,
-                    multiview_mask: None,
-                });
+                let mut pass = begin_pass(
+                    &mut encoder,
+                    "stencil values",
+                    Some((&values_view, wgpu::Color::BLACK)),
+                    &depth_view,
+                    None,
+                );
                 pass.set_pipeline(&self.stencil_value);
-                pass.set_bind_group(0, &bind_group, &[]);
                 for k in 0..=255u32 {
                     pass.set_stencil_reference(k);
                     pass.set_vertex_buffer(0, levels.slice(u64::from(k) * 4..));
@@ -476,9 +485,9 @@ impl Renderer {
             }
             Readback::copy(device, &mut encoder, &values, wgpu::TextureAspect::All, 1)
         };
-        let depth_readback = (gpu.stencil_copies && self.depth_format == wgpu::TextureFormat::Depth32FloatStencil8)
+        let depth_readback = (gpu.stencil_copies && depth_format == wgpu::TextureFormat::Depth32FloatStencil8)
             .then(|| Readback::copy(device, &mut encoder, &depth_stencil, wgpu::TextureAspect::DepthOnly, 4));
-        gpu.queue.submit([encoder.finish()]);
+        queue.submit([encoder.finish()]);
         if let Some(error) = pollster::block_on(error_scope.pop()) {
             return Err(GpuError(format!("wgpu validation: {error}")));
         }
@@ -488,6 +497,41 @@ impl Renderer {
         };
         Ok(Frame { width, height, color: color_readback.read(gpu)?, stencil: stencil_readback.read(gpu)?, depth })
     }
+}
+
+/// A render pass of the offscreen frame: `color` (cleared to its colour) if any, and the
+/// depth-stencil attachment with `clears` (depth, stencil), or loaded.
+fn begin_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    color: Option<(&wgpu::TextureView, wgpu::Color)>,
+    depth_view: &wgpu::TextureView,
+    clears: Option<(wgpu::Operations<f32>, wgpu::Operations<u32>)>,
+) -> wgpu::RenderPass<'e> {
+    let (depth_ops, stencil_ops) = clears.unwrap_or((
+        wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
+        wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
+    ));
+    let color_attachment = color.map(|(view, clear)| wgpu::RenderPassColorAttachment {
+        view,
+        depth_slice: None,
+        resolve_target: None,
+        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(clear), store: wgpu::StoreOp::Store },
+    });
+    // No colour: no attachment slot at all, as the depth-only pipelines have none.
+    let color_attachments: Vec<_> = color_attachment.into_iter().map(Some).collect();
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &color_attachments,
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view: depth_view,
+            depth_ops: Some(depth_ops),
+            stencil_ops: Some(stencil_ops),
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
 }
 
 /// A `width × height` texture that a frame renders into and reads back.
@@ -508,59 +552,6 @@ fn frame_texture(
         usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         view_formats: &[],
         texture_binding_view_dimension: None,
-    })
-}
-
-/// The colour and depth-stencil targets of one offscreen frame, with their views.
-pub(crate) struct FrameTargets {
-    pub(crate) color: wgpu::Texture,
-    pub(crate) depth_stencil: wgpu::Texture,
-    pub(crate) color_view: wgpu::TextureView,
-    pub(crate) depth_view: wgpu::TextureView,
-}
-
-impl FrameTargets {
-    pub(crate) fn new(
-        device: &wgpu::Device,
-        width: u32,
-        height: u32,
-        depth_format: wgpu::TextureFormat,
-    ) -> FrameTargets {
-        let color = frame_texture(device, width, height, "colour", COLOR_FORMAT);
-        let depth_stencil = frame_texture(device, width, height, "depth-stencil", depth_format);
-        let (color_view, depth_view) =
-            (color.create_view(&Default::default()), depth_stencil.create_view(&Default::default()));
-        FrameTargets { color, depth_stencil, color_view, depth_view }
-    }
-}
-
-/// The offscreen frame's one render pass: colour cleared to the background, depth to the far
-/// end of reverse-Z (0) and stencil to 0.
-pub(crate) fn begin_shadow_pass<'e>(
-    encoder: &'e mut wgpu::CommandEncoder,
-    label: &str,
-    color_view: &wgpu::TextureView,
-    depth_view: &wgpu::TextureView,
-) -> wgpu::RenderPass<'e> {
-    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-        label: Some(label),
-        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-            view: color_view,
-            depth_slice: None,
-            resolve_target: None,
-            ops: wgpu::Operations {
-                load: wgpu::LoadOp::Clear(wgpu::Color { r: 0.05, g: 0.06, b: 0.08, a: 1.0 }),
-                store: wgpu::StoreOp::Store,
-            },
-        })],
-        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-            view: depth_view,
-            depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(0.0), store: wgpu::StoreOp::Store }),
-            stencil_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(0), store: wgpu::StoreOp::Store }),
-        }),
-        timestamp_writes: None,
-        occlusion_query_set: None,
-        multiview_mask: None,
     })
 }
 

@@ -294,9 +294,9 @@ pub enum VolumeLayout {
 /// A mesh for the depth pre-pass: positions and triangle indices on the GPU.
 #[derive(Debug)]
 pub struct GpuMesh {
-    vertices: wgpu::Buffer,
-    indices: wgpu::Buffer,
-    index_count: u32,
+    pub(crate) vertices: wgpu::Buffer,
+    pub(crate) indices: wgpu::Buffer,
+    pub(crate) index_count: u32,
 }
 
 impl GpuMesh {
@@ -612,6 +612,21 @@ impl DrawUniforms {
     fn offset(&self, slot: u64) -> u32 {
         (slot * self.stride) as u32
     }
+
+    /// Writes one block and binds it as group 0 of `pass`, for a pipeline made on
+    /// [`ShadowPasses::draw_layout`] (the package's own colour and skinned draws).
+    pub(crate) fn bind_one(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        passes: &ShadowPasses,
+        pass: &mut wgpu::RenderPass<'_>,
+        model_view_projection: Mat4,
+        light: Vec4,
+    ) {
+        let slot = self.push(device, queue, passes, std::iter::once((model_view_projection, light)));
+        pass.set_bind_group(0, &self.bind_group, &[self.offset(slot)]);
+    }
 }
 
 /// The pipelines of the depth pre-pass, the volume pass and the lighting mask for one
@@ -681,7 +696,7 @@ impl ShadowPasses {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let gl_depth = [("GL_DEPTH", if config.depth.clip_depth == ClipDepth::NegOneToOne { 1.0 } else { 0.0 })];
+        let gl_depth = gl_depth_constant(&config);
         let vertex_options = wgpu::PipelineCompilationOptions { constants: &gl_depth, ..Default::default() };
         let position = [Some(wgpu::VertexBufferLayout {
             array_stride: 12,
@@ -693,36 +708,12 @@ impl ShadowPasses {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &wgpu::vertex_attr_array![0 => Float32x4],
         })];
-        let depth_only = |label: &str,
-                          entry: &str,
-                          buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
-                          front_face: wgpu::FrontFace,
-                          depth_stencil: wgpu::DepthStencilState| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some(entry),
-                    compilation_options: vertex_options.clone(),
-                    buffers,
-                },
-                // Nothing culled: the volume pass needs both windings in one draw.
-                primitive: wgpu::PrimitiveState {
-                    front_face,
-                    cull_mode: None,
-                    unclipped_depth: config.unclipped_depth,
-                    ..Default::default()
-                },
-                depth_stencil: Some(depth_stencil),
-                multisample: wgpu::MultisampleState::default(),
-                fragment: None,
-                multiview_mask: None,
-                cache: None,
-            })
-        };
         let passes_partial = ShadowPassStates { config };
-        let depth_pre_pass = depth_only(
+        let shader = (&module, &pipeline_layout);
+        let depth_pre_pass = depth_only_pipeline(
+            device,
+            &config,
+            shader,
             "shadow depth pre-pass",
             "vs_depth",
             &position,
@@ -744,7 +735,8 @@ impl ShadowPasses {
             // Counter-clockwise seen from outside is front, as the crate winds; a mirroring
             // transform turns that clockwise on screen.
             let front_face = if mirrored { wgpu::FrontFace::Cw } else { wgpu::FrontFace::Ccw };
-            depth_only("shadow volume pass", entry, &homogeneous, front_face, passes_partial.volume_state(method))
+            let state = passes_partial.volume_state(method);
+            depth_only_pipeline(device, &config, shader, "shadow volume pass", entry, &homogeneous, front_face, state)
         });
         // The mask reads no uniforms, so an engine needs no bind group for it.
         let mask_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -788,6 +780,11 @@ impl ShadowPasses {
 
     pub fn config(&self) -> &PassConfig {
         &self.config
+    }
+
+    /// Group 0 of every pipeline of the passes: the per-draw uniform block at a dynamic offset.
+    pub(crate) fn draw_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.layout
     }
 
     /// Checks that `camera` can be drawn with these passes: its depth convention is theirs, and
@@ -984,14 +981,79 @@ impl ShadowPassStates {
             format: self.config.depth_format,
             depth_write_enabled: Some(false),
             depth_compare: Some(self.config.depth.compare()),
-            stencil: crate::volume_stencil(method),
+            stencil: volume_stencil(method),
             bias: wgpu::DepthBiasState::default(),
         }
     }
 }
 
-fn lit_stencil() -> wgpu::StencilState {
-    crate::lit_stencil()
+/// The volume pass's two-sided stencil: one draw, both windings, wrapping.
+/// z-pass: front faces increment and back faces decrement where the depth test passes.
+/// z-fail: back faces increment and front faces decrement where it fails.
+pub fn volume_stencil(method: Method) -> wgpu::StencilState {
+    use wgpu::StencilOperation::{DecrementWrap, IncrementWrap, Keep};
+    let face = |pass_op, depth_fail_op| wgpu::StencilFaceState {
+        compare: wgpu::CompareFunction::Always,
+        fail_op: Keep,
+        depth_fail_op,
+        pass_op,
+    };
+    let (front, back) = match method {
+        Method::ZPass => (face(IncrementWrap, Keep), face(DecrementWrap, Keep)),
+        Method::ZFail => (face(Keep, DecrementWrap), face(Keep, IncrementWrap)),
+    };
+    wgpu::StencilState { front, back, read_mask: 0xff, write_mask: 0xff }
+}
+
+/// The lighting's stencil: draw only where the stencil equals the reference, 0.
+pub fn lit_stencil() -> wgpu::StencilState {
+    let face = wgpu::StencilFaceState { compare: wgpu::CompareFunction::Equal, ..wgpu::StencilFaceState::IGNORE };
+    wgpu::StencilState { front: face, back: face, read_mask: 0xff, write_mask: 0 }
+}
+
+/// The `GL_DEPTH` override of `passes.wgsl` for `config`: every pipeline that must tie the
+/// pre-pass depth compiles its vertex stage with it.
+pub(crate) fn gl_depth_constant(config: &PassConfig) -> [(&'static str, f64); 1] {
+    [("GL_DEPTH", if config.depth.clip_depth == ClipDepth::NegOneToOne { 1.0 } else { 0.0 })]
+}
+
+/// A pipeline of the depth pre-pass or the volume pass (or their skinned variants): no colour
+/// target, nothing culled (the volume pass needs both windings in one draw), depth clipped or
+/// clamped as `config` says. `shader` is the module (starting with [`PASSES_SHADER`]) and its
+/// pipeline layout.
+#[allow(clippy::too_many_arguments)] // the device, configuration, shader, entry, buffers and states
+pub(crate) fn depth_only_pipeline(
+    device: &wgpu::Device,
+    config: &PassConfig,
+    (module, layout): (&wgpu::ShaderModule, &wgpu::PipelineLayout),
+    label: &str,
+    entry: &str,
+    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+    front_face: wgpu::FrontFace,
+    depth_stencil: wgpu::DepthStencilState,
+) -> wgpu::RenderPipeline {
+    let gl_depth = gl_depth_constant(config);
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(label),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module,
+            entry_point: Some(entry),
+            compilation_options: wgpu::PipelineCompilationOptions { constants: &gl_depth, ..Default::default() },
+            buffers,
+        },
+        primitive: wgpu::PrimitiveState {
+            front_face,
+            cull_mode: None,
+            unclipped_depth: config.unclipped_depth,
+            ..Default::default()
+        },
+        depth_stencil: Some(depth_stencil),
+        multisample: wgpu::MultisampleState::default(),
+        fragment: None,
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 /// A [`FramePlan`]'s volumes on the GPU, with each draw's method, mirroring, scissor,

@@ -1,37 +1,18 @@
-// Stencil shadow volumes with wgpu: a depth pre-pass (ambient), the volume pass into the stencil,
-// then a lighting pass where the stencil is 0. Positions are `invariant` so that the lighting
-// pass (depth test EQUAL) reproduces the pre-pass depth bit for bit.
-
-struct Uniforms {
-    view_projection: mat4x4<f32>,
-    // Homogeneous light: (x, y, z, 1) for a point light, (-d, 0) for a directional one.
-    light: vec4<f32>,
-}
-
-@group(0) @binding(0) var<uniform> u: Uniforms;
+// The offscreen demo's colour shading, after the engine passes (passes.wgsl, prepended: Draw at
+// group 0, to_wgpu_clip): ambient on every surface the depth pre-pass drew, then the light added
+// where the stencil is 0. Positions are computed as vs_depth computes them and `invariant`, so
+// that the depth test EQUAL finds the pre-pass depth bit for bit.
 
 struct SceneOut {
     @builtin(position) @invariant clip: vec4<f32>,
     @location(0) world: vec3<f32>,
+    // The homogeneous light, (x, y, z, 1) or (-d, 0), from the draw's uniforms.
+    @location(1) @interpolate(flat) light: vec4<f32>,
 }
 
 @vertex
-fn vs_scene(@location(0) position: vec3<f32>) -> SceneOut {
-    return SceneOut(u.view_projection * vec4(position, 1.0), position);
-}
-
-// The 2N-vertex layout (ShadowCaster::extrusion_vertices): w = 1 copies stay, w = 0 copies go to
-// infinity away from the light, the formula of Light::extrude.
-@vertex
-fn vs_extrude(@location(0) v: vec4<f32>) -> @builtin(position) @invariant vec4<f32> {
-    let p = select(vec4(v.xyz * u.light.w - u.light.xyz, 0.0), v, v.w == 1.0);
-    return u.view_projection * p;
-}
-
-// Volumes extruded on the CPU (VolumeBuffers, or a `.svol` entry): already homogeneous.
-@vertex
-fn vs_baked(@location(0) v: vec4<f32>) -> @builtin(position) @invariant vec4<f32> {
-    return u.view_projection * v;
+fn vs_shade(@location(0) position: vec3<f32>) -> SceneOut {
+    return SceneOut(to_wgpu_clip(draw.model_view_projection * vec4(position, 1.0)), position, draw.light);
 }
 
 const ALBEDO = vec3(0.80, 0.74, 0.66);
@@ -42,18 +23,12 @@ fn fs_ambient(in: SceneOut) -> @location(0) vec4<f32> {
     return vec4(ALBEDO * AMBIENT, 1.0);
 }
 
-// The volume pass writes no colour (its write mask is empty); this only matches the target.
-@fragment
-fn fs_volume() -> @location(0) vec4<f32> {
-    return vec4(0.0);
-}
-
-// Added on top of the ambient pass where the stencil is 0 (lit).
+// Added on top of the ambient where the stencil is 0 (lit).
 @fragment
 fn fs_lit(in: SceneOut) -> @location(0) vec4<f32> {
     // Flat normal from screen-space derivatives; framebuffer y points down.
     let normal = normalize(cross(dpdy(in.world), dpdx(in.world)));
-    let to_light = normalize(u.light.xyz - in.world * u.light.w);
+    let to_light = normalize(in.light.xyz - in.world * in.light.w);
     return vec4(ALBEDO * (1.0 - AMBIENT) * max(dot(normal, to_light), 0.0), 1.0);
 }
 

@@ -8,6 +8,9 @@
 //! z-fail, with every difference a depth tie or a pixel centre at an edge (the classification of
 //! `tests/gl_reference.rs`, shared through `tests/opengl/common.rs`, as in `stencil.rs`).
 //!
+//! The same cylinder with its weights split over two influence sets (JOINTS_0 / WEIGHTS_0 and
+//! JOINTS_1 / WEIGHTS_1) must agree as well, and must not once the second set is left out.
+//!
 //! Without an adapter the tests print a notice and pass on a developer's machine, but FAIL under
 //! CI (`CI` set): run `bash .ci/install-vulkan` first.
 
@@ -30,7 +33,7 @@ use shadow_volume::verify::compare::{Method, View};
 use shadow_volume::verify::run::ground_quad;
 use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex, VolumeIndexBuffer};
 use shadow_volume_wgpu::{Gpu, Renderer, SkinnedCaster, SkinnedPipelines, SkinnedVolume, reverse_z_view};
-use skinned_cylinder::{agreement, bent, cylinder, skin_of};
+use skinned_cylinder::{agreement, bent, cylinder, skin_of, skin_of_two_sets};
 
 const WIDTH: u32 = 320;
 const HEIGHT: u32 = 240;
@@ -39,8 +42,9 @@ const POSES_DEGREES: [f32; 3] = [0.0, 45.0, 90.0];
 /// The GPU and its pipelines, or `None` after a skip notice; panics under CI.
 fn gpu() -> Option<(Gpu, Renderer, SkinnedPipelines)> {
     let found = Gpu::new().and_then(|gpu| {
-        let skinned = SkinnedPipelines::new(&gpu)?;
-        Ok((Renderer::new(&gpu), skinned, gpu))
+        let renderer = Renderer::new(&gpu);
+        let skinned = SkinnedPipelines::new(&gpu, &renderer)?;
+        Ok((renderer, skinned, gpu))
     });
     match found {
         Ok((renderer, skinned, gpu)) => {
@@ -68,7 +72,7 @@ struct Skinned {
 }
 
 impl Skinned {
-    fn new() -> Skinned {
+    fn new(skin_of: fn(&Mesh) -> Skin) -> Skinned {
         let rest = cylinder(9, 24);
         let skin = skin_of(&rest);
         let caster = DeformingCaster::new(&rest, Weld::Exact).unwrap();
@@ -105,20 +109,36 @@ fn cases() -> Vec<(&'static str, Light, View)> {
     ]
 }
 
-/// Every pose, light and method: the GPU-skinned volume against the CPU rasterizer. With
-/// `skin_on_gpu` false, the GPU is given all-zero weights and so draws the rest pose (the check
-/// that the comparison sees a skinning error). Each frame's name, agreement, CPU shadowed pixels
-/// and extra far vertices.
+/// What the GPU is given of the skin's influences.
+#[derive(Clone, Copy, PartialEq)]
+enum Given {
+    /// Every set, as `Skin::write_gpu_influences` writes them.
+    AllSets,
+    /// All-zero weights: the GPU draws the rest pose (the check that the comparison sees a
+    /// skinning error).
+    Unskinned,
+    /// The first set only, as a draw that ignores the others would skin.
+    FirstSet,
+}
+
+/// Every pose, light and method: the GPU-skinned volume against the CPU rasterizer, which skins
+/// with every set of `skin_of`'s skin. Each frame's name, agreement, CPU shadowed pixels and
+/// extra far vertices.
 fn run(
     gpu: &Gpu,
     renderer: &Renderer,
     pipelines: &SkinnedPipelines,
-    skin_on_gpu: bool,
+    skin_of: fn(&Mesh) -> Skin,
+    given: Given,
 ) -> Vec<(String, Agreement, usize, usize)> {
-    let mut skinned = Skinned::new();
+    let mut skinned = Skinned::new(skin_of);
     let (mut matrices, mut gpu_matrices, mut posed) = (JointMatrices::new(), Vec::new(), Vec::new());
     let unskinned = vec![GpuInfluences::POSED; skinned.influences.len()];
-    let influences = if skin_on_gpu { &skinned.influences } else { &unskinned };
+    let influences = match given {
+        Given::AllSets => &skinned.influences[..],
+        Given::Unskinned => &unskinned[..],
+        Given::FirstSet => &skinned.influences[..skinned.base.len()],
+    };
     let ground_indices: Vec<u32> = skinned.ground.triangles().iter().flatten().copied().collect();
     let mut out = Vec::new();
     for degrees in POSES_DEGREES {
@@ -171,8 +191,38 @@ fn run(
 #[test]
 fn gpu_skinned_stencil_matches_the_cpu_rasterizer_at_three_poses() {
     let Some((gpu, renderer, pipelines)) = gpu() else { return };
+    assert_agrees("skinned cylinder", run(&gpu, &renderer, &pipelines, skin_of, Given::AllSets));
+}
+
+/// Two influence sets: the vertex shader sums both, as `Skin::apply` does.
+#[test]
+fn two_influence_sets_are_skinned_as_the_cpu_skins_them() {
+    let Some((gpu, renderer, pipelines)) = gpu() else { return };
+    let skinned = Skinned::new(skin_of_two_sets);
+    assert_eq!(skinned.influences.len(), 2 * skinned.base.len(), "two sets of 2N influences");
+    let frames = run(&gpu, &renderer, &pipelines, skin_of_two_sets, Given::AllSets);
+    assert_agrees("skinned cylinder, two influence sets", frames);
+}
+
+/// The comparison sees the second set: drawn with the first set only, every frame disagrees
+/// (the elbow's share of the weights is missing, at rest too).
+#[test]
+fn leaving_out_the_second_influence_set_disagrees() {
+    let Some((gpu, renderer, pipelines)) = gpu() else { return };
+    for (name, a, _, _) in run(&gpu, &renderer, &pipelines, skin_of_two_sets, Given::FirstSet) {
+        let identical = a.stencil_exact as f64 / a.pixels as f64;
+        eprintln!("first set only, {name}: stencil identical at {:.3}%", 100.0 * identical);
+        assert!(
+            identical < 0.999 && a.mask_gross > 0,
+            "{name}: a volume skinned with one of two sets must differ: {a:?}"
+        );
+    }
+}
+
+/// Every frame at least 99.9% identical to the CPU, every difference a depth tie or an edge.
+fn assert_agrees(label: &str, frames: Vec<(String, Agreement, usize, usize)>) {
     let (mut total, mut shadowed_total, mut extra_total) = (Agreement::default(), 0, 0);
-    for (name, a, shadowed, extra) in run(&gpu, &renderer, &pipelines, true) {
+    for (name, a, shadowed, extra) in frames {
         eprintln!(
             "{name}: stencil identical at {:.3}% of {} px ({shadowed} shadowed on the CPU, {extra} extra far vertices); differs at {} \
              (depth ties {}, edges {}, unexplained {}), masks gross {}",
@@ -193,7 +243,7 @@ fn gpu_skinned_stencil_matches_the_cpu_rasterizer_at_three_poses() {
     }
     assert!(extra_total > 0, "the near light splits edges at infinity, so extra far vertices are drawn");
     eprintln!(
-        "skinned cylinder, 3 poses × 3 lights × z-pass/z-fail: stencil identical at {:.4}% of {} px \
+        "{label}, 3 poses × 3 lights × z-pass/z-fail: stencil identical at {:.4}% of {} px \
          ({shadowed_total} shadowed), differs at {} (depth ties {}, edges {}, unexplained {})",
         100.0 * total.stencil_exact as f64 / total.pixels as f64,
         total.pixels,
@@ -210,7 +260,7 @@ fn gpu_skinned_stencil_matches_the_cpu_rasterizer_at_three_poses() {
 #[test]
 fn an_unskinned_volume_disagrees_once_the_elbow_bends() {
     let Some((gpu, renderer, pipelines)) = gpu() else { return };
-    for (name, a, _, _) in run(&gpu, &renderer, &pipelines, false) {
+    for (name, a, _, _) in run(&gpu, &renderer, &pipelines, skin_of, Given::Unskinned) {
         let identical = a.stencil_exact as f64 / a.pixels as f64;
         eprintln!("unskinned, {name}: stencil identical at {:.3}%", 100.0 * identical);
         if name.starts_with("0°") {
@@ -221,12 +271,15 @@ fn an_unskinned_volume_disagrees_once_the_elbow_bends() {
     }
 }
 
-/// Influences that are not one per vertex (two sets, say) are refused, not drawn misread.
+/// Influences that are not whole sets (one and a half, say), or that name a joint without a
+/// matrix, are refused, not drawn misread.
 #[test]
-fn influences_not_one_per_vertex_are_refused() {
+fn influences_not_in_whole_sets_or_without_joint_matrices_are_refused() {
     let Some((gpu, renderer, pipelines)) = gpu() else { return };
-    let skinned = Skinned::new();
-    let two_sets: Vec<GpuInfluences> = skinned.influences.iter().chain(&skinned.influences).copied().collect();
+    let skinned = Skinned::new(skin_of);
+    let half = skinned.base.len() / 2;
+    let one_and_a_half: Vec<GpuInfluences> =
+        skinned.influences.iter().chain(&skinned.influences[..half]).copied().collect();
     let (_, light, view) = cases().swap_remove(0);
     let scene = shadow_volume_wgpu::Scene {
         positions: skinned.ground.positions(),
@@ -234,9 +287,16 @@ fn influences_not_one_per_vertex_are_refused() {
         view_projection: view.view_projection(),
         light,
     };
-    let caster = SkinnedCaster { vertices: &skinned.base, influences: &two_sets, joint_matrices: &[], triangles: &[] };
     let volume = SkinnedVolume { extra_vertices: &[], indices: &[] };
-    let refused = renderer.render_skinned(&gpu, &pipelines, WIDTH, HEIGHT, &scene, caster, volume, Method::ZFail);
-    let why = refused.expect_err("two sets' influences for one set's vertices").to_string();
-    assert!(why.contains("one influence set"), "{why}");
+    let one_joint = [Default::default()];
+    for (influences, joint_matrices, expected) in [
+        (&one_and_a_half[..], &one_joint[..], "whole influence sets"),
+        (&skinned.influences[..], &[][..], "but there are 0 joint matrices"),
+        (&skinned.influences[..], &one_joint[..], "joint 1, but there are 1 joint matrices"),
+    ] {
+        let caster = SkinnedCaster { vertices: &skinned.base, influences, joint_matrices, triangles: &[] };
+        let refused = renderer.render_skinned(&gpu, &pipelines, WIDTH, HEIGHT, &scene, caster, volume, Method::ZFail);
+        let why = refused.expect_err(expected).to_string();
+        assert!(why.contains(expected), "{why}");
+    }
 }

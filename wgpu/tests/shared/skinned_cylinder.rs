@@ -34,6 +34,19 @@ pub fn skin_of(rest: &Mesh) -> Skin {
     Skin::new(rest.positions().len(), inverse_binds, vec![InfluenceSet { joints, weights }]).unwrap()
 }
 
+/// [`skin_of`]'s weights split into two influence sets (JOINTS_0 / WEIGHTS_0 the root's share,
+/// JOINTS_1 / WEIGHTS_1 the elbow's): the same skinning, which only a sum over both sets gives.
+pub fn skin_of_two_sets(rest: &Mesh) -> Skin {
+    let upper = |p: &Vec3| (p.y - 0.5).clamp(0.0, 1.0);
+    let set = |joint: u16, weight: &dyn Fn(&Vec3) -> f32| InfluenceSet {
+        joints: vec![[joint, 0, 0, 0]; rest.positions().len()],
+        weights: rest.positions().iter().map(|p| [weight(p), 0.0, 0.0, 0.0]).collect(),
+    };
+    let inverse_binds = vec![Mat4::IDENTITY, Mat4::from_translation(ELBOW).inverse()];
+    let sets = vec![set(0, &|p| 1.0 - upper(p)), set(1, &upper)];
+    Skin::new(rest.positions().len(), inverse_binds, sets).unwrap()
+}
+
 /// The elbow's global transform bent by `degrees` about z.
 pub fn bent(degrees: f32) -> [Mat4; 2] {
     [Mat4::IDENTITY, Mat4::from_translation(ELBOW) * Mat4::from_rotation_z(degrees.to_radians())]
