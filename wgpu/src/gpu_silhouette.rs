@@ -67,7 +67,7 @@ use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex};
 use wgpu::util::DeviceExt;
 
 use crate::passes::IndirectVolumeDraw;
-use crate::{Frame, Gpu, GpuError, Renderer, Scene, Stage};
+use crate::{Frame, FrameVolume, Gpu, GpuError, Renderer, Scene};
 
 /// The compute shader: `face_pass`, `edge_pass` and `finish`.
 pub const SILHOUETTE_SHADER: &str = include_str!("silhouette.wgsl");
@@ -816,17 +816,7 @@ impl Renderer {
             scene.view_projection,
             scene.light.homogeneous(),
         );
-        self.render_frame(gpu, width, height, scene, |stage, pass, uniforms| match stage {
-            Stage::Volume => self.passes.volume_pass_indirect(
-                &gpu.device,
-                &gpu.queue,
-                uniforms,
-                pass,
-                (width, height),
-                std::slice::from_ref(&draw),
-            ),
-            _ => Ok(()),
-        })
+        self.render_volume(gpu, width, height, scene, FrameVolume::Indirect(draw))
     }
 }
 

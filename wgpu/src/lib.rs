@@ -33,8 +33,8 @@ use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex, VolumeIndexBuffer,
 use wgpu::util::DeviceExt;
 
 use passes::{
-    DepthConvention, DepthDraw, DrawUniforms, GpuMesh, PASSES_SHADER, PassConfig, PassError, ShadowPasses,
-    UploadedVolume, VolumeDraw, VolumeLayout,
+    ColorOutput, DepthConvention, DepthDraw, DrawUniforms, GpuMesh, PASSES_SHADER, PassConfig, PassError, ShadowPasses,
+    UploadedVolume, VertexStage, VolumeDraw, VolumeLayout, pass_pipeline,
 };
 pub use passes::{lit_stencil, volume_stencil};
 
@@ -199,51 +199,13 @@ pub(crate) struct Shading {
 }
 
 impl Shading {
-    /// `entry` (a vertex shader returning `SceneOut` of `shadow.wgsl`) in `module`, whose
-    /// pipeline layout's group 0 is the passes' draw uniforms.
-    pub(crate) fn new(
-        device: &wgpu::Device,
-        passes: &ShadowPasses,
-        (module, layout): (&wgpu::ShaderModule, &wgpu::PipelineLayout),
-        entry: &str,
-        buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
-    ) -> Shading {
-        let gl_depth = passes::gl_depth_constant(passes.config());
-        let pipeline = |label: &str, fragment_entry: &str, blend, depth_stencil| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(layout),
-                vertex: wgpu::VertexState {
-                    module,
-                    entry_point: Some(entry),
-                    compilation_options: wgpu::PipelineCompilationOptions {
-                        constants: &gl_depth,
-                        ..Default::default()
-                    },
-                    buffers,
-                },
-                // The pre-pass's surfaces again, nothing culled (as the pre-pass).
-                primitive: wgpu::PrimitiveState {
-                    front_face: wgpu::FrontFace::Ccw,
-                    cull_mode: None,
-                    unclipped_depth: passes.config().unclipped_depth,
-                    ..Default::default()
-                },
-                depth_stencil: Some(depth_stencil),
-                multisample: wgpu::MultisampleState::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module,
-                    entry_point: Some(fragment_entry),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: COLOR_FORMAT,
-                        blend,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
+    /// `vertex` (an entry point returning `SceneOut` of `shadow.wgsl`, its pipeline layout's
+    /// group 0 the passes' draw uniforms), with the passes' states.
+    pub(crate) fn new(device: &wgpu::Device, passes: &ShadowPasses, vertex: VertexStage<'_>) -> Shading {
+        let pipeline = |label: &str, entry, blend, depth_stencil| {
+            let color = ColorOutput { entry, format: COLOR_FORMAT, blend };
+            // The pre-pass's surfaces again, wound and clipped as the pre-pass.
+            pass_pipeline(device, passes.config(), label, vertex, wgpu::FrontFace::Ccw, depth_stencil, Some(color))
         };
         // Ambient everywhere the pre-pass drew: its depth, stencil ignored.
         let ambient_state =
@@ -274,6 +236,13 @@ pub(crate) enum Stage {
     Ambient,
     /// The colour pass's lighting, after the scene's.
     Lit,
+}
+
+/// The one volume of a frame of [`Renderer::render_volume`].
+pub(crate) enum FrameVolume<'a> {
+    Direct(VolumeDraw<'a>),
+    /// Built on the GPU, its index count never read by the CPU.
+    Indirect(passes::IndirectVolumeDraw<'a>),
 }
 
 /// The WGSL module of the demo's pipelines: the passes' shader, then the demo's shading.
@@ -314,47 +283,31 @@ impl Renderer {
             bind_group_layouts: &[Some(passes.draw_layout())],
             immediate_size: 0,
         });
-        let shading = Shading::new(device, &passes, (&module, &layout), "vs_shade", &[Some(POSITIONS)]);
+        let positions = [Some(POSITIONS)];
+        let shading = Shading::new(
+            device,
+            &passes,
+            VertexStage { module: &module, layout: &layout, entry: "vs_shade", buffers: &positions },
+        );
         let no_bindings = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("stencil value"),
             bind_group_layouts: &[],
             immediate_size: 0,
         });
-        let stencil_value = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("stencil value"),
-            layout: Some(&no_bindings),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_stencil_value"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: 4,
-                    step_mode: wgpu::VertexStepMode::Instance,
-                    attributes: &wgpu::vertex_attr_array![0 => Float32],
-                })],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: passes.config().depth_format,
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::Always),
-                stencil: lit_stencil(),
-                bias: wgpu::DepthBiasState::default(),
-            }),
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_stencil_value"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: STENCIL_VALUE_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let levels = [Some(wgpu::VertexBufferLayout {
+            array_stride: 4,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &wgpu::vertex_attr_array![0 => Float32],
+        })];
+        let stencil_value = pass_pipeline(
+            device,
+            passes.config(),
+            "stencil value",
+            VertexStage { module: &module, layout: &no_bindings, entry: "vs_stencil_value", buffers: &levels },
+            wgpu::FrontFace::Ccw,
+            passes::stencil_equal_state(passes.config().depth_format),
+            Some(ColorOutput { entry: "fs_stencil_value", format: STENCIL_VALUE_FORMAT, blend: None }),
+        );
         Renderer { passes, shading, stencil_value }
     }
 
@@ -394,15 +347,26 @@ impl Renderer {
             model_view_projection: scene.view_projection,
             light: scene.light.homogeneous(),
         };
-        self.render_frame(gpu, width, height, scene, |stage, pass, uniforms| match stage {
-            Stage::Volume => self.passes.volume_pass(
-                &gpu.device,
-                &gpu.queue,
-                uniforms,
-                pass,
-                (width, height),
-                std::slice::from_ref(&draw),
-            ),
+        self.render_volume(gpu, width, height, scene, FrameVolume::Direct(draw))
+    }
+
+    /// One frame whose volume pass draws `volume` alone.
+    pub(crate) fn render_volume(
+        &self,
+        gpu: &Gpu,
+        width: u32,
+        height: u32,
+        scene: &Scene<'_>,
+        volume: FrameVolume<'_>,
+    ) -> Result<Frame, GpuError> {
+        let (device, queue, target) = (&gpu.device, &gpu.queue, (width, height));
+        self.render_frame(gpu, width, height, scene, |stage, pass, uniforms| match (stage, &volume) {
+            (Stage::Volume, FrameVolume::Direct(draw)) => {
+                self.passes.volume_pass(device, queue, uniforms, pass, target, std::slice::from_ref(draw))
+            }
+            (Stage::Volume, FrameVolume::Indirect(draw)) => {
+                self.passes.volume_pass_indirect(device, queue, uniforms, pass, target, std::slice::from_ref(draw))
+            }
             _ => Ok(()),
         })
     }

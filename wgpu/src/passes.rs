@@ -696,8 +696,6 @@ impl ShadowPasses {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let gl_depth = gl_depth_constant(&config);
-        let vertex_options = wgpu::PipelineCompilationOptions { constants: &gl_depth, ..Default::default() };
         let position = [Some(wgpu::VertexBufferLayout {
             array_stride: 12,
             step_mode: wgpu::VertexStepMode::Vertex,
@@ -708,17 +706,16 @@ impl ShadowPasses {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &wgpu::vertex_attr_array![0 => Float32x4],
         })];
-        let passes_partial = ShadowPassStates { config };
-        let shader = (&module, &pipeline_layout);
-        let depth_pre_pass = depth_only_pipeline(
+        let states = ShadowPassStates { config };
+        let stage = |entry, buffers| VertexStage { module: &module, layout: &pipeline_layout, entry, buffers };
+        let depth_pre_pass = pass_pipeline(
             device,
             &config,
-            shader,
             "shadow depth pre-pass",
-            "vs_depth",
-            &position,
+            stage("vs_depth", &position),
             wgpu::FrontFace::Ccw,
-            passes_partial.depth_pre_pass_state(),
+            states.depth_pre_pass_state(),
+            None,
         );
         let volume = [
             (Method::ZPass, VolumeLayout::Extruded, false),
@@ -735,8 +732,8 @@ impl ShadowPasses {
             // Counter-clockwise seen from outside is front, as the crate winds; a mirroring
             // transform turns that clockwise on screen.
             let front_face = if mirrored { wgpu::FrontFace::Cw } else { wgpu::FrontFace::Ccw };
-            let state = passes_partial.volume_state(method);
-            depth_only_pipeline(device, &config, shader, "shadow volume pass", entry, &homogeneous, front_face, state)
+            let state = states.volume_state(method);
+            pass_pipeline(device, &config, "shadow volume pass", stage(entry, &homogeneous), front_face, state, None)
         });
         // The mask reads no uniforms, so an engine needs no bind group for it.
         let mask_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -744,37 +741,15 @@ impl ShadowPasses {
             bind_group_layouts: &[],
             immediate_size: 0,
         });
-        let lighting_mask = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("shadow lighting mask"),
-            layout: Some(&mask_layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_full_screen"),
-                compilation_options: vertex_options.clone(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: config.depth_format,
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::Always),
-                stencil: lit_stencil(),
-                bias: wgpu::DepthBiasState::default(),
-            }),
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_lit_mask"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: config.mask_format,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let lighting_mask = pass_pipeline(
+            device,
+            &config,
+            "shadow lighting mask",
+            VertexStage { module: &module, layout: &mask_layout, entry: "vs_full_screen", buffers: &[] },
+            wgpu::FrontFace::Ccw,
+            stencil_equal_state(config.depth_format),
+            Some(ColorOutput { entry: "fs_lit_mask", format: config.mask_format, blend: None }),
+        );
         Ok(ShadowPasses { config, layout, depth_pre_pass, volume, lighting_mask })
     }
 
@@ -1017,30 +992,50 @@ pub(crate) fn gl_depth_constant(config: &PassConfig) -> [(&'static str, f64); 1]
     [("GL_DEPTH", if config.depth.clip_depth == ClipDepth::NegOneToOne { 1.0 } else { 0.0 })]
 }
 
-/// A pipeline of the depth pre-pass or the volume pass (or their skinned variants): no colour
-/// target, nothing culled (the volume pass needs both windings in one draw), depth clipped or
-/// clamped as `config` says. `shader` is the module (starting with [`PASSES_SHADER`]) and its
-/// pipeline layout.
-#[allow(clippy::too_many_arguments)] // the device, configuration, shader, entry, buffers and states
-pub(crate) fn depth_only_pipeline(
+/// The vertex stage of a pipeline drawn with the passes: a module starting with
+/// [`PASSES_SHADER`], its pipeline layout, the entry point and its vertex buffers.
+#[derive(Clone, Copy)]
+pub(crate) struct VertexStage<'a> {
+    pub(crate) module: &'a wgpu::ShaderModule,
+    pub(crate) layout: &'a wgpu::PipelineLayout,
+    pub(crate) entry: &'a str,
+    pub(crate) buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+}
+
+/// A pipeline's one colour target: `entry` of the vertex stage's module writes `format`,
+/// blended by `blend`.
+#[derive(Clone, Copy)]
+pub(crate) struct ColorOutput<'a> {
+    pub(crate) entry: &'a str,
+    pub(crate) format: wgpu::TextureFormat,
+    pub(crate) blend: Option<wgpu::BlendState>,
+}
+
+/// A pipeline of the passes, or one of the package's own drawn beside them (skinned casters,
+/// the demo's shading): nothing culled (the volume pass needs both windings in one draw), depth
+/// clipped or clamped and clip depth remapped as `config` says, and no colour target unless
+/// `color` names one.
+pub(crate) fn pass_pipeline(
     device: &wgpu::Device,
     config: &PassConfig,
-    (module, layout): (&wgpu::ShaderModule, &wgpu::PipelineLayout),
     label: &str,
-    entry: &str,
-    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+    vertex: VertexStage<'_>,
     front_face: wgpu::FrontFace,
     depth_stencil: wgpu::DepthStencilState,
+    color: Option<ColorOutput<'_>>,
 ) -> wgpu::RenderPipeline {
     let gl_depth = gl_depth_constant(config);
+    let targets = color.map(|c| {
+        [Some(wgpu::ColorTargetState { format: c.format, blend: c.blend, write_mask: wgpu::ColorWrites::ALL })]
+    });
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(label),
-        layout: Some(layout),
+        layout: Some(vertex.layout),
         vertex: wgpu::VertexState {
-            module,
-            entry_point: Some(entry),
+            module: vertex.module,
+            entry_point: Some(vertex.entry),
             compilation_options: wgpu::PipelineCompilationOptions { constants: &gl_depth, ..Default::default() },
-            buffers,
+            buffers: vertex.buffers,
         },
         primitive: wgpu::PrimitiveState {
             front_face,
@@ -1050,10 +1045,26 @@ pub(crate) fn depth_only_pipeline(
         },
         depth_stencil: Some(depth_stencil),
         multisample: wgpu::MultisampleState::default(),
-        fragment: None,
+        fragment: color.zip(targets.as_ref()).map(|(c, targets)| wgpu::FragmentState {
+            module: vertex.module,
+            entry_point: Some(c.entry),
+            compilation_options: Default::default(),
+            targets,
+        }),
         multiview_mask: None,
         cache: None,
     })
+}
+
+/// A full-screen draw where the stencil equals the reference: depth neither tested nor written.
+pub(crate) fn stencil_equal_state(depth_format: wgpu::TextureFormat) -> wgpu::DepthStencilState {
+    wgpu::DepthStencilState {
+        format: depth_format,
+        depth_write_enabled: Some(false),
+        depth_compare: Some(wgpu::CompareFunction::Always),
+        stencil: lit_stencil(),
+        bias: wgpu::DepthBiasState::default(),
+    }
 }
 
 /// A [`FramePlan`]'s volumes on the GPU, with each draw's method, mirroring, scissor,

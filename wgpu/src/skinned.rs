@@ -22,7 +22,7 @@ use shadow_volume::verify::compare::Method;
 use shadow_volume::volume::HVertex;
 use wgpu::util::DeviceExt;
 
-use crate::passes::{PASSES_SHADER, depth_only_pipeline};
+use crate::passes::{PASSES_SHADER, VertexStage, pass_pipeline};
 use crate::{Frame, Gpu, GpuError, Renderer, SHADER, Scene, Shading, Stage};
 
 /// The skinned entry points, `vs_skinned_depth`, `vs_skinned_shade` and `vs_skinned_volume`.
@@ -140,29 +140,17 @@ impl SkinnedPipelines {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &wgpu::vertex_attr_array![0 => Float32x4],
         })];
-        let shader = (&module, &layout);
-        let config = passes.config();
-        let ccw = wgpu::FrontFace::Ccw;
-        let depth_state = passes.depth_pre_pass_state();
-        let depth_pre_pass = depth_only_pipeline(
-            device,
-            config,
-            shader,
-            "skinned depth pre-pass",
-            "vs_skinned_depth",
-            &buffers,
-            ccw,
-            depth_state,
-        );
-        let volume = |method| {
-            let state = passes.volume_state(method);
-            depth_only_pipeline(device, config, shader, "skinned volume", "vs_skinned_volume", &buffers, ccw, state)
+        let stage = |entry| VertexStage { module: &module, layout: &layout, entry, buffers: &buffers };
+        let pipeline = |label, entry, state| {
+            pass_pipeline(device, passes.config(), label, stage(entry), wgpu::FrontFace::Ccw, state, None)
         };
+        let depth_pre_pass = pipeline("skinned depth pre-pass", "vs_skinned_depth", passes.depth_pre_pass_state());
+        let volume = |method| pipeline("skinned volume", "vs_skinned_volume", passes.volume_state(method));
         Ok(SkinnedPipelines {
             skin_layout,
             depth_pre_pass,
             volume_passes: [volume(Method::ZPass), volume(Method::ZFail)],
-            shading: Shading::new(device, passes, shader, "vs_skinned_shade", &buffers),
+            shading: Shading::new(device, passes, stage("vs_skinned_shade")),
         })
     }
 }
