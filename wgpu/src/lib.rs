@@ -1,7 +1,15 @@
-//! Drawing `shadow-volume`'s volumes with wgpu, offscreen: a depth pre-pass with a reverse-Z
-//! infinite projection, the volume pass with two-sided stencil (z-pass or z-fail), and a
-//! lighting pass where the stencil is 0. The stencil is read back so that it can be compared
-//! with the crate's CPU rasterizer (see `tests/stencil.rs`).
+//! Drawing `shadow-volume`'s volumes with wgpu. An engine calls the passes of [`passes`]
+//! inside its own frame: depth pre-pass, volume pass (per draw: z-pass or z-fail, mirrored,
+//! scissored; CPU-built, GPU-layout or GPU-built volumes, the latter drawn indirectly) and
+//! lighting mask, for either stencil format, reverse-Z or GL depth, and whole
+//! `scene::FramePlan`s. GPU silhouettes are built by [`gpu_silhouette`] (many lights:
+//! [`gpu_silhouette_batch`]; skinned casters: [`skinned_silhouette`]).
+//!
+//! The offscreen demo, [`Renderer`], is one user of those passes: it draws a scene into depth
+//! and its volume into the stencil with them (reverse-Z infinite projection, depth clipped),
+//! then shades in colour with [`ShadowPasses::lit_stencil_state`] (ambient everywhere, the light
+//! added where the stencil is 0), and reads colour, stencil and depth back so that they can be
+//! compared with the crate's CPU rasterizer (see `tests/stencil.rs`).
 //!
 //! Volumes come in two layouts, both drawn as they are:
 //! - [`Volume::GpuExtruded`]: the light-independent 2N vertices of
@@ -11,13 +19,10 @@
 //! - [`Volume::Extruded`]: vertices already extruded on the CPU (`VolumeBuffers`, or a `.svol`
 //!   entry's zero-copy views).
 //!
-//! An engine calls the passes of [`passes`] inside its own frame instead: depth pre-pass, volume
-//! pass (per draw: z-pass or z-fail, mirrored, scissored) and lighting mask, for either stencil
-//! format, reverse-Z or GL depth, and whole `scene::FramePlan`s.
-//!
 //! A skinned caster ([`skinned`]) is drawn with [`Renderer::render_skinned`]: the 2N vertices in
-//! the base pose with their joints and weights (`shadow_volume::pose::gpu`), skinned in the
-//! vertex shader, over indices from CPU facing on CPU-skinned positions.
+//! the base pose with every influence set of their joints and weights
+//! (`shadow_volume::pose::gpu`), skinned in the vertex shader as `Skin::apply` skins, over
+//! indices from CPU facing on CPU-skinned positions.
 #![forbid(unsafe_code)]
 
 use std::fmt;

@@ -1,7 +1,9 @@
-//! `shadow-volume-wgpu [OUT.png]`: draws the welded bunny fixture on a ground quad with its
-//! z-fail volume (extruded on the GPU), writes OUT.png (default `shadow-wgpu.png`), then draws the
-//! `.svol` bake of the same light from its zero-copy views, and prints how both stencils agree
-//! with the crate's CPU rasterizer. `--help` lists the files it writes.
+//! `shadow-volume-wgpu [OUT.png]`: draws the welded bunny fixture on a ground quad with the
+//! package's engine passes (depth pre-pass, volume pass into the stencil, then colour lit where
+//! the stencil is 0), its z-pass and z-fail volumes extruded on the GPU, writes the z-fail frame
+//! to OUT.png (default `shadow-wgpu.png`), then draws the `.svol` bake of the same light from its
+//! zero-copy views, and prints how every stencil agrees with the crate's CPU rasterizer. `--help`
+//! lists the files it writes.
 //!
 //! `shadow-volume-wgpu check MESH --light ...`: checks the GPU path against the CPU on any mesh
 //! (see `check.rs`; writes no files).
@@ -30,12 +32,19 @@ const HELP: &str = "\
 usage: shadow-volume-wgpu [OUT.png]
        shadow-volume-wgpu check MESH --light point:X,Y,Z|dir:X,Y,Z ... [--gpu-silhouette] [--json] [--size WxH]
 
-Draws the bunny fixture on a ground quad with its z-fail shadow volume through wgpu (Vulkan, or
-OpenGL ES; offscreen), then the .svol bake of the same light, and prints how each stencil agrees
-with shadow-volume's CPU rasterizer.
+Draws the bunny fixture on a ground quad, offscreen through wgpu (Vulkan, or OpenGL ES), with
+the package's engine passes (shadow_volume_wgpu::passes), as an engine's frame would:
+  1. depth pre-pass: the bunny and the ground into depth (reverse-Z, infinite projection);
+  2. volume pass: the bunny's shadow volume into the stencil, z-pass, then (another frame)
+     z-fail with caps, its 2N vertices extruded in the vertex shader;
+  3. colour: ambient on every surface, the point light added where the stencil is 0.
+Then it draws the .svol bake of the same light (vertices extruded on the CPU, read from the
+file's zero-copy views) with z-fail, and prints how each frame's stencil agrees with
+shadow-volume's CPU rasterizer.
 
 Files written (each replaced if it exists):
-  OUT.png    the lit frame with the GPU-extruded z-fail volume (default: shadow-wgpu.png)
+  OUT.png    the lit frame with the GPU-extruded z-fail volume, 640x480 RGBA (default:
+             shadow-wgpu.png): shadowed surfaces ambient only
   OUT.svol   the bake of the same light and volume, beside OUT.png with the extension .svol
              (default: shadow-wgpu.svol), written atomically and read back to draw
 `check` compares the GPU path with the CPU on MESH, per light, and writes no files.

@@ -51,6 +51,41 @@ pub struct SkinnedCaster<'a> {
 impl SkinnedCaster<'_> {
     /// The number of influence sets, after checking that the influences are whole sets and that
     /// every weighted joint has a matrix (the GPU would read another joint's, or none).
+    ///
+    /// ```
+    /// use shadow_volume::caster::DeformingCaster;
+    /// use shadow_volume::glam::{Mat4, Vec3};
+    /// use shadow_volume::mesh::{shapes, weld::Weld};
+    /// use shadow_volume::pose::gpu::write_base_extrusion_vertices;
+    /// use shadow_volume::pose::{InfluenceSet, JointMatrices, Skin};
+    /// use shadow_volume_wgpu::SkinnedCaster;
+    ///
+    /// // A post whose top follows joint 1: JOINTS_0 / WEIGHTS_0 hold the root's share,
+    /// // JOINTS_1 / WEIGHTS_1 the top's.
+    /// let rest = shapes::unwelded(&shapes::cuboid(Vec3::new(-0.3, 0.0, -0.3), Vec3::new(0.3, 2.0, 0.3)));
+    /// let top = |p: &Vec3| if p.y > 1.0 { 1.0 } else { 0.0 };
+    /// let n = rest.positions().len();
+    /// let sets = vec![
+    ///     InfluenceSet { joints: vec![[0; 4]; n], weights: rest.positions().iter().map(|p| [1.0 - top(p), 0.0, 0.0, 0.0]).collect() },
+    ///     InfluenceSet { joints: vec![[1, 0, 0, 0]; n], weights: rest.positions().iter().map(|p| [top(p), 0.0, 0.0, 0.0]).collect() },
+    /// ];
+    /// let skin = Skin::new(n, vec![Mat4::IDENTITY; 2], sets)?;
+    /// let caster = DeformingCaster::new(&rest, Weld::Exact)?;
+    /// let (mut vertices, mut influences, mut matrices, mut joint_matrices) = (Vec::new(), Vec::new(), JointMatrices::new(), Vec::new());
+    /// write_base_extrusion_vertices(&caster, rest.positions(), &mut vertices)?;
+    /// skin.write_gpu_influences(&caster, &mut influences)?;
+    /// skin.update_joint_matrices(&[Mat4::IDENTITY, Mat4::from_rotation_z(0.3)], &mut matrices)?;
+    /// matrices.write_gpu(&mut joint_matrices);
+    ///
+    /// let skinned = SkinnedCaster { vertices: &vertices, influences: &influences, joint_matrices: &joint_matrices, triangles: &[] };
+    /// assert_eq!(skinned.influence_sets()?, 2);
+    /// // Half a set, or a weighted joint without its matrix, is refused.
+    /// let partial = SkinnedCaster { influences: &influences[..3 * vertices.len() / 2], ..skinned };
+    /// assert!(partial.influence_sets().is_err());
+    /// let one_matrix = SkinnedCaster { joint_matrices: &joint_matrices[..1], ..skinned };
+    /// assert!(one_matrix.influence_sets().unwrap_err().to_string().contains("joint 1"));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     pub fn influence_sets(&self) -> Result<usize, GpuError> {
         let (count, vertices) = (self.influences.len(), self.vertices.len());
         if vertices == 0 || count == 0 || !count.is_multiple_of(vertices) {

@@ -27,6 +27,12 @@ fn help_lists_every_file_written_and_writes_nothing() {
         {
             assert!(help.contains(documented), "{flag}: the help mentions {documented}:\n{help}");
         }
+        // What it draws: the engine passes, in their order.
+        let passes = ["depth pre-pass", "volume pass", "stencil is 0"].map(|step| help.find(step));
+        assert!(
+            passes.iter().all(Option::is_some) && passes.is_sorted(),
+            "{flag}: the help names the passes in order:\n{help}"
+        );
         assert!(out.stderr.is_empty(), "{flag}: {}", String::from_utf8_lossy(&out.stderr));
     }
     assert_eq!(names_in(dir.path()), Vec::<String>::new(), "the help writes nothing");
