@@ -440,7 +440,12 @@ fn check_volume(vertex_count: usize, indices: &[u32], ranges: VolumeRanges) -> R
     Ok(())
 }
 
-fn init_buffer(device: &wgpu::Device, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
+pub(crate) fn init_buffer(
+    device: &wgpu::Device,
+    label: &str,
+    contents: &[u8],
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
     // A zero-sized vertex or index buffer cannot be bound.
     let padding = [0u8; 16];
     let contents = if contents.is_empty() { &padding[..] } else { contents };

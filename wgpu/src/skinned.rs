@@ -20,9 +20,8 @@
 use shadow_volume::pose::gpu::{GpuInfluences, GpuJointMatrix, SKINNING_WGSL};
 use shadow_volume::verify::compare::Method;
 use shadow_volume::volume::HVertex;
-use wgpu::util::DeviceExt;
 
-use crate::passes::{PASSES_SHADER, VertexStage, pass_pipeline};
+use crate::passes::{PASSES_SHADER, VertexStage, init_buffer, pass_pipeline};
 use crate::{Frame, Gpu, GpuError, Renderer, SHADER, Scene, Shading, Stage};
 
 /// The skinned entry points, `vs_skinned_depth`, `vs_skinned_shade` and `vs_skinned_volume`.
@@ -215,9 +214,7 @@ impl Renderer {
             return Err(GpuError(format!("index {index} of the skinned caster's {vertex_count} vertices")));
         }
         let (device, queue) = (&gpu.device, &gpu.queue);
-        let buffer = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
-        };
+        let buffer = |label: &str, contents: &[u8], usage| init_buffer(device, label, contents, usage);
         let params = SkinParams { vertex_count: caster.vertices.len() as u32, sets: sets as u32, pad: [0; 2] };
         // A storage binding may not be empty.
         let no_joints = [GpuJointMatrix::default()];
