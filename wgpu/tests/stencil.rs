@@ -251,8 +251,8 @@ fn svol_bake_drawn_from_its_views_matches_the_cpu_rasterizer() {
     check_total("bunny, .svol", &total, shadowed);
 }
 
-/// The lighting pass adds light only where the stencil is 0: every shadowed pixel keeps the
-/// pre-pass's ambient colour exactly, and lit pixels facing the light are brighter. Also writes
+/// The colour pass adds light only where the stencil is 0 (`lit_stencil_state`): every shadowed
+/// pixel keeps the ambient colour exactly, and lit pixels facing the light are brighter. Also writes
 /// the PNG.
 #[test]
 fn lighting_pass_tests_the_stencil_against_zero() {
