@@ -39,7 +39,8 @@ pub struct SkinnedCaster<'a> {
     pub vertices: &'a [HVertex],
     /// Every influence set (`Skin::write_gpu_influences`): set `s` is
     /// `influences[s * 2N..(s + 1) * 2N]`, one per vertex of `vertices`. The shader sums them
-    /// all, as `Skin::apply` does.
+    /// all, as `Skin::apply` does. No entries for the light's extra far vertices: every vertex
+    /// past the 2N is drawn as it is.
     pub influences: &'a [GpuInfluences],
     /// This frame's joint matrices (`JointMatrices::write_gpu`).
     pub joint_matrices: &'a [GpuJointMatrix],
