@@ -294,9 +294,9 @@ pub enum VolumeLayout {
 /// A mesh for the depth pre-pass: positions and triangle indices on the GPU.
 #[derive(Debug)]
 pub struct GpuMesh {
-    vertices: wgpu::Buffer,
-    indices: wgpu::Buffer,
-    index_count: u32,
+    pub(crate) vertices: wgpu::Buffer,
+    pub(crate) indices: wgpu::Buffer,
+    pub(crate) index_count: u32,
 }
 
 impl GpuMesh {
@@ -440,7 +440,12 @@ fn check_volume(vertex_count: usize, indices: &[u32], ranges: VolumeRanges) -> R
     Ok(())
 }
 
-fn init_buffer(device: &wgpu::Device, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
+pub(crate) fn init_buffer(
+    device: &wgpu::Device,
+    label: &str,
+    contents: &[u8],
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
     // A zero-sized vertex or index buffer cannot be bound.
     let padding = [0u8; 16];
     let contents = if contents.is_empty() { &padding[..] } else { contents };
@@ -612,6 +617,21 @@ impl DrawUniforms {
     fn offset(&self, slot: u64) -> u32 {
         (slot * self.stride) as u32
     }
+
+    /// Writes one block and binds it as group 0 of `pass`, for a pipeline made on
+    /// [`ShadowPasses::draw_layout`] (the package's own colour and skinned draws).
+    pub(crate) fn bind_one(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        passes: &ShadowPasses,
+        pass: &mut wgpu::RenderPass<'_>,
+        model_view_projection: Mat4,
+        light: Vec4,
+    ) {
+        let slot = self.push(device, queue, passes, std::iter::once((model_view_projection, light)));
+        pass.set_bind_group(0, &self.bind_group, &[self.offset(slot)]);
+    }
 }
 
 /// The pipelines of the depth pre-pass, the volume pass and the lighting mask for one
@@ -681,8 +701,6 @@ impl ShadowPasses {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let gl_depth = [("GL_DEPTH", if config.depth.clip_depth == ClipDepth::NegOneToOne { 1.0 } else { 0.0 })];
-        let vertex_options = wgpu::PipelineCompilationOptions { constants: &gl_depth, ..Default::default() };
         let position = [Some(wgpu::VertexBufferLayout {
             array_stride: 12,
             step_mode: wgpu::VertexStepMode::Vertex,
@@ -693,41 +711,16 @@ impl ShadowPasses {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &wgpu::vertex_attr_array![0 => Float32x4],
         })];
-        let depth_only = |label: &str,
-                          entry: &str,
-                          buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
-                          front_face: wgpu::FrontFace,
-                          depth_stencil: wgpu::DepthStencilState| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some(entry),
-                    compilation_options: vertex_options.clone(),
-                    buffers,
-                },
-                // Nothing culled: the volume pass needs both windings in one draw.
-                primitive: wgpu::PrimitiveState {
-                    front_face,
-                    cull_mode: None,
-                    unclipped_depth: config.unclipped_depth,
-                    ..Default::default()
-                },
-                depth_stencil: Some(depth_stencil),
-                multisample: wgpu::MultisampleState::default(),
-                fragment: None,
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let passes_partial = ShadowPassStates { config };
-        let depth_pre_pass = depth_only(
+        let states = ShadowPassStates { config };
+        let stage = |entry, buffers| VertexStage { module: &module, layout: &pipeline_layout, entry, buffers };
+        let depth_pre_pass = pass_pipeline(
+            device,
+            &config,
             "shadow depth pre-pass",
-            "vs_depth",
-            &position,
+            stage("vs_depth", &position),
             wgpu::FrontFace::Ccw,
-            passes_partial.depth_pre_pass_state(),
+            states.depth_pre_pass_state(),
+            None,
         );
         let volume = [
             (Method::ZPass, VolumeLayout::Extruded, false),
@@ -744,7 +737,8 @@ impl ShadowPasses {
             // Counter-clockwise seen from outside is front, as the crate winds; a mirroring
             // transform turns that clockwise on screen.
             let front_face = if mirrored { wgpu::FrontFace::Cw } else { wgpu::FrontFace::Ccw };
-            depth_only("shadow volume pass", entry, &homogeneous, front_face, passes_partial.volume_state(method))
+            let state = states.volume_state(method);
+            pass_pipeline(device, &config, "shadow volume pass", stage(entry, &homogeneous), front_face, state, None)
         });
         // The mask reads no uniforms, so an engine needs no bind group for it.
         let mask_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -752,42 +746,25 @@ impl ShadowPasses {
             bind_group_layouts: &[],
             immediate_size: 0,
         });
-        let lighting_mask = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("shadow lighting mask"),
-            layout: Some(&mask_layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_full_screen"),
-                compilation_options: vertex_options.clone(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: config.depth_format,
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::Always),
-                stencil: lit_stencil(),
-                bias: wgpu::DepthBiasState::default(),
-            }),
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_lit_mask"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: config.mask_format,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let lighting_mask = pass_pipeline(
+            device,
+            &config,
+            "shadow lighting mask",
+            VertexStage { module: &module, layout: &mask_layout, entry: "vs_full_screen", buffers: &[] },
+            wgpu::FrontFace::Ccw,
+            stencil_equal_state(config.depth_format),
+            Some(ColorOutput { entry: "fs_lit_mask", format: config.mask_format, blend: None }),
+        );
         Ok(ShadowPasses { config, layout, depth_pre_pass, volume, lighting_mask })
     }
 
     pub fn config(&self) -> &PassConfig {
         &self.config
+    }
+
+    /// Group 0 of every pipeline of the passes: the per-draw uniform block at a dynamic offset.
+    pub(crate) fn draw_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.layout
     }
 
     /// Checks that `camera` can be drawn with these passes: its depth convention is theirs, and
@@ -984,14 +961,115 @@ impl ShadowPassStates {
             format: self.config.depth_format,
             depth_write_enabled: Some(false),
             depth_compare: Some(self.config.depth.compare()),
-            stencil: crate::volume_stencil(method),
+            stencil: volume_stencil(method),
             bias: wgpu::DepthBiasState::default(),
         }
     }
 }
 
-fn lit_stencil() -> wgpu::StencilState {
-    crate::lit_stencil()
+/// The volume pass's two-sided stencil: one draw, both windings, wrapping.
+/// z-pass: front faces increment and back faces decrement where the depth test passes.
+/// z-fail: back faces increment and front faces decrement where it fails.
+pub fn volume_stencil(method: Method) -> wgpu::StencilState {
+    use wgpu::StencilOperation::{DecrementWrap, IncrementWrap, Keep};
+    let face = |pass_op, depth_fail_op| wgpu::StencilFaceState {
+        compare: wgpu::CompareFunction::Always,
+        fail_op: Keep,
+        depth_fail_op,
+        pass_op,
+    };
+    let (front, back) = match method {
+        Method::ZPass => (face(IncrementWrap, Keep), face(DecrementWrap, Keep)),
+        Method::ZFail => (face(Keep, DecrementWrap), face(Keep, IncrementWrap)),
+    };
+    wgpu::StencilState { front, back, read_mask: 0xff, write_mask: 0xff }
+}
+
+/// The lighting's stencil: draw only where the stencil equals the reference, 0.
+pub fn lit_stencil() -> wgpu::StencilState {
+    let face = wgpu::StencilFaceState { compare: wgpu::CompareFunction::Equal, ..wgpu::StencilFaceState::IGNORE };
+    wgpu::StencilState { front: face, back: face, read_mask: 0xff, write_mask: 0 }
+}
+
+/// The `GL_DEPTH` override of `passes.wgsl` for `config`: every pipeline that must tie the
+/// pre-pass depth compiles its vertex stage with it.
+pub(crate) fn gl_depth_constant(config: &PassConfig) -> [(&'static str, f64); 1] {
+    [("GL_DEPTH", if config.depth.clip_depth == ClipDepth::NegOneToOne { 1.0 } else { 0.0 })]
+}
+
+/// The vertex stage of a pipeline drawn with the passes: a module starting with
+/// [`PASSES_SHADER`], its pipeline layout, the entry point and its vertex buffers.
+#[derive(Clone, Copy)]
+pub(crate) struct VertexStage<'a> {
+    pub(crate) module: &'a wgpu::ShaderModule,
+    pub(crate) layout: &'a wgpu::PipelineLayout,
+    pub(crate) entry: &'a str,
+    pub(crate) buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+}
+
+/// A pipeline's one colour target: `entry` of the vertex stage's module writes `format`,
+/// blended by `blend`.
+#[derive(Clone, Copy)]
+pub(crate) struct ColorOutput<'a> {
+    pub(crate) entry: &'a str,
+    pub(crate) format: wgpu::TextureFormat,
+    pub(crate) blend: Option<wgpu::BlendState>,
+}
+
+/// A pipeline of the passes, or one of the package's own drawn beside them (skinned casters,
+/// the demo's shading): nothing culled (the volume pass needs both windings in one draw), depth
+/// clipped or clamped and clip depth remapped as `config` says, and no colour target unless
+/// `color` names one.
+pub(crate) fn pass_pipeline(
+    device: &wgpu::Device,
+    config: &PassConfig,
+    label: &str,
+    vertex: VertexStage<'_>,
+    front_face: wgpu::FrontFace,
+    depth_stencil: wgpu::DepthStencilState,
+    color: Option<ColorOutput<'_>>,
+) -> wgpu::RenderPipeline {
+    let gl_depth = gl_depth_constant(config);
+    let targets = color.map(|c| {
+        [Some(wgpu::ColorTargetState { format: c.format, blend: c.blend, write_mask: wgpu::ColorWrites::ALL })]
+    });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(label),
+        layout: Some(vertex.layout),
+        vertex: wgpu::VertexState {
+            module: vertex.module,
+            entry_point: Some(vertex.entry),
+            compilation_options: wgpu::PipelineCompilationOptions { constants: &gl_depth, ..Default::default() },
+            buffers: vertex.buffers,
+        },
+        primitive: wgpu::PrimitiveState {
+            front_face,
+            cull_mode: None,
+            unclipped_depth: config.unclipped_depth,
+            ..Default::default()
+        },
+        depth_stencil: Some(depth_stencil),
+        multisample: wgpu::MultisampleState::default(),
+        fragment: color.zip(targets.as_ref()).map(|(c, targets)| wgpu::FragmentState {
+            module: vertex.module,
+            entry_point: Some(c.entry),
+            compilation_options: Default::default(),
+            targets,
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// A full-screen draw where the stencil equals the reference: depth neither tested nor written.
+pub(crate) fn stencil_equal_state(depth_format: wgpu::TextureFormat) -> wgpu::DepthStencilState {
+    wgpu::DepthStencilState {
+        format: depth_format,
+        depth_write_enabled: Some(false),
+        depth_compare: Some(wgpu::CompareFunction::Always),
+        stencil: lit_stencil(),
+        bias: wgpu::DepthBiasState::default(),
+    }
 }
 
 /// A [`FramePlan`]'s volumes on the GPU, with each draw's method, mirroring, scissor,
