@@ -568,18 +568,7 @@ impl Readback {
 
     /// Waits for the copy and strips the row padding.
     fn read(self, gpu: &Gpu) -> Result<Vec<u8>, GpuError> {
-        let (sender, receiver) = std::sync::mpsc::channel();
-        self.buffer.map_async(wgpu::MapMode::Read, .., move |result| {
-            let _ = sender.send(result);
-        });
-        gpu.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-            .map_err(|e| GpuError(format!("waiting for the GPU: {e}")))?;
-        receiver
-            .recv()
-            .map_err(|_| GpuError("the readback never completed".into()))?
-            .map_err(|e| GpuError(format!("mapping the readback: {e}")))?;
-        let mapped = self.buffer.get_mapped_range(..).map_err(|e| GpuError(format!("mapping the readback: {e:?}")))?;
+        let mapped = compute::wait_mapped(gpu, &self.buffer)?;
         let mut out = Vec::with_capacity((self.row_bytes * self.rows) as usize);
         for row in mapped.chunks_exact(self.padded_row_bytes as usize) {
             out.extend_from_slice(&row[..self.row_bytes as usize]);
