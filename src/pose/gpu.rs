@@ -30,7 +30,8 @@
 //! ```
 //!
 //! and vertex shaders for one influence set over them, with the joint matrices in a storage
-//! buffer, as the `shadow-volume-wgpu` package draws a skinned caster. Draw the caster itself
+//! buffer (the `shadow-volume-wgpu` package reads every set from storage buffers and sums them,
+//! as `Skin::apply` does). Draw the caster itself
 //! (depth pre-pass, lighting) with the same skinning, its triangles over the `w = 1` copies: a
 //! z-fail near cap is the caster's own faces again, and it ties the pre-pass depth only if both
 //! are skinned alike (`@invariant`).
