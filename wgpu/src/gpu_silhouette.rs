@@ -13,8 +13,9 @@
 //! [`crate::gpu_silhouette_batch`] (one slot, a header and an index range, per light in one
 //! buffer), and several casters with [`crate::gpu_silhouette_set`].
 //!
-//! A skinned caster is skinned (and its face planes recomputed) by a compute pass before these
-//! ([`crate::skinned_silhouette`]); the passes here then run over its buffers unchanged.
+//! A skinned caster is skinned (and its face planes recomputed) by two dispatches before these,
+//! in the same compute pass or one of its own ([`crate::skinned_silhouette`]); the dispatches
+//! here then run over its buffers unchanged.
 //!
 //! An index buffer too small for the volume is detected on the GPU: the draw's index count is
 //! then 0 (nothing is drawn, never a truncated volume) and [`GpuVolumeOutput::read_status`]
@@ -462,7 +463,7 @@ pub struct GpuVolumeOutput {
     /// [`HEADER_WORDS`] header words (the first five are the arguments of
     /// `draw_indexed_indirect`, whose first index skips the header), then the indices.
     pub buffer: wgpu::Buffer,
-    slot: BatchVolumeOutput,
+    pub(crate) slot: BatchVolumeOutput,
 }
 
 /// What the GPU reported about one output's index buffer.
@@ -510,7 +511,7 @@ pub struct GpuSilhouetteReadback {
 /// The compute pipelines of one light's volume: [`BatchPipelines`] running a batch of one.
 #[derive(Debug)]
 pub struct SilhouettePipelines {
-    batch: BatchPipelines,
+    pub(crate) batch: BatchPipelines,
 }
 
 impl SilhouettePipelines {

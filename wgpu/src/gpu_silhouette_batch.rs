@@ -293,7 +293,8 @@ impl BatchPipelines {
         submit_validated(gpu, |encoder| self.encode(gpu, encoder, caster, output, lights, options))
     }
 
-    /// Records one run per slot of `output` (made over `geometry`): each slot's light and options.
+    /// Records one run per slot of `output` (made over `geometry`) in a compute pass of its own:
+    /// each slot's light and options.
     pub(crate) fn record<'r>(
         &self,
         gpu: &Gpu,
@@ -302,6 +303,23 @@ impl BatchPipelines {
         output: &BatchVolumeOutput,
         runs: impl ExactSizeIterator<Item = (&'r Light, &'r GpuSilhouetteOptions)>,
         timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+    ) -> Result<(), GpuSilhouetteError> {
+        self.prepare(gpu, encoder, geometry, output, runs)?;
+        let mut pass = encoder
+            .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("gpu silhouette"), timestamp_writes });
+        self.dispatch(&mut pass, output);
+        Ok(())
+    }
+
+    /// What [`record`](Self::record) does before its compute pass: the refusals, the slots'
+    /// uniforms (through the queue) and the headers' clearing (in `encoder`).
+    pub(crate) fn prepare<'r>(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        geometry: Geometry<'_>,
+        output: &BatchVolumeOutput,
+        runs: impl ExactSizeIterator<Item = (&'r Light, &'r GpuSilhouetteOptions)>,
     ) -> Result<(), GpuSilhouetteError> {
         if runs.len() != output.slots.len() {
             return Err(GpuSilhouetteError::LightCountMismatch { lights: runs.len(), slots: output.slots.len() });
@@ -336,13 +354,15 @@ impl BatchPipelines {
         for slot in &output.slots {
             encoder.clear_buffer(&output.buffer, 4 * u64::from(slot.base), Some(4 * u64::from(HEADER_WORDS)));
         }
-        let k = output.slots.len() as u32;
-        let mut pass = encoder
-            .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("gpu silhouette"), timestamp_writes });
-        dispatch_items(&mut pass, &self.face_pass, &output.face_bind_group, output.face_items, k);
-        dispatch_items(&mut pass, &self.edge_pass, &output.edge_bind_group, output.edge_items, k);
-        dispatch_items(&mut pass, &self.finish, &output.finish_bind_group, 1, k);
         Ok(())
+    }
+
+    /// The face, edge and finishing dispatches of every slot of `output` (prepared), in order.
+    pub(crate) fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, output: &BatchVolumeOutput) {
+        let k = output.slots.len() as u32;
+        dispatch_items(pass, &self.face_pass, &output.face_bind_group, output.face_items, k);
+        dispatch_items(pass, &self.edge_pass, &output.edge_bind_group, output.edge_items, k);
+        dispatch_items(pass, &self.finish, &output.finish_bind_group, 1, k);
     }
 }
 

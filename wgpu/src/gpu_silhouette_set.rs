@@ -76,9 +76,9 @@ pub struct GpuCasterSet {
     /// Every caster's 2N-vertex layout, one after another (caster `c`'s from
     /// [`vertex_offset`](Self::vertex_offset)`(c)`): the vertex buffer of every slot's draw.
     pub vertices: wgpu::Buffer,
-    faces: wgpu::Buffer,
+    pub(crate) faces: wgpu::Buffer,
     edges: wgpu::Buffer,
-    table: wgpu::Buffer,
+    pub(crate) table: wgpu::Buffer,
     casters: Vec<CasterInfo>,
 }
 
@@ -190,14 +190,20 @@ impl GpuCasterSet {
         index: usize,
         caster: &GpuCaster,
     ) -> Result<(), GpuSilhouetteError> {
+        self.matching(index, caster)?;
+        self.copy(encoder, index, caster, false);
+        Ok(())
+    }
+
+    /// Caster `index`'s part of the set, if `caster` has its counts and plane rule.
+    pub(crate) fn matching(&self, index: usize, caster: &GpuCaster) -> Result<&CasterInfo, GpuSilhouetteError> {
         let held = self.info(index)?;
         let given = &caster.info;
         let same = |e: &CasterEntry| (e.face_count, e.edge_count, e.vertex_count, e.manifold_end, e.inconsistent_end);
         if same(&held.entry) != same(&given.entry) || held.relative_planes != given.relative_planes {
             return Err(GpuSilhouetteError::MismatchedCaster { caster: index });
         }
-        self.copy(encoder, index, caster, false);
-        Ok(())
+        Ok(held)
     }
 
     fn info(&self, caster: usize) -> Result<&CasterInfo, GpuSilhouetteError> {
@@ -234,7 +240,7 @@ impl GpuCasterSet {
         Ok(output.draw_over(&self.vertices, slot, method, model_view_projection, light))
     }
 
-    fn geometry(&self) -> Geometry<'_> {
+    pub(crate) fn geometry(&self) -> Geometry<'_> {
         Geometry {
             vertices: &self.vertices,
             faces: &self.faces,

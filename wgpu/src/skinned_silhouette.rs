@@ -3,15 +3,19 @@
 //! the frame's joint matrices, with the CPU's formula (`Skin::apply`: the blended matrix
 //! `Σ w·M` over every influence of every set, in order, then times the position; the WGSL is
 //! `SKINNING_WGSL`'s), and recomputes every face's plane and band products in f32 from the
-//! skinned positions. The silhouette passes of every light then run over those buffers as for a
-//! rigid caster ([`SilhouettePipelines::encode`](crate::gpu_silhouette::SilhouettePipelines::encode) with [`SkinnedGpuCaster::caster`]), and the
-//! volume is drawn over the skinned vertex buffer, whose first N vertices are the posed caster
-//! for the engine's own depth pre-pass and lighting.
+//! skinned positions. The silhouette dispatches of every light then run over those buffers as
+//! for a rigid caster, and the volume is drawn over the skinned vertex buffer, whose first N
+//! vertices are the posed caster for the engine's own depth pre-pass and lighting.
 //!
-//! A skinned caster joins a batch of lights as any [`GpuCaster`] does, and a
-//! [`GpuCasterSet`](crate::gpu_silhouette_set::GpuCasterSet) beside other casters: the set holds
-//! a copy, so encode [`GpuCasterSet::refresh`](crate::gpu_silhouette_set::GpuCasterSet::refresh)
-//! after each frame's skinning pass.
+//! The skinning runs in the same compute pass as the silhouettes, its two dispatches first:
+//! [`SkinningPipelines::encode_with_silhouette`] for one light,
+//! [`encode_with_batch`](SkinningPipelines::encode_with_batch) for a batch of lights, and
+//! [`encode_with_set`](SkinningPipelines::encode_with_set) for a [`GpuCasterSet`] beside other
+//! casters, where each skinned member ([`SkinnedGpuCaster::set_member`]) skins straight into
+//! its part of the set. Or in a pass of its own ([`SkinningPipelines::encode`]) before the
+//! silhouette passes ([`SilhouettePipelines::encode`] with [`SkinnedGpuCaster::caster`], a batch
+//! as for any [`GpuCaster`], and for a set [`GpuCasterSet::refresh`] after the skinning pass):
+//! the same volumes.
 //!
 //! # The facing rule on the GPU, and how far it is from the CPU's
 //!
@@ -40,7 +44,7 @@
 //! use shadow_volume::{Light, verify::compare::Method};
 //! use shadow_volume_wgpu::Gpu;
 //! use shadow_volume_wgpu::gpu_silhouette::{GpuSilhouetteOptions, SilhouettePipelines};
-//! use shadow_volume_wgpu::skinned_silhouette::{SkinnedGpuCaster, SkinningPipelines};
+//! use shadow_volume_wgpu::skinned_silhouette::{FrameSkinning, SkinnedGpuCaster, SkinningPipelines};
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let Ok(gpu) = Gpu::new() else { return Ok(()) }; // no adapter here: nothing to show
@@ -52,14 +56,15 @@
 //! let skinned = SkinnedGpuCaster::new(&gpu, &skinning, &caster, rest.positions(), &skin)?; // once
 //! let output = silhouettes.output(&gpu, skinned.caster(), 1024)?; // once per light
 //!
-//! // Every frame: the joint matrices, the skinning pass, then each light's silhouette.
+//! // Every frame: the joint matrices, then the skinning and the light's silhouette in one compute pass.
 //! let (mut matrices, mut rows) = (JointMatrices::new(), Vec::new());
 //! skin.update_joint_matrices(&[Mat4::from_translation(Vec3::X)], &mut matrices)?;
 //! matrices.write_gpu(&mut rows);
 //! let light = Light::point(Vec3::new(1.3, 4.0, 0.2))?;
+//! let frame = FrameSkinning { caster: &skinned, joint_matrices: &rows };
+//! let options = GpuSilhouetteOptions::for_method(Method::ZFail);
 //! let mut encoder = gpu.device.create_command_encoder(&Default::default());
-//! skinning.encode(&gpu, &mut encoder, &skinned, &rows)?;
-//! silhouettes.encode(&gpu, &mut encoder, skinned.caster(), &output, &light, &GpuSilhouetteOptions::for_method(Method::ZFail))?;
+//! skinning.encode_with_silhouette(&gpu, &mut encoder, frame, &silhouettes, &output, &light, &options)?;
 //! gpu.queue.submit([encoder.finish()]);
 //! // The top face's outline: 4 quads of 6 indices; 10 casting faces, near and far cap each.
 //! assert_eq!(output.read_status(&gpu)?.index_count, 4 * 6 + 10 * 6);
@@ -75,8 +80,15 @@ use shadow_volume::pose::{PoseError, Skin};
 use shadow_volume::volume::HVertex;
 use wgpu::util::DeviceExt;
 
+use shadow_volume::Light;
+
 use crate::compute::{compute_bind_group, compute_pipelines, dispatch_items, read_buffer, submit_validated};
-use crate::gpu_silhouette::{GpuCaster, GpuSilhouetteError, storage_limit};
+use crate::gpu_silhouette::{
+    CasterEntry, Geometry, GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, GpuVolumeOutput, SilhouettePipelines,
+    storage_limit,
+};
+use crate::gpu_silhouette_batch::{BatchPipelines, BatchVolumeOutput};
+use crate::gpu_silhouette_set::{GpuCasterSet, SlotRun};
 use crate::{Gpu, GpuError};
 
 /// The skinning and plane passes, after `SKINNING_WGSL`.
@@ -137,7 +149,9 @@ struct SkinParams {
     vertex_count: u32,
     face_count: u32,
     sets: u32,
-    pad: u32,
+    vertex_offset: u32,
+    face_offset: u32,
+    pad: [u32; 3],
 }
 
 /// The two compute pipelines: `skin_pass` and `plane_pass`.
@@ -145,6 +159,22 @@ struct SkinParams {
 pub struct SkinningPipelines {
     skin_pass: wgpu::ComputePipeline,
     plane_pass: wgpu::ComputePipeline,
+}
+
+/// One skinned caster's frame: the caster and this frame's joint matrices
+/// (`JointMatrices::write_gpu`, one per joint).
+#[derive(Clone, Copy, Debug)]
+pub struct FrameSkinning<'a> {
+    pub caster: &'a SkinnedGpuCaster,
+    pub joint_matrices: &'a [GpuJointMatrix],
+}
+
+/// One skinned member of a caster set and this frame's joint matrices, for
+/// [`SkinningPipelines::encode_with_set`].
+#[derive(Clone, Copy, Debug)]
+pub struct SetSkinning<'a> {
+    pub member: &'a SkinnedSetMember,
+    pub joint_matrices: &'a [GpuJointMatrix],
 }
 
 impl SkinningPipelines {
@@ -157,8 +187,11 @@ impl SkinningPipelines {
     }
 
     /// Records the skinning of `caster` with this frame's `joint_matrices`
-    /// (`JointMatrices::write_gpu`, one per joint), then its face planes, into `encoder`: encode
-    /// it before the silhouette passes of the frame's lights, once per frame.
+    /// (`JointMatrices::write_gpu`, one per joint), then its face planes, into `encoder` in a
+    /// compute pass of its own: encode it before the silhouette passes of the frame's lights,
+    /// once per frame. To record the skinning in the silhouettes' own compute pass, see
+    /// [`encode_with_silhouette`](Self::encode_with_silhouette),
+    /// [`encode_with_batch`](Self::encode_with_batch) and [`encode_with_set`](Self::encode_with_set).
     pub fn encode(
         &self,
         gpu: &Gpu,
@@ -166,17 +199,11 @@ impl SkinningPipelines {
         caster: &SkinnedGpuCaster,
         joint_matrices: &[GpuJointMatrix],
     ) -> Result<(), SkinnedSilhouetteError> {
-        if joint_matrices.len() != caster.joint_count {
-            return Err(SkinnedSilhouetteError::JointCount { expected: caster.joint_count, got: joint_matrices.len() });
-        }
-        if !joint_matrices.is_empty() {
-            gpu.queue.write_buffer(&caster.joint_matrices, 0, bytemuck::cast_slice(joint_matrices));
-        }
+        caster.own.check_joints(joint_matrices)?;
+        caster.own.write_joints(gpu, joint_matrices);
         let mut pass = encoder
             .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("skinned caster"), timestamp_writes: None });
-        let entry = caster.caster.info.entry;
-        dispatch_items(&mut pass, &self.skin_pass, &caster.skin_bind_group, entry.vertex_count, 1);
-        dispatch_items(&mut pass, &self.plane_pass, &caster.plane_bind_group, entry.face_count, 1);
+        self.dispatch(&mut pass, &caster.own);
         Ok(())
     }
 
@@ -189,6 +216,148 @@ impl SkinningPipelines {
     ) -> Result<(), SkinnedSilhouetteError> {
         submit_validated(gpu, |encoder| self.encode(gpu, encoder, caster, joint_matrices))
     }
+
+    /// Records `skinning`, then the volume of `light` into `output` (made for
+    /// `skinning.caster`'s [`caster`](SkinnedGpuCaster::caster)), in one compute pass: the
+    /// skinning and plane dispatches, then the face, edge and finishing dispatches, which read
+    /// what the first two wrote. The same volume as [`encode`](Self::encode) followed by
+    /// [`SilhouettePipelines::encode`], with its refusals, each before anything is encoded.
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode_with_silhouette(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        skinning: FrameSkinning<'_>,
+        silhouettes: &SilhouettePipelines,
+        output: &GpuVolumeOutput,
+        light: &Light,
+        options: &GpuSilhouetteOptions,
+    ) -> Result<(), SkinnedSilhouetteError> {
+        let runs = std::iter::once((light, options));
+        let skins = [(&skinning.caster.own, skinning.joint_matrices)];
+        self.encode_in_one_pass(
+            gpu,
+            encoder,
+            &skins,
+            &silhouettes.batch,
+            skinning.caster.caster.geometry(),
+            &output.slot,
+            runs,
+        )
+    }
+
+    /// Records `skinning`, then the volumes of `lights` (one per slot) into `output` (made for
+    /// `skinning.caster`'s [`caster`](SkinnedGpuCaster::caster)), in one compute pass, as
+    /// [`encode_with_silhouette`](Self::encode_with_silhouette) does for one light; the same
+    /// volumes as [`encode`](Self::encode) followed by [`BatchPipelines::encode`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode_with_batch(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        skinning: FrameSkinning<'_>,
+        batch: &BatchPipelines,
+        output: &BatchVolumeOutput,
+        lights: &[Light],
+        options: &GpuSilhouetteOptions,
+    ) -> Result<(), SkinnedSilhouetteError> {
+        let runs = lights.iter().map(|light| (light, options));
+        let skins = [(&skinning.caster.own, skinning.joint_matrices)];
+        self.encode_in_one_pass(gpu, encoder, &skins, batch, skinning.caster.caster.geometry(), output, runs)
+    }
+
+    /// Records the skinning of each of `skinnings` straight into its part of `set`, then one run
+    /// per slot of `output` (made for `set`), in one compute pass: no
+    /// [`GpuCasterSet::refresh`] is needed (nor wanted: it would copy the caster's own, unskinned
+    /// buffers over the set's part). The same volumes as [`encode`](Self::encode) and `refresh`
+    /// for each skinned member, followed by [`BatchPipelines::encode_set`]. Refuses a member made
+    /// for another set ([`GpuSilhouetteError::ForeignOutput`]) and what those refuse, before
+    /// anything is encoded.
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode_with_set(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        skinnings: &[SetSkinning<'_>],
+        batch: &BatchPipelines,
+        set: &GpuCasterSet,
+        output: &BatchVolumeOutput,
+        runs: &[SlotRun],
+    ) -> Result<(), SkinnedSilhouetteError> {
+        if skinnings.iter().any(|s| s.member.set_table != set.table) {
+            return Err(GpuSilhouetteError::ForeignOutput.into());
+        }
+        let skins: Vec<(&SkinBindings, &[GpuJointMatrix])> =
+            skinnings.iter().map(|s| (&s.member.bindings, s.joint_matrices)).collect();
+        let runs = runs.iter().map(|r| (&r.light, &r.options));
+        self.encode_in_one_pass(gpu, encoder, &skins, batch, set.geometry(), output, runs)
+    }
+
+    /// Every skinning, then every slot of `output`, in one compute pass; everything refused is
+    /// refused before anything is written or encoded.
+    #[allow(clippy::too_many_arguments)]
+    fn encode_in_one_pass<'r>(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        skins: &[(&SkinBindings, &[GpuJointMatrix])],
+        batch: &BatchPipelines,
+        geometry: Geometry<'_>,
+        output: &BatchVolumeOutput,
+        runs: impl ExactSizeIterator<Item = (&'r Light, &'r GpuSilhouetteOptions)>,
+    ) -> Result<(), SkinnedSilhouetteError> {
+        for (bindings, joint_matrices) in skins {
+            bindings.check_joints(joint_matrices)?;
+        }
+        batch.prepare(gpu, encoder, geometry, output, runs)?;
+        for (bindings, joint_matrices) in skins {
+            bindings.write_joints(gpu, joint_matrices);
+        }
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("skinned gpu silhouette"),
+            timestamp_writes: None,
+        });
+        // Skinning and planes first: the silhouette dispatches read them.
+        for (bindings, _) in skins {
+            self.dispatch(&mut pass, bindings);
+        }
+        batch.dispatch(&mut pass, output);
+        Ok(())
+    }
+
+    fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, bindings: &SkinBindings) {
+        dispatch_items(pass, &self.skin_pass, &bindings.skin_bind_group, bindings.vertex_count, 1);
+        dispatch_items(pass, &self.plane_pass, &bindings.plane_bind_group, bindings.face_count, 1);
+    }
+}
+
+/// The skinning's bind groups over one target (a caster's own buffers, or its part of a caster
+/// set), with the joint matrices they read.
+#[derive(Debug)]
+struct SkinBindings {
+    skin_bind_group: wgpu::BindGroup,
+    plane_bind_group: wgpu::BindGroup,
+    joint_matrices: wgpu::Buffer,
+    joint_count: usize,
+    vertex_count: u32,
+    face_count: u32,
+    // Held for the bind groups.
+    _params: wgpu::Buffer,
+}
+
+impl SkinBindings {
+    fn check_joints(&self, joint_matrices: &[GpuJointMatrix]) -> Result<(), SkinnedSilhouetteError> {
+        if joint_matrices.len() != self.joint_count {
+            return Err(SkinnedSilhouetteError::JointCount { expected: self.joint_count, got: joint_matrices.len() });
+        }
+        Ok(())
+    }
+
+    fn write_joints(&self, gpu: &Gpu, joint_matrices: &[GpuJointMatrix]) {
+        if !joint_matrices.is_empty() {
+            gpu.queue.write_buffer(&self.joint_matrices, 0, bytemuck::cast_slice(joint_matrices));
+        }
+    }
 }
 
 /// A skinned caster on the GPU: the rigid [`GpuCaster`] (topology, faces, and the vertex buffer
@@ -197,14 +366,30 @@ impl SkinningPipelines {
 #[derive(Debug)]
 pub struct SkinnedGpuCaster {
     caster: GpuCaster,
+    inputs: SkinInputs,
+    /// The skinning into the caster's own buffers.
+    own: SkinBindings,
+}
+
+/// A [`SkinnedGpuCaster`] bound to its part of a [`GpuCasterSet`]: its skinning writes the set's
+/// vertices and faces ([`SkinningPipelines::encode_with_set`]). Made once
+/// ([`SkinnedGpuCaster::set_member`]); it shares the caster's joint-matrix buffer.
+#[derive(Debug)]
+pub struct SkinnedSetMember {
+    bindings: SkinBindings,
+    /// The caster table of the set it was made for.
+    set_table: wgpu::Buffer,
+}
+
+/// What the skinning reads, whatever it writes: the base vertices, the influences (`sets` of
+/// them per vertex) and the joint matrices.
+#[derive(Debug)]
+struct SkinInputs {
+    base: wgpu::Buffer,
+    influences: wgpu::Buffer,
+    sets: u32,
     joint_matrices: wgpu::Buffer,
     joint_count: usize,
-    skin_bind_group: wgpu::BindGroup,
-    plane_bind_group: wgpu::BindGroup,
-    // Held for the bind groups.
-    _base: wgpu::Buffer,
-    _influences: wgpu::Buffer,
-    _params: wgpu::Buffer,
 }
 
 impl SkinnedGpuCaster {
@@ -231,51 +416,43 @@ impl SkinnedGpuCaster {
         let joint_bytes = (std::mem::size_of::<GpuJointMatrix>() * joint_count.max(1)) as u64;
         storage_limit(gpu, "joint matrices", joint_bytes)?;
         let device = &gpu.device;
-        let buffer = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
-            // Bindings may not be empty.
-            let padded = [0u8; 48];
-            let contents = if contents.is_empty() { &padded[..] } else { contents };
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
-        };
         let storage = wgpu::BufferUsages::STORAGE;
-        let base_buffer = buffer("skinned base vertices", bytemuck::cast_slice(&base), storage);
-        let influence_buffer = buffer("skinned influences", bytemuck::cast_slice(&influences), storage);
-        let joint_matrices = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("skinned joint matrices"),
-            size: joint_bytes,
-            usage: storage | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let params = SkinParams {
-            vertex_count: on_gpu.info.entry.vertex_count,
-            face_count: on_gpu.info.entry.face_count,
+        let inputs = SkinInputs {
+            base: padded_buffer(device, "skinned base vertices", bytemuck::cast_slice(&base), storage),
+            influences: padded_buffer(device, "skinned influences", bytemuck::cast_slice(&influences), storage),
             sets: sets as u32,
-            pad: 0,
-        };
-        let params = buffer("skinning params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
-        let bind = |pipeline: &wgpu::ComputePipeline, entries: &[(u32, &wgpu::Buffer)]| {
-            compute_bind_group(device, "skinned caster", pipeline, entries)
-        };
-        let skin_bind_group = bind(
-            &pipelines.skin_pass,
-            &[(0, &params), (1, &base_buffer), (2, &influence_buffer), (3, &joint_matrices), (4, &on_gpu.vertices)],
-        );
-        let plane_bind_group = bind(&pipelines.plane_pass, &[(0, &params), (4, &on_gpu.vertices), (5, &on_gpu.faces)]);
-        Ok(SkinnedGpuCaster {
-            caster: on_gpu,
-            joint_matrices,
+            joint_matrices: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("skinned joint matrices"),
+                size: joint_bytes,
+                usage: storage | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
             joint_count,
-            skin_bind_group,
-            plane_bind_group,
-            _base: base_buffer,
-            _influences: influence_buffer,
-            _params: params,
-        })
+        };
+        let own = inputs.bind(gpu, pipelines, &on_gpu.info.entry, [0, 0], &on_gpu.vertices, &on_gpu.faces);
+        Ok(SkinnedGpuCaster { caster: on_gpu, inputs, own })
     }
 
     /// The caster the silhouette passes and the draws take: its `vertices` are the skinned 2N.
     pub fn caster(&self) -> &GpuCaster {
         &self.caster
+    }
+
+    /// Binds this caster's skinning to its part of `set` (caster `index`, which must hold this
+    /// caster: [`GpuSilhouetteError::MismatchedCaster`] otherwise, and
+    /// [`GpuSilhouetteError::NoSuchCaster`] past the set's casters), for
+    /// [`SkinningPipelines::encode_with_set`]. Once per set.
+    pub fn set_member(
+        &self,
+        gpu: &Gpu,
+        pipelines: &SkinningPipelines,
+        set: &GpuCasterSet,
+        index: usize,
+    ) -> Result<SkinnedSetMember, SkinnedSilhouetteError> {
+        let entry = set.matching(index, &self.caster)?.entry;
+        let offsets = [entry.vertex_offset, entry.face_offset];
+        let bindings = self.inputs.bind(gpu, pipelines, &entry, offsets, &set.vertices, &set.faces);
+        Ok(SkinnedSetMember { bindings, set_table: set.table.clone() })
     }
 
     /// Reads the skinned 2N vertices back (for tests and checks; an engine draws from
@@ -284,4 +461,52 @@ impl SkinnedGpuCaster {
         let bytes = 2 * 16 * u64::from(self.caster.info.entry.vertex_count);
         Ok(bytemuck::pod_collect_to_vec(&read_buffer(gpu, &self.caster.vertices, 0, bytes)?))
     }
+}
+
+impl SkinInputs {
+    /// Bind groups that skin into `vertices` and `faces` from `[vertex, face]` offsets.
+    fn bind(
+        &self,
+        gpu: &Gpu,
+        pipelines: &SkinningPipelines,
+        entry: &CasterEntry,
+        [vertex_offset, face_offset]: [u32; 2],
+        vertices: &wgpu::Buffer,
+        faces: &wgpu::Buffer,
+    ) -> SkinBindings {
+        let device = &gpu.device;
+        let params = SkinParams {
+            vertex_count: entry.vertex_count,
+            face_count: entry.face_count,
+            sets: self.sets,
+            vertex_offset,
+            face_offset,
+            pad: [0; 3],
+        };
+        let params = padded_buffer(device, "skinning params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
+        let bind = |pipeline: &wgpu::ComputePipeline, entries: &[(u32, &wgpu::Buffer)]| {
+            compute_bind_group(device, "skinned caster", pipeline, entries)
+        };
+        let skin_bind_group = bind(
+            &pipelines.skin_pass,
+            &[(0, &params), (1, &self.base), (2, &self.influences), (3, &self.joint_matrices), (4, vertices)],
+        );
+        let plane_bind_group = bind(&pipelines.plane_pass, &[(0, &params), (4, vertices), (5, faces)]);
+        SkinBindings {
+            skin_bind_group,
+            plane_bind_group,
+            joint_matrices: self.joint_matrices.clone(),
+            joint_count: self.joint_count,
+            vertex_count: entry.vertex_count,
+            face_count: entry.face_count,
+            _params: params,
+        }
+    }
+}
+
+/// A buffer holding `contents`, or 48 zero bytes for none (bindings may not be empty).
+fn padded_buffer(device: &wgpu::Device, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
+    let padded = [0u8; 48];
+    let contents = if contents.is_empty() { &padded[..] } else { contents };
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
 }

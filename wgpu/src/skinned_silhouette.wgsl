@@ -1,5 +1,5 @@
-// Skinned casters for GPU silhouettes: once per frame, before the silhouette passes of every
-// light, `skin_pass` skins the caster's 2N base vertices into the vertex buffer the silhouette
+// Skinned casters for GPU silhouettes: once per frame, before the silhouette dispatches of
+// every light (in their compute pass or in one of its own), `skin_pass` skins the caster's 2N base vertices into the vertex buffer the silhouette
 // passes (and the draws) read, and `plane_pass` recomputes every face's plane and band products
 // in f32 from the skinned positions. Prepended: shadow_volume::pose::gpu::SKINNING_WGSL
 // (JointMatrix, add_influence, skin_position).
@@ -10,7 +10,13 @@ struct SkinParams {
     face_count: u32,
     // JOINTS_n / WEIGHTS_n sets: set s's influences are entries s * 2N .. (s + 1) * 2N.
     sets: u32,
-    pad: u32,
+    // Where the caster's 2N vertices and its faces start in `vertices` and `faces`: 0 for the
+    // caster's own buffers, its offsets for its part of a caster set.
+    vertex_offset: u32,
+    face_offset: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 // As in silhouette.wgsl.
@@ -64,8 +70,8 @@ fn skin_pass(
     }
     // Computed once for both copies, so that they hold the same bits.
     let p = skin_position(blend, base[k].xyz);
-    vertices[k] = vec4(p, 1.0);
-    vertices[k + n] = vec4(p, 0.0);
+    vertices[skin.vertex_offset + k] = vec4(p, 1.0);
+    vertices[skin.vertex_offset + k + n] = vec4(p, 0.0);
 }
 
 // The face's plane through its first corner, n = (b − a) × (c − a), and the band products
@@ -81,7 +87,9 @@ fn plane_pass(
     if i >= skin.face_count {
         return;
     }
-    let corners = faces[i].corners;
+    let f = skin.face_offset + i;
+    // Corners are caster-local.
+    let corners = faces[f].corners + vec4(skin.vertex_offset);
     let a = vertices[corners.x].xyz;
     let b = vertices[corners.y].xyz;
     let c = vertices[corners.z].xyz;
@@ -89,6 +97,6 @@ fn plane_pass(
     let ab = length(b - a);
     let ac = length(c - a);
     let bc = length(c - b);
-    faces[i].plane = vec4(n, -dot(n, a));
-    faces[i].band = vec4(ab * ac, ab * bc, ac * bc, 0.0);
+    faces[f].plane = vec4(n, -dot(n, a));
+    faces[f].band = vec4(ab * ac, ab * bc, ac * bc, 0.0);
 }

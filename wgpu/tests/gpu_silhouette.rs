@@ -12,18 +12,21 @@
 mod common;
 #[path = "shared/cpu_scene.rs"]
 mod cpu_scene;
+#[path = "shared/gpu_triangles.rs"]
+mod gpu_triangles;
 
 use std::collections::HashMap;
 
 use common::{Agreement, Buffers, Scene, Sensitivity};
 use cpu_scene::cpu_scene;
 use glam::Vec3;
+use gpu_triangles::position_triangles;
 use shadow_volume::caster::{Casting, SilhouetteMethod, VolumeOptions, VolumeScratch};
 use shadow_volume::facing::{FaceSet, Facing, IN_PLANE_BAND};
 use shadow_volume::mesh::{load_path, shapes, weld};
 use shadow_volume::verify::compare::{Method, View};
 use shadow_volume::verify::run::{default_camera, default_light};
-use shadow_volume::volume::{Caps, HVertex, VolumeIndexBuffer};
+use shadow_volume::volume::{Caps, VolumeIndexBuffer};
 use shadow_volume::{Light, Mesh};
 use shadow_volume_wgpu::gpu_silhouette::{
     GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, GpuSilhouetteReadback, SilhouettePipelines, shade_all,
@@ -349,22 +352,6 @@ fn gpu_silhouette_equals_the_cpu_record_for_record() {
     eprintln!(
         "silhouette: {compared} records equal to the CPU's; {left_out} vertex pairs left out for disagreeing bits"
     );
-}
-
-/// The triangles of a volume by the positions of their corners, each rotated to its least
-/// corner (winding kept), sorted.
-fn position_triangles(vertices: &[HVertex], indices: &[u32]) -> Vec<[[u32; 4]; 3]> {
-    let mut out: Vec<[[u32; 4]; 3]> = indices
-        .chunks_exact(3)
-        .map(|t| {
-            let mut t = [0, 1, 2].map(|k| vertices[t[k] as usize].map(|c| (c + 0.0).to_bits()));
-            let least = (0..3).min_by_key(|&k| t[k]).unwrap();
-            t.rotate_left(least);
-            t
-        })
-        .collect();
-    out.sort_unstable();
-    out
 }
 
 /// Each light's GPU volume read back: closed with both caps (and the CPU's too), and equal to

@@ -15,12 +15,15 @@
 mod common;
 #[path = "shared/cpu_scene.rs"]
 mod cpu_scene;
+#[path = "shared/gpu_triangles.rs"]
+mod gpu_triangles;
 #[path = "shared/skinned_cylinder.rs"]
 mod skinned_cylinder;
 
 use common::Agreement;
 use cpu_scene::cpu_scene;
 use glam::{DVec3, Vec3};
+use gpu_triangles::position_triangles;
 use shadow_volume::Light;
 use shadow_volume::caster::{DeformingCaster, VolumeOptions, VolumeScratch};
 use shadow_volume::facing::{FaceSet, Facing, IN_PLANE_BAND};
@@ -31,11 +34,13 @@ use shadow_volume::verify::compare::{Method, View};
 use shadow_volume::verify::run::ground_quad;
 use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex, VolumeIndexBuffer};
 use shadow_volume_wgpu::gpu_silhouette::{
-    GpuCaster, GpuSilhouetteOptions, GpuSilhouetteReadback, SilhouettePipelines, unmatched_edges,
+    GpuCaster, GpuSilhouetteOptions, GpuSilhouetteReadback, SilhouettePipelines, shade_all, unmatched_edges,
 };
 use shadow_volume_wgpu::gpu_silhouette_batch::BatchPipelines;
 use shadow_volume_wgpu::gpu_silhouette_set::{GpuCasterSet, SetSlot, SlotRun};
-use shadow_volume_wgpu::skinned_silhouette::{SkinnedGpuCaster, SkinnedSilhouetteError, SkinningPipelines};
+use shadow_volume_wgpu::skinned_silhouette::{
+    FrameSkinning, SetSkinning, SkinnedGpuCaster, SkinnedSilhouetteError, SkinningPipelines,
+};
 use shadow_volume_wgpu::{Gpu, Renderer, reverse_z_view};
 use skinned_cylinder::{agreement, bent, cylinder, skin_of};
 
@@ -150,15 +155,28 @@ impl Skinned {
 
     /// Poses the caster at `degrees` on the CPU and on the GPU.
     fn pose(&mut self, setup: &Setup, degrees: f32) -> Posed {
-        let (mut matrices, mut joint_rows, mut posed) = (JointMatrices::new(), Vec::new(), Vec::new());
-        self.skin.update_joint_matrices(&bent(degrees), &mut matrices).unwrap();
-        matrices.write_gpu(&mut joint_rows);
-        self.skin.apply(&matrices, self.rest.positions(), &mut posed).unwrap();
-        self.caster.refit(&posed).unwrap();
+        let joint_rows = self.pose_cpu(degrees);
         setup.skinning.run(&setup.gpu, &self.on_gpu, &joint_rows).unwrap();
         let gpu_vertices = self.on_gpu.read_vertices(&setup.gpu).unwrap();
         Posed { gpu_vertices, cpu_mesh: self.caster.caster().mesh().clone() }
     }
+
+    /// Poses the CPU caster at `degrees` (`Skin::apply`, `refit`); the pose's joint rows for the GPU.
+    fn pose_cpu(&mut self, degrees: f32) -> Vec<GpuJointMatrix> {
+        let (joint_rows, matrices) = joint_rows(&self.skin, degrees);
+        let mut posed = Vec::new();
+        self.skin.apply(&matrices, self.rest.positions(), &mut posed).unwrap();
+        self.caster.refit(&posed).unwrap();
+        joint_rows
+    }
+}
+
+/// The joint matrices of the elbow bent by `degrees`, as rows for the GPU and for `Skin::apply`.
+fn joint_rows(skin: &Skin, degrees: f32) -> (Vec<GpuJointMatrix>, JointMatrices) {
+    let (mut matrices, mut rows) = (JointMatrices::new(), Vec::new());
+    skin.update_joint_matrices(&bent(degrees), &mut matrices).unwrap();
+    matrices.write_gpu(&mut rows);
+    (rows, matrices)
 }
 
 /// The skinned positions agree with `Skin::apply` to f32 rounding, both copies alike, and they
@@ -439,7 +457,7 @@ fn joint_matrices_not_one_per_joint_are_refused() {
 }
 
 /// The triangles as a sorted list (workgroups append in no fixed order), shifted down by `offset`.
-fn triangles(indices: &[u32], offset: u32) -> Vec<[u32; 3]> {
+fn triangles_from(indices: &[u32], offset: u32) -> Vec<[u32; 3]> {
     let mut list: Vec<[u32; 3]> = indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]].map(|i| i - offset)).collect();
     list.sort_unstable();
     list
@@ -454,7 +472,7 @@ fn assert_same_slot(name: &str, got: &GpuSilhouetteReadback, offset: u32, expect
     assert_eq!(got.status, expected.status, "{name}");
     assert_eq!(got.facing, expected.facing, "{name}");
     assert_eq!(got.multiplicities, expected.multiplicities, "{name}");
-    assert_eq!(triangles(&got.indices, offset), triangles(&expected.indices, 0), "{name}");
+    assert_eq!(triangles_from(&got.indices, offset), triangles_from(&expected.indices, 0), "{name}");
 }
 
 /// At each pose: the skinned caster's lights in one batch, and the skinned caster beside a rigid
@@ -484,9 +502,7 @@ fn a_skinned_caster_in_a_batch_and_in_a_caster_set_equals_its_single_runs() {
     let offset = set.vertex_offset(1).unwrap();
     for degrees in POSES_DEGREES {
         // One frame: skin, refresh the set's copy, every silhouette.
-        let (mut matrices, mut joint_rows) = (JointMatrices::new(), Vec::new());
-        skinned.skin.update_joint_matrices(&bent(degrees), &mut matrices).unwrap();
-        matrices.write_gpu(&mut joint_rows);
+        let (joint_rows, _) = joint_rows(&skinned.skin, degrees);
         let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         setup.skinning.encode(gpu, &mut encoder, &skinned.on_gpu, &joint_rows).unwrap();
@@ -515,4 +531,149 @@ fn a_skinned_caster_in_a_batch_and_in_a_caster_set_equals_its_single_runs() {
             );
         }
     }
+}
+
+/// Poses for the one-pass path; each differs from the one before, and from `STALE_DEGREES`.
+const ONE_PASS_POSES_DEGREES: [f32; 4] = [0.0, 30.0, 60.0, 90.0];
+/// A pose the caster's buffers (and the set's part) are put in before each one-pass frame: a
+/// silhouette dispatch that ran before its frame's skinning would see this pose, not the frame's.
+const STALE_DEGREES: f32 = -60.0;
+
+/// At four poses: the skinning recorded in the silhouettes' own compute pass
+/// (`encode_with_silhouette`, `encode_with_batch`, and `encode_with_set` skinning straight into
+/// the set's part) equals the two-pass path (its own skinning pass, then the silhouettes; for
+/// the set, `refresh` between) slot for slot: status, facing, multiplicities, triangles. Each
+/// one-pass frame starts from a stale pose, so a skinning recorded after the silhouette
+/// dispatches would differ. The one-pass volume against the CPU on CPU-skinned positions:
+/// facing bits differ only at the band's edge, the volume is closed, and where every bit agrees
+/// (and no far edge is split) it is the CPU's volume triangle for triangle.
+#[test]
+fn skinning_in_the_silhouettes_compute_pass_equals_the_two_pass_path_and_the_cpu() {
+    let Some(setup) = setup() else { return };
+    let gpu = &setup.gpu;
+    let mut skinned = Skinned::new(&setup);
+    let rigid =
+        GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
+    let set = GpuCasterSet::new(gpu, &[&rigid, skinned.on_gpu.caster()]).unwrap();
+    let member = skinned.on_gpu.set_member(gpu, &setup.skinning, &set, 1).unwrap();
+    let offset = set.vertex_offset(1).unwrap();
+    let mut lights: Vec<Light> = cases().into_iter().map(|(_, light, _)| light).collect();
+    lights.push(Light::point(Vec3::new(-3.0, 4.0, -2.0)).unwrap());
+    let options = GpuSilhouetteOptions::for_method(Method::ZFail);
+    let batch_output = || setup.batch.output(gpu, skinned.on_gpu.caster(), &vec![CAPACITY; lights.len()]).unwrap();
+    let (batch_two, batch_one) = (batch_output(), batch_output());
+    // Slots: the rigid cube under the first light, then the skinned caster under each.
+    let slots: Vec<SetSlot> = std::iter::once(0)
+        .chain(lights.iter().map(|_| 1))
+        .map(|caster| SetSlot { caster, capacity: CAPACITY })
+        .collect();
+    let runs: Vec<SlotRun> =
+        std::iter::once(&lights[0]).chain(&lights).map(|&light| SlotRun { light, options }).collect();
+    let (set_two, set_one) =
+        (setup.batch.set_output(gpu, &set, &slots).unwrap(), setup.batch.set_output(gpu, &set, &slots).unwrap());
+    let single = setup.silhouettes.output(gpu, skinned.on_gpu.caster(), CAPACITY).unwrap();
+    let (stale, _) = joint_rows(&skinned.skin, STALE_DEGREES);
+    let submit = |record: &dyn Fn(&mut wgpu::CommandEncoder)| {
+        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        record(&mut encoder);
+        gpu.queue.submit([encoder.finish()]);
+        assert!(pollster::block_on(scope.pop()).is_none(), "wgpu validation");
+    };
+    let make_stale = |on_gpu: &SkinnedGpuCaster| {
+        submit(&|encoder| {
+            setup.skinning.encode(gpu, encoder, on_gpu, &stale).unwrap();
+            set.refresh(encoder, 1, on_gpu.caster()).unwrap();
+        })
+    };
+    let (mut slots_compared, mut equal_to_cpu, mut differ_cpu, mut faces) = (0, 0, 0, 0);
+    for degrees in ONE_PASS_POSES_DEGREES {
+        let rows = skinned.pose_cpu(degrees);
+        // The two-pass path: its own skinning pass, then every silhouette.
+        submit(&|encoder| {
+            setup.skinning.encode(gpu, encoder, &skinned.on_gpu, &rows).unwrap();
+            set.refresh(encoder, 1, skinned.on_gpu.caster()).unwrap();
+            setup.batch.encode(gpu, encoder, skinned.on_gpu.caster(), &batch_two, &lights, &options).unwrap();
+            setup.batch.encode_set(gpu, encoder, &set, &set_two, &runs).unwrap();
+        });
+        let two_pass_vertices = skinned.on_gpu.read_vertices(gpu).unwrap();
+        let mut two_pass_singles = Vec::new();
+        for light in &lights {
+            setup.silhouettes.run(gpu, skinned.on_gpu.caster(), &single, light, &options).unwrap();
+            two_pass_singles.push(single.read_back(gpu).unwrap());
+        }
+        let skinning = FrameSkinning { caster: &skinned.on_gpu, joint_matrices: &rows };
+        // One pass per frame, each from the stale pose.
+        make_stale(&skinned.on_gpu);
+        submit(&|encoder| {
+            let (batch, lights) = (&setup.batch, &lights);
+            setup.skinning.encode_with_batch(gpu, encoder, skinning, batch, &batch_one, lights, &options).unwrap();
+        });
+        make_stale(&skinned.on_gpu);
+        submit(&|encoder| {
+            let members = [SetSkinning { member: &member, joint_matrices: &rows }];
+            setup.skinning.encode_with_set(gpu, encoder, &members, &setup.batch, &set, &set_one, &runs).unwrap();
+        });
+        for (k, light) in lights.iter().enumerate() {
+            let name = format!("{degrees}°, light {k}");
+            let expected = &two_pass_singles[k];
+            assert_same_slot(&format!("{name}, batch"), &batch_one.read_back(gpu, k).unwrap(), 0, expected);
+            assert_same_slot(&format!("{name}, two-pass batch"), &batch_two.read_back(gpu, k).unwrap(), 0, expected);
+            let set_slot = set_one.read_back(gpu, k + 1).unwrap();
+            assert_same_slot(&format!("{name}, set"), &set_slot, offset, expected);
+            assert_same_slot(
+                &format!("{name}, two-pass set"),
+                &set_two.read_back(gpu, k + 1).unwrap(),
+                offset,
+                expected,
+            );
+            make_stale(&skinned.on_gpu);
+            submit(&|encoder| {
+                let silhouettes = &setup.silhouettes;
+                setup
+                    .skinning
+                    .encode_with_silhouette(gpu, encoder, skinning, silhouettes, &single, light, &options)
+                    .unwrap();
+            });
+            let one_pass = single.read_back(gpu).unwrap();
+            assert_same_slot(&format!("{name}, single"), &one_pass, 0, expected);
+            slots_compared += 5;
+
+            // Against the CPU on CPU-skinned positions.
+            let gpu_vertices = skinned.on_gpu.read_vertices(gpu).unwrap();
+            assert_eq!(gpu_vertices, two_pass_vertices, "{name}: the one-pass skinning's vertices");
+            let posed = Posed { gpu_vertices, cpu_mesh: skinned.caster.caster().mesh().clone() };
+            let (_, cpu_differ) = check_bits(&name, &skinned, &posed, light, &one_pass.facing);
+            let n = posed.cpu_mesh.positions().len();
+            let gpu_mesh = Mesh::new(
+                posed.gpu_vertices[..n].iter().map(|v| Vec3::from_slice(&v[..3])).collect(),
+                posed.cpu_mesh.triangles().to_vec(),
+            )
+            .unwrap();
+            let extrusion = ExtrusionVertices::new(&gpu_mesh);
+            assert_eq!(unmatched_edges(&extrusion, &[], light, &one_pass.indices), 0, "{name}: closed");
+            let mut volume = VolumeIndexBuffer::new();
+            let cpu_options = VolumeOptions { caps: Caps::ZFail, ..Default::default() };
+            skinned.caster.caster().build_indices(light, &cpu_options, &mut VolumeScratch::new(), &mut volume).unwrap();
+            if cpu_differ == 0 && volume.extra_vertices().is_empty() {
+                let shaded = shade_all(&extrusion, light);
+                let cpu_indices = &volume.indices()[volume.ranges().zfail()];
+                assert_eq!(
+                    position_triangles(&shaded, &one_pass.indices),
+                    position_triangles(&shaded, cpu_indices),
+                    "{name}: the one-pass volume is the CPU's"
+                );
+                equal_to_cpu += 1;
+            }
+            differ_cpu += cpu_differ;
+            faces += one_pass.facing.len();
+        }
+    }
+    eprintln!(
+        "skinning in the silhouettes' compute pass, 4 poses × {} lights: {slots_compared} single, batch and set slots \
+         equal to the two-pass path; {equal_to_cpu} volumes equal to the CPU's triangle for triangle; {differ_cpu} of \
+         {faces} facing bits differ from classify, each at the band's edge",
+        lights.len()
+    );
+    assert!(equal_to_cpu > 0, "some volume is compared with the CPU's");
 }
