@@ -34,7 +34,8 @@ use shadow_volume::verify::compare::{Method, View};
 use shadow_volume::verify::run::ground_quad;
 use shadow_volume::volume::{Caps, ExtrusionVertices, HVertex, VolumeIndexBuffer};
 use shadow_volume_wgpu::gpu_silhouette::{
-    GpuCaster, GpuSilhouetteOptions, GpuSilhouetteReadback, SilhouettePipelines, shade_all, unmatched_edges,
+    GpuCaster, GpuSilhouetteError, GpuSilhouetteOptions, GpuSilhouetteReadback, SilhouettePipelines, shade_all,
+    unmatched_edges,
 };
 use shadow_volume_wgpu::gpu_silhouette_batch::BatchPipelines;
 use shadow_volume_wgpu::gpu_silhouette_set::{GpuCasterSet, SetSlot, SlotRun};
@@ -676,4 +677,66 @@ fn skinning_in_the_silhouettes_compute_pass_equals_the_two_pass_path_and_the_cpu
         lights.len()
     );
     assert!(equal_to_cpu > 0, "some volume is compared with the CPU's");
+}
+
+/// The one-pass entry points refuse, with typed errors and before anything is encoded: joint
+/// matrices not one per joint, a set member used with another set, and a member made for a
+/// set's caster that is not this one.
+#[test]
+fn one_pass_skinning_refuses_wrong_joints_foreign_sets_and_mismatched_members() {
+    let Some(setup) = setup() else { return };
+    let gpu = &setup.gpu;
+    let skinned = Skinned::new(&setup);
+    let rigid =
+        GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
+    let set = GpuCasterSet::new(gpu, &[&rigid, skinned.on_gpu.caster()]).unwrap();
+    let other_set = GpuCasterSet::new(gpu, &[skinned.on_gpu.caster()]).unwrap();
+    let light = cases()[0].1;
+    let options = GpuSilhouetteOptions::for_method(Method::ZFail);
+    let single = setup.silhouettes.output(gpu, skinned.on_gpu.caster(), CAPACITY).unwrap();
+    let one = [GpuJointMatrix::default()];
+    let wrong = FrameSkinning { caster: &skinned.on_gpu, joint_matrices: &one };
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    match setup.skinning.encode_with_silhouette(gpu, &mut encoder, wrong, &setup.silhouettes, &single, &light, &options)
+    {
+        Err(SkinnedSilhouetteError::JointCount { expected: 2, got: 1 }) => {}
+        other => panic!("one matrix for two joints, single: {other:?}"),
+    }
+    let batch = setup.batch.output(gpu, skinned.on_gpu.caster(), &[CAPACITY]).unwrap();
+    match setup.skinning.encode_with_batch(gpu, &mut encoder, wrong, &setup.batch, &batch, &[light], &options) {
+        Err(SkinnedSilhouetteError::JointCount { expected: 2, got: 1 }) => {}
+        other => panic!("one matrix for two joints, batch: {other:?}"),
+    }
+    // Caster 0 of the set is the cube, not this caster; caster 2 does not exist.
+    match skinned.on_gpu.set_member(gpu, &setup.skinning, &set, 0) {
+        Err(SkinnedSilhouetteError::Silhouette(GpuSilhouetteError::MismatchedCaster { caster: 0 })) => {}
+        other => panic!("a member for the cube's part: {other:?}"),
+    }
+    match skinned.on_gpu.set_member(gpu, &setup.skinning, &set, 2) {
+        Err(SkinnedSilhouetteError::Silhouette(GpuSilhouetteError::NoSuchCaster { caster: 2, casters: 2 })) => {}
+        other => panic!("a member past the set: {other:?}"),
+    }
+    let (rows, _) = joint_rows(&skinned.skin, 30.0);
+    let foreign = skinned.on_gpu.set_member(gpu, &setup.skinning, &other_set, 0).unwrap();
+    let output = setup.batch.set_output(gpu, &set, &[SetSlot { caster: 1, capacity: CAPACITY }]).unwrap();
+    let runs = [SlotRun { light, options }];
+    let members = [SetSkinning { member: &foreign, joint_matrices: &rows }];
+    match setup.skinning.encode_with_set(gpu, &mut encoder, &members, &setup.batch, &set, &output, &runs) {
+        Err(SkinnedSilhouetteError::Silhouette(GpuSilhouetteError::ForeignOutput)) => {}
+        other => panic!("a member of another set: {other:?}"),
+    }
+    let member = skinned.on_gpu.set_member(gpu, &setup.skinning, &set, 1).unwrap();
+    let members = [SetSkinning { member: &member, joint_matrices: &one }];
+    match setup.skinning.encode_with_set(gpu, &mut encoder, &members, &setup.batch, &set, &output, &runs) {
+        Err(SkinnedSilhouetteError::JointCount { expected: 2, got: 1 }) => {}
+        other => panic!("one matrix for two joints, set: {other:?}"),
+    }
+    // Nothing was encoded by the refusals: the encoder finishes and submits cleanly, and the
+    // right call still works afterwards.
+    let members = [SetSkinning { member: &member, joint_matrices: &rows }];
+    setup.skinning.encode_with_set(gpu, &mut encoder, &members, &setup.batch, &set, &output, &runs).unwrap();
+    let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
+    gpu.queue.submit([encoder.finish()]);
+    assert!(pollster::block_on(scope.pop()).is_none());
+    output.read_status(gpu, 0).unwrap().check().unwrap();
 }
