@@ -135,6 +135,15 @@ struct Posed {
     cpu_mesh: Mesh,
 }
 
+impl Posed {
+    /// The caster posed by the GPU: its first N skinned vertices, with the caster's triangles.
+    fn gpu_mesh(&self) -> Mesh {
+        let n = self.cpu_mesh.positions().len();
+        let positions = self.gpu_vertices[..n].iter().map(|v| Vec3::from_slice(&v[..3])).collect();
+        Mesh::new(positions, self.cpu_mesh.triangles().to_vec()).unwrap()
+    }
+}
+
 struct Skinned {
     rest: Mesh,
     skin: Skin,
@@ -269,12 +278,7 @@ fn gpu_skinned_facing_differs_from_classify_only_at_the_band_edge_and_the_volume
     let (mut faces, mut differ_own, mut differ_cpu) = (0, 0, 0);
     for degrees in POSES_DEGREES {
         let posed = skinned.pose(&setup, degrees);
-        let n = posed.cpu_mesh.positions().len();
-        let gpu_mesh = Mesh::new(
-            posed.gpu_vertices[..n].iter().map(|v| Vec3::from_slice(&v[..3])).collect(),
-            posed.cpu_mesh.triangles().to_vec(),
-        )
-        .unwrap();
+        let gpu_mesh = posed.gpu_mesh();
         let extrusion = ExtrusionVertices::new(&gpu_mesh);
         for (name, light, _) in cases() {
             for method in [Method::ZPass, Method::ZFail] {
@@ -372,17 +376,12 @@ fn gpu_skinned_silhouette_stencil_matches_the_cpu_rasterizer_at_three_poses() {
     let (mut total, mut shadowed_total) = (Agreement::default(), 0);
     for degrees in POSES_DEGREES {
         let posed = skinned.pose(&setup, degrees);
-        let n = posed.cpu_mesh.positions().len();
         let caster = skinned.caster.caster();
         let cpu_scene_mesh = Mesh::merge(&[posed.cpu_mesh.clone(), skinned.ground.clone()]).unwrap();
         let scene_indices: Vec<u32> = cpu_scene_mesh.triangles().iter().flatten().copied().collect();
         // The GPU draws the caster from its skinned buffer's first N vertices (an engine binds
         // the buffer itself; here they are read back into the scene).
-        let gpu_caster = Mesh::new(
-            posed.gpu_vertices[..n].iter().map(|v| Vec3::from_slice(&v[..3])).collect(),
-            posed.cpu_mesh.triangles().to_vec(),
-        )
-        .unwrap();
+        let gpu_caster = posed.gpu_mesh();
         let gpu_scene_mesh = Mesh::merge(&[gpu_caster, skinned.ground.clone()]).unwrap();
         let cpu_vertices = ExtrusionVertices::new(caster.mesh());
         for (name, light, view) in cases() {
@@ -476,6 +475,37 @@ fn assert_same_slot(name: &str, got: &GpuSilhouetteReadback, offset: u32, expect
     assert_eq!(triangles_from(&got.indices, offset), triangles_from(&expected.indices, 0), "{name}");
 }
 
+/// The rigid unit cube, and a set of it (caster 0) beside the skinned caster (caster 1).
+fn cube_and_set(gpu: &Gpu, skinned: &Skinned) -> (GpuCaster, GpuCasterSet) {
+    let rigid =
+        GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
+    let set = GpuCasterSet::new(gpu, &[&rigid, skinned.on_gpu.caster()]).unwrap();
+    (rigid, set)
+}
+
+/// The lights of the batch and set tests (the cases' and one more), and the set's slots and
+/// runs: the rigid cube under the first light, then the skinned caster under each.
+fn set_runs(options: GpuSilhouetteOptions) -> (Vec<Light>, Vec<SetSlot>, Vec<SlotRun>) {
+    let mut lights: Vec<Light> = cases().into_iter().map(|(_, light, _)| light).collect();
+    lights.push(Light::point(Vec3::new(-3.0, 4.0, -2.0)).unwrap());
+    let slots: Vec<SetSlot> = std::iter::once(0)
+        .chain(lights.iter().map(|_| 1))
+        .map(|caster| SetSlot { caster, capacity: CAPACITY })
+        .collect();
+    let runs: Vec<SlotRun> =
+        std::iter::once(&lights[0]).chain(&lights).map(|&light| SlotRun { light, options }).collect();
+    (lights, slots, runs)
+}
+
+/// Records with `record` into a fresh encoder and submits it, without validation errors.
+fn submit(gpu: &Gpu, record: &dyn Fn(&mut wgpu::CommandEncoder)) {
+    let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    record(&mut encoder);
+    gpu.queue.submit([encoder.finish()]);
+    assert!(pollster::block_on(scope.pop()).is_none(), "wgpu validation");
+}
+
 /// At each pose: the skinned caster's lights in one batch, and the skinned caster beside a rigid
 /// one in a caster set (refreshed in the frame's encoder after the skinning pass), slot for
 /// slot equal to single runs over the skinned caster.
@@ -484,34 +514,22 @@ fn a_skinned_caster_in_a_batch_and_in_a_caster_set_equals_its_single_runs() {
     let Some(setup) = setup() else { return };
     let gpu = &setup.gpu;
     let skinned = Skinned::new(&setup);
-    let rigid =
-        GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
-    let set = GpuCasterSet::new(gpu, &[&rigid, skinned.on_gpu.caster()]).unwrap();
-    let mut lights: Vec<Light> = cases().into_iter().map(|(_, light, _)| light).collect();
-    lights.push(Light::point(Vec3::new(-3.0, 4.0, -2.0)).unwrap());
+    let (rigid, set) = cube_and_set(gpu, &skinned);
     let options = GpuSilhouetteOptions::for_method(Method::ZFail);
+    let (lights, slots, runs) = set_runs(options);
     let batch = setup.batch.output(gpu, skinned.on_gpu.caster(), &vec![CAPACITY; lights.len()]).unwrap();
-    // Slots: the rigid cube under the first light, then the skinned caster under each.
-    let slots: Vec<SetSlot> = std::iter::once(0)
-        .chain(lights.iter().map(|_| 1))
-        .map(|caster| SetSlot { caster, capacity: CAPACITY })
-        .collect();
-    let runs: Vec<SlotRun> =
-        std::iter::once(&lights[0]).chain(&lights).map(|&light| SlotRun { light, options }).collect();
     let in_set = setup.batch.set_output(gpu, &set, &slots).unwrap();
     let single = setup.silhouettes.output(gpu, skinned.on_gpu.caster(), CAPACITY).unwrap();
     let offset = set.vertex_offset(1).unwrap();
     for degrees in POSES_DEGREES {
         // One frame: skin, refresh the set's copy, every silhouette.
         let (joint_rows, _) = joint_rows(&skinned.skin, degrees);
-        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        setup.skinning.encode(gpu, &mut encoder, &skinned.on_gpu, &joint_rows).unwrap();
-        set.refresh(&mut encoder, 1, skinned.on_gpu.caster()).unwrap();
-        setup.batch.encode(gpu, &mut encoder, skinned.on_gpu.caster(), &batch, &lights, &options).unwrap();
-        setup.batch.encode_set(gpu, &mut encoder, &set, &in_set, &runs).unwrap();
-        gpu.queue.submit([encoder.finish()]);
-        assert!(pollster::block_on(scope.pop()).is_none());
+        submit(gpu, &|encoder| {
+            setup.skinning.encode(gpu, encoder, &skinned.on_gpu, &joint_rows).unwrap();
+            set.refresh(encoder, 1, skinned.on_gpu.caster()).unwrap();
+            setup.batch.encode(gpu, encoder, skinned.on_gpu.caster(), &batch, &lights, &options).unwrap();
+            setup.batch.encode_set(gpu, encoder, &set, &in_set, &runs).unwrap();
+        });
         let cube = setup.silhouettes.output(gpu, &rigid, CAPACITY).unwrap();
         setup.silhouettes.run(gpu, &rigid, &cube, &lights[0], &options).unwrap();
         assert_same_slot(
@@ -553,36 +571,19 @@ fn skinning_in_the_silhouettes_compute_pass_equals_the_two_pass_path_and_the_cpu
     let Some(setup) = setup() else { return };
     let gpu = &setup.gpu;
     let mut skinned = Skinned::new(&setup);
-    let rigid =
-        GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
-    let set = GpuCasterSet::new(gpu, &[&rigid, skinned.on_gpu.caster()]).unwrap();
+    let (_, set) = cube_and_set(gpu, &skinned);
     let member = skinned.on_gpu.set_member(gpu, &setup.skinning, &set, 1).unwrap();
     let offset = set.vertex_offset(1).unwrap();
-    let mut lights: Vec<Light> = cases().into_iter().map(|(_, light, _)| light).collect();
-    lights.push(Light::point(Vec3::new(-3.0, 4.0, -2.0)).unwrap());
     let options = GpuSilhouetteOptions::for_method(Method::ZFail);
+    let (lights, slots, runs) = set_runs(options);
     let batch_output = || setup.batch.output(gpu, skinned.on_gpu.caster(), &vec![CAPACITY; lights.len()]).unwrap();
     let (batch_two, batch_one) = (batch_output(), batch_output());
-    // Slots: the rigid cube under the first light, then the skinned caster under each.
-    let slots: Vec<SetSlot> = std::iter::once(0)
-        .chain(lights.iter().map(|_| 1))
-        .map(|caster| SetSlot { caster, capacity: CAPACITY })
-        .collect();
-    let runs: Vec<SlotRun> =
-        std::iter::once(&lights[0]).chain(&lights).map(|&light| SlotRun { light, options }).collect();
     let (set_two, set_one) =
         (setup.batch.set_output(gpu, &set, &slots).unwrap(), setup.batch.set_output(gpu, &set, &slots).unwrap());
     let single = setup.silhouettes.output(gpu, skinned.on_gpu.caster(), CAPACITY).unwrap();
     let (stale, _) = joint_rows(&skinned.skin, STALE_DEGREES);
-    let submit = |record: &dyn Fn(&mut wgpu::CommandEncoder)| {
-        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        record(&mut encoder);
-        gpu.queue.submit([encoder.finish()]);
-        assert!(pollster::block_on(scope.pop()).is_none(), "wgpu validation");
-    };
     let make_stale = |on_gpu: &SkinnedGpuCaster| {
-        submit(&|encoder| {
+        submit(gpu, &|encoder| {
             setup.skinning.encode(gpu, encoder, on_gpu, &stale).unwrap();
             set.refresh(encoder, 1, on_gpu.caster()).unwrap();
         })
@@ -591,7 +592,7 @@ fn skinning_in_the_silhouettes_compute_pass_equals_the_two_pass_path_and_the_cpu
     for degrees in ONE_PASS_POSES_DEGREES {
         let rows = skinned.pose_cpu(degrees);
         // The two-pass path: its own skinning pass, then every silhouette.
-        submit(&|encoder| {
+        submit(gpu, &|encoder| {
             setup.skinning.encode(gpu, encoder, &skinned.on_gpu, &rows).unwrap();
             set.refresh(encoder, 1, skinned.on_gpu.caster()).unwrap();
             setup.batch.encode(gpu, encoder, skinned.on_gpu.caster(), &batch_two, &lights, &options).unwrap();
@@ -606,12 +607,12 @@ fn skinning_in_the_silhouettes_compute_pass_equals_the_two_pass_path_and_the_cpu
         let skinning = FrameSkinning { caster: &skinned.on_gpu, joint_matrices: &rows };
         // One pass per frame, each from the stale pose.
         make_stale(&skinned.on_gpu);
-        submit(&|encoder| {
+        submit(gpu, &|encoder| {
             let (batch, lights) = (&setup.batch, &lights);
             setup.skinning.encode_with_batch(gpu, encoder, skinning, batch, &batch_one, lights, &options).unwrap();
         });
         make_stale(&skinned.on_gpu);
-        submit(&|encoder| {
+        submit(gpu, &|encoder| {
             let members = [SetSkinning { member: &member, joint_matrices: &rows }];
             setup.skinning.encode_with_set(gpu, encoder, &members, &setup.batch, &set, &set_one, &runs).unwrap();
         });
@@ -629,7 +630,7 @@ fn skinning_in_the_silhouettes_compute_pass_equals_the_two_pass_path_and_the_cpu
                 expected,
             );
             make_stale(&skinned.on_gpu);
-            submit(&|encoder| {
+            submit(gpu, &|encoder| {
                 let silhouettes = &setup.silhouettes;
                 setup
                     .skinning
@@ -645,12 +646,7 @@ fn skinning_in_the_silhouettes_compute_pass_equals_the_two_pass_path_and_the_cpu
             assert_eq!(gpu_vertices, two_pass_vertices, "{name}: the one-pass skinning's vertices");
             let posed = Posed { gpu_vertices, cpu_mesh: skinned.caster.caster().mesh().clone() };
             let (_, cpu_differ) = check_bits(&name, &skinned, &posed, light, &one_pass.facing);
-            let n = posed.cpu_mesh.positions().len();
-            let gpu_mesh = Mesh::new(
-                posed.gpu_vertices[..n].iter().map(|v| Vec3::from_slice(&v[..3])).collect(),
-                posed.cpu_mesh.triangles().to_vec(),
-            )
-            .unwrap();
+            let gpu_mesh = posed.gpu_mesh();
             let extrusion = ExtrusionVertices::new(&gpu_mesh);
             assert_eq!(unmatched_edges(&extrusion, &[], light, &one_pass.indices), 0, "{name}: closed");
             let mut volume = VolumeIndexBuffer::new();
@@ -687,9 +683,7 @@ fn one_pass_skinning_refuses_wrong_joints_foreign_sets_and_mismatched_members() 
     let Some(setup) = setup() else { return };
     let gpu = &setup.gpu;
     let skinned = Skinned::new(&setup);
-    let rigid =
-        GpuCaster::new(gpu, &shadow_volume::ShadowCaster::new(&shadow_volume::mesh::shapes::unit_cube())).unwrap();
-    let set = GpuCasterSet::new(gpu, &[&rigid, skinned.on_gpu.caster()]).unwrap();
+    let (_, set) = cube_and_set(gpu, &skinned);
     let other_set = GpuCasterSet::new(gpu, &[skinned.on_gpu.caster()]).unwrap();
     let light = cases()[0].1;
     let options = GpuSilhouetteOptions::for_method(Method::ZFail);
