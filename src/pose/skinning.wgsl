@@ -14,6 +14,12 @@ fn add_influence(blend: JointMatrix, joint: JointMatrix, weight: f32) -> JointMa
     return JointMatrix(blend.row0 + weight * joint.row0, blend.row1 + weight * joint.row1, blend.row2 + weight * joint.row2);
 }
 
+// The four joints of a `GpuInfluences` entry from its first two words: u16 pairs, low half first.
+// Its four f32 weights are the next four words.
+fn influence_joints(packed: vec2<u32>) -> vec4<u32> {
+    return vec4(packed.x & 0xffffu, packed.x >> 16u, packed.y & 0xffffu, packed.y >> 16u);
+}
+
 // The blended matrix times the position: `(Σ w · M) · (p, 1)`.
 fn skin_position(blend: JointMatrix, position: vec3<f32>) -> vec3<f32> {
     let p = vec4(position, 1.0);

@@ -2,7 +2,7 @@
 // (shadow_volume::pose::gpu), in the depth pre-pass, the colour pass and the volume pass alike,
 // so that a z-fail near cap (the caster's own faces again) ties the pre-pass depth exactly.
 // Prepended: passes.wgsl (Draw at group 0, to_wgpu_clip), shadow_volume::pose::gpu::SKINNING_WGSL
-// (JointMatrix, add_influence, skin_position, extrude_skinned) and shadow.wgsl (SceneOut, the
+// (JointMatrix, add_influence, influence_joints, skin_position, extrude_skinned) and shadow.wgsl (SceneOut, the
 // fragment entry points).
 
 struct Skin {
@@ -31,12 +31,7 @@ fn skinned_position(position: vec3<f32>, vertex: u32) -> vec3<f32> {
     var weighted = false;
     for (var s = 0u; s < skin.sets; s++) {
         let w = (s * skin.vertex_count + vertex) * 6u;
-        let joints = vec4<u32>(
-            influences[w] & 0xffffu,
-            influences[w] >> 16u,
-            influences[w + 1u] & 0xffffu,
-            influences[w + 1u] >> 16u,
-        );
+        let joints = influence_joints(vec2(influences[w], influences[w + 1u]));
         for (var i = 0u; i < 4u; i++) {
             let weight = bitcast<f32>(influences[w + 2u + i]);
             weighted = weighted || weight != 0.0;

@@ -2,7 +2,7 @@
 // every light (in their compute pass or in one of its own), `skin_pass` skins the caster's 2N base vertices into the vertex buffer the silhouette
 // passes (and the draws) read, and `plane_pass` recomputes every face's plane and band products
 // in f32 from the skinned positions. Prepended: shadow_volume::pose::gpu::SKINNING_WGSL
-// (JointMatrix, add_influence, skin_position).
+// (JointMatrix, add_influence, influence_joints, skin_position).
 
 struct SkinParams {
     // N: vertex k's far copy is k + N; both get the same skinned position.
@@ -58,12 +58,7 @@ fn skin_pass(
     var blend = JointMatrix();
     for (var s = 0u; s < skin.sets; s++) {
         let w = (s * 2u * n + k) * 6u;
-        let joints = vec4<u32>(
-            influences[w] & 0xffffu,
-            influences[w] >> 16u,
-            influences[w + 1u] & 0xffffu,
-            influences[w + 1u] >> 16u,
-        );
+        let joints = influence_joints(vec2(influences[w], influences[w + 1u]));
         for (var i = 0u; i < 4u; i++) {
             blend = add_influence(blend, joint_matrices[joints[i]], bitcast<f32>(influences[w + 2u + i]));
         }

@@ -16,6 +16,9 @@
 //! Without an adapter the tests print a notice and pass on a developer's machine, but FAIL
 //! under CI (`CI` set): run `bash .ci/install-vulkan` first.
 
+#[path = "shared/engine_frame.rs"]
+mod engine_frame;
+
 use glam::{Mat4, Vec3};
 use shadow_volume::caster::{Casting, ShadowCaster};
 use shadow_volume::mesh::shapes;
@@ -31,9 +34,7 @@ use shadow_volume_wgpu::gpu_silhouette::{
 };
 use shadow_volume_wgpu::gpu_silhouette_batch::{BatchPipelines, MAX_LIGHTS};
 use shadow_volume_wgpu::gpu_silhouette_set::{GpuCasterSet, MAX_CASTERS, SetSlot, SlotRun};
-use shadow_volume_wgpu::passes::{
-    DepthConvention, DepthDraw, DrawUniforms, GpuMesh, IndirectVolumeDraw, PassConfig, ShadowPasses, read_texture,
-};
+use shadow_volume_wgpu::passes::{DepthConvention, DepthDraw, GpuMesh, IndirectVolumeDraw, PassConfig, ShadowPasses};
 
 const CAPACITY: u32 = 1 << 18;
 const WIDTH: u32 = 320;
@@ -329,44 +330,7 @@ fn an_overflowing_set_slot_is_flagged_and_its_neighbours_are_intact() {
 
 /// The stencil of a depth-stencil pass: the depth pre-pass of the scene, then `draws` indirectly.
 fn stencil(gpu: &Gpu, passes: &ShadowPasses, depth: &[DepthDraw<'_>], draws: &[IndirectVolumeDraw<'_>]) -> Vec<u8> {
-    let device = &gpu.device;
-    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let texture = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("depth-stencil"),
-        size: wgpu::Extent3d { width: WIDTH, height: HEIGHT, depth_or_array_layers: 1 },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: passes.config().depth_format,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-        texture_binding_view_dimension: None,
-    });
-    let view = texture.create_view(&Default::default());
-    let mut uniforms = DrawUniforms::new(device, passes, 4);
-    let mut encoder = device.create_command_encoder(&Default::default());
-    {
-        let (depth_ops, stencil_ops) = passes.depth_stencil_ops();
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("depth and volumes"),
-            color_attachments: &[],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &view,
-                depth_ops: Some(depth_ops),
-                stencil_ops: Some(stencil_ops),
-            }),
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        passes.depth_pre_pass(device, &gpu.queue, &mut uniforms, &mut pass, depth);
-        passes.volume_pass_indirect(device, &gpu.queue, &mut uniforms, &mut pass, (WIDTH, HEIGHT), draws).unwrap();
-    }
-    gpu.queue.submit([encoder.finish()]);
-    if let Some(error) = pollster::block_on(scope.pop()) {
-        panic!("wgpu validation: {error}");
-    }
-    read_texture(gpu, &texture, wgpu::TextureAspect::StencilOnly, 1).unwrap()
+    engine_frame::render(gpu, passes, (WIDTH, HEIGHT), depth, &[], draws).stencil
 }
 
 #[test]
