@@ -16,6 +16,7 @@ use shadow_volume::mesh::gltf::load_gltf_scene;
 use shadow_volume::mesh::load::Format;
 use shadow_volume::mesh::weld::Weld;
 use shadow_volume::topology::{MeshDiagnostics, Topology};
+use shadow_volume::volume::{Caps, EdgeBalance};
 
 use super::{CliError, load_and_weld, milliseconds};
 
@@ -142,26 +143,37 @@ fn is_svol(path: &Path) -> bool {
 /// Prints the report (or the problem) and returns 0 valid, 1 invalid, 2 unreadable.
 fn inspect_svol(path: &Path, as_json: bool) -> ExitCode {
     let shown = path.display().to_string();
+    let refuse = |unreadable: bool, error: String, offset: Option<u64>, entry: Option<usize>| {
+        let message = if unreadable { error.clone() } else { format!("{shown}: invalid: {error}") };
+        errln!("shadow-volume: {message}");
+        if as_json {
+            let value = json!({
+                "file": shown,
+                "readable": !unreadable,
+                "valid": false,
+                "error": error,
+                "offset": offset,
+                "entry": entry,
+            });
+            outln!("{value}");
+        }
+        ExitCode::from(if unreadable { 2 } else { 1 })
+    };
     let file = match SvolFile::open(path) {
         Ok(file) => file,
         Err(error) => {
             let unreadable = matches!(error, SvolError::Io { .. });
-            let message = if unreadable { error.to_string() } else { format!("{shown}: invalid: {error}") };
-            errln!("shadow-volume: {message}");
-            if as_json {
-                let value = json!({
-                    "file": shown,
-                    "readable": !unreadable,
-                    "valid": false,
-                    "error": error.to_string(),
-                    "offset": error.offset(),
-                    "entry": error.entry(),
-                });
-                outln!("{value}");
-            }
-            return ExitCode::from(if unreadable { 2 } else { 1 });
+            return refuse(unreadable, error.to_string(), error.offset(), error.entry());
         }
     };
+    // Checksums cannot tell a volume written with a hole; a z-fail volume must be closed.
+    let mut balance = EdgeBalance::new();
+    for entry in file.entries().filter(|e| e.options().caps == Caps::ZFail) {
+        if let Err(open) = balance.check(entry.indices()) {
+            let error = format!("entry {}: the z-fail volume is not closed: {open}", entry.index());
+            return refuse(false, error, None, Some(entry.index()));
+        }
+    }
     let report = file.describe();
     if as_json {
         let hex = |x: u64| format!("{x:#018x}");
@@ -217,7 +229,7 @@ fn inspect_svol(path: &Path, as_json: bool) -> ExitCode {
     } else {
         outln!("{shown}");
         out!("{report}");
-        outln!("valid: every checksum, field, padding byte, vertex and index checked");
+        outln!("valid: every checksum, field, padding byte, vertex and index checked, every z-fail volume closed");
     }
     ExitCode::SUCCESS
 }

@@ -34,7 +34,7 @@ use shadow_volume::scene::{CasterId, FramePlan, InstanceId, LightId, Savings, Sc
 use shadow_volume::topology::MeshDiagnostics;
 use shadow_volume::verify::compare::{Figures, ProjectionKind, View};
 use shadow_volume::verify::run::{bounds_radius, ground_quad};
-use shadow_volume::volume::Caps;
+use shadow_volume::volume::{Caps, EdgeBalance};
 use shadow_volume::{Casting, CastingRule};
 
 use super::animation::{AnimationError, Poses, resolve_animation};
@@ -797,23 +797,14 @@ struct VolumeClosure {
 impl VolumeClosure {
     fn of(plan: &FramePlan, light: LightId) -> VolumeClosure {
         let mut closure = VolumeClosure::default();
-        let mut balance = std::collections::HashMap::new();
+        let mut balance = EdgeBalance::new();
         for draw in plan.draws(light) {
             closure.drawn += 1;
             if draw.method != Caps::ZFail {
                 continue;
             }
             closure.zfail += 1;
-            balance.clear();
-            for t in plan.volume(draw).indices()[draw.indices.clone()].chunks_exact(3) {
-                for e in 0..3 {
-                    let (a, b) = (t[e], t[(e + 1) % 3]);
-                    if a != b {
-                        *balance.entry((a.min(b), a.max(b))).or_insert(0i64) += if a < b { 1 } else { -1 };
-                    }
-                }
-            }
-            closure.zfail_open += usize::from(balance.values().any(|&n| n != 0));
+            closure.zfail_open += usize::from(balance.check(&plan.volume(draw).indices()[draw.indices.clone()]).is_err());
         }
         closure
     }

@@ -1,8 +1,6 @@
 //! Checks on a built volume: closed, every vertex a point of projective space, every triangle
 //! spanning a plane, and the winding that exact segment tests on the mesh predict.
 
-use std::collections::HashMap;
-
 use glam::{DVec3, Vec3};
 
 use crate::caster::{Casting, CastingRule};
@@ -11,7 +9,7 @@ use crate::facing::IN_PLANE_BAND;
 use crate::geometry::triangle_distance;
 use crate::light::Light;
 use crate::mesh::Bounds;
-use crate::volume::{Caps, HVertex, VolumeBuffers};
+use crate::volume::{self, Caps, HVertex, OpenEdge, VolumeBuffers};
 
 /// What is wrong with a volume.
 #[derive(Debug, thiserror::Error)]
@@ -39,21 +37,10 @@ pub enum VolumeDefect {
 }
 
 /// Every directed edge of the volume is matched by its reverse, as a multiset (edges from a
-/// vertex to itself, which [`check_triangles`] rejects, are skipped).
+/// vertex to itself, which [`check_triangles`] rejects, are skipped): [`volume::check_closed`]
+/// on the whole index buffer.
 pub fn check_closed(volume: &VolumeBuffers) -> Result<(), VolumeDefect> {
-    let mut balance: HashMap<(u32, u32), i64> = HashMap::new();
-    for t in volume.indices().chunks_exact(3) {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if a != b {
-                *balance.entry((a.min(b), a.max(b))).or_default() += if a < b { 1 } else { -1 };
-            }
-        }
-    }
-    match balance.into_iter().filter(|&(_, n)| n != 0).min() {
-        Some(((a, b), balance)) => Err(VolumeDefect::Open { a, b, balance }),
-        None => Ok(()),
-    }
+    volume::check_closed(volume.indices()).map_err(|OpenEdge { a, b, balance }| VolumeDefect::Open { a, b, balance })
 }
 
 /// Every vertex is finite and not `(0, 0, 0, 0)`.

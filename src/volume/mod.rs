@@ -140,6 +140,7 @@ pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRange
 }
 
 mod build;
+mod closure;
 mod far_cap;
 mod sink;
 
@@ -148,6 +149,7 @@ pub(crate) use build::{
     CpuNumbering, GpuFarVertices, GpuNumbering, VertexMap, emit, finite_reach_f64, may_see_wide_far_edges,
     split_long_far_edges, split_wide_far_edges,
 };
+pub use closure::{EdgeBalance, OpenEdge, check_closed};
 pub use far_cap::{FarCap, FarCapFallback};
 pub(crate) use far_cap::{FarCapScratch, compact_far_cap, direction_of_points, direction_past_bounds};
 pub use sink::{IndexSink, SliceSink};
