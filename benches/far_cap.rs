@@ -4,7 +4,8 @@
 //! rasterizes (CPU rasterizer, 512 × 384, the default camera), and z-fail build time in both
 //! layouts, with a z-pass build (no caps at all) as the floor that no far cap can go under.
 //!
-//! `cargo bench --bench far_cap -- --measurement-time 2` (the README's table).
+//! `cargo bench --bench far_cap -- nomatch` prints the README's table (`nomatch` skips criterion's
+//! own loops).
 
 mod common;
 
@@ -21,8 +22,8 @@ fn load(path: &str) -> Mesh {
     weld::weld(&load_path(path).unwrap(), weld::Weld::Exact).unwrap().mesh
 }
 
-/// Fragments rasterized by the whole z-fail volume pass and by its far cap alone, over the
-/// caster's and a ground's depth, from the default camera.
+/// Fragments tested (the fill a GPU pays for) by the whole z-fail volume pass and by its far
+/// cap alone, over the caster's and a ground's depth, from the default camera.
 #[cfg(feature = "raster")]
 fn fragments(caster: &ShadowCaster, volume: &VolumeBuffers) -> (u64, u64) {
     use shadow_volume::verify::compare::{Method, ProjectionKind, View, depth_pass, draw_volume, volume_pass};
@@ -41,7 +42,7 @@ fn fragments(caster: &ShadowCaster, volume: &VolumeBuffers) -> (u64, u64) {
     let all = volume_pass(&mut fb, &view, volume, Method::ZFail).unwrap();
     let far = &volume.indices()[volume.ranges().far_cap()];
     let far = draw_volume(&mut fb, &view, volume.vertices(), far, Method::ZFail).unwrap();
-    (all.fragments_rasterized, far.fragments_rasterized)
+    (all.fragments_tested, far.fragments_tested)
 }
 
 #[cfg(not(feature = "raster"))]
@@ -95,7 +96,7 @@ fn far_cap(c: &mut Criterion) {
             full_fragments.1,
             compact_fragments.1 as f64 / full_fragments.1.max(1) as f64,
         );
-        common::print_ratios(
+        let medians = common::print_ratios(
             &format!("{name}: z-fail build, one point light, 1 thread"),
             21,
             &mut [
@@ -115,6 +116,14 @@ fn far_cap(c: &mut Criterion) {
                     black_box(caster.build_indices(&light, &compact, &mut s3, &mut i1).unwrap());
                 }),
             ],
+        );
+        let ratio = |compact: usize, full: usize| medians[compact].as_secs_f64() / medians[full].as_secs_f64();
+        println!(
+            "{name}: compact / full far cap, same run: index layout {:.2}x ({:.3} / {:.3} ms), CPU layout {:.2}x",
+            ratio(4, 3),
+            medians[4].as_secs_f64() * 1e3,
+            medians[3].as_secs_f64() * 1e3,
+            ratio(1, 0),
         );
         cpu_layout_rows(&name, &caster, &light, &compact, &full);
         c.bench_function(&format!("{name}/zfail compact"), |bench| {
