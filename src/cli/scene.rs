@@ -804,7 +804,8 @@ impl VolumeClosure {
                 continue;
             }
             closure.zfail += 1;
-            closure.zfail_open += usize::from(balance.check(&plan.volume(draw).indices()[draw.indices.clone()]).is_err());
+            closure.zfail_open +=
+                usize::from(balance.check(&plan.volume(draw).indices()[draw.indices.clone()]).is_err());
         }
         closure
     }
