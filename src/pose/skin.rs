@@ -103,6 +103,43 @@ impl Skin {
     /// naming the vertex and set; [`PoseError::WeightSum`] naming the vertex whose weights,
     /// over all sets, sum far from 1 (see [`WEIGHT_SUM_TOLERANCE`]).
     pub fn new(vertices: usize, inverse_binds: Vec<Mat4>, sets: Vec<InfluenceSet>) -> Result<Skin, PoseError> {
+        Skin::checked(vertices, inverse_binds, sets, false)
+    }
+
+    /// [`Skin::new`], but every vertex's weights are divided by their sum over all sets before
+    /// use, so that weights which sum far from 1 are accepted (as engines do before skinning,
+    /// e.g. three.js's `normalizeSkinWeights`), not refused with [`PoseError::WeightSum`]. Opt
+    /// in for files known to store unnormalised weights; upload [`Skin::influence_sets`] (the
+    /// normalised weights) to a GPU that skins with them.
+    ///
+    /// Errors: those of [`Skin::new`], except that [`PoseError::WeightSum`] is returned only for
+    /// a vertex whose weights are all 0, or sum beyond f32 (there is nothing to scale by).
+    ///
+    /// ```
+    /// use shadow_volume::glam::Mat4;
+    /// use shadow_volume::pose::{InfluenceSet, PoseError, Skin};
+    ///
+    /// let set = || InfluenceSet { joints: vec![[0, 1, 0, 0]], weights: vec![[0.2, 0.6, 0.0, 0.0]] };
+    /// assert!(matches!(Skin::new(1, vec![Mat4::IDENTITY; 2], vec![set()]), Err(PoseError::WeightSum { .. })));
+    /// let skin = Skin::new_normalized(1, vec![Mat4::IDENTITY; 2], vec![set()])?;
+    /// let (_, weights) = skin.influence_sets().next().unwrap();
+    /// assert_eq!(weights[0], [0.2 / 0.8, 0.6 / 0.8, 0.0, 0.0]);
+    /// # Ok::<(), PoseError>(())
+    /// ```
+    pub fn new_normalized(
+        vertices: usize,
+        inverse_binds: Vec<Mat4>,
+        sets: Vec<InfluenceSet>,
+    ) -> Result<Skin, PoseError> {
+        Skin::checked(vertices, inverse_binds, sets, true)
+    }
+
+    fn checked(
+        vertices: usize,
+        inverse_binds: Vec<Mat4>,
+        mut sets: Vec<InfluenceSet>,
+        normalize: bool,
+    ) -> Result<Skin, PoseError> {
         for (joint, matrix) in inverse_binds.iter().enumerate() {
             let determinant = matrix.determinant();
             if !matrix.is_finite() || determinant == 0.0 || !determinant.is_finite() || !matrix.inverse().is_finite() {
@@ -135,8 +172,14 @@ impl Skin {
                     sum += weight;
                 }
             }
-            // Finite: every weight was checked above.
-            if (sum - 1.0).abs() > tolerance {
+            // Every weight was checked above; the sum may still overflow.
+            if normalize && sum > 0.0 && sum.is_finite() {
+                for set in &mut sets {
+                    for weight in &mut set.weights[vertex] {
+                        *weight /= sum;
+                    }
+                }
+            } else if (sum - 1.0).abs() > tolerance {
                 return Err(PoseError::WeightSum { vertex, sum, tolerance });
             }
         }
