@@ -119,11 +119,11 @@ impl Skin {
     /// use shadow_volume::glam::Mat4;
     /// use shadow_volume::pose::{InfluenceSet, PoseError, Skin};
     ///
-    /// let set = || InfluenceSet { joints: vec![[0, 1, 0, 0]], weights: vec![[0.2, 0.6, 0.0, 0.0]] };
+    /// let set = || InfluenceSet { joints: vec![[0, 1, 0, 0]], weights: vec![[0.125, 0.375, 0.0, 0.0]] };
     /// assert!(matches!(Skin::new(1, vec![Mat4::IDENTITY; 2], vec![set()]), Err(PoseError::WeightSum { .. })));
     /// let skin = Skin::new_normalized(1, vec![Mat4::IDENTITY; 2], vec![set()])?;
     /// let (_, weights) = skin.influence_sets().next().unwrap();
-    /// assert_eq!(weights[0], [0.2 / 0.8, 0.6 / 0.8, 0.0, 0.0]);
+    /// assert_eq!(weights[0], [0.25, 0.75, 0.0, 0.0]); // divided by their sum, 0.5
     /// # Ok::<(), PoseError>(())
     /// ```
     pub fn new_normalized(
