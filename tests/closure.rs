@@ -104,5 +104,17 @@ mod cli {
             open.a, open.b, open.balance
         );
         assert!(stderr.contains(&expected), "{stderr}");
+        let out = Command::new(env!("CARGO_BIN_EXE_shadow-volume"))
+            .args(["inspect", "--json"])
+            .arg(dir.path().join("holed.svol"))
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1));
+        let value: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(
+            (&value["valid"], &value["readable"], &value["entry"]),
+            (&false.into(), &true.into(), &0.into()),
+            "{value}"
+        );
     }
 }
