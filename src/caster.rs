@@ -15,8 +15,8 @@ use crate::light::Light;
 use crate::mesh::reorder::{self, Reordered};
 use crate::mesh::{Bounds, Mesh};
 pub use crate::silhouette::CastingRule;
-use crate::silhouette::SilhouetteEdge;
 use crate::silhouette::clusters::{CLUSTER_FACES, ClusterFacing, ClusterScratch, ClusteredEdges};
+use crate::silhouette::{LocalFaces, SilhouetteEdge};
 use crate::topology::{EdgeCounts, Topology};
 pub use crate::volume::{Caps, Extrusion};
 use crate::volume::{
@@ -328,6 +328,8 @@ pub struct ShadowCaster {
     topology: Topology,
     planes: FacePlanes,
     edges: ClusteredEdges,
+    /// The interior records' faces as offsets in their clusters, for the scan.
+    local_faces: LocalFaces,
     clusters_pay: bool,
     bounds: Bounds,
 }
@@ -348,7 +350,8 @@ impl ShadowCaster {
         drop(scratch);
         let (clusters_pay, _) = refit::clusters_pay(mesh.triangles().len(), &edges);
         let bounds = mesh.bounds();
-        ShadowCaster { mesh, face_order, vertex_order, topology, planes, edges, clusters_pay, bounds }
+        let local_faces = LocalFaces::new(&edges);
+        ShadowCaster { mesh, face_order, vertex_order, topology, planes, edges, local_faces, clusters_pay, bounds }
     }
 
     /// The mesh as renumbered for casting: its faces in caster order (see
@@ -489,6 +492,7 @@ impl ShadowCaster {
             let (fallbacks, facing_done) = scratch.parallel.classify_and_scan(
                 &self.planes,
                 &self.edges,
+                &self.local_faces,
                 &self.mesh,
                 light,
                 cull,
@@ -508,9 +512,9 @@ impl ShadowCaster {
         };
         let facing_done = start.map(|_| Instant::now());
         if clustered {
-            self.edges.scan_clustered(&scratch.clusters, lit, casting, out);
+            self.edges.scan_clustered(&self.local_faces, &scratch.clusters, lit, casting, out);
         } else {
-            self.edges.scan_linear(lit, casting, out);
+            self.edges.scan_linear(&self.local_faces, lit, casting, out);
         }
         let clock = start.zip(facing_done).map(|(start, facing_done)| [start, facing_done, Instant::now()]);
         Ok(SilhouettePass { casting, fallbacks, clustered, clock })

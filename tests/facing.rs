@@ -434,3 +434,58 @@ fn simd_and_scalar_facing_kernels_agree_bit_for_bit() {
         "band edges reached: {in_plane_seen} in-plane, {fallbacks_seen} per-face"
     );
 }
+
+/// Issue 20: the silhouette that a build finds (linear and clustered) is exactly the records
+/// of the definition, every record of the topology with a non-zero multiplicity, on every
+/// kernel mesh, under every casting rule the mesh allows, with lights on the band's edges.
+#[test]
+fn built_silhouettes_are_the_definitions_records_on_every_kernel_mesh() {
+    use shadow_volume::silhouette::{CastingRule, SilhouetteEdge};
+    let sign = |casting: CastingRule, facing: Facing| match (casting, facing) {
+        (CastingRule::BackFaces | CastingRule::TwoSided, Facing::Back) => 1,
+        (CastingRule::LitFaces | CastingRule::TwoSided, Facing::Lit) => -1,
+        _ => 0,
+    };
+    let mut scratch = VolumeScratch::new();
+    let mut volume = VolumeBuffers::new();
+    let (mut builds, mut edges_seen, mut in_plane_seen) = (0, 0, 0);
+    for (k, (name, caster)) in kernel_meshes().into_iter().enumerate() {
+        let castings: &[(Casting, CastingRule)] = if caster.is_closed() {
+            &[
+                (Casting::BackFaces, CastingRule::BackFaces),
+                (Casting::LitFaces, CastingRule::LitFaces),
+                (Casting::TwoSided, CastingRule::TwoSided),
+            ]
+        } else {
+            &[(Casting::TwoSided, CastingRule::TwoSided)]
+        };
+        for light in kernel_lights(caster.mesh(), 0x51ed_270b + k as u64).into_iter().step_by(7) {
+            for &(casting, rule) in castings {
+                for silhouette in [SilhouetteMethod::Linear, SilhouetteMethod::Clustered] {
+                    let options = VolumeOptions { casting, silhouette, ..VolumeOptions::zpass() };
+                    caster.build(&light, &options, &mut scratch, &mut volume).unwrap();
+                    let lit = scratch.lit_faces();
+                    let s = |f: u32| sign(rule, lit.facing(f));
+                    let topology = caster.topology();
+                    let manifold = topology.manifold_edges().iter().map(|e| (e, s(e.faces[0]) - s(e.faces[1])));
+                    let paired = topology.inconsistent_edges().iter().map(|e| (e, s(e.faces[0]) + s(e.faces[1])));
+                    let single = topology.boundary_like_edges().iter().map(|e| (e, s(e.faces[0])));
+                    let mut expected: Vec<SilhouetteEdge> = manifold
+                        .chain(paired)
+                        .chain(single)
+                        .filter(|&(_, m)| m != 0)
+                        .map(|(e, m)| SilhouetteEdge { v: e.v, multiplicity: m })
+                        .collect();
+                    let mut found = scratch.silhouette().to_vec();
+                    expected.sort_unstable();
+                    found.sort_unstable();
+                    assert_eq!(found, expected, "{name}, {light:?}, {rule:?}, {silhouette:?}");
+                    builds += 1;
+                    edges_seen += found.len();
+                    in_plane_seen += lit.in_plane_count();
+                }
+            }
+        }
+    }
+    assert!(builds > 500 && edges_seen > 10_000 && in_plane_seen > 10, "{builds} builds, {edges_seen} edges");
+}

@@ -1,6 +1,7 @@
 //! One light over several threads (feature `parallel`): the faces decided in blocks of whole
 //! 64-face words, each block into a [`FaceSet`] of its own and merged word by word, then the
-//! interior edge records scanned in blocks and concatenated in block order, the border last.
+//! clusters' interior edge records scanned in blocks of whole clusters and concatenated in
+//! block order, the border last.
 //! Every face and record is decided by the same rule as on one thread, so the output is
 //! byte-identical.
 
@@ -10,7 +11,7 @@ use crate::facing::{FacePlanes, FaceSet, RangeCull};
 use crate::light::Light;
 use crate::mesh::Mesh;
 use crate::silhouette::clusters::ClusteredEdges;
-use crate::silhouette::{CastingRule, SilhouetteEdge};
+use crate::silhouette::{CastingRule, LocalFaces, SilhouetteEdge};
 
 /// Below this many faces one thread is as fast: the facing and scan of 200k faces take about
 /// 0.3 ms on one thread, where rayon's fork and join and the merge cost tens of microseconds.
@@ -45,6 +46,7 @@ impl ParallelScratch {
         &mut self,
         planes: &FacePlanes,
         edges: &ClusteredEdges,
+        local: &LocalFaces,
         mesh: &Mesh,
         light: &Light,
         cull: Option<RangeCull>,
@@ -77,15 +79,15 @@ impl ParallelScratch {
         edges.cull_linear(mesh, cull, lit);
         let facing_done = timed.then(std::time::Instant::now);
 
-        // Record blocks of whole 64-record chunks, as the one-thread scan steps through them.
-        let records = edges.interior_record_count();
-        let chunks_per_block = records.div_ceil(64).div_ceil(threads).max(1);
-        let record_range =
-            |k: usize| (k * chunks_per_block * 64).min(records)..((k + 1) * chunks_per_block * 64).min(records);
+        // Blocks of whole clusters, each scanned as the one-thread scan scans it.
+        let clusters = edges.cluster_count();
+        let clusters_per_block = clusters.div_ceil(threads).max(1);
+        let cluster_range =
+            |k: usize| (k * clusters_per_block).min(clusters)..((k + 1) * clusters_per_block).min(clusters);
         let lit = &*lit;
         self.blocks.par_iter_mut().enumerate().for_each(|(k, block)| {
             block.silhouette.clear();
-            edges.scan_interior_part(record_range(k), lit, casting, &mut block.silhouette);
+            local.scan(edges, cluster_range(k), lit, casting, &mut block.silhouette);
         });
         out.clear();
         out.reserve(self.blocks.iter().map(|b| b.silhouette.len()).sum());

@@ -10,7 +10,7 @@
 
 use glam::{DVec3, Vec4};
 
-use super::{CastingRule, SilhouetteEdge};
+use super::{CastingRule, LocalFaces, SilhouetteEdge};
 use crate::facing::{
     BAND_SLACK, FacePlanes, FacePlanesBuilder, FaceRun, FaceSet, IN_PLANE_BAND, RUN_FACES, RangeCull, larger,
 };
@@ -272,9 +272,15 @@ impl ClusteredEdges {
         k * CLUSTER_FACES..((k + 1) * CLUSTER_FACES).min(self.face_count)
     }
 
-    fn interior(&self, k: usize) -> &[Edge] {
+    /// Where cluster `k`'s interior records lie in [`records`](Self::records).
+    pub(crate) fn interior_range(&self, k: usize) -> std::ops::Range<usize> {
         let start = if k == 0 { 0 } else { self.interior_ends[k - 1] as usize };
-        &self.records[start..self.interior_ends[k] as usize]
+        start..self.interior_ends[k] as usize
+    }
+
+    /// Every record: the clusters' interiors in cluster order, then the border.
+    pub(crate) fn records(&self) -> &[Edge] {
+        &self.records
     }
 
     /// Scans the border; with `states`, runs between two uniform clusters that agree are
@@ -334,22 +340,8 @@ impl ClusteredEdges {
     }
 
     /// How many interior records [`scan_linear`](Self::scan_linear) scans before the border.
-    #[cfg(feature = "parallel")]
     pub(crate) fn interior_record_count(&self) -> usize {
         self.interior_ends.last().copied().unwrap_or(0) as usize
-    }
-
-    /// The part of [`scan_linear`](Self::scan_linear) over interior records `records`, appended
-    /// to `out`: scans of consecutive parts, concatenated in order, give the whole interior.
-    #[cfg(feature = "parallel")]
-    pub(crate) fn scan_interior_part(
-        &self,
-        records: std::ops::Range<usize>,
-        lit: &FaceSet,
-        casting: CastingRule,
-        out: &mut Vec<SilhouetteEdge>,
-    ) {
-        scan_manifold(&self.records[records], lit, casting, out);
     }
 
     /// The rest of [`scan_linear`](Self::scan_linear) after its interior: the border, appended.
@@ -359,12 +351,16 @@ impl ClusteredEdges {
     }
 
     /// Linear scan in cluster order after [`classify_linear`](Self::classify_linear): tests
-    /// every record into `out` (cleared first).
-    pub(crate) fn scan_linear(&self, lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
+    /// every record into `out` (cleared first). `local` is this caster's (see [`LocalFaces`]).
+    pub(crate) fn scan_linear(
+        &self,
+        local: &LocalFaces,
+        lit: &FaceSet,
+        casting: CastingRule,
+        out: &mut Vec<SilhouetteEdge>,
+    ) {
         out.clear();
-        // Every cluster's interior in one run: the same records, in the same order.
-        let interior_end = self.interior_ends.last().copied().unwrap_or(0) as usize;
-        scan_manifold(&self.records[..interior_end], lit, casting, out);
+        local.scan(self, 0..self.cluster_count(), lit, casting, out);
         self.scan_border(None, lit, casting, out);
     }
 
@@ -423,15 +419,14 @@ impl ClusteredEdges {
     /// clusters that disagree are scanned.
     pub(crate) fn scan_clustered(
         &self,
+        local: &LocalFaces,
         scratch: &ClusterScratch,
         lit: &FaceSet,
         casting: CastingRule,
         out: &mut Vec<SilhouetteEdge>,
     ) {
         out.clear();
-        for &k in scratch.mixed.iter() {
-            scan_manifold(self.interior(k as usize), lit, casting, out);
-        }
+        local.scan(self, scratch.mixed.iter().map(|&k| k as usize), lit, casting, out);
         self.scan_border(Some(&scratch.states), lit, casting, out);
     }
 }
@@ -442,7 +437,7 @@ impl ClusteredEdges {
 /// Records go 64 at a time: each reads its two faces' bits and sets its bit in a word of hits
 /// without a branch, and only the hits (a few percent of the records) are then visited.
 #[inline]
-fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
+pub(crate) fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mut Vec<SilhouetteEdge>) {
     match casting {
         // One-sided casting is one bit per face, `m = c(f1) − c(f0)` with c the bit of the
         // faces that do not cast: for lit-face casting the lit bit (in-plane faces cast no more
