@@ -155,22 +155,36 @@ fn cluster_bytes(words: [u64; 2]) -> [u8; 128] {
 /// byte in `table`, 64 records per word of hits, only the hits visited.
 #[inline]
 fn scan_local(records: &[Edge], pairs: &[[u8; 2]], table: &[u8; 128], weight: i32, out: &mut Vec<SilhouetteEdge>) {
-    let c = |offset: u8| u64::from(table[usize::from(offset) & 127]);
-    for (records, pairs) in records.chunks(64).zip(pairs.chunks(64)) {
-        // Last record first, each shifting the words by one: record k ends at bit k.
-        let (mut hits, mut rising) = (0u64, 0u64);
-        for &[f0, f1] in pairs.iter().rev() {
-            let (c0, c1) = (c(f0), c(f1));
-            hits = hits << 1 | (c0 ^ c1);
-            rising = rising << 1 | c1;
-        }
+    let mut visit = |records: &[Edge], (mut hits, rising): (u64, u64)| {
         while hits != 0 {
             let k = hits.trailing_zeros() as usize;
             hits &= hits - 1;
             let sign = 2 * (rising >> k & 1) as i32 - 1;
             out.push(SilhouetteEdge { v: records[k].v, multiplicity: weight * sign });
         }
+    };
+    // Whole chunks as fixed-size arrays, so that the loop over their records has a known trip
+    // count (unrolled, no loop or bounds checks), then the short last chunk.
+    let (whole, tail) = pairs.as_chunks::<64>();
+    for (pairs, records) in whole.iter().zip(records.chunks_exact(64)) {
+        visit(records, chunk_bits(pairs, table));
     }
+    visit(&records[whole.len() * 64..], chunk_bits(tail, table));
+}
+
+/// The hit and rising words of up to 64 records: bit `k` of `hits` is `c(f0) ≠ c(f1)` for record
+/// `k`, of `rising` its `c(f1)`. Last record first, each shifting the words by one, so record
+/// `k` ends at bit `k` with constant shifts only.
+#[inline(always)]
+fn chunk_bits(pairs: &[[u8; 2]], table: &[u8; 128]) -> (u64, u64) {
+    let c = |offset: u8| u64::from(table[usize::from(offset) & 127]);
+    let (mut hits, mut rising) = (0u64, 0u64);
+    for &[f0, f1] in pairs.iter().rev() {
+        let (c0, c1) = (c(f0), c(f1));
+        hits = hits << 1 | (c0 ^ c1);
+        rising = rising << 1 | c1;
+    }
+    (hits, rising)
 }
 
 #[cfg(test)]
