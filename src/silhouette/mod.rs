@@ -84,7 +84,10 @@ impl LocalFaces {
         for k in 0..edges.cluster_count() {
             let base = (k * clusters::CLUSTER_FACES) as u32;
             for e in &edges.records()[edges.interior_range(k)] {
-                debug_assert!(e.faces.iter().all(|&f| (f - base) < 128), "interior record outside its cluster");
+                debug_assert!(
+                    e.faces.iter().all(|&f| f.wrapping_sub(base) < 128),
+                    "interior record outside its cluster"
+                );
                 pairs.push(e.faces.map(|f| (f.wrapping_sub(base) & 127) as u8));
             }
         }
@@ -164,7 +167,7 @@ fn scan_local(records: &[Edge], pairs: &[[u8; 2]], table: &[u8; 128], weight: i3
         }
     };
     // Whole chunks as fixed-size arrays, so that the loop over their records has a known trip
-    // count (unrolled, no loop or bounds checks), then the short last chunk.
+    // count and no bounds checks, then the short last chunk.
     let (whole, tail) = pairs.as_chunks::<64>();
     for (pairs, records) in whole.iter().zip(records.chunks_exact(64)) {
         visit(records, chunk_bits(pairs, table));
