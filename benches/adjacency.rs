@@ -40,6 +40,13 @@ fn rounds_for(triangles: usize) -> usize {
     if triangles > 300_000 { 7 } else { 15 }
 }
 
+/// Each stage once per mesh and no table when `SHADOW_VOLUME_PREPARE_ONCE` is set: for a
+/// profiler (`valgrind --tool=callgrind`), whose inclusive costs per function then split
+/// preparation into its stages beside meshoptimizer's.
+fn once_for_profiler() -> bool {
+    std::env::var_os("SHADOW_VOLUME_PREPARE_ONCE").is_some()
+}
+
 fn preparation(_: &mut Criterion) {
     for bench in scans::all() {
         let mesh = &bench.mesh;
@@ -55,6 +62,12 @@ fn preparation(_: &mut Criterion) {
         let mut reorder_before = || drop(std::hint::black_box(previous_reorder(mesh)));
         let mut topology = || drop(std::hint::black_box(Topology::build(&reordered)));
         let mut topology_before = || drop(std::hint::black_box(Topology::build(&previous)));
+        if once_for_profiler() {
+            for run in [&mut meshopt as &mut dyn FnMut(), &mut prepare, &mut reorder_now, &mut topology] {
+                run();
+            }
+            continue;
+        }
         let kind = match bench.kind {
             Kind::RealScan => "real scan",
             Kind::Smooth => "smooth procedural",
@@ -169,6 +182,10 @@ fn previous_reorder(mesh: &Mesh) -> Mesh {
 criterion_group!(benches, preparation, adjacency, welding);
 
 fn main() {
+    if once_for_profiler() {
+        preparation(&mut Criterion::default());
+        return;
+    }
     benches();
     Criterion::default().configure_from_args().final_summary();
 }
