@@ -1,9 +1,11 @@
-//! Issue 20: preparation made faster (the reorder's fused radix sort and branch-free first-use
-//! numbering, the topology's ranked vertex stars and its pair fast path) gives exactly what
-//! the plain definitions give, order included: the face and vertex orders of a stable sort by
-//! Morton code and of first use, and the topology's records in (smaller vertex, larger vertex,
-//! face) order. On random soups (boundaries, inconsistent and non-manifold edges, repeated
-//! indices, stars of every size), fans whose apex holds a large star, and scrambled meshes.
+//! Issue 20: preparation's reorder and topology give exactly what their plain definitions
+//! give, order included, so that a faster implementation (another sort, fused passes) is
+//! checked record for record: the face and vertex orders of a stable sort by Morton code and
+//! of first use, and the topology's records in (smaller vertex, larger vertex, face) order,
+//! manifold, then inconsistent, then boundary-like. The other tests compare records as sets.
+//! On random soups (boundaries, inconsistent and non-manifold edges, repeated indices, unused
+//! vertices, stars of every size), double cones whose apex holds a large star, and scrambled
+//! meshes.
 
 use std::collections::BTreeMap;
 

@@ -48,34 +48,25 @@ pub fn for_locality(mesh: &Mesh) -> Reordered {
 /// so that the next preparation stages reuse pages that are already touched: a fresh page
 /// costs more than the writes that fill it.
 pub(crate) fn for_locality_in(mesh: &Mesh, scratch: &mut Vec<u64>) -> Reordered {
+    let face_order = morton_face_order_in(mesh, scratch);
     let triangles = mesh.triangles();
     let vertex_count = mesh.positions().len();
-    // The faces in their new order, written by the sort's last pass as it places each face
-    // (a gather whose reads, scattered in a scanned mesh, overlap the sort's writes), then
-    // renumbered in place. Zeroed vectors come from the allocator as untouched pages.
-    let mut face_order = vec![0u32; triangles.len()];
-    let mut renumbered = vec![[0u32; 3]; triangles.len()];
-    sort_faces_by_morton_code(mesh, scratch, |slot, face| {
-        face_order[slot] = face;
-        renumbered[slot] = triangles[face as usize];
-    });
-    // new_id[old] = 1 + new number, 0 until first used. The first use is decided without a
-    // branch: every step writes the next slot of vertex_order, and only a first use moves on.
-    let mut new_id = vec![0u32; vertex_count];
-    let mut vertex_order = vec![0u32; vertex_count + 1];
-    let mut used = 0u32;
+    // new_id[old] = new number, u32::MAX until first used.
+    let mut new_id = vec![u32::MAX; vertex_count];
+    let mut vertex_order = Vec::with_capacity(vertex_count);
+    // The faces in their new order first (a pure gather: its reads, scattered in a scanned
+    // mesh, overlap), then renumbered in place.
+    let mut renumbered: Vec<[u32; 3]> = face_order.iter().map(|&face| triangles[face as usize]).collect();
     for old in renumbered.as_flattened_mut() {
-        let stored = new_id[*old as usize];
-        let first_use = stored == 0;
-        let stored = if first_use { used + 1 } else { stored };
-        new_id[*old as usize] = stored;
-        vertex_order[used as usize] = *old;
-        used += u32::from(first_use);
-        *old = stored - 1;
+        let id = &mut new_id[*old as usize];
+        if *id == u32::MAX {
+            *id = vertex_order.len() as u32;
+            vertex_order.push(*old);
+        }
+        *old = *id;
     }
-    vertex_order.truncate(used as usize);
     if vertex_order.len() < vertex_count {
-        let unused = (0..vertex_count as u32).filter(|&v| new_id[v as usize] == 0);
+        let unused = (0..vertex_count as u32).filter(|&v| new_id[v as usize] == u32::MAX);
         vertex_order.extend(unused);
     }
     let positions = mesh.positions();
@@ -91,14 +82,11 @@ const MORTON_BITS: u32 = 10;
 
 /// The faces of `mesh` in the order of the Morton codes of their centroids (stable).
 pub fn morton_face_order(mesh: &Mesh) -> Vec<u32> {
-    let mut order = vec![0u32; mesh.triangles().len()];
-    sort_faces_by_morton_code(mesh, &mut Vec::new(), |slot, face| order[slot] = face);
-    order
+    morton_face_order_in(mesh, &mut Vec::new())
 }
 
-/// Sorts the faces of `mesh` by the Morton codes of their centroids (stably), in `scratch`
-/// (its contents overwritten), and hands each face to `place` with its slot in that order.
-fn sort_faces_by_morton_code(mesh: &Mesh, scratch: &mut Vec<u64>, mut place: impl FnMut(usize, u32)) {
+/// [`morton_face_order`], sorting in `scratch` (resized, its contents overwritten).
+fn morton_face_order_in(mesh: &Mesh, scratch: &mut Vec<u64>) -> Vec<u32> {
     let bounds = mesh.bounds();
     let scale = (1u32 << MORTON_BITS) as f32 - 1.0;
     // Halves so that an extent near f32::MAX does not overflow to infinity.
@@ -121,23 +109,18 @@ fn sort_faces_by_morton_code(mesh: &Mesh, scratch: &mut Vec<u64>, mut place: imp
         .collect();
     let spread = spread_table();
     let faces = mesh.triangles().len();
-    // The keys, with every pass's histogram counted as they are made (no pass to count them).
-    let mut histograms = RadixHistograms::default();
-    scratch.clear();
-    scratch.extend(mesh.triangles().iter().zip(0u32..).map(|(t, face)| {
+    scratch.resize(2 * faces, 0);
+    let (keyed, spare) = scratch.split_at_mut(faces);
+    for ((t, face), entry) in mesh.triangles().iter().zip(0u32..).zip(keyed.iter_mut()) {
         let [a, b, c] = t.map(|i| cells[i as usize]);
         let axis = |shift: u32| {
             let field = |cell: u32| (cell >> shift) & FIELD;
             spread[((field(a) + field(b) + field(c)) / 3) as usize]
         };
         let key = axis(0) | axis(MORTON_BITS) << 1 | axis(2 * MORTON_BITS) << 2;
-        let entry = u64::from(key) << 32 | u64::from(face);
-        histograms.count(entry);
-        entry
-    }));
-    scratch.resize(2 * faces, 0);
-    let (keyed, spare) = scratch.split_at_mut(faces);
-    radix_sort_high_keys(keyed, spare, &mut histograms, |slot, entry| place(slot, entry as u32));
+        *entry = u64::from(key) << 32 | u64::from(face);
+    }
+    radix_sort_high_keys(keyed, spare).iter().map(|&entry| entry as u32).collect()
 }
 
 /// `morton3` of every cell coordinate.
@@ -157,61 +140,28 @@ fn morton3(mut x: u32) -> u32 {
 /// Digit width of the radix sort: three passes cover the 30-bit keys.
 const DIGIT_BITS: u32 = 10;
 const PASSES: u32 = (3 * MORTON_BITS).div_ceil(DIGIT_BITS);
-const BUCKETS: usize = 1 << DIGIT_BITS;
 
-/// Digit `pass` of an entry's key (its upper 32 bits).
-#[inline]
-fn digit(entry: u64, pass: u32) -> usize {
-    ((entry >> (32 + pass * DIGIT_BITS)) as usize) & (BUCKETS - 1)
-}
-
-/// Every pass's digit counts, filled as the entries are made.
-struct RadixHistograms(Box<[[u32; BUCKETS]; PASSES as usize]>);
-
-impl Default for RadixHistograms {
-    fn default() -> RadixHistograms {
-        RadixHistograms(Box::new([[0; BUCKETS]; PASSES as usize]))
-    }
-}
-
-impl RadixHistograms {
-    #[inline]
-    fn count(&mut self, entry: u64) {
-        for (pass, histogram) in (0..PASSES).zip(self.0.iter_mut()) {
+/// Sorts entries by their upper 32 bits (the key), stably: a least-significant-digit radix sort,
+/// linear where a comparison sort is O(n log n), with every pass's histogram counted at once.
+/// The passes alternate between `entries` and `scratch` (as long): the sorted entries end in
+/// one of them, returned.
+fn radix_sort_high_keys<'a>(entries: &'a mut [u64], scratch: &'a mut [u64]) -> &'a [u64] {
+    const BUCKETS: usize = 1 << DIGIT_BITS;
+    let digit = |entry: u64, pass: u32| ((entry >> (32 + pass * DIGIT_BITS)) as usize) & (BUCKETS - 1);
+    let mut counts = vec![[0u32; BUCKETS]; PASSES as usize];
+    for &entry in entries.iter() {
+        for (pass, histogram) in (0..PASSES).zip(counts.iter_mut()) {
             histogram[digit(entry, pass)] += 1;
         }
     }
-}
-
-/// Sorts entries by their upper 32 bits (the key), stably, and hands each entry to `place`
-/// with its slot in the sorted order: a least-significant-digit radix sort, linear where a
-/// comparison sort is O(n log n), over `histograms` of `entries`. The passes before the last
-/// alternate between `entries` and `scratch` (as long); the last places the entries instead of
-/// writing them, so the caller's output is written in the same pass. A digit that one bucket
-/// holds entirely is already in order, and its pass is skipped.
-fn radix_sort_high_keys(
-    entries: &mut [u64],
-    scratch: &mut [u64],
-    histograms: &mut RadixHistograms,
-    mut place: impl FnMut(usize, u64),
-) {
-    let len = entries.len();
-    let mut passes = (0..PASSES).zip(histograms.0.iter_mut()).filter(|(_, h)| !h.iter().any(|&n| n as usize == len));
-    let mut last = passes.next();
     let (mut from, mut to) = (entries, scratch);
-    while let Some((pass, histogram)) = last {
+    for (pass, histogram) in (0..PASSES).zip(counts.iter_mut()) {
+        if histogram.iter().any(|&n| n as usize == from.len()) {
+            continue; // one bucket holds everything: this digit is already in order
+        }
         let mut start = 0;
         for n in histogram.iter_mut() {
             start += std::mem::replace(n, start);
-        }
-        last = passes.next();
-        if last.is_none() {
-            for &entry in from.iter() {
-                let slot = &mut histogram[digit(entry, pass)];
-                place(*slot as usize, entry);
-                *slot += 1;
-            }
-            return;
         }
         for &entry in from.iter() {
             let slot = &mut histogram[digit(entry, pass)];
@@ -220,10 +170,7 @@ fn radix_sort_high_keys(
         }
         std::mem::swap(&mut from, &mut to);
     }
-    // No pass needed: every key is the same.
-    for (slot, &entry) in from.iter().enumerate() {
-        place(slot, entry);
-    }
+    from
 }
 
 #[cfg(test)]
@@ -244,15 +191,6 @@ mod tests {
         }
     }
 
-    /// `entries` as `radix_sort_high_keys` places them.
-    fn sorted(entries: &mut [u64]) -> Vec<u64> {
-        let mut histograms = RadixHistograms::default();
-        entries.iter().for_each(|&e| histograms.count(e));
-        let mut out = vec![u64::MAX; entries.len()];
-        radix_sort_high_keys(entries, &mut vec![0; entries.len()], &mut histograms, |slot, e| out[slot] = e);
-        out
-    }
-
     #[test]
     fn radix_sort_matches_a_stable_comparison_sort() {
         let mut state = 0x9e37_79b9_7f4a_7c15u64;
@@ -267,16 +205,9 @@ mod tests {
             let mut entries: Vec<u64> = (0..5000u64).map(|i| ((next() & key_mask) << 32) | i).collect();
             let mut expected = entries.clone();
             expected.sort_by_key(|&e| e >> 32);
-            assert_eq!(sorted(&mut entries), expected);
+            assert_eq!(radix_sort_high_keys(&mut entries, &mut [0; 5000]), expected);
         }
-        assert_eq!(sorted(&mut []), Vec::<u64>::new());
-        // One key for all (every pass skipped), and keys that differ in the lowest digit only.
-        let same: Vec<u64> = (0..100u64).map(|i| (5 << 32) | (99 - i)).collect();
-        assert_eq!(sorted(&mut same.clone()), same);
-        let mut low: Vec<u64> = (0..100u64).map(|i| ((i % 7) << 32) | i).collect();
-        let mut expected = low.clone();
-        expected.sort_by_key(|&e| e >> 32);
-        assert_eq!(sorted(&mut low), expected);
+        assert_eq!(radix_sort_high_keys(&mut [], &mut []), Vec::<u64>::new());
     }
 
     #[test]

@@ -170,13 +170,6 @@ impl Topology {
             let star = &mut stars[offsets[lo] as usize..offsets[lo + 1] as usize];
             sort_small(star);
             let lo = lo as u32;
-            // A closed mesh's stars are pairs of opposite half-edges: emitted without the
-            // general grouping's branches.
-            if is_manifold_pairs(star) {
-                counts.edges += star.len() / 2;
-                edges.extend(star.chunks_exact(2).map(|pair| star_record(lo, pair[0], face_of(pair[1]))));
-                continue;
-            }
             let mut start = 0;
             while start < star.len() {
                 let hi = (star[start] >> 32) as u32;
@@ -186,23 +179,29 @@ impl Topology {
                 }
                 counts.edges += 1;
                 let group = &star[start..end];
-                let record = |first: u64, second: u32| star_record(lo, first, second);
+                let face = |entry: u64| (entry as u32) >> 1;
+                let reversed = |entry: u64| entry & 1 == 1;
+                // Oriented so that faces[0] traverses v[0] -> v[1].
+                let record = |first: u64, second: u32| {
+                    let v = if reversed(first) { [hi, lo] } else { [lo, hi] };
+                    Edge { v, faces: [face(first), second] }
+                };
                 match *group {
                     [only] => {
                         counts.boundary += 1;
                         boundary.push(record(only, NO_FACE));
                     }
-                    [x, y] if is_reversed(x) != is_reversed(y) => edges.push(record(x, face_of(y))),
+                    [x, y] if reversed(x) != reversed(y) => edges.push(record(x, face(y))),
                     [x, y] => {
                         counts.inconsistent += 1;
-                        inconsistent.push(record(x, face_of(y)));
+                        inconsistent.push(record(x, face(y)));
                     }
                     _ => {
                         counts.non_manifold += 1;
-                        let (forward, backward): (Vec<u64>, Vec<u64>) = group.iter().partition(|&&e| !is_reversed(e));
+                        let (forward, backward): (Vec<u64>, Vec<u64>) = group.iter().partition(|&&e| !reversed(e));
                         let pairs = forward.len().min(backward.len());
                         for (&f, &b) in forward.iter().zip(&backward) {
-                            edges.push(record(f, face_of(b)));
+                            edges.push(record(f, face(b)));
                         }
                         for &left in forward[pairs..].iter().chain(&backward[pairs..]) {
                             boundary.push(record(left, NO_FACE));
@@ -276,68 +275,20 @@ impl Topology {
     }
 }
 
-/// The face of a star entry.
-#[inline]
-fn face_of(entry: u64) -> u32 {
-    (entry as u32) >> 1
-}
-
-/// Whether a star entry's face traverses the edge from the larger vertex to the smaller.
-#[inline]
-fn is_reversed(entry: u64) -> bool {
-    entry & 1 == 1
-}
-
-/// The record of the edge from `lo` to the other vertex of star entry `first`, oriented so
-/// that `faces[0]` (the face of `first`) traverses `v[0] → v[1]`.
-#[inline]
-fn star_record(lo: u32, first: u64, second: u32) -> Edge {
-    let hi = (first >> 32) as u32;
-    let v = if is_reversed(first) { [hi, lo] } else { [lo, hi] };
-    Edge { v, faces: [face_of(first), second] }
-}
-
-/// Whether a sorted star is a run of pairs, each two half-edges of one edge in opposite
-/// directions, every pair a different edge: what every star of a closed, consistently wound
-/// mesh is. Decided without a branch per entry.
-#[inline]
-fn is_manifold_pairs(star: &[u64]) -> bool {
-    if !star.len().is_multiple_of(2) {
-        return false;
-    }
-    let other = |entry: u64| (entry >> 32) as u32;
-    let pairs = star.chunks_exact(2);
-    let paired = pairs.fold(true, |ok, p| ok & (other(p[0]) == other(p[1])) & ((p[0] ^ p[1]) & 1 == 1));
-    // Sorted, so distinct neighbouring pairs are enough for distinct edges.
-    let distinct = star.windows(2).skip(1).step_by(2).fold(true, |ok, w| ok & (other(w[0]) != other(w[1])));
-    paired & distinct
-}
-
-/// Entries a star may hold for the branch-free rank sort: most stars hold about six.
-const RANK_SORT_MAX: usize = 16;
-
-/// Sorts a vertex star (distinct entries). Small stars are ranked: each entry's final slot is
-/// the number of entries below it, counted over a fixed-width padded copy, so there is no
-/// data-dependent branch to mispredict, which an insertion sort of a few random entries pays
-/// about once per entry.
+/// Insertion sort: vertex stars hold a handful of entries.
 #[inline]
 fn sort_small(star: &mut [u64]) {
-    match star.len() {
-        0 | 1 => {}
-        2..=8 => rank_sort::<8>(star),
-        9..=RANK_SORT_MAX => rank_sort::<RANK_SORT_MAX>(star),
-        _ => star.sort_unstable(),
+    if star.len() > 24 {
+        star.sort_unstable();
+        return;
     }
-}
-
-/// [`sort_small`] for stars of at most `WIDTH` distinct entries. Padding is `u64::MAX`, never
-/// below an entry, so it shifts no rank.
-#[inline]
-fn rank_sort<const WIDTH: usize>(star: &mut [u64]) {
-    let mut padded = [u64::MAX; WIDTH];
-    padded[..star.len()].copy_from_slice(star);
-    for &x in &padded[..star.len()] {
-        let rank = padded.iter().map(|&y| usize::from(y < x)).sum::<usize>();
-        star[rank] = x;
+    for i in 1..star.len() {
+        let x = star[i];
+        let mut j = i;
+        while j > 0 && star[j - 1] > x {
+            star[j] = star[j - 1];
+            j -= 1;
+        }
+        star[j] = x;
     }
 }
