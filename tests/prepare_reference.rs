@@ -13,16 +13,9 @@ use glam::Vec3;
 use shadow_volume::mesh::{Mesh, reorder, shapes};
 use shadow_volume::topology::{Edge, EdgeCounts, NO_FACE, Topology};
 
-/// A deterministic generator (xorshift64*).
-fn generator(seed: u64) -> impl FnMut() -> u64 {
-    let mut state = seed | 1;
-    move || {
-        state ^= state >> 12;
-        state ^= state << 25;
-        state ^= state >> 27;
-        state.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-}
+#[path = "common/scrambled.rs"]
+mod scrambled;
+use scrambled::{generator, scrambled};
 
 /// A random triangle soup over `vertex_count` vertices at random positions.
 fn soup(vertex_count: u32, faces: usize, seed: u64) -> Mesh {
@@ -45,26 +38,6 @@ fn double_cone(spokes: u32) -> Mesh {
     positions.extend((0..spokes).map(rim));
     let ring = |k: u32| 2 + k % spokes;
     let triangles = (0..spokes).flat_map(|k| [[0, ring(k + 1), ring(k)], [1, ring(k), ring(k + 1)]]).collect();
-    Mesh::new(positions, triangles).unwrap()
-}
-
-/// `mesh` with vertex ids and faces shuffled.
-fn scrambled(mesh: &Mesh, seed: u64) -> Mesh {
-    let mut next = generator(seed);
-    let n = mesh.positions().len();
-    let mut order: Vec<u32> = (0..n as u32).collect();
-    for i in (1..n).rev() {
-        order.swap(i, (next() % (i as u64 + 1)) as usize);
-    }
-    let mut new_id = vec![0u32; n];
-    for (new, &old) in order.iter().enumerate() {
-        new_id[old as usize] = new as u32;
-    }
-    let positions = order.iter().map(|&old| mesh.positions()[old as usize]).collect();
-    let mut triangles: Vec<[u32; 3]> = mesh.triangles().iter().map(|t| t.map(|i| new_id[i as usize])).collect();
-    for i in (1..triangles.len()).rev() {
-        triangles.swap(i, (next() % (i as u64 + 1)) as usize);
-    }
     Mesh::new(positions, triangles).unwrap()
 }
 
