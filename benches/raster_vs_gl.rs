@@ -1,7 +1,8 @@
 //! The CPU stencil rasterizer against Mesa's llvmpipe (real OpenGL, software, 2 threads each),
 //! drawing the same depth pass and z-fail shadow volume into the same buffers at 1024×1024, for
 //! two scans (bunny, elephant) and a 600k-triangle torus. Both sides get identical clip-space
-//! triangles; each reports the median of 31 draws of each pass. `-- NAME` runs only that case.
+//! triangles; each reports the median of 31 draws of each pass (`RASTER_VS_GL_REPEATS=N` sets
+//! another count, such as 1 under callgrind). `-- NAME` runs only that case.
 //! Needs the GL harness (`bash .ci/install-gl`); without it only the CPU side runs.
 
 #[path = "../tests/opengl/common.rs"]
@@ -19,11 +20,15 @@ use shadow_volume::verify::raster::{Framebuffer, project, rasterize};
 use shadow_volume::verify::run::{default_ground_y, ground_quad};
 use shadow_volume::volume::{Caps, VolumeBuffers};
 
-const REPEATS: usize = 31;
+/// Draws per pass: `RASTER_VS_GL_REPEATS`, or 31.
+fn repeats() -> usize {
+    std::env::var("RASTER_VS_GL_REPEATS").ok().and_then(|n| n.parse().ok()).filter(|&n| n > 0).unwrap_or(31)
+}
 
-/// Median of `REPEATS` timed runs of `f`, in nanoseconds.
+/// Median of [`repeats`] timed runs of `f`, in nanoseconds.
 fn median_ns(mut f: impl FnMut()) -> f64 {
-    let mut samples: Vec<f64> = (0..REPEATS)
+    let repeats = repeats();
+    let mut samples: Vec<f64> = (0..repeats)
         .map(|_| {
             let start = Instant::now();
             f();
@@ -31,7 +36,7 @@ fn median_ns(mut f: impl FnMut()) -> f64 {
         })
         .collect();
     samples.sort_by(f64::total_cmp);
-    samples[REPEATS / 2]
+    samples[repeats / 2]
 }
 
 /// One case: the scene's depth pass and a z-fail volume pass, on both rasterizers.
@@ -75,7 +80,7 @@ fn case(name: &str, mesh: &shadow_volume::Mesh) {
     let state = volume_state(&view, Method::ZFail);
     let depth_state = view.depth_state();
 
-    // CPU: each pass REPEATS times into the same buffers, as the GL harness repeats its last
+    // CPU: each pass `repeats()` times into the same buffers, as the GL harness repeats its last
     // draw (the depth pass after its first run then fails every depth test, on both sides).
     let mut fb = Framebuffer::new(w, h).unwrap();
     fb.clear_depth(view.clear_depth());
@@ -114,7 +119,7 @@ fn case(name: &str, mesh: &shadow_volume::Mesh) {
     };
     let depth_only = scene(vec![Draw { state: depth_state, tris: scene_tris.clone() }]);
     let with_volume = scene(vec![Draw { state: depth_state, tris: scene_tris }, Draw { state, tris: volume_tris }]);
-    let (_, times) = run_gl_timed(exe, &[&depth_only, &with_volume], REPEATS as u32).unwrap();
+    let (_, times) = run_gl_timed(exe, &[&depth_only, &with_volume], repeats() as u32).unwrap();
     let (gl_depth, gl_volume) = (times[0], times[1]);
     println!(
         "  Mesa llvmpipe (LP_NUM_THREADS=2) depth {:>9.3} ms   volume {:>9.3} ms",

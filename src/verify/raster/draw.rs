@@ -4,7 +4,7 @@
 use glam::Vec4;
 
 use super::clip::{Clipped, Clipper};
-use super::setup::{self, Rect, Triangle, Viewport};
+use super::setup::{self, Rect, RowSpans, Triangle, Viewport};
 use super::{CompareFunc, DrawStats, Framebuffer, MAX_SUBPIXEL_BITS, RasterError, RasterState, StencilFace};
 
 /// Triangles set up at a time (bounds the setup buffer).
@@ -41,7 +41,7 @@ pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
                 Clipped::Outside => stats.clipped_away += 1,
                 Clipped::Inside => match tri.map(|p| viewport.window(p)) {
                     [Some(a), Some(b), Some(c)] => {
-                        setup::setup([a, b, c], viewport.one, id, state.cull, rect, &mut tris, &mut stats)
+                        setup::setup([a, b, c], viewport.bits, id, state.cull, rect, &mut tris, &mut stats)
                     }
                     _ => stats.clipped_away += 1,
                 },
@@ -58,7 +58,7 @@ pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
                     // A fan from the first vertex, each piece set up (and faced) on its own.
                     for k in 1..win.len() - 1 {
                         if let (Some(a), Some(b), Some(c)) = (win[0], win[k], win[k + 1]) {
-                            setup::setup([a, b, c], viewport.one, id, state.cull, rect, &mut tris, &mut stats);
+                            setup::setup([a, b, c], viewport.bits, id, state.cull, rect, &mut tris, &mut stats);
                         }
                     }
                 }
@@ -157,36 +157,50 @@ impl Pipeline {
         })
     }
 
-    /// Runs one span of fragments (consecutive columns from `x_start` on GL row `j`) and
-    /// returns how many passed every test.
+    /// The additive fragment loop for `tri`, if the draw allows it: no depth bounds, no
+    /// primitive ids, and the triangle's face counts (see [`FaceTables::additive`]).
+    #[inline]
+    fn additive(&self, tri: &Triangle, ids: bool) -> Option<Additive> {
+        let (add_pass, add_fail) = self.faces[usize::from(tri.front)].additive?;
+        (self.bounds.is_none() && !ids).then_some(Additive { dzdx: tri.dzdx, add_pass, add_fail })
+    }
+
+    /// Draws `tri`'s rows `first..=last` of `band` with the additive loop, through the depth
+    /// test and write chosen here once per triangle. Returns (rasterized, passed).
+    fn additive_rows(
+        &self,
+        add: Additive,
+        tri: &Triangle,
+        rows: RowSpans,
+        band: &mut Band<'_>,
+        span: RowRange,
+    ) -> (u64, u64) {
+        if !self.depth_test {
+            return add.rows::<false>(tri, rows, band, span, |_, _| true);
+        }
+        match (self.depth_func, self.depth_write) {
+            (CompareFunc::Never, _) => add.rows::<false>(tri, rows, band, span, |_, _| false),
+            (CompareFunc::Less, true) => add.rows::<true>(tri, rows, band, span, |z, d| z < d),
+            (CompareFunc::Less, false) => add.rows::<false>(tri, rows, band, span, |z, d| z < d),
+            (CompareFunc::Equal, true) => add.rows::<true>(tri, rows, band, span, |z, d| z == d),
+            (CompareFunc::Equal, false) => add.rows::<false>(tri, rows, band, span, |z, d| z == d),
+            (CompareFunc::LessEqual, true) => add.rows::<true>(tri, rows, band, span, |z, d| z <= d),
+            (CompareFunc::LessEqual, false) => add.rows::<false>(tri, rows, band, span, |z, d| z <= d),
+            (CompareFunc::Greater, true) => add.rows::<true>(tri, rows, band, span, |z, d| z > d),
+            (CompareFunc::Greater, false) => add.rows::<false>(tri, rows, band, span, |z, d| z > d),
+            (CompareFunc::NotEqual, true) => add.rows::<true>(tri, rows, band, span, |z, d| z != d),
+            (CompareFunc::NotEqual, false) => add.rows::<false>(tri, rows, band, span, |z, d| z != d),
+            (CompareFunc::GreaterEqual, true) => add.rows::<true>(tri, rows, band, span, |z, d| z >= d),
+            (CompareFunc::GreaterEqual, false) => add.rows::<false>(tri, rows, band, span, |z, d| z >= d),
+            (CompareFunc::Always, true) => add.rows::<true>(tri, rows, band, span, |_, _| true),
+            (CompareFunc::Always, false) => add.rows::<false>(tri, rows, band, span, |_, _| true),
+        }
+    }
+
+    /// Runs one span of fragments (consecutive columns from `x_start` on GL row `j`) through
+    /// the general per-fragment pipeline and returns how many passed every test.
     #[inline]
     fn span(&self, tri: &Triangle, j: i32, x_start: i32, px: Pixels<'_>) -> u64 {
-        if let (None, None, Some((add_pass, add_fail))) =
-            (self.bounds, &px.ids, self.faces[usize::from(tri.front)].additive)
-        {
-            let add = Additive { z_row: tri.z_row(j), dzdx: tri.dzdx, x_start, add_pass, add_fail };
-            let Pixels { depth, stencil, .. } = px;
-            if !self.depth_test {
-                return add.run::<false>(depth, stencil, |_, _| true);
-            }
-            return match (self.depth_func, self.depth_write) {
-                (CompareFunc::Never, _) => add.run::<false>(depth, stencil, |_, _| false),
-                (CompareFunc::Less, true) => add.run::<true>(depth, stencil, |z, d| z < d),
-                (CompareFunc::Less, false) => add.run::<false>(depth, stencil, |z, d| z < d),
-                (CompareFunc::Equal, true) => add.run::<true>(depth, stencil, |z, d| z == d),
-                (CompareFunc::Equal, false) => add.run::<false>(depth, stencil, |z, d| z == d),
-                (CompareFunc::LessEqual, true) => add.run::<true>(depth, stencil, |z, d| z <= d),
-                (CompareFunc::LessEqual, false) => add.run::<false>(depth, stencil, |z, d| z <= d),
-                (CompareFunc::Greater, true) => add.run::<true>(depth, stencil, |z, d| z > d),
-                (CompareFunc::Greater, false) => add.run::<false>(depth, stencil, |z, d| z > d),
-                (CompareFunc::NotEqual, true) => add.run::<true>(depth, stencil, |z, d| z != d),
-                (CompareFunc::NotEqual, false) => add.run::<false>(depth, stencil, |z, d| z != d),
-                (CompareFunc::GreaterEqual, true) => add.run::<true>(depth, stencil, |z, d| z >= d),
-                (CompareFunc::GreaterEqual, false) => add.run::<false>(depth, stencil, |z, d| z >= d),
-                (CompareFunc::Always, true) => add.run::<true>(depth, stencil, |_, _| true),
-                (CompareFunc::Always, false) => add.run::<false>(depth, stencil, |_, _| true),
-            };
-        }
         if !self.depth_test {
             return self.span_with(tri, j, x_start, px, None::<fn(f32, f32) -> bool>);
         }
@@ -253,89 +267,143 @@ impl Pipeline {
     }
 }
 
-/// A span where the stencil test always passes and both depth outcomes add a constant to the
-/// stencil: a branch-free loop the compiler can vectorise. Same results as the general path.
+/// Rows where the stencil test always passes and both depth outcomes add a constant to the
+/// stencil: a branch-free loop over fixed blocks that the compiler vectorises. Same results
+/// as the general path.
 #[derive(Debug, Clone, Copy)]
 struct Additive {
-    z_row: f64,
     dzdx: f64,
-    x_start: i32,
     add_pass: u8,
     add_fail: u8,
 }
 
-/// Pixels per block of [`Additive::run`]: fixed-size loops over arrays, which the compiler
-/// vectorises (the per-pixel formula is unchanged, so results are too). Volume spans are often
-/// short, so a half block follows the full ones before single pixels.
+/// Image rows `first..=last` of a triangle within a band, and the frame's size.
+#[derive(Debug, Clone, Copy)]
+struct RowRange {
+    first: usize,
+    last: usize,
+    width: usize,
+    height: usize,
+}
+
+/// Pixels per block of [`Additive::row`]. A row's last block is masked rather than finished
+/// pixel by pixel, as volume rows are often short: a block reads and writes back the pixels
+/// next to the span in the same row unchanged, so it never leaves the row (or the band).
 const BLOCK: usize = 8;
 
 impl Additive {
+    fn rows<const WRITE: bool>(
+        self,
+        tri: &Triangle,
+        mut rows: RowSpans,
+        band: &mut Band<'_>,
+        span: RowRange,
+        test: impl Fn(f32, f32) -> bool,
+    ) -> (u64, u64) {
+        let RowRange { first, last, width, height } = span;
+        let (mut rasterized, mut passed) = (0, 0);
+        for r in first..=last {
+            let Some((x0, x1)) = rows.next_row() else { continue };
+            let (x0, end) = (x0 as usize, x1 as usize + 1);
+            let row = (r - band.row0) * width;
+            let z_row = tri.z_row((height - 1 - r) as i32);
+            rasterized += (end - x0) as u64;
+            passed += self.row::<WRITE>(
+                z_row,
+                &mut band.depth[row..row + width],
+                &mut band.stencil[row..row + width],
+                x0,
+                end,
+                &test,
+            );
+        }
+        (rasterized, passed)
+    }
+
+    /// Columns `start..end` of one row (`depths` and `stencil` are the whole row), whose
+    /// depth at column 0 is `z_row`.
     #[inline(always)]
-    fn run<const WRITE: bool>(self, depths: &mut [f32], stencil: &mut [u8], test: impl Fn(f32, f32) -> bool) -> u64 {
-        let n = depths.len();
-        let (mut depths, mut stencil) = (depths, &mut stencil[..n]);
-        let mut passed = 0u64;
-        // Spans are at most MAX_DIMENSION long, so every column fits i32.
-        let mut x = self.x_start;
-        while depths.len() >= BLOCK {
-            let (d, d_rest) = std::mem::take(&mut depths).split_at_mut(BLOCK);
-            let (s, s_rest) = std::mem::take(&mut stencil).split_at_mut(BLOCK);
-            passed += self.block::<WRITE, BLOCK>(d, s, x, &test);
-            (depths, stencil, x) = (d_rest, s_rest, x + BLOCK as i32);
-        }
-        if depths.len() >= BLOCK / 2 {
-            let (d, d_rest) = std::mem::take(&mut depths).split_at_mut(BLOCK / 2);
-            let (s, s_rest) = std::mem::take(&mut stencil).split_at_mut(BLOCK / 2);
-            passed += self.block::<WRITE, { BLOCK / 2 }>(d, s, x, &test);
-            (depths, stencil, x) = (d_rest, s_rest, x + (BLOCK / 2) as i32);
-        }
-        for (k, (d, s)) in depths.iter_mut().zip(stencil.iter_mut()).enumerate() {
-            let z = self.depth_at(x + k as i32);
-            let pass = test(z, *d);
-            *s = s.wrapping_add(if pass { self.add_pass } else { self.add_fail });
-            if WRITE && pass {
-                *d = z;
+    fn row<const WRITE: bool>(
+        self,
+        z_row: f64,
+        depths: &mut [f32],
+        stencil: &mut [u8],
+        start: usize,
+        end: usize,
+        test: &impl Fn(f32, f32) -> bool,
+    ) -> u64 {
+        let width = depths.len();
+        let mut passed = 0;
+        if width < BLOCK {
+            for x in start..end {
+                let z = self.depth_at(z_row, x);
+                let pass = test(z, depths[x]);
+                stencil[x] = stencil[x].wrapping_add(if pass { self.add_pass } else { self.add_fail });
+                if WRITE && pass {
+                    depths[x] = z;
+                }
+                passed += u64::from(pass);
             }
-            passed += u64::from(pass);
+            return passed;
+        }
+        let mut x = start;
+        while x < end {
+            // The block holding columns x.. (moved left at the row's right end), and its lanes
+            // in the span.
+            let block = x.min(width - BLOCK);
+            let (on_from, on_to) = (x - block, (end - block).min(BLOCK));
+            let (d, s) = (&mut depths[block..block + BLOCK], &mut stencil[block..block + BLOCK]);
+            passed += self.block::<WRITE>(z_row, d, s, block, on_from, on_to, test);
+            x = block + on_to;
         }
         passed
     }
 
-    /// The fragment depth at column `x` of the span's row.
+    /// The fragment depth at column `x` of a row whose depth at column 0 is `z_row`.
     #[inline(always)]
-    fn depth_at(self, x: i32) -> f32 {
-        ((self.z_row + self.dzdx * f64::from(x)) as f32).clamp(0.0, 1.0)
+    fn depth_at(self, z_row: f64, x: usize) -> f32 {
+        // Columns are below MAX_DIMENSION, so the conversion is exact.
+        ((z_row + self.dzdx * x as f64) as f32).clamp(0.0, 1.0)
     }
 
-    /// `N` pixels from column `x` on: depths, then tests, then stencil and depth updates, each
-    /// a loop of one type.
+    /// The [`BLOCK`] pixels from column `x` on, of which lanes `on_from..on_to` are in the
+    /// span: depths, then tests, then stencil and depth updates, each a loop of one type.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn block<const WRITE: bool, const N: usize>(
+    fn block<const WRITE: bool>(
         self,
+        z_row: f64,
         depths: &mut [f32],
         stencil: &mut [u8],
-        x: i32,
+        x: usize,
+        on_from: usize,
+        on_to: usize,
         test: &impl Fn(f32, f32) -> bool,
     ) -> u64 {
-        let (depths, stencil) = (&mut depths[..N], &mut stencil[..N]);
-        let mut z = [0f32; N];
+        let (depths, stencil) = (&mut depths[..BLOCK], &mut stencil[..BLOCK]);
+        let mut z = [0f32; BLOCK];
         for (l, z) in z.iter_mut().enumerate() {
-            *z = self.depth_at(x + l as i32);
+            *z = self.depth_at(z_row, x + l);
         }
-        let mut pass = [0u8; N];
-        for ((p, &z), &d) in pass.iter_mut().zip(&z).zip(depths.iter()) {
-            *p = u8::from(test(z, d));
+        // 0xFF for a lane in the span whose depth test passes, else 0; `on` likewise.
+        let mut on = [0u8; BLOCK];
+        for (l, on) in on.iter_mut().enumerate() {
+            *on = u8::from(on_from <= l && l < on_to).wrapping_neg();
+        }
+        let mut pass = [0u8; BLOCK];
+        for (((p, &z), &d), &on) in pass.iter_mut().zip(&z).zip(depths.iter()).zip(&on) {
+            *p = u8::from(test(z, d)).wrapping_neg() & on;
         }
         let step = self.add_pass.wrapping_sub(self.add_fail);
-        for (s, &p) in stencil.iter_mut().zip(&pass) {
-            *s = s.wrapping_add(self.add_fail.wrapping_add(step & p.wrapping_neg()));
+        for ((s, &p), &on) in stencil.iter_mut().zip(&pass).zip(&on) {
+            *s = s.wrapping_add((self.add_fail & on).wrapping_add(step & p));
         }
         if WRITE {
             for ((d, &z), &p) in depths.iter_mut().zip(&z).zip(&pass) {
                 *d = if p != 0 { z } else { *d };
             }
         }
-        u64::from(pass.iter().map(|&p| u32::from(p)).sum::<u32>())
+        u64::from(pass.iter().map(|&p| u32::from(p & 1)).sum::<u32>())
     }
 }
 
@@ -382,7 +450,16 @@ fn draw_in_band(
     if first > last {
         return;
     }
-    let mut rows = tri.rows_down((height - 1 - first) as i32);
+    let rows = tri.rows_down((height - 1 - first) as i32);
+    if let Some(add) = pipeline.additive(tri, band.ids.is_some()) {
+        let (rasterized, passed) =
+            pipeline.additive_rows(add, tri, rows, band, RowRange { first, last, width, height });
+        counts.rasterized += rasterized;
+        counts.tested += rasterized;
+        counts.passed += passed;
+        return;
+    }
+    let mut rows = rows;
     for r in first..=last {
         let j = (height - 1 - r) as i32;
         let Some((x0, x1)) = rows.next_row() else { continue };

@@ -1,8 +1,6 @@
 //! Viewport transform, sub-pixel snapping and triangle setup (facing, culling, edge functions,
 //! depth plane).
 
-use std::cmp::Ordering;
-
 use glam::Vec4;
 
 #[cfg(test)]
@@ -36,7 +34,9 @@ pub(super) struct Viewport {
     z_scale: f32,
     z_bias: f32,
     /// One pixel in snapped units: `2^subpixel_bits`.
-    pub(super) one: i64,
+    one: i64,
+    /// `subpixel_bits`: snapped units are divided into pixels by shifting.
+    pub(super) bits: u32,
 }
 
 impl Viewport {
@@ -46,7 +46,14 @@ impl Viewport {
             ClipControl::NegOneToOne => (0.5, 0.5),
         };
         let one = 1 << subpixel_bits;
-        Viewport { half_width: width as f32 * 0.5, half_height: height as f32 * 0.5, z_scale, z_bias, one }
+        Viewport {
+            half_width: width as f32 * 0.5,
+            half_height: height as f32 * 0.5,
+            z_scale,
+            z_bias,
+            one,
+            bits: subpixel_bits,
+        }
     }
 
     /// Divides by w (which clipping made >= W_MIN), maps to window space and snaps, in f32 as
@@ -93,6 +100,11 @@ struct Edge {
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Triangle {
     edges: [Edge; 3],
+    /// The edges bounding a row's span from the left (`a > 0`) and from the right (`a < 0`),
+    /// by index into `edges`; one bound of a kind is listed twice. A horizontal edge bounds
+    /// only rows, and is folded into `rect` at setup.
+    lower: [u8; 2],
+    upper: [u8; 2],
     /// Bounding box ∩ draw rectangle, in columns and GL rows, never empty.
     pub(super) rect: Rect,
     /// Depth plane: `z(i, j) = z_origin + dzdx·i + dzdy·j`.
@@ -103,14 +115,16 @@ pub(super) struct Triangle {
     pub(super) id: u32,
 }
 
+/// `floor(n / 2^bits)`: an arithmetic shift rounds towards minus infinity.
 #[inline]
-fn floor_div(n: i64, d: i64) -> i64 {
-    n.div_euclid(d)
+fn floor_shift(n: i64, bits: u32) -> i64 {
+    n >> bits
 }
 
+/// `ceil(n / 2^bits)`.
 #[inline]
-fn ceil_div(n: i64, d: i64) -> i64 {
-    -(-n).div_euclid(d)
+fn ceil_shift(n: i64, bits: u32) -> i64 {
+    -((-n) >> bits)
 }
 
 impl Triangle {
@@ -121,18 +135,20 @@ impl Triangle {
         let j = i64::from(j_top);
         // A triangle on one row never steps (which saves a division per edge).
         let steps = self.rect.j0 < j_top;
-        let bounds = self.edges.map(|e| {
-            let r = e.b * j + e.c;
-            let b = if steps { e.b } else { 0 };
-            match e.a.cmp(&0) {
-                // Inside iff i >= -r / a: the lower bound ceil(-r / a); r falls by b a row.
-                Ordering::Greater => Bound::Lower(Stepper::new(-r, e.a, b)),
-                // Inside iff i <= r / -a: the upper bound floor(r / -a).
-                Ordering::Less => Bound::Upper(Stepper::new(r, -e.a, -b)),
-                Ordering::Equal => Bound::Row { r, step: -b },
-            }
-        });
-        RowSpans { bounds, x0: i64::from(self.rect.x0), x1: i64::from(self.rect.x1) }
+        let stepper = |k: u8, sign: i64| {
+            let e = self.edges[usize::from(k)];
+            let (r, b) = (e.b * j + e.c, if steps { e.b } else { 0 });
+            // Lower (sign 1): inside iff i >= -r / a, the bound ceil(-r / a); r falls by b a
+            // row. Upper (sign -1): inside iff i <= r / -a, the bound floor(r / -a).
+            Stepper::new(-sign * r, sign * e.a, sign * b)
+        };
+        let first_lower = stepper(self.lower[0], 1);
+        let first_upper = stepper(self.upper[0], -1);
+        // A bound listed twice is stepped twice rather than divided again.
+        let lower = [first_lower, if self.lower[1] == self.lower[0] { first_lower } else { stepper(self.lower[1], 1) }];
+        let upper =
+            [first_upper, if self.upper[1] == self.upper[0] { first_upper } else { stepper(self.upper[1], -1) }];
+        RowSpans { lower, upper, x0: i64::from(self.rect.x0), x1: i64::from(self.rect.x1) }
     }
 
     /// Depth at column 0 of GL row `j`; add `dzdx · i` for column `i`.
@@ -151,7 +167,7 @@ impl Triangle {
 /// Sets up one triangle (after clipping) and appends it to `out` if it can produce fragments.
 pub(super) fn setup(
     v: [WinVertex; 3],
-    one: i64,
+    bits: u32,
     id: u32,
     cull: CullMode,
     rect: Rect,
@@ -180,17 +196,22 @@ pub(super) fn setup(
 
     let (min_x, max_x) = (v[0].x.min(v[1].x).min(v[2].x), v[0].x.max(v[1].x).max(v[2].x));
     let (min_y, max_y) = (v[0].y.min(v[1].y).min(v[2].y), v[0].y.max(v[1].y).max(v[2].y));
+    // A horizontal top edge (not covered on the edge, see below) leaves out a row of centres
+    // exactly on it: `j < y` rather than `j <= y`. A horizontal bottom edge leaves none out.
+    let top_is_flat = (0..3).any(|k| v[k].y == max_y && v[(k + 1) % 3].y == max_y);
     let bbox = Rect {
-        x0: ceil_div(min_x, one).max(i64::from(rect.x0)) as i32,
-        x1: floor_div(max_x, one).min(i64::from(rect.x1)) as i32,
-        j0: ceil_div(min_y, one).max(i64::from(rect.j0)) as i32,
-        j1: floor_div(max_y, one).min(i64::from(rect.j1)) as i32,
+        x0: ceil_shift(min_x, bits).max(i64::from(rect.x0)) as i32,
+        x1: floor_shift(max_x, bits).min(i64::from(rect.x1)) as i32,
+        j0: ceil_shift(min_y, bits).max(i64::from(rect.j0)) as i32,
+        j1: floor_shift(max_y - i64::from(top_is_flat), bits).min(i64::from(rect.j1)) as i32,
     };
     if bbox.x0 > bbox.x1 || bbox.j0 > bbox.j1 {
         return;
     }
 
-    let edges = [0, 1, 2].map(|k| {
+    let one = 1i64 << bits;
+    let edges = [0u8, 1, 2].map(|k| {
+        let k = usize::from(k);
         let (p, q) = (v[k], v[(k + 1) % 3]);
         let (dx, dy) = (q.x - p.x, q.y - p.y);
         // e(X, Y) = a·(X - p.x) + b·(Y - p.y) > 0 inside (interior left of p→q, y up).
@@ -200,6 +221,24 @@ pub(super) fn setup(
         let covered_on_edge = a > 0 || (a == 0 && b > 0);
         Edge { a: a * one, b: b * one, c: -(a * p.x + b * p.y) - i64::from(!covered_on_edge) }
     });
+    // Edge a's are -dy, which sum to zero: with the area non-zero, both signs occur, so
+    // there are one or two lower and one or two upper bounds (a horizontal edge has a = 0).
+    let kinds = edges.map(|e| e.a.signum());
+    let of_kind = |sign: i64| {
+        let mut found = [0u8; 2];
+        let mut n = 0;
+        for k in 0..3u8 {
+            if kinds[usize::from(k)] == sign {
+                found[n.min(1)] = k;
+                n += 1;
+            }
+        }
+        if n == 1 {
+            found[1] = found[0];
+        }
+        found
+    };
+    let (lower, upper) = (of_kind(1), of_kind(-1));
 
     // Depth plane through the snapped vertices, in pixel units, in f64.
     // Multiplying by 2^-bits is exact, so this is the division by `one`, without dividing.
@@ -214,7 +253,7 @@ pub(super) fn setup(
     let dzdy = (dx1 * dz2 - dx2 * dz1) / det;
     let z_origin = pz[0] - dzdx * px[0] - dzdy * py[0];
 
-    out.push(Triangle { edges, rect: bbox, z_origin, dzdx, dzdy, front, id });
+    out.push(Triangle { edges, lower, upper, rect: bbox, z_origin, dzdx, dzdy, front, id });
 }
 
 /// `n = q·d + rem` with `0 <= rem < d` (`d > 0`), as `n` moves by a constant step.
@@ -250,21 +289,13 @@ impl Stepper {
     }
 }
 
-/// What one edge says about the covered columns of a row.
-#[derive(Debug, Clone, Copy)]
-pub(super) enum Bound {
-    /// Covered columns are `>= ceil`.
-    Lower(Stepper),
-    /// Covered columns are `<= floor`.
-    Upper(Stepper),
-    /// A horizontal edge: the whole row is covered iff `r >= 0`.
-    Row { r: i64, step: i64 },
-}
-
 /// Row spans of one triangle from a starting GL row downwards (see [`Triangle::rows_down`]).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct RowSpans {
-    bounds: [Bound; 3],
+    /// Covered columns are `>= ceil` of each.
+    lower: [Stepper; 2],
+    /// Covered columns are `<= q` of each.
+    upper: [Stepper; 2],
     x0: i64,
     x1: i64,
 }
@@ -274,25 +305,13 @@ impl RowSpans {
     /// moves one GL row down.
     #[inline]
     pub(super) fn next_row(&mut self) -> Option<(i32, i32)> {
-        let (mut lo, mut hi, mut row_inside) = (self.x0, self.x1, true);
-        for bound in &mut self.bounds {
-            match bound {
-                Bound::Lower(s) => {
-                    lo = lo.max(s.ceil());
-                    s.advance();
-                }
-                Bound::Upper(s) => {
-                    hi = hi.min(s.q);
-                    s.advance();
-                }
-                Bound::Row { r, step } => {
-                    row_inside &= *r >= 0;
-                    *r += *step;
-                }
-            }
+        let lo = self.x0.max(self.lower[0].ceil()).max(self.lower[1].ceil());
+        let hi = self.x1.min(self.upper[0].q).min(self.upper[1].q);
+        for s in self.lower.iter_mut().chain(&mut self.upper) {
+            s.advance();
         }
         // lo, hi are within the rectangle's i32 columns when the span is not empty.
-        (row_inside && lo <= hi).then_some((lo as i32, hi as i32))
+        (lo <= hi).then_some((lo as i32, hi as i32))
     }
 }
 
@@ -380,7 +399,7 @@ mod tests {
                 z: 0.5,
             });
             let mut out = Vec::new();
-            setup(v, ONE, 0, CullMode::None, rect, &mut out, &mut DrawStats::default());
+            setup(v, SUBPIXEL_BITS, 0, CullMode::None, rect, &mut out, &mut DrawStats::default());
             let Some(tri) = out.first() else { continue };
             for j in rect.j0..=rect.j1 {
                 let brute: Vec<i32> = (rect.x0..=rect.x1)
@@ -432,7 +451,7 @@ mod tests {
                 v[2].x = v[1].x;
             }
             let mut out = Vec::new();
-            setup(v, one, 0, CullMode::None, rect, &mut out, &mut DrawStats::default());
+            setup(v, bits, 0, CullMode::None, rect, &mut out, &mut DrawStats::default());
             let Some(tri) = out.first() else { continue };
             let mut rows = tri.rows_down(tri.rect.j1);
             for j in (tri.rect.j0..=tri.rect.j1).rev() {
@@ -449,9 +468,10 @@ mod tests {
     }
 
     #[test]
-    fn divisions_round_the_right_way() {
-        assert_eq!((floor_div(-1, 256), ceil_div(-1, 256)), (-1, 0));
-        assert_eq!((floor_div(256, 256), ceil_div(256, 256)), (1, 1));
-        assert_eq!((floor_div(257, 256), ceil_div(257, 256)), (1, 2));
+    fn shifts_round_the_right_way() {
+        assert_eq!((floor_shift(-1, 8), ceil_shift(-1, 8)), (-1, 0));
+        assert_eq!((floor_shift(256, 8), ceil_shift(256, 8)), (1, 1));
+        assert_eq!((floor_shift(257, 8), ceil_shift(257, 8)), (1, 2));
+        assert_eq!((floor_shift(-257, 8), ceil_shift(-257, 8)), (-2, -1));
     }
 }
