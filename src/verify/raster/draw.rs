@@ -333,8 +333,8 @@ impl Additive {
         test: &impl Fn(f32, f32) -> bool,
     ) -> u64 {
         let width = depths.len();
-        let mut passed = 0;
         if width < BLOCK {
+            let mut passed = 0;
             for x in start..end {
                 let z = self.depth_at(z_row, x);
                 let pass = test(z, depths[x]);
@@ -346,6 +346,7 @@ impl Additive {
             }
             return passed;
         }
+        let mut passed = 0u32;
         let mut x = start;
         while x < end {
             // The block holding columns x.. (moved left at the row's right end), and its lanes
@@ -353,10 +354,12 @@ impl Additive {
             let block = x.min(width - BLOCK);
             let (on_from, on_to) = (x - block, (end - block).min(BLOCK));
             let (d, s) = (&mut depths[block..block + BLOCK], &mut stencil[block..block + BLOCK]);
-            passed += self.block::<WRITE>(z_row, d, s, block, on_from, on_to, test);
+            let on = (LANES << on_from) & (LANES >> (BLOCK - on_to));
+            // Columns are below MAX_DIMENSION, so they fit i32.
+            passed += self.block::<WRITE>(z_row, d, s, block as i32, on, test);
             x = block + on_to;
         }
-        passed
+        u64::from(passed)
     }
 
     /// The fragment depth at column `x` of a row whose depth at column 0 is `z_row`.
@@ -366,46 +369,73 @@ impl Additive {
         ((z_row + self.dzdx * x as f64) as f32).clamp(0.0, 1.0)
     }
 
-    /// The [`BLOCK`] pixels from column `x` on, of which lanes `on_from..on_to` are in the
-    /// span: depths, then tests, then stencil and depth updates, each a loop of one type.
-    #[allow(clippy::too_many_arguments)]
+    /// The [`BLOCK`] pixels from column `x` on, of which the lanes with a bit in `on` are in
+    /// the span. Returns how many of those passed.
     #[inline(always)]
     fn block<const WRITE: bool>(
         self,
         z_row: f64,
         depths: &mut [f32],
         stencil: &mut [u8],
-        x: usize,
-        on_from: usize,
-        on_to: usize,
+        x: i32,
+        on: u32,
         test: &impl Fn(f32, f32) -> bool,
-    ) -> u64 {
+    ) -> u32 {
         let (depths, stencil) = (&mut depths[..BLOCK], &mut stencil[..BLOCK]);
-        let mut z = [0f32; BLOCK];
-        for (l, z) in z.iter_mut().enumerate() {
-            *z = self.depth_at(z_row, x + l);
-        }
-        // 0xFF for a lane in the span whose depth test passes, else 0; `on` likewise.
-        let mut on = [0u8; BLOCK];
-        for (l, on) in on.iter_mut().enumerate() {
-            *on = u8::from(on_from <= l && l < on_to).wrapping_neg();
-        }
-        let mut pass = [0u8; BLOCK];
-        for (((p, &z), &d), &on) in pass.iter_mut().zip(&z).zip(depths.iter()).zip(&on) {
-            *p = u8::from(test(z, d)).wrapping_neg() & on;
-        }
-        let step = self.add_pass.wrapping_sub(self.add_fail);
-        for ((s, &p), &on) in stencil.iter_mut().zip(&pass).zip(&on) {
-            *s = s.wrapping_add((self.add_fail & on).wrapping_add(step & p));
-        }
+        // The same value as `depth_at` for column x + l: integer sums below 2^24 are exact.
+        let x = f64::from(x);
+        let z: [f32; BLOCK] = std::array::from_fn(|l| ((z_row + self.dzdx * (x + l as f64)) as f32).clamp(0.0, 1.0));
+        let tests: [bool; BLOCK] = std::array::from_fn(|l| test(z[l], depths[l]));
+        let pass = tests.iter().enumerate().fold(0u32, |bits, (l, &t)| bits | (u32::from(t) << l)) & on;
+        let fail = !pass & on;
+        // The eight stencil values as one word, each byte plus its lane's constant, without
+        // carries between bytes.
+        let delta = (SPREAD[pass as usize] & (u64::from(self.add_pass) * BYTES_ONE))
+            | (SPREAD[fail as usize] & (u64::from(self.add_fail) * BYTES_ONE));
+        let old = u64::from_le_bytes(std::array::from_fn(|l| stencil[l]));
+        let sum = ((old & !BYTES_HIGH) + (delta & !BYTES_HIGH)) ^ ((old ^ delta) & BYTES_HIGH);
+        stencil.copy_from_slice(&sum.to_le_bytes());
         if WRITE {
-            for ((d, &z), &p) in depths.iter_mut().zip(&z).zip(&pass) {
-                *d = if p != 0 { z } else { *d };
+            for (l, (d, &z)) in depths.iter_mut().zip(&z).enumerate() {
+                *d = if pass & (1 << l) != 0 { z } else { *d };
             }
         }
-        u64::from(pass.iter().map(|&p| u32::from(p & 1)).sum::<u32>())
+        u32::from(ONES[pass as usize])
     }
 }
+
+/// All lanes of a block, as bits.
+const LANES: u32 = (1 << BLOCK) - 1;
+/// 0x01 in every byte of a word.
+const BYTES_ONE: u64 = 0x0101_0101_0101_0101;
+/// The top bit of every byte.
+const BYTES_HIGH: u64 = 0x8080_8080_8080_8080;
+/// For 8 lane bits, the word with 0xFF in the bytes of the set bits.
+const SPREAD: [u64; 256] = {
+    let mut table = [0u64; 256];
+    let mut bits = 0;
+    while bits < 256 {
+        let mut l = 0;
+        while l < 8 {
+            if bits & (1 << l) != 0 {
+                table[bits] |= 0xFF << (8 * l);
+            }
+            l += 1;
+        }
+        bits += 1;
+    }
+    table
+};
+/// The number of set bits of each byte (the baseline x86-64 has no `popcnt`).
+const ONES: [u8; 256] = {
+    let mut table = [0u8; 256];
+    let mut bits = 0;
+    while bits < 256 {
+        table[bits] = (bits as u32).count_ones() as u8;
+        bits += 1;
+    }
+    table
+};
 
 /// The pixels of one span.
 #[derive(Debug)]
@@ -546,4 +576,57 @@ fn rasterize_chunk(fb: &mut Framebuffer, pipeline: &Pipeline, tris: &[Triangle],
     stats.fragments_rasterized += counts.rasterized;
     stats.fragments_tested += counts.tested;
     stats.fragments_passed += counts.passed;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`Additive::row`] against the per-pixel formula, for spans anywhere in rows of several
+    /// widths: blocks moved left at a row's right end, rows narrower than a block, one-pixel
+    /// spans, and neighbours of the span that must stay as they were.
+    #[test]
+    fn masked_blocks_match_pixel_by_pixel_rows() {
+        let mut seed = 7u64;
+        let mut rnd = move |n: usize| {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 33) as usize) % n
+        };
+        let mut checked = 0;
+        for width in [1, 5, 7, 8, 9, 16, 23, 67] {
+            for round in 0..400 {
+                let start = rnd(width);
+                let end = start + 1 + rnd(width - start);
+                let add = Additive {
+                    dzdx: (rnd(2001) as f64 - 1000.0) * 1e-4,
+                    add_pass: rnd(256) as u8,
+                    add_fail: rnd(256) as u8,
+                };
+                let z_row = rnd(1200) as f64 * 1e-3 - 0.1;
+                let depths: Vec<f32> = (0..width).map(|_| rnd(1000) as f32 * 1e-3).collect();
+                let stencil: Vec<u8> = (0..width).map(|_| rnd(256) as u8).collect();
+                let write = round % 2 == 0;
+                let (mut d, mut s) = (depths.clone(), stencil.clone());
+                let test = |z: f32, d: f32| z < d;
+                let passed = if write {
+                    add.row::<true>(z_row, &mut d, &mut s, start, end, &test)
+                } else {
+                    add.row::<false>(z_row, &mut d, &mut s, start, end, &test)
+                };
+                let (mut want_d, mut want_s, mut want_passed) = (depths, stencil, 0);
+                for x in start..end {
+                    let z = ((z_row + add.dzdx * x as f64) as f32).clamp(0.0, 1.0);
+                    let pass = test(z, want_d[x]);
+                    want_s[x] = want_s[x].wrapping_add(if pass { add.add_pass } else { add.add_fail });
+                    if pass && write {
+                        want_d[x] = z;
+                    }
+                    want_passed += u64::from(pass);
+                }
+                assert_eq!((&d, &s, passed), (&want_d, &want_s, want_passed), "width {width}, span {start}..{end}");
+                checked += end - start;
+            }
+        }
+        assert!(checked > 10_000, "only {checked} pixels");
+    }
 }
