@@ -286,9 +286,9 @@ struct RowRange {
     height: usize,
 }
 
-/// Pixels per block of [`Additive::row`]. A row's last block is masked rather than finished
-/// pixel by pixel, as volume rows are often short: a block reads and writes back the pixels
-/// next to the span in the same row unchanged, so it never leaves the row (or the band).
+/// Pixels per block of [`Additive::run`]: fixed-size loops over arrays, which the compiler
+/// vectorises (the per-pixel formula is unchanged, so results are too). Volume spans are often
+/// short, so a half block follows the full ones before single pixels.
 const BLOCK: usize = 8;
 
 impl Additive {
@@ -308,134 +308,95 @@ impl Additive {
             let row = (r - band.row0) * width;
             let z_row = tri.z_row((height - 1 - r) as i32);
             rasterized += (end - x0) as u64;
-            passed += self.row::<WRITE>(
+            passed += self.run::<WRITE>(
                 z_row,
-                &mut band.depth[row..row + width],
-                &mut band.stencil[row..row + width],
+                &mut band.depth[row + x0..row + end],
+                &mut band.stencil[row + x0..row + end],
                 x0,
-                end,
                 &test,
             );
         }
         (rasterized, passed)
     }
 
-    /// Columns `start..end` of one row (`depths` and `stencil` are the whole row), whose
-    /// depth at column 0 is `z_row`.
+    /// One span of a row whose depth at column 0 is `z_row`: `depths` and `stencil` are its
+    /// pixels, from column `x_start` on.
     #[inline(always)]
-    fn row<const WRITE: bool>(
+    fn run<const WRITE: bool>(
         self,
         z_row: f64,
         depths: &mut [f32],
         stencil: &mut [u8],
-        start: usize,
-        end: usize,
+        x_start: usize,
         test: &impl Fn(f32, f32) -> bool,
     ) -> u64 {
-        let width = depths.len();
-        if width < BLOCK {
-            let mut passed = 0;
-            for x in start..end {
-                let z = self.depth_at(z_row, x);
-                let pass = test(z, depths[x]);
-                stencil[x] = stencil[x].wrapping_add(if pass { self.add_pass } else { self.add_fail });
-                if WRITE && pass {
-                    depths[x] = z;
-                }
-                passed += u64::from(pass);
+        let n = depths.len();
+        let (mut depths, mut stencil) = (depths, &mut stencil[..n]);
+        let mut passed = 0u64;
+        // Spans are at most MAX_DIMENSION long, so every column fits i32.
+        let mut x = x_start as i32;
+        while depths.len() >= BLOCK {
+            let (d, d_rest) = std::mem::take(&mut depths).split_at_mut(BLOCK);
+            let (s, s_rest) = std::mem::take(&mut stencil).split_at_mut(BLOCK);
+            passed += self.block::<WRITE, BLOCK>(z_row, d, s, x, test);
+            (depths, stencil, x) = (d_rest, s_rest, x + BLOCK as i32);
+        }
+        if depths.len() >= BLOCK / 2 {
+            let (d, d_rest) = std::mem::take(&mut depths).split_at_mut(BLOCK / 2);
+            let (s, s_rest) = std::mem::take(&mut stencil).split_at_mut(BLOCK / 2);
+            passed += self.block::<WRITE, { BLOCK / 2 }>(z_row, d, s, x, test);
+            (depths, stencil, x) = (d_rest, s_rest, x + (BLOCK / 2) as i32);
+        }
+        for (k, (d, s)) in depths.iter_mut().zip(stencil.iter_mut()).enumerate() {
+            let z = self.depth_at(z_row, x + k as i32);
+            let pass = test(z, *d);
+            *s = s.wrapping_add(if pass { self.add_pass } else { self.add_fail });
+            if WRITE && pass {
+                *d = z;
             }
-            return passed;
+            passed += u64::from(pass);
         }
-        let mut passed = 0u32;
-        let mut x = start;
-        while x < end {
-            // The block holding columns x.. (moved left at the row's right end), and its lanes
-            // in the span.
-            let block = x.min(width - BLOCK);
-            let (on_from, on_to) = (x - block, (end - block).min(BLOCK));
-            let (d, s) = (&mut depths[block..block + BLOCK], &mut stencil[block..block + BLOCK]);
-            let on = (LANES << on_from) & (LANES >> (BLOCK - on_to));
-            // Columns are below MAX_DIMENSION, so they fit i32.
-            passed += self.block::<WRITE>(z_row, d, s, block as i32, on, test);
-            x = block + on_to;
-        }
-        u64::from(passed)
+        passed
     }
 
     /// The fragment depth at column `x` of a row whose depth at column 0 is `z_row`.
     #[inline(always)]
-    fn depth_at(self, z_row: f64, x: usize) -> f32 {
-        // Columns are below MAX_DIMENSION, so the conversion is exact.
-        ((z_row + self.dzdx * x as f64) as f32).clamp(0.0, 1.0)
+    fn depth_at(self, z_row: f64, x: i32) -> f32 {
+        ((z_row + self.dzdx * f64::from(x)) as f32).clamp(0.0, 1.0)
     }
 
-    /// The [`BLOCK`] pixels from column `x` on, of which the lanes with a bit in `on` are in
-    /// the span. Returns how many of those passed.
+    /// `N` pixels from column `x` on: depths, then tests, then stencil and depth updates, each
+    /// a loop of one type.
     #[inline(always)]
-    fn block<const WRITE: bool>(
+    fn block<const WRITE: bool, const N: usize>(
         self,
         z_row: f64,
         depths: &mut [f32],
         stencil: &mut [u8],
         x: i32,
-        on: u32,
         test: &impl Fn(f32, f32) -> bool,
-    ) -> u32 {
-        let (depths, stencil) = (&mut depths[..BLOCK], &mut stencil[..BLOCK]);
-        // The same value as `depth_at` for column x + l: integer sums below 2^24 are exact.
-        let x = f64::from(x);
-        let z: [f32; BLOCK] = std::array::from_fn(|l| ((z_row + self.dzdx * (x + l as f64)) as f32).clamp(0.0, 1.0));
-        let tests: [bool; BLOCK] = std::array::from_fn(|l| test(z[l], depths[l]));
-        let pass = tests.iter().enumerate().fold(0u32, |bits, (l, &t)| bits | (u32::from(t) << l)) & on;
-        let fail = !pass & on;
-        // The eight stencil values as one word, each byte plus its lane's constant, without
-        // carries between bytes.
-        let delta = (SPREAD[pass as usize] & (u64::from(self.add_pass) * BYTES_ONE))
-            | (SPREAD[fail as usize] & (u64::from(self.add_fail) * BYTES_ONE));
-        let old = u64::from_le_bytes(std::array::from_fn(|l| stencil[l]));
-        let sum = ((old & !BYTES_HIGH) + (delta & !BYTES_HIGH)) ^ ((old ^ delta) & BYTES_HIGH);
-        stencil.copy_from_slice(&sum.to_le_bytes());
+    ) -> u64 {
+        let (depths, stencil) = (&mut depths[..N], &mut stencil[..N]);
+        let mut z = [0f32; N];
+        for (l, z) in z.iter_mut().enumerate() {
+            *z = self.depth_at(z_row, x + l as i32);
+        }
+        let mut pass = [0u8; N];
+        for ((p, &z), &d) in pass.iter_mut().zip(&z).zip(depths.iter()) {
+            *p = u8::from(test(z, d));
+        }
+        let step = self.add_pass.wrapping_sub(self.add_fail);
+        for (s, &p) in stencil.iter_mut().zip(&pass) {
+            *s = s.wrapping_add(self.add_fail.wrapping_add(step & p.wrapping_neg()));
+        }
         if WRITE {
-            for (l, (d, &z)) in depths.iter_mut().zip(&z).enumerate() {
-                *d = if pass & (1 << l) != 0 { z } else { *d };
+            for ((d, &z), &p) in depths.iter_mut().zip(&z).zip(&pass) {
+                *d = if p != 0 { z } else { *d };
             }
         }
-        u32::from(ONES[pass as usize])
+        u64::from(pass.iter().map(|&p| u32::from(p)).sum::<u32>())
     }
 }
-
-/// All lanes of a block, as bits.
-const LANES: u32 = (1 << BLOCK) - 1;
-/// 0x01 in every byte of a word.
-const BYTES_ONE: u64 = 0x0101_0101_0101_0101;
-/// The top bit of every byte.
-const BYTES_HIGH: u64 = 0x8080_8080_8080_8080;
-/// For 8 lane bits, the word with 0xFF in the bytes of the set bits.
-const SPREAD: [u64; 256] = {
-    let mut table = [0u64; 256];
-    let mut bits = 0;
-    while bits < 256 {
-        let mut l = 0;
-        while l < 8 {
-            if bits & (1 << l) != 0 {
-                table[bits] |= 0xFF << (8 * l);
-            }
-            l += 1;
-        }
-        bits += 1;
-    }
-    table
-};
-/// The number of set bits of each byte (the baseline x86-64 has no `popcnt`).
-const ONES: [u8; 256] = {
-    let mut table = [0u8; 256];
-    let mut bits = 0;
-    while bits < 256 {
-        table[bits] = (bits as u32).count_ones() as u8;
-        bits += 1;
-    }
-    table
-};
 
 /// The pixels of one span.
 #[derive(Debug)]
@@ -582,11 +543,11 @@ fn rasterize_chunk(fb: &mut Framebuffer, pipeline: &Pipeline, tris: &[Triangle],
 mod tests {
     use super::*;
 
-    /// [`Additive::row`] against the per-pixel formula, for spans anywhere in rows of several
-    /// widths: blocks moved left at a row's right end, rows narrower than a block, one-pixel
-    /// spans, and neighbours of the span that must stay as they were.
+    /// [`Additive::run`] against the per-pixel formula, for spans anywhere in rows of several
+    /// widths: full and half blocks and single pixels, one-pixel spans, and neighbours of the
+    /// span that must stay as they were.
     #[test]
-    fn masked_blocks_match_pixel_by_pixel_rows() {
+    fn blocks_match_pixel_by_pixel_rows() {
         let mut seed = 7u64;
         let mut rnd = move |n: usize| {
             seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
@@ -608,10 +569,11 @@ mod tests {
                 let write = round % 2 == 0;
                 let (mut d, mut s) = (depths.clone(), stencil.clone());
                 let test = |z: f32, d: f32| z < d;
+                let (span_d, span_s) = (&mut d[start..end], &mut s[start..end]);
                 let passed = if write {
-                    add.row::<true>(z_row, &mut d, &mut s, start, end, &test)
+                    add.run::<true>(z_row, span_d, span_s, start, &test)
                 } else {
-                    add.row::<false>(z_row, &mut d, &mut s, start, end, &test)
+                    add.run::<false>(z_row, span_d, span_s, start, &test)
                 };
                 let (mut want_d, mut want_s, mut want_passed) = (depths, stencil, 0);
                 for x in start..end {
