@@ -292,6 +292,7 @@ struct RowRange {
 const BLOCK: usize = 8;
 
 impl Additive {
+    /// Rows `span` of `tri` in `band`, from `rows` on. Returns (rasterized, passed).
     fn rows<const WRITE: bool>(
         self,
         tri: &Triangle,
