@@ -4,7 +4,7 @@
 use glam::Vec4;
 
 use super::clip::{Clipped, Clipper};
-use super::setup::{self, Rect, Triangle, Viewport};
+use super::setup::{self, Rect, RowSpans, Triangle, Viewport};
 use super::{CompareFunc, DrawStats, Framebuffer, MAX_SUBPIXEL_BITS, RasterError, RasterState, StencilFace};
 
 /// Triangles set up at a time (bounds the setup buffer).
@@ -41,7 +41,7 @@ pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
                 Clipped::Outside => stats.clipped_away += 1,
                 Clipped::Inside => match tri.map(|p| viewport.window(p)) {
                     [Some(a), Some(b), Some(c)] => {
-                        setup::setup([a, b, c], viewport.one, id, state.cull, rect, &mut tris, &mut stats)
+                        setup::setup([a, b, c], viewport.bits, id, state.cull, rect, &mut tris, &mut stats)
                     }
                     _ => stats.clipped_away += 1,
                 },
@@ -58,7 +58,7 @@ pub(super) fn draw<F: Fn(usize) -> [Vec4; 3]>(
                     // A fan from the first vertex, each piece set up (and faced) on its own.
                     for k in 1..win.len() - 1 {
                         if let (Some(a), Some(b), Some(c)) = (win[0], win[k], win[k + 1]) {
-                            setup::setup([a, b, c], viewport.one, id, state.cull, rect, &mut tris, &mut stats);
+                            setup::setup([a, b, c], viewport.bits, id, state.cull, rect, &mut tris, &mut stats);
                         }
                     }
                 }
@@ -157,36 +157,50 @@ impl Pipeline {
         })
     }
 
-    /// Runs one span of fragments (consecutive columns from `x_start` on GL row `j`) and
-    /// returns how many passed every test.
+    /// The additive fragment loop for `tri`, if the draw allows it: no depth bounds, no
+    /// primitive ids, and the triangle's face counts (see [`FaceTables::additive`]).
+    #[inline]
+    fn additive(&self, tri: &Triangle, ids: bool) -> Option<Additive> {
+        let (add_pass, add_fail) = self.faces[usize::from(tri.front)].additive?;
+        (self.bounds.is_none() && !ids).then_some(Additive { dzdx: tri.dzdx, add_pass, add_fail })
+    }
+
+    /// Draws `tri`'s rows `first..=last` of `band` with the additive loop, through the depth
+    /// test and write chosen here once per triangle. Returns (rasterized, passed).
+    fn additive_rows(
+        &self,
+        add: Additive,
+        tri: &Triangle,
+        rows: RowSpans,
+        band: &mut Band<'_>,
+        span: RowRange,
+    ) -> (u64, u64) {
+        if !self.depth_test {
+            return add.rows::<false>(tri, rows, band, span, |_, _| true);
+        }
+        match (self.depth_func, self.depth_write) {
+            (CompareFunc::Never, _) => add.rows::<false>(tri, rows, band, span, |_, _| false),
+            (CompareFunc::Less, true) => add.rows::<true>(tri, rows, band, span, |z, d| z < d),
+            (CompareFunc::Less, false) => add.rows::<false>(tri, rows, band, span, |z, d| z < d),
+            (CompareFunc::Equal, true) => add.rows::<true>(tri, rows, band, span, |z, d| z == d),
+            (CompareFunc::Equal, false) => add.rows::<false>(tri, rows, band, span, |z, d| z == d),
+            (CompareFunc::LessEqual, true) => add.rows::<true>(tri, rows, band, span, |z, d| z <= d),
+            (CompareFunc::LessEqual, false) => add.rows::<false>(tri, rows, band, span, |z, d| z <= d),
+            (CompareFunc::Greater, true) => add.rows::<true>(tri, rows, band, span, |z, d| z > d),
+            (CompareFunc::Greater, false) => add.rows::<false>(tri, rows, band, span, |z, d| z > d),
+            (CompareFunc::NotEqual, true) => add.rows::<true>(tri, rows, band, span, |z, d| z != d),
+            (CompareFunc::NotEqual, false) => add.rows::<false>(tri, rows, band, span, |z, d| z != d),
+            (CompareFunc::GreaterEqual, true) => add.rows::<true>(tri, rows, band, span, |z, d| z >= d),
+            (CompareFunc::GreaterEqual, false) => add.rows::<false>(tri, rows, band, span, |z, d| z >= d),
+            (CompareFunc::Always, true) => add.rows::<true>(tri, rows, band, span, |_, _| true),
+            (CompareFunc::Always, false) => add.rows::<false>(tri, rows, band, span, |_, _| true),
+        }
+    }
+
+    /// Runs one span of fragments (consecutive columns from `x_start` on GL row `j`) through
+    /// the general per-fragment pipeline and returns how many passed every test.
     #[inline]
     fn span(&self, tri: &Triangle, j: i32, x_start: i32, px: Pixels<'_>) -> u64 {
-        if let (None, None, Some((add_pass, add_fail))) =
-            (self.bounds, &px.ids, self.faces[usize::from(tri.front)].additive)
-        {
-            let add = Additive { z_row: tri.z_row(j), dzdx: tri.dzdx, x_start, add_pass, add_fail };
-            let Pixels { depth, stencil, .. } = px;
-            if !self.depth_test {
-                return add.run::<false>(depth, stencil, |_, _| true);
-            }
-            return match (self.depth_func, self.depth_write) {
-                (CompareFunc::Never, _) => add.run::<false>(depth, stencil, |_, _| false),
-                (CompareFunc::Less, true) => add.run::<true>(depth, stencil, |z, d| z < d),
-                (CompareFunc::Less, false) => add.run::<false>(depth, stencil, |z, d| z < d),
-                (CompareFunc::Equal, true) => add.run::<true>(depth, stencil, |z, d| z == d),
-                (CompareFunc::Equal, false) => add.run::<false>(depth, stencil, |z, d| z == d),
-                (CompareFunc::LessEqual, true) => add.run::<true>(depth, stencil, |z, d| z <= d),
-                (CompareFunc::LessEqual, false) => add.run::<false>(depth, stencil, |z, d| z <= d),
-                (CompareFunc::Greater, true) => add.run::<true>(depth, stencil, |z, d| z > d),
-                (CompareFunc::Greater, false) => add.run::<false>(depth, stencil, |z, d| z > d),
-                (CompareFunc::NotEqual, true) => add.run::<true>(depth, stencil, |z, d| z != d),
-                (CompareFunc::NotEqual, false) => add.run::<false>(depth, stencil, |z, d| z != d),
-                (CompareFunc::GreaterEqual, true) => add.run::<true>(depth, stencil, |z, d| z >= d),
-                (CompareFunc::GreaterEqual, false) => add.run::<false>(depth, stencil, |z, d| z >= d),
-                (CompareFunc::Always, true) => add.run::<true>(depth, stencil, |_, _| true),
-                (CompareFunc::Always, false) => add.run::<false>(depth, stencil, |_, _| true),
-            };
-        }
         if !self.depth_test {
             return self.span_with(tri, j, x_start, px, None::<fn(f32, f32) -> bool>);
         }
@@ -253,15 +267,23 @@ impl Pipeline {
     }
 }
 
-/// A span where the stencil test always passes and both depth outcomes add a constant to the
-/// stencil: a branch-free loop the compiler can vectorise. Same results as the general path.
+/// Rows where the stencil test always passes and both depth outcomes add a constant to the
+/// stencil: a branch-free loop over fixed blocks that the compiler vectorises. Same results
+/// as the general path.
 #[derive(Debug, Clone, Copy)]
 struct Additive {
-    z_row: f64,
     dzdx: f64,
-    x_start: i32,
     add_pass: u8,
     add_fail: u8,
+}
+
+/// Image rows `first..=last` of a triangle within a band, and the frame's size.
+#[derive(Debug, Clone, Copy)]
+struct RowRange {
+    first: usize,
+    last: usize,
+    width: usize,
+    height: usize,
 }
 
 /// Pixels per block of [`Additive::run`]: fixed-size loops over arrays, which the compiler
@@ -270,27 +292,64 @@ struct Additive {
 const BLOCK: usize = 8;
 
 impl Additive {
+    /// Rows `span` of `tri` in `band`, from `rows` on. Returns (rasterized, passed).
+    fn rows<const WRITE: bool>(
+        self,
+        tri: &Triangle,
+        mut rows: RowSpans,
+        band: &mut Band<'_>,
+        span: RowRange,
+        test: impl Fn(f32, f32) -> bool,
+    ) -> (u64, u64) {
+        let RowRange { first, last, width, height } = span;
+        let (mut rasterized, mut passed) = (0, 0);
+        for r in first..=last {
+            let Some((x0, x1)) = rows.next_row() else { continue };
+            let (x0, end) = (x0 as usize, x1 as usize + 1);
+            let row = (r - band.row0) * width;
+            let z_row = tri.z_row((height - 1 - r) as i32);
+            rasterized += (end - x0) as u64;
+            passed += self.run::<WRITE>(
+                z_row,
+                &mut band.depth[row + x0..row + end],
+                &mut band.stencil[row + x0..row + end],
+                x0,
+                &test,
+            );
+        }
+        (rasterized, passed)
+    }
+
+    /// One span of a row whose depth at column 0 is `z_row`: `depths` and `stencil` are its
+    /// pixels, from column `x_start` on.
     #[inline(always)]
-    fn run<const WRITE: bool>(self, depths: &mut [f32], stencil: &mut [u8], test: impl Fn(f32, f32) -> bool) -> u64 {
+    fn run<const WRITE: bool>(
+        self,
+        z_row: f64,
+        depths: &mut [f32],
+        stencil: &mut [u8],
+        x_start: usize,
+        test: &impl Fn(f32, f32) -> bool,
+    ) -> u64 {
         let n = depths.len();
         let (mut depths, mut stencil) = (depths, &mut stencil[..n]);
         let mut passed = 0u64;
         // Spans are at most MAX_DIMENSION long, so every column fits i32.
-        let mut x = self.x_start;
+        let mut x = x_start as i32;
         while depths.len() >= BLOCK {
             let (d, d_rest) = std::mem::take(&mut depths).split_at_mut(BLOCK);
             let (s, s_rest) = std::mem::take(&mut stencil).split_at_mut(BLOCK);
-            passed += self.block::<WRITE, BLOCK>(d, s, x, &test);
+            passed += self.block::<WRITE, BLOCK>(z_row, d, s, x, test);
             (depths, stencil, x) = (d_rest, s_rest, x + BLOCK as i32);
         }
         if depths.len() >= BLOCK / 2 {
             let (d, d_rest) = std::mem::take(&mut depths).split_at_mut(BLOCK / 2);
             let (s, s_rest) = std::mem::take(&mut stencil).split_at_mut(BLOCK / 2);
-            passed += self.block::<WRITE, { BLOCK / 2 }>(d, s, x, &test);
+            passed += self.block::<WRITE, { BLOCK / 2 }>(z_row, d, s, x, test);
             (depths, stencil, x) = (d_rest, s_rest, x + (BLOCK / 2) as i32);
         }
         for (k, (d, s)) in depths.iter_mut().zip(stencil.iter_mut()).enumerate() {
-            let z = self.depth_at(x + k as i32);
+            let z = self.depth_at(z_row, x + k as i32);
             let pass = test(z, *d);
             *s = s.wrapping_add(if pass { self.add_pass } else { self.add_fail });
             if WRITE && pass {
@@ -301,10 +360,10 @@ impl Additive {
         passed
     }
 
-    /// The fragment depth at column `x` of the span's row.
+    /// The fragment depth at column `x` of a row whose depth at column 0 is `z_row`.
     #[inline(always)]
-    fn depth_at(self, x: i32) -> f32 {
-        ((self.z_row + self.dzdx * f64::from(x)) as f32).clamp(0.0, 1.0)
+    fn depth_at(self, z_row: f64, x: i32) -> f32 {
+        ((z_row + self.dzdx * f64::from(x)) as f32).clamp(0.0, 1.0)
     }
 
     /// `N` pixels from column `x` on: depths, then tests, then stencil and depth updates, each
@@ -312,6 +371,7 @@ impl Additive {
     #[inline(always)]
     fn block<const WRITE: bool, const N: usize>(
         self,
+        z_row: f64,
         depths: &mut [f32],
         stencil: &mut [u8],
         x: i32,
@@ -320,7 +380,7 @@ impl Additive {
         let (depths, stencil) = (&mut depths[..N], &mut stencil[..N]);
         let mut z = [0f32; N];
         for (l, z) in z.iter_mut().enumerate() {
-            *z = self.depth_at(x + l as i32);
+            *z = self.depth_at(z_row, x + l as i32);
         }
         let mut pass = [0u8; N];
         for ((p, &z), &d) in pass.iter_mut().zip(&z).zip(depths.iter()) {
@@ -382,7 +442,16 @@ fn draw_in_band(
     if first > last {
         return;
     }
-    let mut rows = tri.rows_down((height - 1 - first) as i32);
+    let rows = tri.rows_down((height - 1 - first) as i32);
+    if let Some(add) = pipeline.additive(tri, band.ids.is_some()) {
+        let (rasterized, passed) =
+            pipeline.additive_rows(add, tri, rows, band, RowRange { first, last, width, height });
+        counts.rasterized += rasterized;
+        counts.tested += rasterized;
+        counts.passed += passed;
+        return;
+    }
+    let mut rows = rows;
     for r in first..=last {
         let j = (height - 1 - r) as i32;
         let Some((x0, x1)) = rows.next_row() else { continue };
@@ -469,4 +538,58 @@ fn rasterize_chunk(fb: &mut Framebuffer, pipeline: &Pipeline, tris: &[Triangle],
     stats.fragments_rasterized += counts.rasterized;
     stats.fragments_tested += counts.tested;
     stats.fragments_passed += counts.passed;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`Additive::run`] against the per-pixel formula, for spans anywhere in rows of several
+    /// widths: full and half blocks and single pixels, one-pixel spans, and neighbours of the
+    /// span that must stay as they were.
+    #[test]
+    fn blocks_match_pixel_by_pixel_rows() {
+        let mut seed = 7u64;
+        let mut rnd = move |n: usize| {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((seed >> 33) as usize) % n
+        };
+        let mut checked = 0;
+        for width in [1, 5, 7, 8, 9, 16, 23, 67] {
+            for round in 0..400 {
+                let start = rnd(width);
+                let end = start + 1 + rnd(width - start);
+                let add = Additive {
+                    dzdx: (rnd(2001) as f64 - 1000.0) * 1e-4,
+                    add_pass: rnd(256) as u8,
+                    add_fail: rnd(256) as u8,
+                };
+                let z_row = rnd(1200) as f64 * 1e-3 - 0.1;
+                let depths: Vec<f32> = (0..width).map(|_| rnd(1000) as f32 * 1e-3).collect();
+                let stencil: Vec<u8> = (0..width).map(|_| rnd(256) as u8).collect();
+                let write = round % 2 == 0;
+                let (mut d, mut s) = (depths.clone(), stencil.clone());
+                let test = |z: f32, d: f32| z < d;
+                let (span_d, span_s) = (&mut d[start..end], &mut s[start..end]);
+                let passed = if write {
+                    add.run::<true>(z_row, span_d, span_s, start, &test)
+                } else {
+                    add.run::<false>(z_row, span_d, span_s, start, &test)
+                };
+                let (mut want_d, mut want_s, mut want_passed) = (depths, stencil, 0);
+                for x in start..end {
+                    let z = ((z_row + add.dzdx * x as f64) as f32).clamp(0.0, 1.0);
+                    let pass = test(z, want_d[x]);
+                    want_s[x] = want_s[x].wrapping_add(if pass { add.add_pass } else { add.add_fail });
+                    if pass && write {
+                        want_d[x] = z;
+                    }
+                    want_passed += u64::from(pass);
+                }
+                assert_eq!((&d, &s, passed), (&want_d, &want_s, want_passed), "width {width}, span {start}..{end}");
+                checked += end - start;
+            }
+        }
+        assert!(checked > 10_000, "only {checked} pixels");
+    }
 }
