@@ -12,6 +12,7 @@
 //! inside each light's reach, and the gross mismatches against truth printed. `cold` builds
 //! every volume each frame (a fresh plan, as when lights move); `warm` reuses them.
 
+use std::borrow::BorrowMut;
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
@@ -124,52 +125,74 @@ const SETS: [(&str, Savings); 6] = [
     ("all", Savings::ALL),
 ];
 
+/// What one saving set drew over the path, and how its masks compare.
+#[derive(Default)]
+struct SetTotals {
+    fragments: u64,
+    culled: usize,
+    zpass: usize,
+    drawn: usize,
+    caps: usize,
+    differ: usize,
+    gross: usize,
+}
+
 /// Renders every view with `none` and with each of `sets`, checks each mask against `none`
 /// inside each light's reach (identical, or the bench stops) and counts gross pixels against
-/// truth; prints one row per set, then per view none against all, light by light.
-fn fill(title: &str, scene: &Scene, checks: &mut [SceneCheck], sets: &[(&str, Savings)]) {
-    println!("{title}");
-    println!("savings     fragments  ratio  culled  zpass-share  cap-tris  differ  gross");
-    let baselines: Vec<_> =
-        checks.iter_mut().map(|check| check.render(scene, Savings::NONE, &mut FramePlan::new()).unwrap()).collect();
-    let baseline: u64 = baselines.iter().map(|none| none.volume_fragments()).sum();
-    // Per view and light: volume fragments with all savings.
-    let mut with_all = vec![Vec::new(); checks.len()];
-    for &(name, savings) in sets {
-        let (mut fragments, mut culled, mut zpass, mut drawn, mut caps, mut differ, mut gross) = (0, 0, 0, 0, 0, 0, 0);
-        for (view, (check, none)) in checks.iter_mut().zip(&baselines).enumerate() {
+/// truth; prints one row per set, then per view none against all, light by light. The checks
+/// are taken one view at a time, so a large scene holds one view's truth at once.
+fn fill<C: BorrowMut<SceneCheck>>(
+    title: &str,
+    scene: &Scene,
+    checks: impl IntoIterator<Item = C>,
+    sets: &[(&str, Savings)],
+) {
+    let mut totals: Vec<SetTotals> = sets.iter().map(|_| SetTotals::default()).collect();
+    // Per view and light: volume fragments with none and with all savings.
+    let mut per_view: Vec<(Vec<u64>, Vec<u64>)> = Vec::new();
+    for mut check in checks {
+        let check = check.borrow_mut();
+        let none = check.render(scene, Savings::NONE, &mut FramePlan::new()).unwrap();
+        let mut with_all = Vec::new();
+        for (&(_, savings), total) in sets.iter().zip(&mut totals) {
             let render = check.render(scene, savings, &mut FramePlan::new()).unwrap();
-            fragments += render.volume_fragments();
+            total.fragments += render.volume_fragments();
             if savings == Savings::ALL {
-                with_all[view] = render.lights.iter().map(|l| l.volume_fragments).collect();
+                with_all = render.lights.iter().map(|l| l.volume_fragments).collect();
             }
             for (light, (a, b)) in render.lights.iter().zip(&none.lights).enumerate() {
-                culled += a.counts.culled();
-                zpass += a.counts.zpass;
-                drawn += a.counts.drawn;
-                caps += a.counts.cap_triangles;
-                differ += check.differences_in_reach(light, &a.mask, &b.mask);
-                gross += check.figures(light, &a.mask).unwrap().gross_upper_bound;
+                total.culled += a.counts.culled();
+                total.zpass += a.counts.zpass;
+                total.drawn += a.counts.drawn;
+                total.caps += a.counts.cap_triangles;
+                total.differ += check.differences_in_reach(light, &a.mask, &b.mask);
+                total.gross += check.figures(light, &a.mask).unwrap().gross_upper_bound;
             }
         }
-        let share = zpass as f64 / drawn.max(1) as f64;
-        let ratio = baseline as f64 / fragments.max(1) as f64;
+        per_view.push((none.lights.iter().map(|l| l.volume_fragments).collect(), with_all));
+    }
+    println!("{title}");
+    println!("savings     fragments  ratio  culled  zpass-share  cap-tris  differ  gross");
+    let baseline: u64 = per_view.iter().map(|(none, _)| none.iter().sum::<u64>()).sum();
+    for (&(name, _), t) in sets.iter().zip(&totals) {
+        let share = t.zpass as f64 / t.drawn.max(1) as f64;
+        let ratio = baseline as f64 / t.fragments.max(1) as f64;
         println!(
-            "{name:<8} {fragments:>10}  {ratio:>5.2}  {culled:>6}  {share:>11.2}  {caps:>8}  {differ:>6}  {gross:>5}"
+            "{name:<8} {:>10}  {ratio:>5.2}  {:>6}  {share:>11.2}  {:>8}  {:>6}  {:>5}",
+            t.fragments, t.culled, t.caps, t.differ, t.gross
         );
-        assert_eq!(differ, 0, "{title}, {name}: masks differ from the baseline inside the lights' reach");
+        assert_eq!(t.differ, 0, "{title}, {name}: masks differ from the baseline inside the lights' reach");
     }
     // The fill target is per view: every view ≥ 3× fewer volume fragments with all savings.
     println!("view  none-fragments  all-fragments  none/all  per light none/all");
-    for (view, (none, all)) in baselines.iter().zip(&with_all).enumerate() {
-        let per_light: Vec<String> = none
-            .lights
-            .iter()
-            .zip(all)
-            .map(|(n, &a)| format!("{}/{a}", n.volume_fragments))
-            .collect();
-        let (none, all) = (none.volume_fragments(), all.iter().sum::<u64>());
-        println!("{view:>4}  {none:>14}  {all:>13}  {:>8.2}  {}", none as f64 / all.max(1) as f64, per_light.join("  "));
+    for (view, (none, all)) in per_view.iter().enumerate() {
+        let per_light: Vec<String> = none.iter().zip(all).map(|(n, a)| format!("{n}/{a}")).collect();
+        let (none, all) = (none.iter().sum::<u64>(), all.iter().sum::<u64>());
+        println!(
+            "{view:>4}  {none:>14}  {all:>13}  {:>8.2}  {}",
+            none as f64 / all.max(1) as f64,
+            per_light.join("  ")
+        );
     }
 }
 
@@ -177,18 +200,16 @@ fn bench(c: &mut Criterion) {
     let (scene, ground) = grid_scene(fixture_casters());
     let mut checks: Vec<SceneCheck> =
         path().iter().map(|view| SceneCheck::new(&scene, Some(&ground), view).expect("frame checks")).collect();
-    fill("fixtures, 120 instances", &scene, &mut checks, &SETS);
-    if let Some(scans) = scan_casters() {
-        let (scans_scene, scans_ground) = grid_scene(scans);
-        let mut scan_checks: Vec<SceneCheck> = path()
-            .iter()
-            .map(|view| SceneCheck::new(&scans_scene, Some(&scans_ground), view).expect("frame checks"))
-            .collect();
-        let none_and_all = [SETS[0], SETS[5]];
-        fill("CGAL scans (SHADOW_VOLUME_SCANS), 120 instances", &scans_scene, &mut scan_checks, &none_and_all);
-    }
+    fill("fixtures, 120 instances", &scene, checks.iter_mut(), &SETS);
     #[cfg(feature = "gltf")]
     gltf_views::fill_per_camera();
+    if let Some(scans) = scan_casters() {
+        let (scans_scene, scans_ground) = grid_scene(scans);
+        let scan_checks = path()
+            .into_iter()
+            .map(|view| SceneCheck::new(&scans_scene, Some(&scans_ground), &view).expect("frame checks"));
+        fill("CGAL scans (SHADOW_VOLUME_SCANS), 120 instances", &scans_scene, scan_checks, &[SETS[0], SETS[5]]);
+    }
 
     for (mode, cold) in [("cold", true), ("warm", false)] {
         let mut group = c.benchmark_group(format!("scene_path_{mode}"));
@@ -239,7 +260,7 @@ mod gltf_views {
     /// 36 casters (bunny, elephant, box, sphere; spun, stretched, mirrored) on a slab, a ranged
     /// point light, a ranged spot, a sun and a point light without range, and six cameras:
     /// overview, a finite far plane, among the casters, orthographic from above, grazing the
-    /// slab, and from under a shadow up to the spot.
+    /// slab, and close above the casters.
     fn file() -> Vec<u8> {
         let meshes = vec![
             fixture("bunny.obj"),
@@ -263,7 +284,11 @@ mod gltf_views {
         nodes.push(MeshNode { mesh: 4, world: Mat4::IDENTITY });
         let light = |json: &str, at: Vec3, towards: Vec3| Placed {
             json: json.to_string(),
-            world: looking_at(at, at + towards, if towards.x.abs() + towards.z.abs() > 0.0 { Vec3::Y } else { Vec3::Z }),
+            world: looking_at(
+                at,
+                at + towards,
+                if towards.x.abs() + towards.z.abs() > 0.0 { Vec3::Y } else { Vec3::Z },
+            ),
         };
         let lights = [
             light(r#"{"type":"point","range":7.0}"#, Vec3::new(-2.0, 3.5, -1.0), Vec3::NEG_Z),
@@ -276,10 +301,13 @@ mod gltf_views {
             light(r#"{"type":"point"}"#, Vec3::new(5.0, 9.0, 3.0), Vec3::NEG_Z),
         ];
         let perspective = |zfar: Option<f32>| match zfar {
-            Some(zfar) => format!(r#"{{"type":"perspective","perspective":{{"yfov":0.9,"znear":0.05,"zfar":{zfar:?}}}}}"#),
+            Some(zfar) => {
+                format!(r#"{{"type":"perspective","perspective":{{"yfov":0.9,"znear":0.05,"zfar":{zfar:?}}}}}"#)
+            }
             None => r#"{"type":"perspective","perspective":{"yfov":0.9,"znear":0.05}}"#.to_string(),
         };
-        let camera = |json: String, eye: Vec3, target: Vec3, up: Vec3| Placed { json, world: looking_at(eye, target, up) };
+        let camera =
+            |json: String, eye: Vec3, target: Vec3, up: Vec3| Placed { json, world: looking_at(eye, target, up) };
         let cameras = [
             camera(perspective(None), Vec3::new(-10.0, 10.0, 10.0), Vec3::ZERO, Vec3::Y),
             camera(perspective(Some(80.0)), Vec3::new(6.0, 4.0, 8.0), Vec3::new(0.0, 0.5, 0.0), Vec3::Y),
@@ -291,7 +319,7 @@ mod gltf_views {
                 Vec3::NEG_Z,
             ),
             camera(perspective(None), Vec3::new(-9.0, 1.2, 0.5), Vec3::new(9.0, 0.2, 0.0), Vec3::Y),
-            camera(perspective(None), Vec3::new(0.0, 0.4, 0.0), Vec3::new(3.0, 8.0, -3.0), Vec3::Y),
+            camera(perspective(None), Vec3::new(2.4, 2.2, 2.6), Vec3::new(-1.0, 0.0, -1.5), Vec3::Y),
         ];
         glb(&meshes, &nodes, &lights, &cameras)
     }
@@ -351,18 +379,17 @@ mod gltf_views {
         // Without a ground every instance receives: the volumes are clamped to their bounds.
         scene.set_receiver_bounds(Some(bounds)).unwrap();
         let radius = bounds_radius(&bounds) as f32;
-        let mut checks: Vec<SceneCheck> = gltf
+        let checks = gltf
             .cameras
             .iter()
-            .map(|camera| SceneCheck::new(&scene, None::<&Mesh>, &camera_view(camera, radius)).expect("camera checks"))
-            .collect();
+            .map(|camera| SceneCheck::new(&scene, None::<&Mesh>, &camera_view(camera, radius)).expect("camera checks"));
         let title = format!(
             "GLB views: {} instances, {} lights, one view per camera ({})",
             scene.instance_count(),
             gltf.lights.len(),
             gltf.cameras.len()
         );
-        fill(&title, &scene, &mut checks, &[SETS[0], SETS[5]]);
+        fill(&title, &scene, checks, &[SETS[0], SETS[5]]);
     }
 }
 
