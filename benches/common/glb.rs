@@ -31,7 +31,7 @@ fn vec_json(v: Vec3) -> String {
     format!("[{:?},{:?},{:?}]", v.x, v.y, v.z)
 }
 
-/// The GLB: header, JSON chunk (space-padded), BIN chunk (positions as f32, indices as u32).
+/// The GLB: one buffer, the BIN chunk, with each mesh's positions (f32) and indices (u32).
 pub fn glb(meshes: &[Mesh], nodes: &[MeshNode], lights: &[Placed], cameras: &[Placed]) -> Vec<u8> {
     let mut bin = Vec::new();
     let (mut views, mut accessors, mut gltf_meshes) = (Vec::new(), Vec::new(), Vec::new());
@@ -87,19 +87,8 @@ pub fn glb(meshes: &[Mesh], nodes: &[MeshNode], lights: &[Placed], cameras: &[Pl
         join(&camera_json),
         join(&roots)
     );
-    let mut text = root.into_bytes();
-    text.resize(text.len().next_multiple_of(4), b' ');
-    bin.resize(bin.len().next_multiple_of(4), 0);
-    let total = 12 + 8 + text.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend(b"glTF");
-    out.extend(2u32.to_le_bytes());
-    out.extend((total as u32).to_le_bytes());
-    out.extend((text.len() as u32).to_le_bytes());
-    out.extend(b"JSON");
-    out.extend(text);
-    out.extend((bin.len() as u32).to_le_bytes());
-    out.extend(b"BIN\0");
-    out.extend(bin);
-    out
+    // The gltf crate frames the chunks (header, JSON padded with spaces, BIN with zeros).
+    let header = gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 };
+    let file = gltf::binary::Glb { header, json: root.into_bytes().into(), bin: Some(bin.into()) };
+    file.to_vec().expect("writes to memory")
 }
