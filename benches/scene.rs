@@ -7,8 +7,8 @@
 //! With `SHADOW_VOLUME_SCANS` set (`scripts/fetch-scans`), the same 120 instances and path with
 //! the CGAL scans as casters, none against all; and (feature `gltf`) the views of a glTF scene
 //! from each of its six cameras, loaded as `verify SCENE.glb` loads it, none against all. Only
-//! the fixtures' scene is timed; the scans' 5.4M placed triangles take minutes per view to trace
-//! and about 2 GB while one view's truth is held.
+//! the fixtures' scene is timed; the scans' 5.4M placed triangles take about a minute per view
+//! (truth and both renders, on a loaded 2-core machine) and about 2 GB while one view is held.
 //!
 //! Before timing, every frame of every saving set is checked: masks identical to `--savings none`
 //! inside each light's reach, and the gross mismatches against truth printed. `cold` builds
