@@ -385,11 +385,17 @@ impl FaceRun {
         }
     }
 
-    /// A sphere holding every corner of faces `faces` (a sub-range of the run): the centre of
-    /// their box, and the largest distance to it widened for rounding. sqrt is monotone and
-    /// correctly rounded, so one root of the largest square is the largest distance.
+    /// [`sphere_in_box`](Self::sphere_in_box) of faces `faces`, their box computed here.
+    #[cfg(test)]
     pub fn bounding_sphere(&self, faces: std::ops::Range<usize>) -> (DVec3, f64) {
-        let (lo, hi) = self.corner_box(faces.clone());
+        self.sphere_in_box(faces.clone(), self.corner_box(faces))
+    }
+
+    /// A sphere holding every corner of faces `faces` (a sub-range of the run), given their
+    /// [`corner_box`](Self::corner_box) `(lo, hi)`: the centre of the box, and the largest
+    /// distance to it widened for rounding. sqrt is monotone and correctly rounded, so one
+    /// root of the largest square is the largest distance.
+    fn sphere_in_box(&self, faces: std::ops::Range<usize>, (lo, hi): (DVec3, DVec3)) -> (DVec3, f64) {
         let center = (lo + hi) * 0.5;
         let mut farthest = 0.0f64;
         for k in 0..3 {
@@ -461,6 +467,9 @@ pub(crate) struct FacePlanesBuilder {
     blocks: Vec<BandBlock>,
     reach: f64,
     inverse_reach: f64,
+    /// Every block's lanes, reused: [`PlaneBlock::fill`] writes all of them, so a fresh block
+    /// per 64 faces would only be zeroed (6.5 KB) for nothing.
+    block: PlaneBlock,
 }
 
 impl FacePlanesBuilder {
@@ -487,7 +496,8 @@ impl FacePlanesBuilder {
         blocks.clear();
         blocks.reserve_exact(faces.div_ceil(64));
         let reach = reach.max(f32::MIN_POSITIVE as f64);
-        FacePlanesBuilder { components, tolerances, blocks, reach, inverse_reach: inverse_rounded_up(reach) }
+        let inverse_reach = inverse_rounded_up(reach);
+        FacePlanesBuilder { components, tolerances, blocks, reach, inverse_reach, block: PlaneBlock::new() }
     }
 
     /// The planes and the band block of every face of `run`, in face order: its first 64
@@ -503,7 +513,7 @@ impl FacePlanesBuilder {
             let faces = start..(start + 64).min(run.len());
             let (block_lo, block_hi) = run.corner_box(faces.clone());
             (lo, hi) = (lo.min(block_lo), hi.max(block_hi));
-            *sphere = self.push_block(run, faces);
+            *sphere = self.push_block(run, faces, (block_lo, block_hi));
         }
         let blocks = run.len().div_ceil(64);
         if blocks <= 1 {
@@ -516,18 +526,18 @@ impl FacePlanesBuilder {
         (center, reach * (1.0 + 1e-12))
     }
 
-    /// The planes of faces `faces` (at most 64, starting at 0 or 64) of `run` and their band
-    /// block; returns the block's sphere.
-    fn push_block(&mut self, run: &FaceRun, faces: std::ops::Range<usize>) -> (DVec3, f64) {
+    /// The planes of faces `faces` (at most 64, starting at 0 or 64) of `run`, whose corners
+    /// span the box `corner_box`, and their band block; returns the block's sphere.
+    fn push_block(&mut self, run: &FaceRun, faces: std::ops::Range<usize>, corner_box: (DVec3, DVec3)) -> (DVec3, f64) {
         let count = faces.len();
-        let mut block = PlaneBlock::default();
+        let block = &mut self.block;
         block.fill(run, faces.start, count, self.inverse_reach);
         for (component, values) in self.components.iter_mut().zip(&block.components) {
             component.extend_from_slice(&values[..count]);
         }
         self.tolerances.extend_from_slice(&block.tolerances[..count]);
         let (k_min, k_max) = block.product_range();
-        let (center, radius) = run.bounding_sphere(faces);
+        let (center, radius) = run.sphere_in_box(faces, corner_box);
         self.blocks.push(BandBlock { center, radius, k_min, k_max });
         (center, radius)
     }
@@ -538,7 +548,9 @@ impl FacePlanesBuilder {
     }
 }
 
-/// The planes of one block of 64 faces, computed lane by lane (see [`PlaneBlock::fill`]).
+/// The planes of one block of 64 faces, computed lane by lane (see [`PlaneBlock::fill`]),
+/// and the kernel's scratch lanes. Every fill overwrites every lane, so one block serves a
+/// whole build.
 struct PlaneBlock {
     components: [[f32; 64]; 4],
     tolerances: [f32; 64],
@@ -546,17 +558,9 @@ struct PlaneBlock {
     /// `0` (for the maximum) for faces past the block's end and faces with no usable plane.
     products_min: [f64; 64],
     products_max: [f64; 64],
-}
-
-impl Default for PlaneBlock {
-    fn default() -> PlaneBlock {
-        PlaneBlock {
-            components: [[0.0; 64]; 4],
-            tolerances: [0.0; 64],
-            products_min: [f64::INFINITY; 64],
-            products_max: [0.0; 64],
-        }
-    }
+    scaled: ScaledLanes,
+    /// Stage 3 of [`PlaneBlock::fill`]: the error bound before rounding to f32.
+    bound: [f64; 64],
 }
 
 /// Stage 1 of [`PlaneBlock::fill`]: per lane, the plane scaled into [1, 2) in f64, the terms
@@ -571,19 +575,25 @@ struct ScaledLanes {
     degenerate: [bool; 64],
 }
 
-impl Default for ScaledLanes {
-    fn default() -> ScaledLanes {
-        ScaledLanes {
-            plane: [[0.0; 64]; 4],
-            normal_error: [0.0; 64],
-            offset_error: [0.0; 64],
-            product: [0.0; 64],
-            degenerate: [false; 64],
+impl PlaneBlock {
+    /// A block to [`fill`](Self::fill); its lanes' values before the first fill are never read.
+    fn new() -> PlaneBlock {
+        PlaneBlock {
+            components: [[0.0; 64]; 4],
+            tolerances: [0.0; 64],
+            products_min: [0.0; 64],
+            products_max: [0.0; 64],
+            scaled: ScaledLanes {
+                plane: [[0.0; 64]; 4],
+                normal_error: [0.0; 64],
+                offset_error: [0.0; 64],
+                product: [0.0; 64],
+                degenerate: [false; 64],
+            },
+            bound: [0.0; 64],
         }
     }
-}
 
-impl PlaneBlock {
     /// The plane, its error-bound scalar and its largest edge product in the plane's scale for
     /// faces `start ..` of `run`, all 64 lanes alike, then the rare cases chosen per lane by
     /// selects, in stages, each a plain loop over the lanes that vectorises (see the module
@@ -594,8 +604,8 @@ impl PlaneBlock {
         let [ax, ay, az, bx, by, bz, cx, cy, cz] = std::array::from_fn(corner);
         let [nx, ny, nz] = [0, 1, 2].map(|k| &run.normal[k][lanes.clone()]);
         let largest = &run.largest_edge_product[lanes.clone()];
+        let PlaneBlock { components, tolerances, products_min, products_max, scaled, bound } = self;
         // Stage 1, f64: the scale, the scaled normal and its error, the offset and its error.
-        let mut scaled = ScaledLanes::default();
         for i in 0..64 {
             let (e1x, e1y, e1z) = (bx[i] - ax[i], by[i] - ay[i], bz[i] - az[i]);
             let (e2x, e2y, e2z) = (cx[i] - ax[i], cy[i] - ay[i], cz[i] - az[i]);
@@ -619,14 +629,13 @@ impl PlaneBlock {
             scaled.offset_error[i] = offset_error + U32 * offset.abs();
         }
         // Stage 2: rounding to f32.
-        for (stored, exact) in self.components.iter_mut().zip(&scaled.plane) {
+        for (stored, exact) in components.iter_mut().zip(&scaled.plane) {
             for i in 0..64 {
                 stored[i] = exact[i] as f32;
             }
         }
         // Stage 3, f64: the bound, from the rounded values.
-        let [px, py, pz, pd] = &self.components;
-        let mut bound = [0.0f64; 64];
+        let [px, py, pz, pd] = &*components;
         for i in 0..64 {
             let rounded = [px[i], py[i], pz[i], pd[i]].map(|x| f64::from(x).abs());
             let normal_total = scaled.normal_error[i] + 5.0 * U32 * largest3([rounded[0], rounded[1], rounded[2]]);
@@ -639,12 +648,12 @@ impl PlaneBlock {
             let finite = px[i].is_finite() && py[i].is_finite() && pz[i].is_finite() && pd[i].is_finite();
             let degenerate = scaled.degenerate[i];
             let tolerance = if finite { round_up_f32(bound[i]) } else { f32::INFINITY };
-            self.tolerances[i] = if degenerate { 0.0 } else { tolerance };
+            tolerances[i] = if degenerate { 0.0 } else { tolerance };
             let counted = finite && !degenerate && i < count;
-            self.products_min[i] = if counted { scaled.product[i] } else { f64::INFINITY };
-            self.products_max[i] = if counted { scaled.product[i] } else { 0.0 };
+            products_min[i] = if counted { scaled.product[i] } else { f64::INFINITY };
+            products_max[i] = if counted { scaled.product[i] } else { 0.0 };
         }
-        for component in &mut self.components {
+        for component in components.iter_mut() {
             for (value, &degenerate) in component.iter_mut().zip(&scaled.degenerate) {
                 *value = if degenerate { 0.0 } else { *value };
             }
@@ -900,7 +909,7 @@ mod plane_scale_tests {
 
     /// The block kernel's plane, bound and product for one triangle.
     fn lane_plane(p: [DVec3; 3], inverse_reach: f64) -> (FacePlane, f32, Option<f64>) {
-        let mut block = PlaneBlock::default();
+        let mut block = PlaneBlock::new();
         block.fill(&FaceRun::of_corners(&[p]), 0, 1, inverse_reach);
         let [x, y, z, offset] = block.components.map(|c| c[0]);
         let product = block.products_min[0];
@@ -980,6 +989,8 @@ mod plane_scale_tests {
             glam::Vec3::new(0.0, 0.0, far),
         ]);
         let mut overflowing = 0;
+        // One block for every run, as a build uses it: no lane may keep a previous fill's value.
+        let mut block = PlaneBlock::new();
         for (i, faces) in triangles.chunks(RUN_FACES).enumerate() {
             let corners: Vec<[DVec3; 3]> = faces.iter().map(|t| t.map(glam::Vec3::as_dvec3)).collect();
             let reach =
@@ -988,7 +999,6 @@ mod plane_scale_tests {
             let run = FaceRun::of_corners(&corners);
             for start in (0..faces.len()).step_by(64) {
                 let count = (faces.len() - start).min(64);
-                let mut block = PlaneBlock::default();
                 block.fill(&run, start, count, inverse_reach);
                 let (mut k_min, mut k_max) = (f64::INFINITY, 0.0f64);
                 for lane in 0..count {
