@@ -310,11 +310,11 @@ fn one_light_threads() {
     for bench in &meshes {
         let caster = ShadowCaster::new(&bench.mesh);
         let light = light_above(bench);
-        let mut scratch: Vec<VolumeScratch> = (0..6).map(|_| VolumeScratch::parallel()).collect();
-        let mut gpu: Vec<VolumeIndexBuffer> = (0..2).map(|_| VolumeIndexBuffer::new()).collect();
+        let mut scratch: Vec<VolumeScratch> = (0..8).map(|_| VolumeScratch::parallel()).collect();
+        let mut gpu: Vec<VolumeIndexBuffer> = (0..4).map(|_| VolumeIndexBuffer::new()).collect();
         let mut cpu: Vec<VolumeBuffers> = (0..4).map(|_| VolumeBuffers::new()).collect();
-        let [s0, s1, s2, s3, s4, s5] = &mut scratch[..] else { unreachable!() };
-        let [g0, g1] = &mut gpu[..] else { unreachable!() };
+        let [s0, s1, s2, s3, s4, s5, s6, s7] = &mut scratch[..] else { unreachable!() };
+        let [g0, g1, g2, g3] = &mut gpu[..] else { unreachable!() };
         let [c0, c1, c2, c3] = &mut cpu[..] else { unreachable!() };
         let [one, two] = &pools;
         let medians = common::print_ratios(
@@ -326,6 +326,12 @@ fn one_light_threads() {
                 }),
                 ("GPU layout z-pass, 2 threads", &mut || {
                     black_box(two.install(|| caster.build_indices(&light, &zpass, s1, g1).unwrap()));
+                }),
+                ("GPU layout z-fail, 1 thread", &mut || {
+                    black_box(one.install(|| caster.build_indices(&light, &zfail, s6, g2).unwrap()));
+                }),
+                ("GPU layout z-fail, 2 threads", &mut || {
+                    black_box(two.install(|| caster.build_indices(&light, &zfail, s7, g3).unwrap()));
                 }),
                 ("linear sides (z-pass), 1 thread", &mut || {
                     black_box(one.install(|| caster.build(&light, &zpass, s2, c0).unwrap()));
@@ -343,10 +349,11 @@ fn one_light_threads() {
         );
         let speedup = |k: usize| medians[k].as_secs_f64() / medians[k + 1].as_secs_f64();
         println!(
-            "  2 threads over 1: GPU layout z-pass {:.2}x, sides {:.2}x, z-fail {:.2}x (target >= 1.7 over 500k triangles)",
+            "  2 threads over 1: GPU layout z-pass {:.2}x, GPU layout z-fail {:.2}x, sides {:.2}x, z-fail {:.2}x (target >= 1.7 over 500k triangles)",
             speedup(0),
             speedup(2),
-            speedup(4)
+            speedup(4),
+            speedup(6)
         );
     }
 }

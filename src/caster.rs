@@ -694,13 +694,47 @@ impl ShadowCaster {
         let staged = may_see_wide_far_edges(light, &self.bounds);
         let compact = far_cap.compact.then_some(&scratch.cap_triangles[..]);
         let (silhouette, lit) = (&scratch.silhouette[..], &scratch.lit);
-        let emitted = if staged {
-            scratch.staged.clear();
-            let staging = &mut scratch.staged;
-            emit(&self.mesh, silhouette, lit, pass.casting, options.caps, false, compact, &mut numbering, staging)
-        } else {
-            let directional = light.is_directional();
-            emit(&self.mesh, silhouette, lit, pass.casting, options.caps, directional, compact, &mut numbering, sink)
+        let emitted = match staged {
+            #[cfg(feature = "parallel")]
+            _ if !pass.clustered && scratch.parallel.pays(self.mesh.triangles().len()) => {
+                let directional = !staged && light.is_directional();
+                let (mesh, casting, caps) = (&self.mesh, pass.casting, options.caps);
+                let job = crate::volume::GpuEmit {
+                    mesh,
+                    silhouette,
+                    lit,
+                    casting,
+                    caps,
+                    directional,
+                    compact_far_cap: compact,
+                    numbering,
+                };
+                if staged {
+                    scratch.staged.clear();
+                    scratch.parallel.emit_gpu(&job, &mut scratch.staged)
+                } else {
+                    scratch.parallel.emit_gpu(&job, sink)
+                }
+            }
+            true => {
+                scratch.staged.clear();
+                let staging = &mut scratch.staged;
+                emit(&self.mesh, silhouette, lit, pass.casting, options.caps, false, compact, &mut numbering, staging)
+            }
+            false => {
+                let directional = light.is_directional();
+                emit(
+                    &self.mesh,
+                    silhouette,
+                    lit,
+                    pass.casting,
+                    options.caps,
+                    directional,
+                    compact,
+                    &mut numbering,
+                    sink,
+                )
+            }
         };
         let (mut ranges, compact_used) = emitted.map_err(|needed| VolumeBuildError::IndexSinkFull { needed })?;
         let far_cap = far_cap.settled(compact_used);

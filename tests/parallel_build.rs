@@ -1,5 +1,6 @@
 //! One light over several threads (`VolumeScratch::parallel`): byte for byte the volume of one
-//! thread, in both layouts, on a 1M-face torus and a scan-like mesh of the same size.
+//! thread, in both layouts, on a 1M-face torus and a scan-like mesh of the same size. The GPU
+//! layout's indices are written in blocks over the pool (`parallel_index_builds` counts it).
 #![cfg(feature = "parallel")]
 
 #[path = "../benches/common/scans.rs"]
@@ -43,6 +44,7 @@ fn assert_parallel_matches_one_thread(mesh: &Mesh) {
     let (mut cpu_one, mut cpu_several) = (VolumeBuffers::new(), VolumeBuffers::new());
     let (mut gpu_one, mut gpu_several) = (VolumeIndexBuffer::new(), VolumeIndexBuffer::new());
     let mut saw_in_plane = false;
+    let mut block_emits_seen = 0;
     for threads in [2, 3] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         for (light_name, light) in lights(&caster) {
@@ -59,9 +61,15 @@ fn assert_parallel_matches_one_thread(mesh: &Mesh) {
                 saw_in_plane |= one.lit_faces().in_plane_count() > 0;
 
                 let expected = caster.build_indices(&light, &options, &mut one, &mut gpu_one).unwrap();
+                let block_builds = several.parallel_index_builds();
                 let got =
                     pool.install(|| caster.build_indices(&light, &options, &mut several, &mut gpu_several)).unwrap();
                 assert_eq!(got, expected, "{case}: GPU stats");
+                // The linear path writes its indices in blocks over the pool; one thread never does.
+                let in_blocks = several.parallel_index_builds() - block_builds;
+                assert_eq!(in_blocks, u64::from(!got.clustered), "{case}: indices written in blocks");
+                assert_eq!(one.parallel_index_builds(), 0);
+                block_emits_seen += in_blocks;
                 assert_eq!(gpu_several.ranges(), gpu_one.ranges(), "{case}: GPU ranges");
                 assert_eq!(gpu_several.indices(), gpu_one.indices(), "{case}: GPU indices");
                 assert_eq!(bits(gpu_several.extra_vertices()), bits(gpu_one.extra_vertices()), "{case}: GPU extra");
@@ -69,6 +77,7 @@ fn assert_parallel_matches_one_thread(mesh: &Mesh) {
         }
     }
     assert!(saw_in_plane, "a light on a vertex leaves faces in-plane");
+    assert!(block_emits_seen >= 2 * 5 * 3, "every linear case of both pools wrote its indices in blocks");
 }
 
 #[test]

@@ -145,16 +145,7 @@ pub(crate) fn emit<N: VertexNumbering>(
     let per_edge = if directional { 3 } else { 6 };
     let sides: usize = silhouette.iter().map(|e| per_edge * e.multiplicity.unsigned_abs() as usize).sum();
     let triangles = mesh.triangles();
-    let casting_mask = |w: usize, word: u64| {
-        let valid = if (w + 1) * 64 <= triangles.len() { u64::MAX } else { (1u64 << (triangles.len() % 64)) - 1 };
-        valid
-            & !lit.in_plane_words()[w]
-            & match casting {
-                CastingRule::LitFaces => word,
-                CastingRule::TwoSided => u64::MAX,
-                _ => !word,
-            }
-    };
+    let casting_mask = |w: usize, word: u64| casting_mask(lit, casting, triangles.len(), w, word);
     let count: usize = if caps == Caps::ZFail {
         lit.words().iter().enumerate().map(|(w, &word)| casting_mask(w, word).count_ones() as usize).sum()
     } else {
@@ -176,19 +167,14 @@ pub(crate) fn emit<N: VertexNumbering>(
             numbering.warm(ahead.v[0]);
             numbering.warm(ahead.v[1]);
         }
-        // Selects, not branches: the sign and the diagonal go either way at random.
-        let forward = edge.multiplicity > 0;
-        let (a, b) = (select(forward, edge.v[0], edge.v[1]), select(forward, edge.v[1], edge.v[0]));
+        let [a, b] = oriented(edge);
         let ((na, fa), (nb, fb)) = (numbering.pair(a), numbering.pair(b));
         for _ in 0..edge.multiplicity.unsigned_abs() {
             if directional {
                 staged.push(&[na, nb, fa]);
             } else {
-                // The diagonal joins the canonically smaller endpoint's near copy to the other's
-                // far copy, so coincident edges of different meshes split the same way:
-                // (na, nb, fb, na, fb, fa) when a is smaller, else (na, nb, fa, nb, fb, fa).
                 let less = canonical_less(positions[a as usize], positions[b as usize]);
-                staged.push(&[na, nb, select(less, fb, fa), select(less, na, nb), fb, fa]);
+                staged.push(&side_quad(less, (na, fa), (nb, fb)));
             }
         }
     }
@@ -223,7 +209,7 @@ pub(crate) fn emit<N: VertexNumbering>(
                     // them on first use; the near copies come back from the far ones below.
                     let ((_, fa), (_, fb), (_, fc)) = (numbering.pair(a), numbering.pair(b), numbering.pair(c));
                     let back = back >> bit & 1 == 1;
-                    staged.push(&[fa, select(back, fb, fc), select(back, fc, fb)]);
+                    staged.push(&cap_triangle(!back, [fa, fb, fc]));
                 }
             }
             staged.flush();
@@ -243,7 +229,7 @@ pub(crate) fn emit<N: VertexNumbering>(
                     let [a, b, c] = faces[bit];
                     let (na, nb, nc) = (numbering.near(a), numbering.near(b), numbering.near(c));
                     let back = back >> bit & 1 == 1;
-                    staged.push(&[na, select(back, nc, nb), select(back, nb, nc)]);
+                    staged.push(&cap_triangle(back, [na, nb, nc]));
                 }
             }
         }
@@ -258,6 +244,42 @@ pub(crate) fn emit<N: VertexNumbering>(
     };
     debug_assert_eq!(indices.len() - start, total);
     Ok((ranges, compact_used))
+}
+
+/// The faces of word `w` of `lit` that cast caps: real faces (the last word is partial), not
+/// in-plane, of the casting sign.
+#[inline]
+pub(super) fn casting_mask(lit: &FaceSet, casting: CastingRule, faces: usize, w: usize, lit_word: u64) -> u64 {
+    let valid = if (w + 1) * 64 <= faces { u64::MAX } else { (1u64 << (faces % 64)) - 1 };
+    valid
+        & !lit.in_plane_words()[w]
+        & match casting {
+            CastingRule::LitFaces => lit_word,
+            CastingRule::TwoSided => u64::MAX,
+            _ => !lit_word,
+        }
+}
+
+/// A silhouette edge's endpoints in the order its side quad winds.
+#[inline(always)]
+pub(super) fn oriented(edge: &SilhouetteEdge) -> [u32; 2] {
+    // Selects, not branches: the sign goes either way at random.
+    let forward = edge.multiplicity > 0;
+    [select(forward, edge.v[0], edge.v[1]), select(forward, edge.v[1], edge.v[0])]
+}
+
+/// The two side triangles of an edge's quad. The diagonal joins the canonically smaller
+/// endpoint's near copy to the other's far copy, so coincident edges of different meshes split
+/// the same way: (na, nb, fb, na, fb, fa) when a is smaller, else (na, nb, fa, nb, fb, fa).
+#[inline(always)]
+pub(super) fn side_quad(a_is_less: bool, (na, fa): (u32, u32), (nb, fb): (u32, u32)) -> [u32; 6] {
+    [na, nb, select(a_is_less, fb, fa), select(a_is_less, na, nb), fb, fa]
+}
+
+/// A cap triangle over corners `t`, reversed when `reverse`.
+#[inline(always)]
+pub(super) fn cap_triangle(reverse: bool, [a, b, c]: [u32; 3]) -> [u32; 3] {
+    [a, select(reverse, c, b), select(reverse, b, c)]
 }
 
 /// `if choose { a } else { b }`, as a select: the choice is data that goes either way at random.
@@ -317,7 +339,7 @@ impl<'a, S: IndexSink> Staged<'a, S> {
 /// The faces of a word of 64 that are swept as back faces (near cap as is, far cap reversed),
 /// whichever of them cast: the clear bits for two-sided casting, all or none for one-sided.
 #[inline]
-fn back_bits(casting: CastingRule, lit_word: u64) -> u64 {
+pub(super) fn back_bits(casting: CastingRule, lit_word: u64) -> u64 {
     match casting {
         CastingRule::BackFaces => u64::MAX,
         CastingRule::LitFaces => 0,
@@ -329,7 +351,7 @@ fn back_bits(casting: CastingRule, lit_word: u64) -> u64 {
 /// total order, coordinate by coordinate, computed without branches (the order of two random
 /// vertices goes either way).
 #[inline]
-fn canonical_less(p: Vec3, q: Vec3) -> bool {
+pub(super) fn canonical_less(p: Vec3, q: Vec3) -> bool {
     // The total order's key: the sign bit flipped for positive values, every bit for negative.
     let key = |x: f32| {
         let bits = (x + 0.0).to_bits();

@@ -139,11 +139,15 @@ pub(crate) fn validate(vertex_count: usize, indices: &[u32], ranges: VolumeRange
     Ok(())
 }
 
+#[cfg(feature = "parallel")]
+mod blocks;
 mod build;
 mod closure;
 mod far_cap;
 mod sink;
 
+#[cfg(feature = "parallel")]
+pub(crate) use blocks::{GpuEmit, emit_gpu_in_blocks};
 pub use build::{Caps, Extrusion, finite_far_vertex, finite_reach};
 pub(crate) use build::{
     CpuNumbering, GpuFarVertices, GpuNumbering, VertexMap, emit, finite_reach_f64, may_see_wide_far_edges,
