@@ -5,7 +5,7 @@
 
 use std::ops::Range;
 
-use super::build::{back_bits, canonical_less, cap_triangle, casting_mask, oriented, side_quad};
+use super::build::{back_bits, canonical_less, cap_triangle, casting_mask, far_cap_len, oriented, side_quad};
 use super::{Caps, GpuNumbering, IndexSink, VolumeRanges};
 use crate::facing::FaceSet;
 use crate::mesh::Mesh;
@@ -164,12 +164,7 @@ pub(crate) fn emit_gpu_in_blocks(
     }
     let [side_len, count] = starts[blocks];
     let zfail = job.caps == Caps::ZFail;
-    let compact = job.compact_far_cap.filter(|cap| cap.len() < count.max(1));
-    let far_len = match compact {
-        _ if job.directional || !zfail => 0,
-        Some(cap) => 3 * cap.len(),
-        None => 3 * count,
-    };
+    let (compact, far_len) = far_cap_len(job.compact_far_cap, count, job.caps, job.directional);
     let near_len = 3 * count;
     let total = side_len + far_len + near_len;
     if !indices.reserve(total) {

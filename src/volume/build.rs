@@ -151,12 +151,7 @@ pub(crate) fn emit<N: VertexNumbering>(
     } else {
         0
     };
-    let compact_far_cap = compact_far_cap.filter(|cap| cap.len() < count.max(1));
-    let far_len = match compact_far_cap {
-        _ if directional || caps != Caps::ZFail => 0,
-        Some(cap) => 3 * cap.len(),
-        None => 3 * count,
-    };
+    let (compact_far_cap, far_len) = far_cap_len(compact_far_cap, count, caps, directional);
     let total = sides + far_len + 3 * count;
     if !indices.reserve(total) {
         return Err(total);
@@ -244,6 +239,23 @@ pub(crate) fn emit<N: VertexNumbering>(
     };
     debug_assert_eq!(indices.len() - start, total);
     Ok((ranges, compact_used))
+}
+
+/// The compact far cap if it is smaller than the full one (one far triangle per each of the
+/// `casting` faces), and the far cap's index count.
+pub(super) fn far_cap_len(
+    compact: Option<&[[u32; 3]]>,
+    casting: usize,
+    caps: Caps,
+    directional: bool,
+) -> (Option<&[[u32; 3]]>, usize) {
+    let compact = compact.filter(|cap| cap.len() < casting.max(1));
+    let far_len = match compact {
+        _ if directional || caps != Caps::ZFail => 0,
+        Some(cap) => 3 * cap.len(),
+        None => 3 * casting,
+    };
+    (compact, far_len)
 }
 
 /// The faces of word `w` of `lit` that cast caps: real faces (the last word is partial), not
