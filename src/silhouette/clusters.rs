@@ -462,9 +462,10 @@ fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mu
                 (words[w] >> shift & 1) | (in_plane[w] >> shift & 1) << 1
             };
             for (base, chunk) in (0..).step_by(64).zip(records.chunks(64)) {
+                // Records in ascending order, as in `scan_one_bit`.
                 let mut differ = 0u64;
-                for e in chunk.iter().rev() {
-                    differ = differ << 1 | u64::from(bits(e.faces[0]) != bits(e.faces[1]));
+                for (k, e) in chunk.iter().enumerate() {
+                    differ |= u64::from(bits(e.faces[0]) != bits(e.faces[1])) << k;
                 }
                 while differ != 0 {
                     let e = &records[base + differ.trailing_zeros() as usize];
@@ -486,13 +487,14 @@ fn scan_manifold(records: &[Edge], lit: &FaceSet, casting: CastingRule, out: &mu
 fn scan_one_bit(records: &[Edge], words: &[u64], weight: i32, out: &mut Vec<SilhouetteEdge>) {
     let c = |face: u32| words[face as usize >> 6] >> (face & 63) & 1;
     for (base, chunk) in (0..).step_by(64).zip(records.chunks(64)) {
-        // Last record first, each shifting the words by one: record k ends at bit k, with
-        // constant shifts only.
+        // Record k to bit k, reading the records in ascending address order: walking each
+        // chunk backwards (for constant shifts) defeats the hardware prefetcher, and the scan
+        // then took 2.5 times as long for as many instructions (issue 20).
         let (mut hits, mut rising) = (0u64, 0u64);
-        for e in chunk.iter().rev() {
+        for (k, e) in chunk.iter().enumerate() {
             let (c0, c1) = (c(e.faces[0]), c(e.faces[1]));
-            hits = hits << 1 | (c0 ^ c1);
-            rising = rising << 1 | c1;
+            hits |= (c0 ^ c1) << k;
+            rising |= c1 << k;
         }
         while hits != 0 {
             let k = hits.trailing_zeros() as usize;
