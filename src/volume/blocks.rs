@@ -5,7 +5,9 @@
 
 use std::ops::Range;
 
-use super::build::{back_bits, canonical_less, cap_triangle, casting_mask, far_cap_len, oriented, side_quad};
+use super::build::{
+    canonical_less, cap_triangle, casting_mask, far_cap_len, for_each_casting_face, oriented, side_quad,
+};
 use super::{Caps, GpuNumbering, IndexSink, VolumeRanges};
 use crate::facing::FaceSet;
 use crate::mesh::Mesh;
@@ -117,25 +119,16 @@ impl Layout<'_> {
                 slot.copy_from_slice(&t.map(|v| v + n));
             }
         }
-        let lit_words = job.lit.words();
         let (mut far_at, mut near_at) = (0, 0);
-        for w in part(k, self.words_per_block, lit_words.len()) {
-            let mut mask = casting_mask(job.lit, job.casting, triangles.len(), w, lit_words[w]);
-            let back = back_bits(job.casting, lit_words[w]);
-            let faces = &triangles[w * 64..(w * 64 + 64).min(triangles.len())];
-            while mask != 0 {
-                let bit = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let t = faces[bit];
-                let back = back >> bit & 1 == 1;
-                if self.full_far_cap {
-                    far[far_at..far_at + 3].copy_from_slice(&cap_triangle(!back, t.map(|v| v + n)));
-                    far_at += 3;
-                }
-                near[near_at..near_at + 3].copy_from_slice(&cap_triangle(back, t));
-                near_at += 3;
+        let words = part(k, self.words_per_block, job.lit.words().len());
+        for_each_casting_face(job.lit, job.casting, triangles, words, |t, back| {
+            if self.full_far_cap {
+                far[far_at..far_at + 3].copy_from_slice(&cap_triangle(!back, t.map(|v| v + n)));
+                far_at += 3;
             }
-        }
+            near[near_at..near_at + 3].copy_from_slice(&cap_triangle(back, t));
+            near_at += 3;
+        });
     }
 }
 

@@ -186,27 +186,18 @@ pub(crate) fn emit<N: VertexNumbering>(
         // same faces, the near copies, the other way round).
         compact_used = compact_far_cap.is_some() && !directional;
         let full_far_cap = !directional && compact_far_cap.is_none();
-        let words =
-            || lit.words().iter().enumerate().map(|(w, &word)| (w, casting_mask(w, word), back_bits(casting, word)));
         if let (Some(cap), false) = (compact_far_cap, directional) {
             for triangle in cap {
                 staged.push(&triangle.map(|v| numbering.far(v)));
             }
         }
         if full_far_cap {
-            for (w, mut mask, back) in words() {
-                let faces = &triangles[w * 64..(w * 64 + 64).min(triangles.len())];
-                while mask != 0 {
-                    let bit = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    let [a, b, c] = faces[bit];
-                    // Both copies of each corner, in corner order, as the CPU layout numbers
-                    // them on first use; the near copies come back from the far ones below.
-                    let ((_, fa), (_, fb), (_, fc)) = (numbering.pair(a), numbering.pair(b), numbering.pair(c));
-                    let back = back >> bit & 1 == 1;
-                    staged.push(&cap_triangle(!back, [fa, fb, fc]));
-                }
-            }
+            for_each_casting_face(lit, casting, triangles, 0..lit.words().len(), |[a, b, c], back| {
+                // Both copies of each corner, in corner order, as the CPU layout numbers them on
+                // first use; the near copies come back from the far ones below.
+                let ((_, fa), (_, fb), (_, fc)) = (numbering.pair(a), numbering.pair(b), numbering.pair(c));
+                staged.push(&cap_triangle(!back, [fa, fb, fc]));
+            });
             staged.flush();
             let far_start = start + side_indices;
             let mut k = far_start;
@@ -216,17 +207,10 @@ pub(crate) fn emit<N: VertexNumbering>(
                 k = end;
             }
         } else {
-            for (w, mut mask, back) in words() {
-                let faces = &triangles[w * 64..(w * 64 + 64).min(triangles.len())];
-                while mask != 0 {
-                    let bit = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    let [a, b, c] = faces[bit];
-                    let (na, nb, nc) = (numbering.near(a), numbering.near(b), numbering.near(c));
-                    let back = back >> bit & 1 == 1;
-                    staged.push(&cap_triangle(back, [na, nb, nc]));
-                }
-            }
+            for_each_casting_face(lit, casting, triangles, 0..lit.words().len(), |[a, b, c], back| {
+                let (na, nb, nc) = (numbering.near(a), numbering.near(b), numbering.near(c));
+                staged.push(&cap_triangle(back, [na, nb, nc]));
+            });
         }
         staged.flush();
         far_cap_indices = far_len;
@@ -345,6 +329,30 @@ impl<'a, S: IndexSink> Staged<'a, S> {
         }
         self.len = far.len();
         self.flush();
+    }
+}
+
+/// Calls `visit` with each casting face of the 64-face words `words` of `lit` (its triangle, and
+/// whether it casts as a back face), in face order: the cap loops of both layouts, one thread or
+/// blocks.
+#[inline]
+pub(super) fn for_each_casting_face(
+    lit: &FaceSet,
+    casting: CastingRule,
+    triangles: &[[u32; 3]],
+    words: std::ops::Range<usize>,
+    mut visit: impl FnMut([u32; 3], bool),
+) {
+    let lit_words = lit.words();
+    for w in words {
+        let mut mask = casting_mask(lit, casting, triangles.len(), w, lit_words[w]);
+        let back = back_bits(casting, lit_words[w]);
+        let faces = &triangles[w * 64..(w * 64 + 64).min(triangles.len())];
+        while mask != 0 {
+            let bit = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            visit(faces[bit], back >> bit & 1 == 1);
+        }
     }
 }
 
